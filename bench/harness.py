@@ -1,0 +1,74 @@
+"""Tiny benchmark harness: time a callable, report percentiles, collect results as JSON.
+
+Each component adds a `bench_<component>.py` module with a `run(results: Results)` function;
+`python -m bench` (or `make bench`) imports them all, prints one table and writes
+`bench/results.json`. Benchmarks measure; tests never assert wall-clock speed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass
+class Measurement:
+    name: str
+    unit: str
+    n: int
+    p50: float
+    p90: float
+    p99: float
+    mean: float
+    extra: dict = field(default_factory=dict)
+
+
+@dataclass
+class Results:
+    measurements: list[Measurement] = field(default_factory=list)
+
+    def add(self, m: Measurement) -> Measurement:
+        self.measurements.append(m)
+        print(format_row(m), flush=True)
+        return m
+
+    def time(self, name: str, fn: Callable[[], object], n: int, warmup: int = 10,
+             unit: str = 'us', **extra: object) -> Measurement:
+        """Time n calls of fn (after warmup calls) and record the per-call percentiles."""
+        for _ in range(warmup):
+            fn()
+        scale = {'us': 1e6, 'ms': 1e3, 's': 1.0}[unit]
+        samples = np.empty(n)
+        for i in range(n):
+            t0 = time.perf_counter()
+            fn()
+            samples[i] = (time.perf_counter() - t0) * scale
+        return self.add(summarize(name, samples, unit, **extra))
+
+    def to_json(self, path: Path) -> None:
+        payload = {
+            'machine': {'cpu_count': os.cpu_count(), 'platform': platform.platform(),
+                        'python': platform.python_version()},
+            'measurements': [asdict(m) for m in self.measurements],
+        }
+        path.write_text(json.dumps(payload, indent=2) + '\n')
+
+
+def summarize(name: str, samples: np.ndarray, unit: str, **extra: object) -> Measurement:
+    s = np.asarray(samples, dtype=float)
+    return Measurement(name, unit, int(s.size), float(np.percentile(s, 50)),
+                       float(np.percentile(s, 90)), float(np.percentile(s, 99)),
+                       float(s.mean()), dict(extra))
+
+
+def format_row(m: Measurement) -> str:
+    extra = ' '.join(f'{k}={v}' for k, v in m.extra.items())
+    return (f'{m.name:<48} n={m.n:<7d} p50={m.p50:10.2f} p90={m.p90:10.2f} '
+            f'p99={m.p99:10.2f} {m.unit:<3} {extra}')

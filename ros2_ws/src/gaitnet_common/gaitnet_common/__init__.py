@@ -1,0 +1,1 @@
+"""Shared constants and array types for the GaitNet packages (no rclpy)."""

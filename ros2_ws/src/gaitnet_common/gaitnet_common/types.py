@@ -1,0 +1,104 @@
+"""Plain-array types exchanged between the cores (no rclpy).
+
+The ROS shells convert these to and from gaitnet_msgs in each package's ros_io.py; the
+in-process training/evaluation loops pass them directly. Units are SI throughout.
+Frames: world = odom (z up); base = base_link (x forward, y left); yaw-aligned base =
+base frame rotated by the base yaw only (roll/pitch removed).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gaitnet_common.constants import NO_ACTION, NUM_JOINTS, NUM_LEGS
+
+
+def _zeros(*shape: int) -> np.ndarray:
+    return np.zeros(shape, dtype=np.float64)
+
+
+@dataclass
+class RobotState:
+    """Ground-truth robot state at one physics tick."""
+
+    tick: int = 0  # physics ticks since reset
+    time: float = 0.0  # s, sim time
+    base_pos: np.ndarray = field(default_factory=lambda: _zeros(3))  # world, m
+    base_quat: np.ndarray = field(default_factory=lambda: np.array([1.0, 0, 0, 0]))  # w,x,y,z
+    base_lin_vel: np.ndarray = field(default_factory=lambda: _zeros(3))  # base frame, m/s
+    base_ang_vel: np.ndarray = field(default_factory=lambda: _zeros(3))  # base frame, rad/s
+    gravity_base: np.ndarray = field(default_factory=lambda: np.array([0.0, 0, -1]))  # unit
+    q: np.ndarray = field(default_factory=lambda: _zeros(NUM_JOINTS))  # rad
+    qd: np.ndarray = field(default_factory=lambda: _zeros(NUM_JOINTS))  # rad/s
+    tau: np.ndarray = field(default_factory=lambda: _zeros(NUM_JOINTS))  # N*m, applied
+    foot_pos_base: np.ndarray = field(default_factory=lambda: _zeros(NUM_LEGS, 3))  # m
+    foot_contact: np.ndarray = field(default_factory=lambda: np.zeros(NUM_LEGS, dtype=bool))
+
+    def is_finite(self) -> bool:
+        arrays = (self.base_pos, self.base_quat, self.base_lin_vel, self.base_ang_vel,
+                  self.gravity_base, self.q, self.qd, self.tau, self.foot_pos_base)
+        return all(bool(np.all(np.isfinite(a))) for a in arrays)
+
+
+@dataclass
+class JointCommand:
+    """Per-joint command: tau = kp (q - q_meas) + kd (qd - qd_meas) + tau_ff, clamped."""
+
+    q: np.ndarray = field(default_factory=lambda: _zeros(NUM_JOINTS))
+    qd: np.ndarray = field(default_factory=lambda: _zeros(NUM_JOINTS))
+    kp: np.ndarray = field(default_factory=lambda: _zeros(NUM_JOINTS))
+    kd: np.ndarray = field(default_factory=lambda: _zeros(NUM_JOINTS))
+    tau: np.ndarray = field(default_factory=lambda: _zeros(NUM_JOINTS))
+
+    def validate(self) -> str | None:
+        """Return None if usable, else the reason it must be rejected."""
+        for name in ('q', 'qd', 'kp', 'kd', 'tau'):
+            a = np.asarray(getattr(self, name))
+            if a.shape != (NUM_JOINTS,):
+                return f'{name} has shape {a.shape}, expected ({NUM_JOINTS},)'
+            if not np.all(np.isfinite(a)):
+                return f'{name} contains NaN or inf'
+        if np.any(self.kp < 0) or np.any(self.kd < 0):
+            return 'negative gain'
+        return None
+
+    @staticmethod
+    def damping(kd: float = 1.0) -> JointCommand:
+        """The safe default: no feed-forward, joint damping only."""
+        cmd = JointCommand()
+        cmd.kd[:] = kd
+        return cmd
+
+
+@dataclass
+class HeightMap:
+    """Per-leg terrain height patches centred on each leg's nominal foot position.
+
+    heights[leg, r, c] is the terrain height (world z, m) at the cell whose offset from the
+    patch centre is ((r - (rows-1)/2) * res, (c - (cols-1)/2) * res) along the yaw-aligned
+    base x (rows) and y (cols) axes. valid[leg, r, c] is False over a void (no support).
+    """
+
+    heights: np.ndarray  # (4, rows, cols) float32
+    valid: np.ndarray  # (4, rows, cols) bool
+    centers: np.ndarray  # (4, 2) world xy of each patch centre, m
+    yaw: float  # base yaw used to orient the patches, rad
+    resolution: float  # m per cell
+    tick: int = 0
+
+
+@dataclass
+class FootstepAction:
+    """One decision of the planner: swing `leg` to nominal + (dx, dy) in `duration` s."""
+
+    leg: int = NO_ACTION  # -1 none, else 0..3 (FL, FR, RL, RR)
+    dx: float = 0.0  # m, yaw-aligned base frame, from the leg's nominal foot position
+    dy: float = 0.0
+    duration: float = 0.2  # s
+    probability: float = 1.0  # policy probability of this action (for logs)
+
+    @property
+    def is_noop(self) -> bool:
+        return self.leg == NO_ACTION
