@@ -1,0 +1,1 @@
+"""Convex MPC + PD controller executing acyclic footstep actions (ROS-free core + node)."""

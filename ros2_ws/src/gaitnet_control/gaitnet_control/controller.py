@@ -1,0 +1,444 @@
+"""The controller core: footstep actions + velocity command + robot state -> joint command.
+
+Call order for one robot (in-process loop or the ROS node), every control tick:
+
+    ctrl = Controller(ControllerConfig())
+    ctrl.set_command(u)                 # whenever the velocity command changes
+    ctrl.update_heightmap(hm)           # whenever a new HeightMap arrives (25 Hz)
+    ok, why = ctrl.submit_action(a)     # whenever the planner decides (25 Hz)
+    cmd = ctrl.step(state, state_age)   # every tick; actions submitted before it start here
+
+`state_age` is how old `state` is on the caller's steady clock (s); the in-process loop
+passes 0. Modes:
+
+- STANDUP: joint PD targets move smoothly from the pose at entry to the stand pose over
+  `standup_duration`; then STAND.
+- STAND: MPC balance on four feet at `body_height`, velocity command ignored; after
+  `walk_settle_time` the controller enters WALK by itself.
+- WALK: footstep actions accepted; the MPC tracks the velocity command.
+- DAMPING: no feed-forward, joint damping only. Entered on a stale state (age above
+  `stale_timeout`, or `notify_stale()`), a state with NaN/inf, or roll/pitch beyond
+  `tilt_limit`. Stale/NaN damping ends with the next fresh finite state (-> STANDUP);
+  tilt damping is latched until `reset()` (the robot has fallen).
+
+Stance legs: tau = -J^T f with the MPC's world force (held between solves, Jacobian of the
+current tick). Swing legs: Cartesian PD on the swing trajectory plus the leg's gravity
+torque. Every output is clamped to the actuator limits and is never NaN.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+import enum
+import math
+
+from gaitnet_common.constants import (
+    FOOT_RADIUS,
+    JOINTS_PER_LEG,
+    NO_ACTION,
+    NUM_JOINTS,
+    NUM_LEGS,
+    STAND_JOINT_POS,
+)
+from gaitnet_common.types import FootstepAction, HeightMap, JointCommand, RobotState
+import numpy as np
+
+from gaitnet_control.kinematics import Kinematics, yaw_rotation
+from gaitnet_control.legs import LegConfig, LegStateMachine
+from gaitnet_control.mpc import NX, ConvexMpc, MpcConfig, MpcProblem
+from gaitnet_control.swing import SwingGains, swing_force, swing_reference
+
+
+class Mode(enum.Enum):
+    STANDUP = 'STANDUP'
+    STAND = 'STAND'
+    WALK = 'WALK'
+    DAMPING = 'DAMPING'
+
+
+@dataclass
+class ControllerConfig:
+    """All controller parameters (SI units). Defaults are the project's tuned Go1 values."""
+
+    control_dt: float = 0.001  # s, period of step() (= the physics step here)
+    mpc_period_ticks: int = 25  # control ticks per MPC solve; MPC step dt = this * control_dt
+    mpc_horizon: int = 10  # MPC steps (0.25 s at the defaults)
+    # MPC state weights [roll, pitch, yaw, x, y, z, wx, wy, wz, vx, vy, vz]; Cheetah's
+    # values except a larger pitch/roll and velocity weight suited to Go1's slow gaits.
+    mpc_weights: tuple[float, ...] = (5.0, 5.0, 10.0, 10.0, 10.0, 50.0,
+                                      0.1, 0.1, 0.3, 1.0, 1.0, 1.0)
+    mpc_alpha: float = 1e-5  # force regularisation (about the equal weight split), 1/N^2
+    mu: float = 0.4  # friction coefficient of the MPC's friction pyramid
+    f_min: float = 0.0  # N, minimum stance normal force
+    f_max: float = 150.0  # N, maximum stance normal force
+    body_height: float = 0.28  # m, trunk origin above the terrain under the stance feet
+    # m, how far a loaded foot sphere sinks into the ground (the MJCF's soft foot contact):
+    # used to estimate the ground from the feet when no height map or function is known.
+    contact_sink: float = 0.02
+    position_lead_limit: float = 0.05  # m, how far the integrated xy target may lead the body
+    yaw_lead_limit: float = 0.2  # rad, how far the integrated yaw target may lead the body
+    swing_height: float = 0.06  # m, swing apex above the higher of lift-off and target
+    swing_kp: tuple[float, float, float] = (700.0, 700.0, 400.0)  # N/m, Cartesian, world
+    swing_kd: tuple[float, float, float] = (12.0, 12.0, 12.0)  # N*s/m, Cartesian, world
+    stance_joint_kd: float = 0.0  # N*m*s/rad, extra joint damping on stance legs
+    standup_duration: float = 0.5  # s, joint interpolation to the stand pose
+    standup_kp: float = 100.0  # N*m/rad, joint PD during STANDUP
+    standup_kd: float = 3.0  # N*m*s/rad, joint PD during STANDUP
+    walk_settle_time: float = 0.5  # s in STAND before WALK is entered automatically
+    stale_timeout: float = 0.05  # s, state older than this -> DAMPING
+    tilt_limit: float = 0.8  # rad, |roll| or |pitch| beyond this -> DAMPING (latched)
+    damping_kd: float = 2.0  # N*m*s/rad, joint damping in DAMPING mode
+    max_offset: float = 0.25  # m, largest |dx|, |dy| of a footstep action
+    min_duration: float = 0.1  # s, shortest swing of a footstep action
+    max_duration: float = 0.3  # s, longest swing of a footstep action
+    max_swing_legs: int = 2  # legs in swing at once
+    min_stance_legs: int = 2  # legs that must stay in stance
+    early_contact_phase: float = 0.6  # contact after this swing fraction ends the swing
+    default_ground_height: float = 0.0  # m, target height when no height map is known
+    torque_limit: float = 45.43  # N*m, |tau| clamp (also clamped to the MJCF ctrlrange)
+
+    def __post_init__(self) -> None:
+        if self.control_dt <= 0 or self.mpc_period_ticks < 1 or self.mpc_horizon < 1:
+            raise ValueError('control_dt, mpc_period_ticks and mpc_horizon must be positive')
+        if int(self.mpc_period_ticks) != self.mpc_period_ticks:
+            raise ValueError(f'mpc_period_ticks must be an integer, got {self.mpc_period_ticks}')
+        if len(self.mpc_weights) != 12:
+            raise ValueError('mpc_weights needs 12 entries')
+
+    @property
+    def mpc_dt(self) -> float:
+        return self.mpc_period_ticks * self.control_dt
+
+    def mpc_config(self) -> MpcConfig:
+        return MpcConfig(horizon=self.mpc_horizon, dt=self.mpc_dt,
+                         weights=tuple(self.mpc_weights), alpha=self.mpc_alpha, mu=self.mu,
+                         f_min=self.f_min, f_max=self.f_max)
+
+    def leg_config(self) -> LegConfig:
+        return LegConfig(max_offset=self.max_offset, min_duration=self.min_duration,
+                         max_duration=self.max_duration, max_swing_legs=self.max_swing_legs,
+                         min_stance_legs=self.min_stance_legs,
+                         early_contact_phase=self.early_contact_phase)
+
+
+@dataclass
+class ControllerStatus:
+    """Snapshot of the controller for ControllerStatus messages, logs and tests."""
+
+    tick: int
+    mode: str
+    mode_reason: str
+    in_swing: np.ndarray  # (4,) bool
+    swing_remaining: np.ndarray  # (4,) s
+    swing_phase: np.ndarray  # (4,) 0..1, 0 in stance
+    mpc_solve_ms: float  # build + solve of the last MPC
+    mpc_solves: int
+    mpc_failures: int  # solves that fell back to the static weight split
+    accepted: int
+    rejected: int
+    last_reject_reason: str
+    touchdowns: int
+    landing_error_median: float  # m, horizontal, over the recorded touchdowns (nan if none)
+    landing_error_p99: float  # m
+    stance_forces: np.ndarray = field(default_factory=lambda: np.zeros((NUM_LEGS, 3)))
+
+
+class Controller:
+    """One robot's controller. Holds only per-instance state (N robots = N instances)."""
+
+    def __init__(self, cfg: ControllerConfig | None = None) -> None:
+        self.cfg = cfg or ControllerConfig()
+        self.kin = Kinematics()
+        rb = self.kin.rigid_body
+        self.mpc = ConvexMpc(self.cfg.mpc_config(), rb.mass, rb.inertia_base)
+        self.legs = LegStateMachine(self.cfg.leg_config())
+        self.swing_gains = SwingGains(tuple(self.cfg.swing_kp), tuple(self.cfg.swing_kd))
+        ctrl_range = np.abs(self.kin.model.actuator_ctrlrange).min(axis=1)
+        self.torque_limit = np.minimum(ctrl_range, self.cfg.torque_limit)
+        self._stand_q = np.array(STAND_JOINT_POS, dtype=float)
+        self._height_fn: Callable[[float, float], float] | None = None
+        self.reset()
+
+    # ------------------------------------------------------------------ inputs
+
+    def reset(self) -> None:
+        """Back to STANDUP with all legs in stance (call after the sim resets)."""
+        self.mode = Mode.STANDUP
+        self.mode_reason = 'reset'
+        self._mode_time = 0.0
+        self._mode_entry_q: np.ndarray | None = None
+        self._tick = 0
+        self._mpc_countdown = 0
+        self._u = np.zeros(3)
+        self._pending: list[FootstepAction] = []
+        self.legs.reset()
+        self._forces = np.zeros((NUM_LEGS, 3))
+        self._p_des: np.ndarray | None = None
+        self._yaw_des = 0.0
+        self._heightmap: HeightMap | None = None
+        self.mpc_solve_ms = 0.0
+        self.mpc_solves = 0
+        self.mpc_failures = 0
+        self.input_rejects = 0
+
+    def set_command(self, u: np.ndarray) -> bool:
+        """Velocity command [vx, vy, wz] in the yaw-aligned base frame; False if rejected."""
+        u = np.asarray(u, dtype=float).reshape(-1)
+        if u.shape != (3,) or not np.all(np.isfinite(u)):
+            self.input_rejects += 1
+            return False
+        self._u = u.copy()
+        return True
+
+    def set_height_function(self, fn: Callable[[float, float], float] | None) -> None:
+        """Terrain height at world (x, y) for swing targets; overrides the height map."""
+        self._height_fn = fn
+
+    def update_heightmap(self, hm: HeightMap) -> bool:
+        """Latest per-leg terrain patches for swing target heights; False if rejected."""
+        if not (np.all(np.isfinite(hm.centers)) and math.isfinite(hm.yaw)
+                and math.isfinite(hm.resolution) and hm.resolution > 0):
+            self.input_rejects += 1
+            return False
+        self._heightmap = hm
+        return True
+
+    def submit_action(self, action: FootstepAction) -> tuple[bool, str]:
+        """Validate a footstep action; a valid one starts at the next step()."""
+        if action.leg == NO_ACTION and not isinstance(action.leg, bool):
+            return True, 'no action'
+        reason = self.legs.check(action, self.mode is Mode.WALK,
+                                 tuple(a.leg for a in self._pending))
+        self.legs.record(reason)
+        if reason is not None:
+            return False, reason
+        self._pending.append(action)
+        return True, 'accepted'
+
+    def notify_stale(self, age: float = math.inf) -> JointCommand:
+        """Tell the controller no fresh state arrived; returns the damping command."""
+        self._enter(Mode.DAMPING, f'state stale ({age:.3f} s)')
+        return self._damping()
+
+    # ------------------------------------------------------------------ outputs
+
+    def status(self) -> ControllerStatus:
+        errors = self.legs.landing_errors()
+        in_swing = self.legs.in_swing()
+        phase = np.array([0.0 if s is None else s.phase for s in self.legs.swings])
+        return ControllerStatus(
+            tick=self._tick, mode=self.mode.value, mode_reason=self.mode_reason,
+            in_swing=in_swing, swing_remaining=self.legs.remaining(), swing_phase=phase,
+            mpc_solve_ms=self.mpc_solve_ms, mpc_solves=self.mpc_solves,
+            mpc_failures=self.mpc_failures, accepted=self.legs.accepted,
+            rejected=self.legs.rejected, last_reject_reason=self.legs.last_reject_reason,
+            touchdowns=len(errors),
+            landing_error_median=float(np.median(errors)) if errors.size else math.nan,
+            landing_error_p99=float(np.percentile(errors, 99)) if errors.size else math.nan,
+            stance_forces=self._forces.copy())
+
+    # ------------------------------------------------------------------ the tick
+
+    def step(self, state: RobotState, state_age: float = 0.0) -> JointCommand:
+        """One control tick: the joint command to apply until the next tick."""
+        self._tick += 1
+        if not state.is_finite() or not math.isfinite(state_age):
+            self.input_rejects += 1
+            self._enter(Mode.DAMPING, 'state contains NaN or inf')
+            return self._damping()
+        if state_age > self.cfg.stale_timeout:
+            self._enter(Mode.DAMPING, f'state stale ({state_age:.3f} s)')
+            return self._damping()
+        if self.mode is Mode.DAMPING:
+            if self.mode_reason.startswith('tilt'):
+                return self._damping()
+            self._enter(Mode.STANDUP, 'state resumed')
+        kin = self.kin
+        kin.update(state.base_pos, state.base_quat, state.q, state.base_lin_vel,
+                   state.base_ang_vel, state.qd)
+        roll, pitch = kin.rpy[0], kin.rpy[1]
+        if max(abs(roll), abs(pitch)) > self.cfg.tilt_limit:
+            self._enter(Mode.DAMPING, f'tilt roll {roll:.2f} pitch {pitch:.2f} rad')
+            return self._damping()
+        self._mode_time += self.cfg.control_dt
+        if self.mode is Mode.STANDUP:
+            cmd = self._standup(state)
+        else:
+            if self.mode is Mode.STAND and self._mode_time >= self.cfg.walk_settle_time:
+                self._enter(Mode.WALK, 'stand settled')
+            cmd = self._balance(state)
+        tau = np.clip(cmd.tau, -self.torque_limit, self.torque_limit)
+        cmd.tau = tau
+        if cmd.validate() is not None:
+            self._enter(Mode.DAMPING, 'non-finite command')
+            return self._damping()
+        return cmd
+
+    def _enter(self, mode: Mode, reason: str) -> None:
+        if mode is self.mode and reason.split(' ')[0] == self.mode_reason.split(' ')[0]:
+            return
+        if self.mode is Mode.DAMPING and self.mode_reason.startswith('tilt') \
+                and mode is Mode.DAMPING:
+            return
+        self.mode = mode
+        self.mode_reason = reason
+        self._mode_time = 0.0
+        self._mode_entry_q = None
+        if mode in (Mode.DAMPING, Mode.STANDUP):
+            self._pending.clear()
+            self.legs.reset()
+            self._p_des = None
+        if mode is Mode.STAND:
+            self._mpc_countdown = 0
+
+    def _damping(self) -> JointCommand:
+        self._forces[:] = 0.0
+        return JointCommand.damping(self.cfg.damping_kd)
+
+    def _standup(self, state: RobotState) -> JointCommand:
+        cfg = self.cfg
+        if self._mode_entry_q is None:
+            self._mode_entry_q = state.q.copy()
+        s = min(self._mode_time / cfg.standup_duration, 1.0)
+        blend = s * s * (3.0 - 2.0 * s)
+        cmd = JointCommand()
+        cmd.q[:] = self._mode_entry_q + (self._stand_q - self._mode_entry_q) * blend
+        cmd.kp[:] = cfg.standup_kp
+        cmd.kd[:] = cfg.standup_kd
+        cmd.tau[:] = 0.0
+        if s >= 1.0:
+            self._enter(Mode.STAND, 'stand-up done')
+        return cmd
+
+    # ------------------------------------------------------------------ stance + swing
+
+    def _start_pending(self, state: RobotState) -> bool:
+        started = False
+        kin = self.kin
+        yaw = kin.rpy[2]
+        rz = yaw_rotation(yaw)
+        for action in self._pending:
+            if self.legs.check(action, True) is not None:
+                continue
+            nominal = kin.nominal_foot_world(action.leg, state.base_pos, yaw)
+            target = np.zeros(3)
+            target[:2] = nominal + rz[:2, :2] @ np.array([action.dx, action.dy])
+            target[2] = self.terrain_height(target[0], target[1]) + FOOT_RADIUS
+            self.legs.start(action.leg, action.duration, kin.foot_pos[action.leg], target)
+            started = True
+        self._pending.clear()
+        return started
+
+    def terrain_height(self, x: float, y: float) -> float:
+        """Terrain height at world (x, y): height function, else height map, else default."""
+        if self._height_fn is not None:
+            return float(self._height_fn(x, y))
+        hm = self._heightmap
+        if hm is not None:
+            c, s = math.cos(hm.yaw), math.sin(hm.yaw)
+            rows, cols = hm.heights.shape[1:]
+            for leg in range(hm.heights.shape[0]):
+                dx, dy = x - hm.centers[leg, 0], y - hm.centers[leg, 1]
+                r = round((c * dx + s * dy) / hm.resolution + (rows - 1) / 2)
+                k = round((-s * dx + c * dy) / hm.resolution + (cols - 1) / 2)
+                if 0 <= r < rows and 0 <= k < cols:
+                    h = float(hm.heights[leg, r, k])
+                    if math.isfinite(h):
+                        return h
+        return self.cfg.default_ground_height
+
+    def _ground_height(self, stance_feet: np.ndarray) -> float:
+        """Mean terrain height under the stance feet (from the feet if no terrain is known)."""
+        if self._height_fn is not None or self._heightmap is not None:
+            return float(np.mean([self.terrain_height(x, y) for x, y in stance_feet[:, :2]]))
+        return float(np.mean(stance_feet[:, 2])) - FOOT_RADIUS + self.cfg.contact_sink
+
+    def _balance(self, state: RobotState) -> JointCommand:
+        cfg, kin = self.cfg, self.kin
+        walking = self.mode is Mode.WALK
+        schedule_changed = walking and self._pending and self._start_pending(state)
+        contact = np.asarray(state.foot_contact, dtype=bool)
+        ended = self.legs.advance(cfg.control_dt, contact, kin.foot_pos, state.time)
+        schedule_changed = bool(schedule_changed or ended)
+        self._advance_targets(state, walking)
+        self._mpc_countdown -= 1
+        if self._mpc_countdown <= 0 or schedule_changed:
+            self._solve_mpc(state)
+            self._mpc_countdown = cfg.mpc_period_ticks
+        cmd = JointCommand()
+        tau = np.zeros(NUM_JOINTS)
+        for leg in range(NUM_LEGS):
+            sl = slice(JOINTS_PER_LEG * leg, JOINTS_PER_LEG * (leg + 1))
+            jac = kin.leg_jac[leg]
+            swing = self.legs.swings[leg]
+            if swing is None:
+                tau[sl] = -jac.T @ self._forces[leg]
+                cmd.kd[sl] = cfg.stance_joint_kd
+            else:
+                pos, vel, _ = swing_reference(swing.start_pos, swing.target, cfg.swing_height,
+                                              swing.phase, swing.duration)
+                force = swing_force(self.swing_gains, pos, vel, kin.foot_pos[leg],
+                                    kin.foot_vel[leg])
+                tau[sl] = jac.T @ force + kin.leg_gravity[leg]
+        cmd.tau = tau
+        return cmd
+
+    def _advance_targets(self, state: RobotState, walking: bool) -> None:
+        """Integrate the commanded xy/yaw targets, bounded to lead the body a little."""
+        cfg = self.cfg
+        yaw = self.kin.rpy[2]
+        if self._p_des is None:
+            self._p_des = state.base_pos[:2].copy()
+            self._yaw_des = yaw
+        u = self._u if walking else np.zeros(3)
+        rz = yaw_rotation(self._yaw_des)[:2, :2]
+        self._p_des = self._p_des + rz @ u[:2] * cfg.control_dt
+        self._yaw_des += u[2] * cfg.control_dt
+        lead = np.clip(self._p_des - state.base_pos[:2], -cfg.position_lead_limit,
+                       cfg.position_lead_limit)
+        self._p_des = state.base_pos[:2] + lead
+        dyaw = math.remainder(self._yaw_des - yaw, 2 * math.pi)
+        self._yaw_des = yaw + float(np.clip(dyaw, -cfg.yaw_lead_limit, cfg.yaw_lead_limit))
+
+    def _solve_mpc(self, state: RobotState) -> None:
+        cfg, kin = self.cfg, self.kin
+        h, dt = cfg.mpc_horizon, cfg.mpc_dt
+        rb = kin.rigid_body
+        rot = kin.rot
+        com = state.base_pos + rot @ rb.com_offset_base
+        in_swing = self.legs.in_swing()
+        remaining = self.legs.remaining()
+        step_start = np.arange(h) * dt
+        contact = ~in_swing[None, :] | (remaining[None, :] <= step_start[:, None] - 1e-9)
+        contact[0] = ~in_swing
+        feet = kin.foot_pos.copy()
+        for leg, swing in enumerate(self.legs.swings):
+            if swing is not None:
+                feet[leg] = swing.target
+        ground = self._ground_height(kin.foot_pos[~in_swing])
+        u = self._u if self.mode is Mode.WALK else np.zeros(3)
+        # Reference: yaw and xy integrate the command from the bounded targets.
+        t = (np.arange(h) + 1) * dt
+        yaw_ref = self._yaw_des + u[2] * t
+        c, s = np.cos(yaw_ref), np.sin(yaw_ref)
+        vel_ref = np.stack([c * u[0] - s * u[1], s * u[0] + c * u[1]], axis=1)
+        com_xy_off = (rot @ rb.com_offset_base)[:2]
+        pos_ref = self._p_des + com_xy_off + np.cumsum(vel_ref * dt, axis=0)
+        x_ref = np.zeros((h, NX))
+        x_ref[:, 2] = kin.rpy[2] + np.array([math.remainder(y - kin.rpy[2], 2 * math.pi)
+                                             for y in yaw_ref])
+        x_ref[:, 3:5] = pos_ref
+        x_ref[:, 5] = ground + cfg.body_height + rb.com_offset_base[2]
+        x_ref[:, 8] = u[2]
+        x_ref[:, 9:11] = vel_ref
+        lin_vel = rot @ state.base_lin_vel
+        com_traj = com + np.outer(step_start, lin_vel)
+        problem = MpcProblem(rpy=kin.rpy.copy(), com_pos=com, ang_vel=rot @ state.base_ang_vel,
+                             lin_vel=lin_vel, foot_pos=np.repeat(feet[None], h, axis=0),
+                             contact=contact, x_ref=x_ref, rot=rot, com_traj=com_traj)
+        result = self.mpc.solve(problem)
+        self.mpc_solves += 1
+        self.mpc_failures += 0 if result.solved else 1
+        self.mpc_solve_ms = result.build_ms + result.solve_ms
+        self._forces = result.forces[0].copy()

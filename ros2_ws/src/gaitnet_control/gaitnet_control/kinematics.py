@@ -1,0 +1,141 @@
+"""Go1 kinematics from the MJCF: the controller's single source of geometry.
+
+A private MjModel/MjData (the robot alone, no terrain) is posed from a RobotState each tick;
+MuJoCo then gives foot positions, foot velocities, 3x3 leg Jacobians and the gravity torques
+of each leg. The single-rigid-body mass, inertia and centre of mass used by the MPC are
+computed once from the same model at the standing pose.
+
+Frames: world (z up) unless a name says otherwise; `R` rotates base-frame vectors into world.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from gaitnet_common.constants import (
+    BASE_BODY,
+    FOOT_NAMES,
+    JOINT_NAMES,
+    JOINTS_PER_LEG,
+    NOMINAL_FOOT_XY,
+    NUM_LEGS,
+    STAND_JOINT_POS,
+    go1_xml_path,
+)
+import mujoco
+import numpy as np
+
+
+def quat_to_mat(quat: np.ndarray) -> np.ndarray:
+    """Rotation matrix (base -> world) of a unit quaternion (w, x, y, z)."""
+    w, x, y, z = quat / np.linalg.norm(quat)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def mat_to_rpy(rot: np.ndarray) -> np.ndarray:
+    """ZYX Euler angles (roll, pitch, yaw) of a rotation matrix, rad."""
+    pitch = -np.arcsin(np.clip(rot[2, 0], -1.0, 1.0))
+    roll = np.arctan2(rot[2, 1], rot[2, 2])
+    yaw = np.arctan2(rot[1, 0], rot[0, 0])
+    return np.array([roll, pitch, yaw])
+
+
+def yaw_rotation(yaw: float) -> np.ndarray:
+    """3x3 rotation about world z by `yaw`."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+@dataclass
+class RigidBodyModel:
+    """Single-rigid-body parameters of the whole robot at the standing pose."""
+
+    mass: float  # kg, total (trunk + legs)
+    inertia_base: np.ndarray  # (3, 3) kg m^2 about the centre of mass, base frame
+    com_offset_base: np.ndarray  # (3,) m, centre of mass relative to the trunk origin, base frame
+    stand_foot_base: np.ndarray  # (4, 3) m, foot site positions at STAND_JOINT_POS, base frame
+
+
+class Kinematics:
+    """Forward kinematics, Jacobians and leg gravity torques of the Go1 MJCF."""
+
+    def __init__(self) -> None:
+        self.model = mujoco.MjModel.from_xml_path(str(go1_xml_path()))
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self._site_ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, n) for n in FOOT_NAMES]
+        joint_ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in JOINT_NAMES]
+        self._qpos_adr = np.array([m.jnt_qposadr[j] for j in joint_ids])
+        self._dof_adr = np.array([m.jnt_dofadr[j] for j in joint_ids])
+        self._leg_dofs = self._dof_adr.reshape(NUM_LEGS, JOINTS_PER_LEG)
+        self._trunk_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, BASE_BODY)
+        self._jacp = np.zeros((3, m.nv))
+        self._qvel = np.zeros(m.nv)
+        self._bias = np.zeros(m.nv)
+        # Outputs of the last update().
+        self.rot = np.eye(3)  # base -> world
+        self.rpy = np.zeros(3)
+        self.foot_pos = np.zeros((NUM_LEGS, 3))  # world, foot sphere centre (site)
+        self.foot_vel = np.zeros((NUM_LEGS, 3))  # world
+        self.leg_jac = np.zeros((NUM_LEGS, 3, 3))  # world d(foot)/d(leg joints)
+        self.leg_gravity = np.zeros((NUM_LEGS, 3))  # joint torques that hold each leg up
+        self.rigid_body = self._rigid_body_at_stand()
+
+    @property
+    def joint_damping(self) -> np.ndarray:
+        """Passive viscous damping of the 12 joints in the MJCF, N*m*s/rad."""
+        return self.model.dof_damping[self._dof_adr].copy()
+
+    def _rigid_body_at_stand(self) -> RigidBodyModel:
+        m, d = self.model, self.data
+        d.qpos[:] = 0.0
+        d.qpos[3] = 1.0
+        d.qpos[self._qpos_adr] = STAND_JOINT_POS
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        com = d.subtree_com[self._trunk_id].copy()
+        mass = float(m.body_subtreemass[self._trunk_id])
+        inertia = np.zeros((3, 3))
+        for b in range(1, m.nbody):
+            rot = d.ximat[b].reshape(3, 3)
+            r = d.xipos[b] - com
+            inertia += rot @ np.diag(m.body_inertia[b]) @ rot.T
+            inertia += m.body_mass[b] * (r @ r * np.eye(3) - np.outer(r, r))
+        base = d.xpos[self._trunk_id].copy()
+        feet = np.array([d.site_xpos[s] - base for s in self._site_ids])
+        return RigidBodyModel(mass, inertia, com - base, feet)
+
+    def update(self, base_pos: np.ndarray, base_quat: np.ndarray, q: np.ndarray,
+               base_lin_vel: np.ndarray, base_ang_vel: np.ndarray, qd: np.ndarray) -> None:
+        """Pose the model (velocities in the base frame, as in RobotState) and refresh outputs."""
+        m, d = self.model, self.data
+        self.rot = quat_to_mat(base_quat)
+        self.rpy = mat_to_rpy(self.rot)
+        d.qpos[0:3] = base_pos
+        d.qpos[3:7] = base_quat
+        d.qpos[self._qpos_adr] = q
+        # Free joint velocity: linear in world, angular in the body frame.
+        self._qvel[0:3] = self.rot @ base_lin_vel
+        self._qvel[3:6] = base_ang_vel
+        self._qvel[self._dof_adr] = qd
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        for leg, site in enumerate(self._site_ids):
+            mujoco.mj_jacSite(m, d, self._jacp, None, site)
+            self.foot_pos[leg] = d.site_xpos[site]
+            self.foot_vel[leg] = self._jacp @ self._qvel
+            self.leg_jac[leg] = self._jacp[:, self._leg_dofs[leg]]
+        # Gravity only: zero velocity, no acceleration.
+        d.qvel[:] = 0.0
+        mujoco.mj_rne(m, d, 0, self._bias)
+        self.leg_gravity[:] = self._bias[self._leg_dofs]
+
+    def nominal_foot_world(self, leg: int, base_pos: np.ndarray, yaw: float) -> np.ndarray:
+        """World xy of a leg's nominal foot position (constants.NOMINAL_FOOT_XY)."""
+        c, s = np.cos(yaw), np.sin(yaw)
+        nx, ny = NOMINAL_FOOT_XY[leg]
+        return np.array([base_pos[0] + c * nx - s * ny, base_pos[1] + s * nx + c * ny])

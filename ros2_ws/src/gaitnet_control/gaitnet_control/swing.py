@@ -1,0 +1,59 @@
+"""Swing-foot trajectory and its Cartesian PD tracking (as MIT's FootSwingTrajectory).
+
+Horizontal motion follows a cubic Bezier from the lift-off point to the target (zero
+velocity at both ends); height rises on a cubic Bezier to the apex at phase 0.5 and falls
+on another to the target height. Everything is in world coordinates: the target is pinned
+in the world when the swing starts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class SwingGains:
+    """Cartesian PD of a swing foot, world frame."""
+
+    kp: tuple[float, float, float] = (700.0, 700.0, 400.0)  # N/m along x, y, z
+    kd: tuple[float, float, float] = (12.0, 12.0, 12.0)  # N*s/m along x, y, z
+
+
+def _bezier(s: np.ndarray | float) -> tuple[float, float, float]:
+    """Cubic Bezier blend with zero end slopes: value, d/ds, d2/ds2 at s in [0, 1]."""
+    s = float(np.clip(s, 0.0, 1.0))
+    return s * s * (3.0 - 2.0 * s), 6.0 * s * (1.0 - s), 6.0 - 12.0 * s
+
+
+def swing_reference(p0: np.ndarray, pf: np.ndarray, apex_height: float, phase: float,
+                    duration: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Desired foot position, velocity and acceleration at `phase` in [0, 1] of the swing.
+
+    The apex is `apex_height` above the higher of the two end points.
+    """
+    phase = float(np.clip(phase, 0.0, 1.0))
+    b, db, ddb = _bezier(phase)
+    delta = pf - p0
+    pos = p0 + delta * b
+    vel = delta * (db / duration)
+    acc = delta * (ddb / duration ** 2)
+    apex = max(p0[2], pf[2]) + apex_height
+    if phase < 0.5:
+        z_from, z_to, s = p0[2], apex, phase * 2.0
+    else:
+        z_from, z_to, s = apex, pf[2], phase * 2.0 - 1.0
+    bz, dbz, ddbz = _bezier(s)
+    pos[2] = z_from + (z_to - z_from) * bz
+    vel[2] = (z_to - z_from) * dbz * 2.0 / duration
+    acc[2] = (z_to - z_from) * ddbz * 4.0 / duration ** 2
+    return pos, vel, acc
+
+
+def swing_force(gains: SwingGains, pos_des: np.ndarray, vel_des: np.ndarray,
+                pos: np.ndarray, vel: np.ndarray) -> np.ndarray:
+    """Cartesian PD force on the foot (world frame, N)."""
+    kp = np.asarray(gains.kp)
+    kd = np.asarray(gains.kd)
+    return kp * (pos_des - pos) + kd * (vel_des - vel)
