@@ -1,0 +1,1 @@
+"""MuJoCo Go1 simulator on void-grid terrain: a ROS-free core and the sim node."""

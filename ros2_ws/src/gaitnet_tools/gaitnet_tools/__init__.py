@@ -1,0 +1,1 @@
+"""Bring-up, demo and a ros2 command-line subset (run, topic, interface, node, bag) for machines without ros2cli."""

@@ -1,0 +1,502 @@
+"""A subset of ros2cli for machines where it is not installable (ROS 2 from PyPI wheels).
+
+Same syntax and output style as ros2cli for: `ros2 run`, `ros2 topic list|echo|hz|info|pub`,
+`ros2 interface show`, `ros2 node list` and `ros2 bag record|play|info`. When a real ros2cli
+is on PATH, the `ros2` entry point hands over to it (see `main`). Built on rclpy,
+ament_index_python and the installed interface definitions (share/<pkg>/msg/*.msg).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import math
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+SUPPORTED = ('run', 'topic', 'interface', 'node', 'bag')
+DISCOVERY_S = 1.0  # how long graph queries wait for discovery
+
+
+class CliError(Exception):
+    """A user error: printed without a traceback, exit code `code`."""
+
+    def __init__(self, message: str, code: int = 1) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+# ---------------------------------------------------------------------------- interfaces
+def split_type(type_name: str) -> tuple[str, str, str]:
+    """'pkg/msg/Type' or 'pkg/Type' -> (pkg, 'msg', Type)."""
+    parts = type_name.strip('/').split('/')
+    if len(parts) == 2:
+        parts = [parts[0], 'msg', parts[1]]
+    if len(parts) != 3 or not all(parts) or parts[1] not in ('msg', 'srv', 'action'):
+        raise CliError(f"The passed interface type '{type_name}' is invalid", 2)
+    return parts[0], parts[1], parts[2]
+
+
+def get_interface(type_name: str) -> Any:
+    """Import the Python class of an interface type name, or raise CliError."""
+    pkg, kind, name = split_type(type_name)
+    try:
+        module = importlib.import_module(f'{pkg}.{kind}')
+        return getattr(module, name)
+    except (ImportError, AttributeError):
+        raise CliError(f"The passed message type '{type_name}' is invalid", 2) from None
+
+
+def interface_file(type_name: str) -> Path:
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+    pkg, kind, name = split_type(type_name)
+    try:
+        share = Path(get_package_share_directory(pkg))
+    except PackageNotFoundError:
+        raise CliError(f"Unknown package '{pkg}'", 1) from None
+    path = share / kind / f'{name}.{kind}'
+    if not path.is_file():
+        raise CliError(f"Could not find the interface '{share / kind / name}.idl'", 1)
+    return path
+
+
+BUILTIN = {'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
+           'int32', 'uint32', 'int64', 'uint64', 'string', 'wstring'}
+
+
+def _field_type(line: str) -> str | None:
+    """The non-builtin type of a field line ('geometry_msgs/Pose pose' -> type), else None."""
+    code = line.split('#', 1)[0].strip()
+    tokens = code.split()
+    if len(tokens) < 2 or '=' in code:
+        return None
+    base = tokens[0].split('[')[0].split('<')[0]
+    return None if base in BUILTIN else base
+
+
+def show_interface(type_name: str, pkg_context: str | None = None, indent: str = '') -> list[str]:
+    """The definition text, nested types expanded with a tab indent (as `ros2 interface show`)."""
+    lines = []
+    text = interface_file(type_name).read_text()
+    for raw in text.splitlines():
+        lines.append(indent + raw)
+        nested = _field_type(raw)
+        if nested is None:
+            continue
+        if '/' not in nested:
+            nested = f'{pkg_context or split_type(type_name)[0]}/msg/{nested}'
+        nested_pkg = split_type(nested)[0]
+        for sub in show_interface(nested, nested_pkg, indent + '\t'):
+            if sub.strip() and not sub.strip().startswith('#'):
+                lines.append(sub)
+    return lines
+
+
+# -------------------------------------------------------------------------- yaml <-> msgs
+def msg_to_obj(msg: Any) -> Any:
+    if hasattr(msg, 'get_fields_and_field_types'):
+        return {name: msg_to_obj(getattr(msg, name)) for name in msg.get_fields_and_field_types()}
+    if isinstance(msg, (list, tuple)) or type(msg).__name__ == 'ndarray':
+        return [msg_to_obj(v) for v in msg]
+    if isinstance(msg, (bytes, bytearray)):
+        return list(msg)
+    if hasattr(msg, 'tolist'):  # numpy scalars and array.array
+        return msg.tolist()
+    return msg
+
+
+def msg_to_yaml(msg: Any) -> str:
+    return yaml.safe_dump(msg_to_obj(msg), default_flow_style=False, sort_keys=False,
+                          width=1 << 30).rstrip('\n')
+
+
+def set_fields(msg: Any, values: Any, path: str = '') -> None:
+    """Fill a message from a YAML mapping, with the errors ros2cli gives for bad keys/types."""
+    if values is None:
+        return
+    if not isinstance(values, dict):
+        raise CliError(f"Failed to populate field '{path or '<root>'}': expected a mapping, "
+                       f'got {values!r}', 1)
+    fields = msg.get_fields_and_field_types()
+    for key, value in values.items():
+        if key not in fields:
+            raise CliError(f"Failed to populate field: '{type(msg).__name__}' object has no "
+                           f"attribute '{key}'", 1)
+        current = getattr(msg, key)
+        where = f'{path}.{key}' if path else key
+        if hasattr(current, 'get_fields_and_field_types'):
+            set_fields(current, value, where)
+            continue
+        try:
+            setattr(msg, key, value)
+        except (TypeError, ValueError, AssertionError) as exc:
+            raise CliError(f"Failed to populate field '{where}': {exc}", 1) from None
+
+
+# ------------------------------------------------------------------------------- graph
+class _Graph:
+    """A short-lived node for graph queries and subscriptions."""
+
+    def __init__(self, name: str, use_sim_time: bool = False) -> None:
+        import rclpy
+        from rclpy.parameter import Parameter
+
+        rclpy.init()
+        overrides = [Parameter('use_sim_time', Parameter.Type.BOOL, use_sim_time)]
+        self.node = rclpy.create_node(f'_ros2cli_{name}_{os.getpid()}',
+                                      parameter_overrides=overrides,
+                                      start_parameter_services=False)
+        self.rclpy = rclpy
+
+    def spin(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.rclpy.spin_once(self.node, timeout_sec=min(0.05, max(0.0, end - time.monotonic())))
+
+    def topics(self) -> dict[str, list[str]]:
+        return dict(self.node.get_topic_names_and_types())
+
+    def wait_for_topic_type(self, topic: str, timeout: float) -> str | None:
+        end = time.monotonic() + timeout
+        while True:
+            types = self.topics().get(topic)
+            if types:
+                return types[0]
+            if time.monotonic() > end:
+                return None
+            self.spin(0.1)
+
+    def close(self) -> None:
+        self.node.destroy_node()
+        self.rclpy.try_shutdown()
+
+
+def _abs(topic: str) -> str:
+    return topic if topic.startswith('/') else '/' + topic
+
+
+def _qos_for(graph: _Graph, topic: str) -> Any:
+    """Match the publishers' reliability/durability, like ros2cli's qos adaptation."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    infos = graph.node.get_publishers_info_by_topic(topic)
+    qos = QoSProfile(depth=10)
+    if infos and all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos):
+        qos.reliability = ReliabilityPolicy.RELIABLE
+    else:
+        qos.reliability = ReliabilityPolicy.BEST_EFFORT
+    if infos and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos):
+        qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
+    return qos
+
+
+def cmd_topic_list(args: argparse.Namespace) -> int:
+    g = _Graph('topic_list')
+    try:
+        g.spin(DISCOVERY_S)
+        for name, types in sorted(g.topics().items()):
+            print(f'{name} [{", ".join(types)}]' if args.show_types else name)
+    finally:
+        g.close()
+    return 0
+
+
+def _topic_type(g: _Graph, topic: str, wait: float) -> str:
+    type_name = g.wait_for_topic_type(topic, wait)
+    if type_name is None:
+        raise CliError(f'WARNING: topic [{topic}] does not appear to be published yet\n'
+                       f"Could not determine the type for the passed topic '{topic}'", 1)
+    return type_name
+
+
+def cmd_topic_echo(args: argparse.Namespace) -> int:
+    topic = _abs(args.topic)
+    g = _Graph('echo', args.use_sim_time)
+    try:
+        type_name = args.message_type or _topic_type(g, topic, 5.0)
+        cls = get_interface(type_name)
+        fields = args.field.split('.') if args.field else []
+        received = []
+
+        def on_msg(msg: Any) -> None:
+            value = msg
+            for f in fields:
+                if not hasattr(value, f):
+                    raise CliError(f"Invalid field '{args.field}': "
+                                   f"'{type(value).__name__}' object has no attribute '{f}'", 1)
+                value = getattr(value, f)
+            text = msg_to_yaml(value) if hasattr(value, 'get_fields_and_field_types') \
+                else yaml.safe_dump(msg_to_obj(value), default_flow_style=None).rstrip('\n')
+            print(text.removesuffix('\n...'))
+            print('---', flush=True)
+            received.append(1)
+
+        g.node.create_subscription(cls, topic, on_msg, _qos_for(g, topic))
+        while not (args.once and received):
+            g.rclpy.spin_once(g.node, timeout_sec=0.1)
+    finally:
+        g.close()
+    return 0
+
+
+def cmd_topic_hz(args: argparse.Namespace) -> int:
+    topic = _abs(args.topic)
+    g = _Graph('hz', args.use_sim_time)
+    try:
+        type_name = _topic_type(g, topic, 5.0)
+        cls = get_interface(type_name)
+        stamps: list[float] = []
+        clock = g.node.get_clock()
+
+        def on_msg(_msg: Any) -> None:
+            now = time.monotonic() if args.wall_time else clock.now().nanoseconds * 1e-9
+            stamps.append(now)
+            del stamps[:-(args.window + 1)]
+
+        g.node.create_subscription(cls, topic, on_msg, _qos_for(g, topic), raw=True)
+        printed = 0
+        next_print = time.monotonic() + 1.0
+        while args.count is None or printed < args.count:
+            g.rclpy.spin_once(g.node, timeout_sec=0.01)
+            if time.monotonic() < next_print:
+                continue
+            next_print += 1.0
+            if len(stamps) < 2:
+                print('no new messages', flush=True)
+                continue
+            deltas = [b - a for a, b in zip(stamps, stamps[1:]) if b > a]
+            if not deltas:
+                print('no new messages', flush=True)
+                continue
+            mean = sum(deltas) / len(deltas)
+            std = math.sqrt(sum((d - mean) ** 2 for d in deltas) / len(deltas))
+            print(f'average rate: {1.0 / mean:.3f}\n\tmin: {min(deltas):.3f}s max: '
+                  f'{max(deltas):.3f}s std dev: {std:.5f}s window: {len(deltas)}', flush=True)
+            printed += 1
+    finally:
+        g.close()
+    return 0
+
+
+def cmd_topic_info(args: argparse.Namespace) -> int:
+    topic = _abs(args.topic)
+    g = _Graph('info')
+    try:
+        if g.wait_for_topic_type(topic, 3 * DISCOVERY_S) is None:
+            raise CliError(f"Unknown topic '{topic}'", 1)
+        g.spin(0.2)  # let the endpoints of the other participants arrive too
+        types = g.topics()[topic]
+        pubs = g.node.get_publishers_info_by_topic(topic)
+        subs = g.node.get_subscriptions_info_by_topic(topic)
+        print(f'Type: {", ".join(types)}')
+        for label, infos in (('Publisher', pubs), ('Subscription', subs)):
+            print(f'{label} count: {len(infos)}')
+            if not args.verbose:
+                continue
+            print()
+            for i in infos:
+                q = i.qos_profile
+                print(f'Node name: {i.node_name}\nNode namespace: {i.node_namespace}\n'
+                      f'Topic type: {i.topic_type}\nEndpoint type: {i.endpoint_type.name}\n'
+                      f'GID: {".".join(f"{b:02x}" for b in i.endpoint_gid)}\n'
+                      f'QoS profile:\n  Reliability: {q.reliability.name}\n'
+                      f'  History (Depth): {q.history.name} ({q.depth})\n'
+                      f'  Durability: {q.durability.name}\n')
+    finally:
+        g.close()
+    return 0
+
+
+def cmd_topic_pub(args: argparse.Namespace) -> int:
+    from rclpy.qos import QoSProfile
+
+    topic = _abs(args.topic)
+    cls = get_interface(args.message_type)
+    try:
+        values = yaml.safe_load(args.values) if args.values else {}
+    except yaml.YAMLError as exc:
+        raise CliError(f'The passed value needs to be a dictionary in YAML format: {exc}', 1) \
+            from None
+    msg = cls()
+    set_fields(msg, values)
+    g = _Graph('pub')
+    try:
+        pub = g.node.create_publisher(cls, topic, QoSProfile(depth=10))
+        print('publisher: beginning loop', flush=True)
+        end = time.monotonic() + args.wait_matching
+        while pub.get_subscription_count() == 0 and time.monotonic() < end:
+            g.spin(0.05)
+        count = 0
+        period = 1.0 / args.rate if args.rate > 0 else 1.0
+        times = 1 if args.once else args.times
+        while times is None or count < times:
+            count += 1
+            pub.publish(msg)
+            print(f'publishing #{count}: {msg}\n', flush=True)
+            if times is not None and count >= times:
+                break
+            g.spin(period)
+        g.spin(0.5)  # let reliable delivery complete before the node goes away
+    finally:
+        g.close()
+    return 0
+
+
+def cmd_node_list(args: argparse.Namespace) -> int:
+    g = _Graph('node_list')
+    try:
+        g.spin(DISCOVERY_S)
+        own = g.node.get_name()
+        names = sorted(
+            (ns.rstrip('/') + '/' + n) for n, ns in g.node.get_node_names_and_namespaces()
+            if n != own and not n.startswith('_ros2cli_'))
+        for name in names:
+            print(name)
+    finally:
+        g.close()
+    return 0
+
+
+def cmd_interface_show(args: argparse.Namespace) -> int:
+    for line in show_interface(args.type):
+        print(line)
+    return 0
+
+
+# --------------------------------------------------------------------------------- run
+def cmd_run(args: argparse.Namespace, extra: list[str]) -> int:
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+    try:
+        prefix = Path(get_package_prefix(args.package_name))
+    except PackageNotFoundError:
+        raise CliError(f"Package '{args.package_name}' not found", 1) from None
+    exe = prefix / 'lib' / args.package_name / args.executable_name
+    if not (exe.is_file() and os.access(exe, os.X_OK)):
+        raise CliError('No executable found', 1)
+    argv = [str(exe), *args.argv, *extra]
+    if args.prefix:
+        argv = [*args.prefix.split(), *argv]
+    os.execvp(argv[0], argv)
+    return 1  # not reached
+
+
+# ------------------------------------------------------------------------------ parser
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog='ros2', description='ros2 subset (GaitNet, no ros2cli here)')
+    verbs = p.add_subparsers(dest='verb', metavar='Call `ros2 <command> -h` for more detailed usage.')
+
+    run = verbs.add_parser('run', help='Run a package specific executable')
+    run.add_argument('--prefix', help='Prefix command, e.g. "gdb -ex run --args"')
+    run.add_argument('package_name')
+    run.add_argument('executable_name')
+    run.add_argument('argv', nargs=argparse.REMAINDER)
+
+    topic = verbs.add_parser('topic', help='Various topic related sub-commands')
+    tv = topic.add_subparsers(dest='topic_verb')
+    tl = tv.add_parser('list', help='Output a list of available topics')
+    tl.add_argument('-t', '--show-types', action='store_true')
+    te = tv.add_parser('echo', help='Output messages from a topic')
+    te.add_argument('topic')
+    te.add_argument('message_type', nargs='?')
+    te.add_argument('--once', action='store_true')
+    te.add_argument('--field')
+    te.add_argument('--use-sim-time', action='store_true')
+    th = tv.add_parser('hz', help='Print the average publishing rate to screen')
+    th.add_argument('topic')
+    th.add_argument('-w', '--window', type=int, default=10000)
+    th.add_argument('--wall-time', action='store_true', help='measure with the wall clock')
+    th.add_argument('--use-sim-time', action='store_true')
+    th.add_argument('--count', type=int, default=None,
+                    help='(subset extension) exit after this many reports')
+    ti = tv.add_parser('info', help='Print information about a topic')
+    ti.add_argument('topic')
+    ti.add_argument('-v', '--verbose', action='store_true')
+    tp = tv.add_parser('pub', help='Publish a message to a topic')
+    tp.add_argument('topic')
+    tp.add_argument('message_type')
+    tp.add_argument('values', nargs='?', default='{}')
+    tp.add_argument('-r', '--rate', type=float, default=1.0)
+    tp.add_argument('-1', '--once', action='store_true')
+    tp.add_argument('-t', '--times', type=int, default=None)
+    tp.add_argument('-w', '--wait-matching', type=float, default=2.0,
+                    help='seconds to wait for a matching subscription')
+
+    interface = verbs.add_parser('interface', help='Show information about ROS interfaces')
+    iv = interface.add_subparsers(dest='interface_verb')
+    ish = iv.add_parser('show', help='Output the interface definition')
+    ish.add_argument('type')
+
+    node = verbs.add_parser('node', help='Various node related sub-commands')
+    nv = node.add_subparsers(dest='node_verb')
+    nv.add_parser('list', help='Output a list of available nodes')
+
+    verbs.add_parser('bag', help='Various rosbag related sub-commands', add_help=False)
+    return p
+
+
+def _other_ros2() -> str | None:
+    """A real ros2cli later on PATH (not this script), if one exists."""
+    me = Path(sys.argv[0]).resolve() if sys.argv and sys.argv[0] else None
+    for directory in os.environ.get('PATH', '').split(os.pathsep):
+        candidate = shutil.which('ros2', path=directory)
+        if candidate and Path(candidate).resolve() != me:
+            head = Path(candidate).read_bytes()[:400]
+            if b'gaitnet_tools' not in head:
+                return candidate
+    return None
+
+
+def dispatch(argv: list[str]) -> int:
+    if argv and argv[0] == 'bag':
+        from gaitnet_tools import bag
+
+        return bag.main(argv[1:])
+    if argv and not argv[0].startswith('-') and argv[0] not in SUPPORTED:
+        print(f"ros2: '{argv[0]}' is not supported by this ros2 subset "
+              f'(no ros2cli on this machine); supported: {", ".join(SUPPORTED)}',
+              file=sys.stderr)
+        return 2
+    parser = build_parser()
+    if argv and argv[0] == 'run':
+        args, extra = parser.parse_known_args(argv)
+        return cmd_run(args, extra)
+    args = parser.parse_args(argv)
+    table = {
+        ('topic', 'list'): cmd_topic_list, ('topic', 'echo'): cmd_topic_echo,
+        ('topic', 'hz'): cmd_topic_hz, ('topic', 'info'): cmd_topic_info,
+        ('topic', 'pub'): cmd_topic_pub, ('node', 'list'): cmd_node_list,
+        ('interface', 'show'): cmd_interface_show,
+    }
+    sub = getattr(args, f'{args.verb}_verb', None) if args.verb else None
+    handler = table.get((args.verb, sub))
+    if handler is None:
+        parser.print_help(sys.stderr)
+        return 2
+    return handler(args)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if os.environ.get('GAITNET_ROS2_SUBSET') != '1':
+        real = _other_ros2()
+        if real:
+            os.execv(real, [real, *argv])
+    try:
+        return dispatch(argv)
+    except CliError as exc:
+        print(exc, file=sys.stderr)
+        return exc.code
+    except KeyboardInterrupt:
+        return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,17 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>gaitnet_tools</name>
+  <version>0.1.0</version>
+  <description>Bring-up, demo and a ros2 command-line subset (run, topic, interface, node, bag) for machines without ros2cli.</description>
+  <maintainer email="dev@gaitnet.dev">GaitNet developers</maintainer>
+  <license>BSD-3-Clause</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>gaitnet_msgs</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,71 @@
+#!/usr/bin/env bash
+# Idempotent project set-up: .venv from requirements.lock, ROS wheel fix-ups, the `ros2`
+# subset command, Debian runtime libraries for headless rendering, and `colcon build`.
+# A second run with nothing changed only checks stamps and returns in seconds.
+set -euo pipefail
+root="$(cd "$(dirname "$0")/.." && pwd)"
+cd "$root"
+venv="$root/.venv"
+py="${PYTHON:-python3.11}"
+command -v "$py" >/dev/null 2>&1 || py=python3
+"$py" -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else 1)' || {
+  echo "setup: Python 3.11 is required (the ROS 2 Jazzy wheels are cp311); found $("$py" --version)" >&2
+  exit 2
+}
+t0=$(date +%s)
+
+# 1. Debian runtime libraries: headless OpenGL for MuJoCo's offscreen renderer, cmake/g++ for
+#    the message package. Installed only when missing (needs root, as on these machines).
+need_apt=()
+for lib in libEGL.so.1 libOSMesa.so.8 libGL.so.1; do
+  ldconfig -p | grep -q "$lib" || need_apt+=("$lib")
+done
+command -v cmake >/dev/null || need_apt+=(cmake)
+command -v g++ >/dev/null || need_apt+=(g++)
+if [ ${#need_apt[@]} -gt 0 ]; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    echo "setup: installing Debian packages for: ${need_apt[*]}"
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+      libegl1 libosmesa6 libgl1 cmake g++ >/dev/null
+  else
+    echo "setup: warning: missing ${need_apt[*]}; install libegl1 libosmesa6 libgl1 cmake g++ (rendering and the msg build need them)" >&2
+  fi
+fi
+
+# 2. The venv, from the lock (every dependency pinned; --no-deps because the lock is complete).
+[ -x "$venv/bin/python" ] || "$py" -m venv "$venv"
+lock_sha=$(sha256sum requirements.lock | cut -d' ' -f1)
+if [ "$(cat "$venv/.lock-sha" 2>/dev/null)" != "$lock_sha" ]; then
+  echo "setup: installing requirements.lock into .venv (first run: about a minute)"
+  "$venv/bin/python" -m pip install -q --disable-pip-version-check --no-deps -r requirements.lock
+  "$venv/bin/python" tools/fixup_ros_wheels.py "$venv"
+  echo "$lock_sha" > "$venv/.lock-sha"
+fi
+
+# 3. `ros2`: the project's subset, which hands over to a real ros2cli when one is on PATH.
+cat > "$venv/bin/ros2" <<'SH'
+#!/bin/sh
+# ros2 subset from gaitnet_tools (hands over to a real ros2cli later on PATH, if any)
+exec python -m gaitnet_tools.ros2cli "$@"
+SH
+chmod +x "$venv/bin/ros2"
+
+# 4. colcon build (symlink install: Python edits need no rebuild), skipped when nothing changed.
+src_sha=$(cd ros2_ws/src && find . -type f \( -name '*.msg' -o -name '*.srv' -o -name 'CMakeLists.txt' \
+  -o -name 'package.xml' -o -name 'setup.py' -o -name 'setup.cfg' -o -path '*/config/*' \
+  -o -path '*/launch/*' -o -path '*/resource/*' -o -path '*/models/*' \) -print0 | sort -z \
+  | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)
+if [ "$(cat ros2_ws/.build-sha 2>/dev/null)" != "$src_sha" ] || [ ! -f ros2_ws/install/setup.bash ]; then
+  echo "setup: colcon build"
+  (
+    # shellcheck disable=SC1091
+    . "$venv/bin/activate"
+    export AMENT_PREFIX_PATH="$venv" CMAKE_PREFIX_PATH="$venv"
+    cd ros2_ws
+    colcon build --symlink-install --event-handlers console_cohesion- summary+ 2>&1 \
+      | grep -v "doesn't contain any 'local_setup" || true
+    test -f install/setup.bash
+  )
+  echo "$src_sha" > ros2_ws/.build-sha
+fi
+echo "setup: ready in $(( $(date +%s) - t0 )) s  (next: source env.sh)"
