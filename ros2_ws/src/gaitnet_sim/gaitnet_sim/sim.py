@@ -1,0 +1,307 @@
+"""The Go1 simulator core: one robot on one terrain, stepped one physics tick at a time.
+
+`Go1Sim` is the single simulator interface of the project: the sim node wraps it for ROS and
+the training code runs it in-process (`SimBatch` holds N of them). It applies joint commands,
+reads out the robot state, scans the terrain and evaluates terminations; rewards and
+commands live with the task code, not here.
+
+Stepping uses mj_step2 then mj_step1, so after `reset()` or `step()` every derived quantity
+(kinematics, contacts) matches the current qpos/qvel: `state()` needs no extra mj_forward.
+Code that writes `data.qpos`/`data.qvel` directly must call `forward()` afterwards.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+import copy
+from dataclasses import dataclass, field, replace
+
+from gaitnet_common.constants import NUM_JOINTS, STAND_JOINT_POS
+from gaitnet_common.types import HeightMap, JointCommand, RobotState
+import mujoco
+import numpy as np
+
+from gaitnet_sim import terminations
+from gaitnet_sim.heightmap import HeightmapConfig, HeightScanner
+from gaitnet_sim.robot import TERRAIN_GEOM_GROUP, ModelIndex, build_model, standing_base_height
+from gaitnet_sim.terminations import Termination, TerminationConfig
+from gaitnet_sim.terrain import Terrain, TerrainConfig
+
+
+@dataclass
+class SimConfig:
+    """Simulator settings; the defaults are the project's (the thesis used Isaac Lab)."""
+
+    physics_dt: float = 0.001
+    """Physics step, s (1 kHz, the joint PD rate of this project)."""
+    episode_duration: float = 20.0
+    """time_out after this many seconds, s (thesis: 20 s episodes and trials)."""
+    default_kd: float = 1.0
+    """Joint damping applied before the first valid command, N*m*s/rad (kp = 0, no
+    feed-forward: the robot sinks slowly to the ground instead of jumping)."""
+    init_joint_pos: tuple[float, ...] = STAND_JOINT_POS
+    """Joint positions at reset, rad (the MJCF 'home' keyframe stand)."""
+    spawn_clearance: float = 0.002
+    """Gap between the lowest foot and the platform at reset, m."""
+    init_yaw_range: float = 0.0
+    """Reset yaw drawn uniformly in +-this, rad, from the terrain seed (0: face +x)."""
+    terrain: TerrainConfig = field(default_factory=TerrainConfig)
+    """The terrain of the first episode."""
+    heightmap: HeightmapConfig = field(default_factory=HeightmapConfig)
+    """Layout of the per-leg height scans."""
+    termination: TerminationConfig = field(default_factory=TerminationConfig)
+    """Termination thresholds."""
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad field."""
+        if not 0.0 < self.physics_dt <= 0.01:
+            raise ValueError(f'physics_dt = {self.physics_dt} s must be in (0, 0.01]')
+        if not self.episode_duration > 0.0:
+            raise ValueError(f'episode_duration = {self.episode_duration} must be > 0')
+        ticks = self.episode_duration / self.physics_dt
+        if abs(ticks - round(ticks)) > 1e-6:
+            raise ValueError('episode_duration must be a whole number of physics_dt steps')
+        if self.default_kd < 0.0:
+            raise ValueError(f'default_kd = {self.default_kd} must be >= 0')
+        if len(self.init_joint_pos) != NUM_JOINTS:
+            raise ValueError(f'init_joint_pos needs {NUM_JOINTS} values')
+        if self.spawn_clearance < 0.0 or self.init_yaw_range < 0.0:
+            raise ValueError('spawn_clearance and init_yaw_range must be >= 0')
+        self.terrain.validate()
+        self.heightmap.validate()
+        self.termination.validate()
+
+    @property
+    def episode_ticks(self) -> int:
+        return int(round(self.episode_duration / self.physics_dt))
+
+
+def _slice_if_contiguous(idx: np.ndarray) -> slice | np.ndarray:
+    """A slice for consecutive indices (cheaper to read and write), else the index array."""
+    if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
+        return slice(int(idx[0]), int(idx[0] + idx.size))
+    return idx
+
+
+def yaw_of(quat: np.ndarray) -> float:
+    """Heading (rad) of a w, x, y, z quaternion."""
+    w, x, y, z = quat
+    return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+
+
+class Go1Sim:
+    """One Go1 in one MuJoCo world. Public: model, data, terrain, tick, time."""
+
+    def __init__(self, cfg: SimConfig | None = None) -> None:
+        cfg = copy.deepcopy(cfg) if cfg is not None else SimConfig()
+        cfg.validate()
+        self.cfg = cfg
+        self.terrain_cfg: TerrainConfig | None = None
+        self.rejected_commands = 0
+        self.last_rejection: str | None = None
+        self._build(cfg.terrain)
+        self.reset()
+
+    # Model --------------------------------------------------------------------------------
+
+    def _build(self, terrain_cfg: TerrainConfig) -> None:
+        self.terrain = Terrain(terrain_cfg)
+        self.model = build_model(self.terrain, self.cfg.physics_dt)
+        self.data = mujoco.MjData(self.model)
+        self.index = ModelIndex.of(self.model)
+        self.scanner = HeightScanner(self.cfg.heightmap, self.model, TERRAIN_GEOM_GROUP,
+                                     self.terrain.void_depth)
+        init_q = np.array(self.cfg.init_joint_pos, dtype=np.float64)
+        self._spawn_z = (standing_base_height(self.model, self.index, init_q)
+                         + self.cfg.spawn_clearance)
+        ix = self.index
+        self._qj = _slice_if_contiguous(ix.qpos_joints)
+        self._vj = _slice_if_contiguous(ix.qvel_joints)
+        self._act = _slice_if_contiguous(ix.actuators)
+        self._b = ix.qpos_base
+        self._vb = ix.qvel_base
+        self.terrain_cfg = terrain_cfg
+        self.builds = getattr(self, 'builds', 0) + 1
+
+    @property
+    def time(self) -> float:
+        """Sim time since reset, s."""
+        return float(self.data.time)
+
+    # Episode ------------------------------------------------------------------------------
+
+    def reset(self, seed: int | None = None, terrain: TerrainConfig | None = None,
+              level: int | None = None) -> RobotState:
+        """Start an episode: robot standing on the spawn platform, damping command.
+
+        terrain replaces the terrain config; seed sets its hole layout; level its curriculum
+        level. The model is rebuilt only when the resulting terrain config changes.
+        """
+        terrain_cfg = terrain if terrain is not None else self.terrain_cfg
+        if seed is not None:
+            terrain_cfg = replace(terrain_cfg, seed=int(seed))
+        if level is not None:
+            terrain_cfg = replace(terrain_cfg, level=int(level))
+        if terrain_cfg != self.terrain_cfg:
+            terrain_cfg.validate()
+            self._build(terrain_cfg)
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        spawn = self.terrain.spawn_pose()
+        yaw = spawn.yaw
+        if self.cfg.init_yaw_range > 0.0:
+            rng = np.random.default_rng([terrain_cfg.seed, 1])
+            yaw += rng.uniform(-self.cfg.init_yaw_range, self.cfg.init_yaw_range)
+        d.qpos[:] = self.index.home_qpos
+        b = self._b
+        d.qpos[b:b + 3] = (spawn.x, spawn.y, self._spawn_z)
+        d.qpos[b + 3:b + 7] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
+        d.qpos[self._qj] = self.cfg.init_joint_pos
+        self.tick = 0
+        self._set_command(self._pack(JointCommand.damping(self.cfg.default_kd)))
+        self._tau = np.zeros(NUM_JOINTS)  # applied torque of the last step, N*m
+        self._buf = np.zeros(NUM_JOINTS)
+        self.has_command = False
+        self.forward()
+        return self.state()
+
+    def forward(self) -> None:
+        """Recompute kinematics and contacts after a direct write to data.qpos/qvel."""
+        mujoco.mj_step1(self.model, self.data)
+
+    # Commands -----------------------------------------------------------------------------
+
+    @staticmethod
+    def _pack(cmd: JointCommand) -> np.ndarray:
+        return np.array((cmd.q, cmd.qd, cmd.kp, cmd.kd, cmd.tau), dtype=np.float64)
+
+    def _accept(self, cmd: JointCommand) -> bool:
+        """Take `cmd` as the active command; False (and the reason kept) if it is unusable."""
+        try:
+            packed = self._pack(cmd)
+        except (TypeError, ValueError):
+            packed = None
+        if packed is None or packed.shape != (5, NUM_JOINTS):
+            reason = cmd.validate() or 'malformed command'
+        elif not np.isfinite(packed.sum()):  # a sum is finite only if every term is
+            reason = 'command contains NaN or inf'
+        elif packed[2:4].min() < 0.0:
+            reason = 'negative gain'
+        else:
+            self._set_command(packed)
+            self.has_command = True
+            return True
+        self.rejected_commands += 1
+        self.last_rejection = reason
+        return False
+
+    def _set_command(self, packed: np.ndarray) -> None:
+        """Precompute the constant part of the PD law: tau = offset - kp q - kd qd."""
+        q_ref, qd_ref, kp, kd, tau_ff = packed
+        self._kp = kp
+        self._kd = kd
+        self._offset = kp * q_ref + kd * qd_ref + tau_ff
+
+    def step(self, cmd: JointCommand | None = None) -> None:
+        """Advance one physics tick under `cmd`.
+
+        tau = kp (q* - q) + kd (qd* - qd) + tau_ff, clamped to the actuator ctrlrange.
+        None or an invalid command (wrong length, NaN/inf, negative gain) keeps the last
+        valid command; before the first valid command the robot gets joint damping only.
+        """
+        if cmd is not None:
+            self._accept(cmd)
+        d, tau, buf = self.data, self._tau, self._buf
+        np.multiply(self._kp, d.qpos[self._qj], out=buf)
+        np.subtract(self._offset, buf, out=tau)
+        np.multiply(self._kd, d.qvel[self._vj], out=buf)
+        tau -= buf
+        np.maximum(tau, self.index.ctrl_low, out=tau)
+        np.minimum(tau, self.index.ctrl_high, out=tau)
+        d.ctrl[self._act] = tau
+        mujoco.mj_step2(self.model, d)
+        mujoco.mj_step1(self.model, d)
+        self.tick += 1
+
+    # Readout ------------------------------------------------------------------------------
+
+    def foot_contacts(self) -> np.ndarray:
+        """(4,) bool: a MuJoCo contact (within the 1 mm geom margin) foot vs terrain."""
+        return self.data.sensordata[self.index.contact_adr] > 0.0
+
+    def state(self) -> RobotState:
+        """Ground-truth state at the current tick (world pose, base-frame velocities)."""
+        d, ix, b, vb = self.data, self.index, self._b, self._vb
+        qpos = d.qpos.copy()
+        qvel = d.qvel.copy()
+        sensors = d.sensordata
+        return RobotState(
+            tick=self.tick,
+            time=float(d.time),
+            base_pos=qpos[b:b + 3],
+            base_quat=qpos[b + 3:b + 7],
+            base_lin_vel=sensors[ix.lin_vel_adr].copy(),
+            base_ang_vel=qvel[vb + 3:vb + 6],  # free joint: angular velocity in base frame
+            gravity_base=-d.xmat[ix.base_body][6:9],  # world -z in the base frame
+            q=qpos[self._qj],
+            qd=qvel[self._vj],
+            tau=self._tau.copy(),
+            foot_pos_base=sensors[ix.foot_pos_adr].reshape(4, 3).copy(),
+            foot_contact=sensors[ix.contact_adr] > 0.0,
+        )
+
+    def heightmap(self) -> HeightMap:
+        """Per-leg height patches around the nominal feet, at the current base pose."""
+        b = self._b
+        base_pos = self.data.qpos[b:b + 3]
+        return self.scanner.scan(self.data, base_pos, yaw_of(self.data.qpos[b + 3:b + 7]),
+                                 self.tick)
+
+    def termination(self) -> Termination:
+        """Termination terms at the current tick (failures first, then time-outs)."""
+        d, b = self.data, self._b
+        base_pos = d.qpos[b:b + 3]
+        gravity_base = -d.xmat[self.index.base_body][6:9]
+        cfg = self.cfg.termination
+        out = self.terrain.out_of_bounds(float(base_pos[0]), float(base_pos[1]),
+                                         cfg.out_of_bounds_buffer)
+        return terminations.check(cfg, self.tick >= self.cfg.episode_ticks, base_pos,
+                                  gravity_base, d.site_xpos[self.index.foot_sites, 2], out)
+
+
+class SimBatch:
+    """N independent Go1Sim (own terrain seeds) stepped together, for training without ROS."""
+
+    def __init__(self, n: int, cfg: SimConfig | None = None,
+                 seeds: Sequence[int] | None = None) -> None:
+        cfg = cfg if cfg is not None else SimConfig()
+        seeds = list(seeds) if seeds is not None else [cfg.terrain.seed + i for i in range(n)]
+        if len(seeds) != n:
+            raise ValueError(f'{n} sims need {n} seeds, got {len(seeds)}')
+        self.sims = [Go1Sim(replace(cfg, terrain=replace(cfg.terrain, seed=int(s))))
+                     for s in seeds]
+
+    def __len__(self) -> int:
+        return len(self.sims)
+
+    def reset(self, seeds: Sequence[int | None] | None = None,
+              levels: Sequence[int | None] | None = None,
+              which: Sequence[int] | None = None) -> list[RobotState]:
+        """Reset the sims listed in `which` (all by default); returns their states."""
+        which = list(range(len(self.sims))) if which is None else list(which)
+        seeds = seeds if seeds is not None else [None] * len(which)
+        levels = levels if levels is not None else [None] * len(which)
+        return [self.sims[i].reset(seed=s, level=lv) for i, s, lv in zip(which, seeds, levels)]
+
+    def step(self, cmds: Sequence[JointCommand | None]) -> None:
+        for sim, cmd in zip(self.sims, cmds, strict=True):
+            sim.step(cmd)
+
+    def states(self) -> list[RobotState]:
+        return [sim.state() for sim in self.sims]
+
+    def heightmaps(self) -> list[HeightMap]:
+        return [sim.heightmap() for sim in self.sims]
+
+    def terminations(self) -> list[Termination]:
+        return [sim.termination() for sim in self.sims]
