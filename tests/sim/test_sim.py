@@ -1,0 +1,196 @@
+"""Go1Sim invariants: determinism, no NaN, the PD law, command rejection, readout, resets."""
+
+from __future__ import annotations
+
+from gaitnet_common.constants import NUM_JOINTS, STAND_JOINT_POS
+from gaitnet_common.types import JointCommand
+from gaitnet_sim.sim import Go1Sim, SimBatch, SimConfig
+from gaitnet_sim.terrain import TerrainConfig
+import numpy as np
+import pytest
+
+TAU_MAX = 45.43
+
+
+def strip_cfg(density: float = 0.4, seed: int = 0) -> SimConfig:
+    return SimConfig(terrain=TerrainConfig(kind='strip', void_density=density, seed=seed))
+
+
+def stand_command(kp: float = 60.0, kd: float = 2.0) -> JointCommand:
+    return JointCommand(q=np.array(STAND_JOINT_POS), kp=np.full(NUM_JOINTS, kp),
+                        kd=np.full(NUM_JOINTS, kd))
+
+
+def random_torque_run(sim: Go1Sim, seed: int, ticks: int) -> np.ndarray:
+    """qpos after every tick under random feed-forward torques (a new command every 10 ms)."""
+    rng = np.random.default_rng(seed)
+    out = np.empty((ticks, sim.model.nq))
+    cmd = None
+    for t in range(ticks):
+        if t % 10 == 0:
+            cmd = JointCommand(tau=rng.uniform(-TAU_MAX, TAU_MAX, NUM_JOINTS),
+                               kd=np.full(NUM_JOINTS, 0.5))
+        sim.step(cmd)
+        out[t] = sim.data.qpos
+    return out
+
+
+def test_same_seed_and_inputs_give_identical_trajectories() -> None:
+    a, b = Go1Sim(strip_cfg(seed=4)), Go1Sim(strip_cfg(seed=4))
+    qa, qb = random_torque_run(a, 1, 2000), random_torque_run(b, 1, 2000)
+    assert np.array_equal(qa, qb)
+    # A reset with the same seed reproduces the episode in the same instance too.
+    a.reset(seed=4)
+    assert np.array_equal(random_torque_run(a, 1, 2000), qa)
+    # Other inputs give another trajectory (the test can fail).
+    a.reset(seed=4)
+    assert not np.array_equal(random_torque_run(a, 2, 2000), qa)
+
+
+@pytest.mark.parametrize('terrain', [
+    TerrainConfig(kind='flat'),
+    TerrainConfig(kind='strip', void_density=0.4, seed=2),
+    TerrainConfig(kind='curriculum', level=9, seed=3),
+])
+def test_no_nan_over_10_s_of_random_torques(terrain: TerrainConfig) -> None:
+    sim = Go1Sim(SimConfig(terrain=terrain))
+    qpos = random_torque_run(sim, 0, 10_000)
+    assert np.isfinite(qpos).all()
+    assert sim.state().is_finite()
+    assert np.isfinite(sim.heightmap().heights).all()
+    assert sim.time == pytest.approx(10.0)
+
+
+def test_safe_default_is_joint_damping() -> None:
+    sim = Go1Sim(strip_cfg())
+    sim.data.qvel[6:] = np.linspace(-2, 2, NUM_JOINTS)
+    sim.forward()
+    qd = sim.state().qd
+    sim.step()
+    assert not sim.has_command
+    np.testing.assert_allclose(sim.state().tau, -sim.cfg.default_kd * qd)
+
+
+def test_pd_law_and_clamp() -> None:
+    sim = Go1Sim(strip_cfg())
+    rng = np.random.default_rng(0)
+    cmd = JointCommand(q=rng.normal(0, 1, 12), qd=rng.normal(0, 1, 12),
+                       kp=rng.uniform(0, 50, 12), kd=rng.uniform(0, 3, 12),
+                       tau=rng.normal(0, 5, 12))
+    cmd.tau[0] = 1e4  # far beyond the actuator limit
+    before = sim.state()
+    sim.step(cmd)
+    expected = (cmd.kp * (cmd.q - before.q) + cmd.kd * (cmd.qd - before.qd) + cmd.tau)
+    expected = np.clip(expected, -TAU_MAX, TAU_MAX)
+    np.testing.assert_allclose(sim.state().tau, expected, rtol=1e-12, atol=1e-9)
+    assert sim.state().tau[0] == TAU_MAX
+    np.testing.assert_array_equal(sim.data.ctrl, sim.state().tau)
+
+
+@pytest.mark.parametrize('bad', [
+    JointCommand(q=np.zeros(11)),
+    JointCommand(tau=np.full(NUM_JOINTS, np.nan)),
+    JointCommand(kp=np.full(NUM_JOINTS, np.inf)),
+    JointCommand(kd=-np.ones(NUM_JOINTS)),
+])
+def test_invalid_command_keeps_the_previous_one(bad: JointCommand) -> None:
+    good = stand_command()
+    a, b = Go1Sim(strip_cfg()), Go1Sim(strip_cfg())
+    for sim in (a, b):
+        for _ in range(50):
+            sim.step(good)
+    a.step(bad)
+    b.step(good)
+    assert a.rejected_commands == 1 and a.last_rejection
+    assert b.rejected_commands == 0
+    np.testing.assert_array_equal(a.state().tau, b.state().tau)
+    np.testing.assert_array_equal(a.data.qpos, b.data.qpos)
+
+
+def test_state_readout_matches_mujoco() -> None:
+    sim = Go1Sim(strip_cfg())
+    for _ in range(300):
+        sim.step(stand_command())
+    sim.data.qvel[:6] = (0.3, -0.2, 0.1, 0.5, -0.4, 0.2)
+    sim.forward()
+    s = sim.state()
+    m, d = sim.model, sim.data
+    rot = d.xmat[m.body('trunk').id].reshape(3, 3)
+    feet = np.array([d.site_xpos[m.site(leg).id] for leg in ('FL', 'FR', 'RL', 'RR')])
+    np.testing.assert_allclose(s.foot_pos_base, (feet - d.qpos[:3]) @ rot, atol=1e-12)
+    np.testing.assert_allclose(s.base_lin_vel, rot.T @ d.qvel[:3], atol=1e-12)
+    np.testing.assert_allclose(s.base_ang_vel, d.qvel[3:6])
+    np.testing.assert_allclose(s.gravity_base, rot.T @ np.array([0, 0, -1.0]), atol=1e-12)
+    assert s.foot_contact.all()  # standing on the platform
+    assert s.tick == 300 and s.time == pytest.approx(0.3)
+    # Lift the robot: no contacts.
+    sim.data.qpos[2] += 0.2
+    sim.forward()
+    assert not sim.state().foot_contact.any()
+
+
+def test_state_arrays_are_copies() -> None:
+    sim = Go1Sim(strip_cfg())
+    s = sim.state()
+    s.q[:] = 99.0
+    s.base_pos[:] = 99.0
+    assert not np.any(sim.data.qpos == 99.0)
+
+
+def test_reset_rebuilds_only_when_the_terrain_changes() -> None:
+    sim = Go1Sim(strip_cfg(seed=1))
+    assert sim.builds == 1
+    for _ in range(100):
+        sim.step(stand_command())
+    state = sim.reset()
+    assert sim.builds == 1 and sim.tick == 0 and not sim.has_command
+    assert state.base_pos[:2].tolist() == [0.5, 0.0]
+    solid = sim.terrain.solid.copy()
+    sim.reset(seed=2)
+    assert sim.builds == 2 and not np.array_equal(solid, sim.terrain.solid)
+    sim.reset(terrain=TerrainConfig(kind='curriculum'), level=4)
+    assert sim.builds == 3 and sim.terrain.cfg.level == 4
+    assert sim.terrain_cfg.kind == 'curriculum'
+    sim.step(stand_command())
+    assert sim.state().is_finite()
+
+
+def test_spawn_feet_just_above_the_platform() -> None:
+    sim = Go1Sim(strip_cfg())
+    feet_z = sim.data.site_xpos[sim.index.foot_sites, 2]
+    np.testing.assert_allclose(feet_z.min() - 0.023, sim.cfg.spawn_clearance, atol=1e-9)
+
+
+def test_robot_stands_under_a_stand_command() -> None:
+    sim = Go1Sim(strip_cfg())
+    for _ in range(1000):
+        sim.step(stand_command())
+    s = sim.state()
+    assert 0.2 < s.base_pos[2] < 0.3
+    assert s.foot_contact.all()
+    assert not sim.termination().done
+
+
+def test_batch_runs_independent_sims() -> None:
+    batch = SimBatch(3, strip_cfg(), seeds=[0, 1, 2])
+    assert len(batch) == 3
+    assert not np.array_equal(batch.sims[0].terrain.solid, batch.sims[1].terrain.solid)
+    for _ in range(20):
+        batch.step([stand_command(), None, JointCommand(tau=np.full(NUM_JOINTS, 5.0))])
+    states = batch.states()
+    assert [s.tick for s in states] == [20, 20, 20]
+    assert not np.array_equal(states[0].q, states[2].q)
+    assert len(batch.heightmaps()) == 3 and len(batch.terminations()) == 3
+    batch.reset(seeds=[5], which=[1])
+    assert batch.sims[1].tick == 0 and batch.sims[0].tick == 20
+    with pytest.raises(ValueError, match='seeds'):
+        SimBatch(2, strip_cfg(), seeds=[1])
+
+
+def test_bad_sim_config_is_a_clear_value_error() -> None:
+    with pytest.raises(ValueError, match='physics_dt'):
+        Go1Sim(SimConfig(physics_dt=0.0))
+    with pytest.raises(ValueError, match='whole number'):
+        Go1Sim(SimConfig(episode_duration=20.0005))
+    with pytest.raises(ValueError, match='void_density'):
+        Go1Sim(strip_cfg(density=0.45))
