@@ -125,6 +125,13 @@ def contact_normal_sum(sim: object) -> float:
     return total
 
 
+def void_query(sim: object) -> Callable[[np.ndarray, np.ndarray], np.ndarray] | None:
+    """is_void of the sim's current terrain (looked up at call time), None on FlatSim."""
+    if getattr(sim, 'terrain', None) is None:
+        return None
+    return lambda x, y: sim.terrain.is_void(x, y)
+
+
 @dataclass
 class RunLog:
     """What one closed-loop run measured."""
@@ -146,10 +153,14 @@ def run_closed_loop(sim: object, ctrl: Controller, seconds: float,
                     u: np.ndarray = np.zeros(3), planner: Planner | None = None,
                     planner_period: int = 40, log_every: int = 10,
                     on_tick: Callable[[int, RobotState], RobotState | None] | None = None,
-                    ) -> RunLog:
-    """Step sim + controller for `seconds`; planner (if any) is called every planner_period."""
+                    seed: int = 0) -> RunLog:
+    """Step sim + controller for `seconds`; planner (if any) is called every planner_period.
+
+    The sim is reset with `seed` first (Go1Sim rebuilds its terrain for a new seed: query
+    `sim.terrain` only after this, e.g. through `void_query(sim)`).
+    """
     log = RunLog()
-    state = sim.reset(0)
+    state = sim.reset(seed)
     ctrl.reset()
     ctrl.set_command(u)
     if hasattr(sim, 'terrain') and sim.terrain is not None and hasattr(sim.terrain,

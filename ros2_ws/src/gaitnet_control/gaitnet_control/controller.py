@@ -79,8 +79,9 @@ class ControllerConfig:
     position_lead_limit: float = 0.05  # m, how far the integrated xy target may lead the body
     yaw_lead_limit: float = 0.2  # rad, how far the integrated yaw target may lead the body
     swing_height: float = 0.06  # m, swing apex above the higher of lift-off and target
-    swing_kp: tuple[float, float, float] = (700.0, 700.0, 400.0)  # N/m, Cartesian, world
-    swing_kd: tuple[float, float, float] = (12.0, 12.0, 12.0)  # N*s/m, Cartesian, world
+    swing_kp: tuple[float, float, float] = (1000.0, 1000.0, 1000.0)  # N/m, Cartesian, world
+    swing_kd: tuple[float, float, float] = (20.0, 20.0, 20.0)  # N*s/m, Cartesian, world
+    swing_damping_compensation: float = 1.0  # share of the MJCF joint damping fed forward
     stance_joint_kd: float = 0.0  # N*m*s/rad, extra joint damping on stance legs
     standup_duration: float = 0.5  # s, joint interpolation to the stand pose
     standup_kp: float = 100.0  # N*m/rad, joint PD during STANDUP
@@ -157,6 +158,8 @@ class Controller:
         ctrl_range = np.abs(self.kin.model.actuator_ctrlrange).min(axis=1)
         self.torque_limit = np.minimum(ctrl_range, self.cfg.torque_limit)
         self._stand_q = np.array(STAND_JOINT_POS, dtype=float)
+        # The MJCF's passive joint damping, cancelled along the swing (feed-forward).
+        self._joint_damping = self.kin.joint_damping * self.cfg.swing_damping_compensation
         self._height_fn: Callable[[float, float], float] | None = None
         self.reset()
 
@@ -380,7 +383,13 @@ class Controller:
                                               swing.phase, swing.duration)
                 force = swing_force(self.swing_gains, pos, vel, kin.foot_pos[leg],
                                     kin.foot_vel[leg])
-                tau[sl] = jac.T @ force + kin.leg_gravity[leg]
+                # Joint velocity that realises the desired foot velocity, given the part of
+                # the foot's velocity that comes from the moving base.
+                from_base = kin.foot_vel[leg] - jac @ state.qd[sl]
+                qd_des = np.linalg.solve(jac.T @ jac + 1e-4 * np.eye(3),
+                                         jac.T @ (vel - from_base))
+                tau[sl] = (jac.T @ force + kin.leg_gravity[leg]
+                           + self._joint_damping[sl] * qd_des)
         cmd.tau = tau
         return cmd
 
