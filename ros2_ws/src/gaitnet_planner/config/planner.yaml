@@ -1,0 +1,26 @@
+# Default parameters of the planner node (ROS 2 params file). The fields and their defaults
+# mirror gaitnet_planner.policies.PlannerConfig; units are SI.
+planner:
+  ros__parameters:
+    # gaitnet | gaitnet_cost_ablated | gaitnet_duration_ablated | single_leg
+    policy: gaitnet
+    # Checkpoint paths; '' = the package's models/costmap.pt and models/<policy>.pt.
+    costmap_model: ''
+    gaitnet_model: ''
+    # GaitNet: sample the action (true) or take argmax + mean duration (false).
+    sample: false
+    # GaitNet: exploration noise on the upsampled cost maps (single_leg never uses noise).
+    noise: true
+    noise_std: 0.05
+    # Candidates per leg; 0 = the GaitNet checkpoint's top_k (8 for single_leg).
+    top_k: 0
+    # m, extra clearance from voids and patch borders beyond the foot radius (0.023 m).
+    extra_margin: 0.0
+    # Seed of the cost-map noise and of the action sampling.
+    seed: 0
+    # s, the single_leg baseline's fixed swing duration.
+    swing_duration: 0.2
+    # Decisions per second (the thesis' 25 Hz observation rate).
+    decision_rate_hz: 25.0
+    # s, RobotState/HeightMap older than this -> no decision (thesis code: 0.5 s).
+    stale_timeout_s: 0.5

@@ -1,0 +1,212 @@
+"""Planner policies: one footstep decision per call from state, terrain, command and swings.
+
+Policy protocol: reset(seed), decide(state, heightmap, u, in_swing) -> Decision.
+- SingleLegPolicy (thesis 4.3 baseline, ContactNet-like): cost maps without noise, the
+  lowest-cost valid candidate over all legs, one leg at a time (no action while any leg is
+  in swing), fixed 0.2 s swing.
+- GaitNetPolicy: cost maps -> candidates (seeded noise) -> GaitNet actor, argmax + mean
+  duration by default or sampled; cost/duration ablations come from the checkpoint config.
+make_policy(PlannerConfig) builds either one from checkpoints (the planner node's entry).
+
+The batch helpers (costmap_batch, make_obs, footstep_from_choice) are the same steps for
+N robots, for the in-process training and evaluation loops.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any, Protocol
+
+from gaitnet_common.constants import NO_ACTION
+from gaitnet_common.types import FootstepAction, HeightMap, RobotState
+import numpy as np
+import torch
+
+from gaitnet_planner.candidates import CandidateConfig, Candidates, make_candidates
+from gaitnet_planner.checkpoints import default_model_path, load_costmap, load_gaitnet
+from gaitnet_planner.networks import CostMapModel, GaitNetActorCritic, GaitNetObs
+from gaitnet_planner.observations import build_xc, build_xg
+
+POLICY_KINDS = ('gaitnet', 'gaitnet_cost_ablated', 'gaitnet_duration_ablated', 'single_leg')
+
+
+@dataclass
+class PlannerConfig:
+    """Planner node parameters (config/planner.yaml mirrors these defaults)."""
+
+    policy: str = 'gaitnet'  # one of POLICY_KINDS
+    costmap_model: str = ''  # checkpoint path; '' = models/costmap.pt
+    gaitnet_model: str = ''  # checkpoint path; '' = models/<policy>.pt
+    sample: bool = False  # GaitNet: sample the action instead of argmax + mean duration
+    noise: bool = True  # GaitNet: exploration noise on the cost maps (always off for single_leg)
+    noise_std: float = 0.05  # std of the cost-map noise (costs span [0, 1])
+    top_k: int = 0  # candidates per leg; 0 = the GaitNet checkpoint's (8 for single_leg)
+    extra_margin: float = 0.0  # m, extra clearance from voids beyond the foot radius
+    seed: int = 0  # seed of the noise and the sampling
+    swing_duration: float = 0.2  # s, single_leg's fixed swing duration
+    decision_rate_hz: float = 25.0  # planner decisions per second
+    stale_timeout_s: float = 0.5  # s, older state/heightmap inputs -> no decision
+
+    def __post_init__(self) -> None:
+        if self.policy not in POLICY_KINDS:
+            raise ValueError(f'policy {self.policy!r} not one of {POLICY_KINDS}')
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass
+class Decision:
+    """One planner decision and what it was made from (for FootstepCandidates/markers)."""
+
+    action: FootstepAction
+    candidates: Candidates  # (K,) rows, no-action rows included
+    cost_maps: np.ndarray  # (4, 5, 5) float32 raw network output
+    logits: np.ndarray  # (K,) float32 actor logits before masking (0 for single_leg)
+    durations: np.ndarray  # (K,) float32 s per candidate (0 on no-action rows)
+    chosen: int  # row of the chosen candidate (a no-action row when no step)
+    xc: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))  # (18,) input
+
+
+class Policy(Protocol):
+    """What the planner node and the evaluation loops call."""
+
+    name: str
+
+    def reset(self, seed: int | None = None) -> None:
+        """Start a new episode; seed None reuses the configured seed."""
+
+    def decide(self, state: RobotState, heightmap: HeightMap, u: np.ndarray,
+               in_swing: np.ndarray) -> Decision:
+        """One decision; u = [vx, vy, wz], in_swing (4,) bool from the controller."""
+
+
+def costmap_batch(model: CostMapModel, xc: np.ndarray) -> np.ndarray:
+    """(N, 18) x_c -> (N, 4, 5, 5) float32 cost maps, no gradient."""
+    with torch.inference_mode():
+        return model(torch.from_numpy(np.ascontiguousarray(xc, dtype=np.float32))).numpy()
+
+
+def make_obs(xg: np.ndarray, candidates: Candidates) -> GaitNetObs:
+    """GaitNet inputs from x_g (N, 25) and batched candidates (N, K) (or (25,) and (K,))."""
+    xg = np.asarray(xg, dtype=np.float32)
+    feats = candidates.features()
+    noaction = candidates.noaction
+    if xg.ndim == 1:
+        xg, feats, noaction = xg[None], feats[None], noaction[None]
+    return GaitNetObs(torch.from_numpy(xg), torch.from_numpy(feats),
+                      torch.from_numpy(np.ascontiguousarray(noaction)))
+
+
+def footstep_from_choice(candidates: Candidates, index: int, duration: float,
+                         probability: float = 1.0,
+                         duration_range: tuple[float, float] = (0.1, 0.3)) -> FootstepAction:
+    """The FootstepAction of candidate row `index` of one robot's (K,) candidates."""
+    if candidates.noaction[index]:
+        return FootstepAction(leg=NO_ACTION, probability=probability)
+    lo, hi = duration_range
+    return FootstepAction(leg=int(candidates.legs[index]), dx=float(candidates.dx[index]),
+                          dy=float(candidates.dy[index]),
+                          duration=float(np.clip(duration, lo, hi)), probability=probability)
+
+
+def _first_noaction(candidates: Candidates) -> int:
+    return int(np.flatnonzero(candidates.noaction)[0])
+
+
+class SingleLegPolicy:
+    """Thesis baseline: lowest-cost candidate, one leg at a time, fixed swing duration."""
+
+    name = 'single_leg'
+
+    def __init__(self, costmap: CostMapModel, cfg: CandidateConfig = CandidateConfig(),
+                 swing_duration: float = 0.2) -> None:
+        self.costmap = costmap.eval()
+        self.cfg = CandidateConfig(**{**cfg.to_dict(), 'noise': False})
+        self.swing_duration = swing_duration
+
+    def reset(self, seed: int | None = None) -> None:
+        """Deterministic policy: nothing to reset."""
+
+    def decide(self, state: RobotState, heightmap: HeightMap, u: np.ndarray,
+               in_swing: np.ndarray) -> Decision:
+        xc = build_xc(state, u)
+        if not np.all(np.isfinite(xc)):
+            raise ValueError('non-finite robot state or command')
+        maps = costmap_batch(self.costmap, xc[None])[0]
+        cands = make_candidates(maps, heightmap, in_swing, None, self.cfg)
+        k = cands.legs.shape[0]
+        durations = np.where(cands.noaction, 0.0, self.swing_duration).astype(np.float32)
+        chosen = _first_noaction(cands)
+        steps = np.flatnonzero(~cands.noaction)
+        if not np.any(np.asarray(in_swing, dtype=bool)) and steps.size:
+            chosen = int(steps[np.argmin(cands.cost[steps])])
+        action = footstep_from_choice(cands, chosen, self.swing_duration)
+        return Decision(action, cands, maps, np.zeros(k, np.float32), durations, chosen, xc)
+
+
+class GaitNetPolicy:
+    """Cost maps -> candidates -> GaitNet actor on one thread; seeded noise and sampling."""
+
+    def __init__(self, costmap: CostMapModel, gaitnet: GaitNetActorCritic,
+                 cfg: CandidateConfig | None = None, sample: bool = False, seed: int = 0,
+                 name: str = 'gaitnet') -> None:
+        self.costmap = costmap.eval()
+        self.gaitnet = gaitnet.eval()
+        self.cfg = cfg or CandidateConfig(top_k=gaitnet.cfg.top_k,
+                                          num_noaction=gaitnet.cfg.num_noaction)
+        self.sample = sample
+        self.seed = seed
+        self.name = name
+        self.duration_range = (gaitnet.cfg.duration_min, gaitnet.cfg.duration_max)
+        self.reset(seed)
+
+    def reset(self, seed: int | None = None) -> None:
+        seed = self.seed if seed is None else seed
+        self.rng = np.random.default_rng(seed)
+        self.generator = torch.Generator().manual_seed(seed)
+
+    def decide(self, state: RobotState, heightmap: HeightMap, u: np.ndarray,
+               in_swing: np.ndarray) -> Decision:
+        xc = build_xc(state, u)
+        xg = build_xg(state, u)
+        if not np.all(np.isfinite(xg)):
+            raise ValueError('non-finite robot state or command')
+        maps = costmap_batch(self.costmap, xc[None])[0]
+        cands = make_candidates(maps, heightmap, in_swing, self.rng, self.cfg)
+        obs = make_obs(xg, cands)
+        with torch.inference_mode():
+            res = self.gaitnet.act(obs, deterministic=not self.sample, with_value=False,
+                                   generator=self.generator)
+            index = int(res.action[0, 0])
+            duration = float(res.action[0, 1])
+            prob = 1.0
+            if self.sample:
+                dist = self.gaitnet.make_distribution(res.logits, res.duration_mean, obs.noaction)
+                prob = float(dist.probs[0, index])
+        durations = np.where(cands.noaction, 0.0, res.duration_mean[0].numpy())
+        action = footstep_from_choice(cands, index, duration, prob, self.duration_range)
+        return Decision(action, cands, maps, res.logits[0].numpy().astype(np.float32),
+                        durations.astype(np.float32), index, xc)
+
+
+def make_policy(cfg: PlannerConfig) -> SingleLegPolicy | GaitNetPolicy:
+    """Load the checkpoints named by cfg (once) and build the policy; one torch thread."""
+    torch.set_num_threads(1)
+    costmap = load_costmap(cfg.costmap_model or default_model_path('costmap'))
+    if cfg.policy == 'single_leg':
+        cand = CandidateConfig(top_k=cfg.top_k if cfg.top_k > 0 else 8, noise=False,
+                               extra_margin=cfg.extra_margin)
+        return SingleLegPolicy(costmap, cand, cfg.swing_duration)
+    gaitnet = load_gaitnet(cfg.gaitnet_model or default_model_path(cfg.policy))
+    top_k = cfg.top_k if cfg.top_k > 0 else gaitnet.cfg.top_k
+    cand = CandidateConfig(top_k=top_k, num_noaction=gaitnet.cfg.num_noaction,
+                           noise=cfg.noise, noise_std=cfg.noise_std,
+                           extra_margin=cfg.extra_margin)
+    return GaitNetPolicy(costmap, gaitnet, cand, sample=cfg.sample, seed=cfg.seed,
+                         name=cfg.policy)
+
+
+__all__ = ['Decision', 'GaitNetPolicy', 'POLICY_KINDS', 'PlannerConfig',
+           'Policy', 'SingleLegPolicy', 'costmap_batch', 'footstep_from_choice', 'make_obs',
+           'make_policy']
