@@ -1,4 +1,6 @@
-# Controller status, published at the controller status rate (default 50 Hz).
+# Controller status, published every `status_period_ticks` control ticks (default 40 =
+# every planner tick at 1 kHz / 25 Hz, right after the command for that tick), so the
+# planner sees the swing state of exactly the tick it plans on (lockstep determinism).
 #
 # Legs in order FL, FR, RL, RR. Times in s, solve times in ms.
 
@@ -8,6 +10,7 @@ uint8 MODE_WALK = 2             # accepting footstep actions
 uint8 MODE_DAMPING = 3          # safe mode: joint damping only (stale/NaN input, tilt)
 
 std_msgs/Header header
+uint64 tick                     # the control tick (= physics tick of the state) reported
 uint8 mode
 string mode_reason              # why the controller is in this mode
 bool[4] in_swing

@@ -1,0 +1,187 @@
+"""Conversions between gaitnet_msgs and the core array types (gaitnet_common.types).
+
+Every node converts through these functions, so a message means the same thing to the
+sim, the controller, the planner, the bag tools and the tests. Conversions from messages
+validate and raise `MessageError` with the reason on malformed or non-finite input.
+"""
+
+from __future__ import annotations
+
+from builtin_interfaces.msg import Time
+from gaitnet_msgs.msg import FootstepAction as FootstepActionMsg
+from gaitnet_msgs.msg import HeightMap as HeightMapMsg
+from gaitnet_msgs.msg import JointCommand as JointCommandMsg
+from gaitnet_msgs.msg import RobotState as RobotStateMsg
+from geometry_msgs.msg import Point
+import numpy as np
+
+from gaitnet_common.constants import NO_ACTION, NUM_JOINTS, NUM_LEGS
+from gaitnet_common.types import FootstepAction, HeightMap, JointCommand, RobotState
+
+WORLD_FRAME = 'odom'
+BASE_FRAME = 'base_link'
+
+
+class MessageError(ValueError):
+    """A message that cannot be used; the text says why."""
+
+
+def stamp(t: float) -> Time:
+    """Sim time in seconds -> builtin_interfaces/Time (nanosecond exact for t >= 0)."""
+    ns = int(round(t * 1e9))
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def stamp_to_sec(s: Time) -> float:
+    return s.sec + s.nanosec * 1e-9
+
+
+def _finite(name: str, values: np.ndarray, n: int) -> np.ndarray:
+    a = np.asarray(values, dtype=np.float64)
+    if a.shape != (n,):
+        raise MessageError(f'{name} has {a.size} values, expected {n}')
+    if not np.all(np.isfinite(a)):
+        raise MessageError(f'{name} contains NaN or inf')
+    return a
+
+
+# ------------------------------------------------------------------------------ RobotState
+def state_to_msg(s: RobotState) -> RobotStateMsg:
+    m = RobotStateMsg()
+    m.header.stamp = stamp(s.time)
+    m.header.frame_id = WORLD_FRAME
+    m.tick = int(s.tick)
+    p, q = m.base_pose.position, m.base_pose.orientation
+    p.x, p.y, p.z = (float(v) for v in s.base_pos)
+    q.w, q.x, q.y, q.z = (float(v) for v in s.base_quat)
+    v, w, g = m.base_lin_vel, m.base_ang_vel, m.gravity_base
+    v.x, v.y, v.z = (float(x) for x in s.base_lin_vel)
+    w.x, w.y, w.z = (float(x) for x in s.base_ang_vel)
+    g.x, g.y, g.z = (float(x) for x in s.gravity_base)
+    m.joint_position = np.asarray(s.q, dtype=np.float64)
+    m.joint_velocity = np.asarray(s.qd, dtype=np.float64)
+    m.joint_effort = np.asarray(s.tau, dtype=np.float64)
+    m.foot_position_base = np.asarray(s.foot_pos_base, dtype=np.float64).reshape(-1)
+    m.foot_contact = [bool(c) for c in s.foot_contact]
+    return m
+
+
+def msg_to_state(m: RobotStateMsg) -> RobotState:
+    p, q = m.base_pose.position, m.base_pose.orientation
+    s = RobotState(
+        tick=int(m.tick),
+        time=stamp_to_sec(m.header.stamp),
+        base_pos=_finite('base_pose.position', [p.x, p.y, p.z], 3),
+        base_quat=_finite('base_pose.orientation', [q.w, q.x, q.y, q.z], 4),
+        base_lin_vel=_finite('base_lin_vel', [m.base_lin_vel.x, m.base_lin_vel.y,
+                                              m.base_lin_vel.z], 3),
+        base_ang_vel=_finite('base_ang_vel', [m.base_ang_vel.x, m.base_ang_vel.y,
+                                              m.base_ang_vel.z], 3),
+        gravity_base=_finite('gravity_base', [m.gravity_base.x, m.gravity_base.y,
+                                              m.gravity_base.z], 3),
+        q=_finite('joint_position', m.joint_position, NUM_JOINTS),
+        qd=_finite('joint_velocity', m.joint_velocity, NUM_JOINTS),
+        tau=_finite('joint_effort', m.joint_effort, NUM_JOINTS),
+        foot_pos_base=_finite('foot_position_base', m.foot_position_base,
+                              3 * NUM_LEGS).reshape(NUM_LEGS, 3),
+        foot_contact=np.array(m.foot_contact, dtype=bool),
+    )
+    norm = float(np.linalg.norm(s.base_quat))
+    if not 0.9 < norm < 1.1:
+        raise MessageError(f'base orientation is not a unit quaternion (norm {norm:.3f})')
+    return s
+
+
+# ---------------------------------------------------------------------------- JointCommand
+def command_to_msg(c: JointCommand, tick: int, t: float) -> JointCommandMsg:
+    m = JointCommandMsg()
+    m.header.stamp = stamp(t)
+    m.tick = int(tick)
+    m.position = np.asarray(c.q, dtype=np.float64).tolist()
+    m.velocity = np.asarray(c.qd, dtype=np.float64).tolist()
+    m.kp = np.asarray(c.kp, dtype=np.float64).tolist()
+    m.kd = np.asarray(c.kd, dtype=np.float64).tolist()
+    m.effort = np.asarray(c.tau, dtype=np.float64).tolist()
+    return m
+
+
+def msg_to_command(m: JointCommandMsg) -> JointCommand:
+    c = JointCommand(
+        q=_finite('position', m.position, NUM_JOINTS),
+        qd=_finite('velocity', m.velocity, NUM_JOINTS),
+        kp=_finite('kp', m.kp, NUM_JOINTS),
+        kd=_finite('kd', m.kd, NUM_JOINTS),
+        tau=_finite('effort', m.effort, NUM_JOINTS),
+    )
+    reason = c.validate()
+    if reason is not None:
+        raise MessageError(reason)
+    return c
+
+
+# ------------------------------------------------------------------------------- HeightMap
+def heightmap_to_msg(h: HeightMap, t: float) -> HeightMapMsg:
+    m = HeightMapMsg()
+    m.header.stamp = stamp(t)
+    m.header.frame_id = WORLD_FRAME
+    m.tick = int(h.tick)
+    _, rows, cols = h.heights.shape
+    m.rows, m.cols = rows, cols
+    m.resolution = float(h.resolution)
+    m.yaw = float(h.yaw)
+    m.center = [Point(x=float(c[0]), y=float(c[1]), z=0.0) for c in h.centers]
+    m.heights = np.asarray(h.heights, dtype=np.float32).reshape(-1)
+    m.valid = np.asarray(h.valid, dtype=np.uint8).reshape(-1).tobytes()
+    return m
+
+
+def msg_to_heightmap(m: HeightMapMsg) -> HeightMap:
+    rows, cols = int(m.rows), int(m.cols)
+    n = NUM_LEGS * rows * cols
+    heights = np.asarray(m.heights, dtype=np.float32)
+    valid = np.frombuffer(bytes(m.valid), dtype=np.uint8) if not isinstance(m.valid, list) \
+        else np.asarray(m.valid, dtype=np.uint8)
+    if rows < 1 or cols < 1 or heights.size != n or valid.size != n:
+        raise MessageError(f'height map of {rows}x{cols} needs {n} heights and valid flags, '
+                           f'got {heights.size} and {valid.size}')
+    if not np.all(np.isfinite(heights)):
+        raise MessageError('heights contain NaN or inf')
+    if not (np.isfinite(m.resolution) and m.resolution > 0 and np.isfinite(m.yaw)):
+        raise MessageError('resolution must be positive and yaw finite')
+    centers = np.array([[c.x, c.y] for c in m.center], dtype=np.float64)
+    if centers.shape != (NUM_LEGS, 2) or not np.all(np.isfinite(centers)):
+        raise MessageError('centers must be 4 finite points')
+    return HeightMap(heights=heights.reshape(NUM_LEGS, rows, cols),
+                     valid=valid.reshape(NUM_LEGS, rows, cols).astype(bool),
+                     centers=centers, yaw=float(m.yaw), resolution=float(m.resolution),
+                     tick=int(m.tick))
+
+
+# -------------------------------------------------------------------------- FootstepAction
+def action_to_msg(a: FootstepAction, tick: int, t: float,
+                  target_world: tuple[float, float, float] = (0.0, 0.0, 0.0)
+                  ) -> FootstepActionMsg:
+    m = FootstepActionMsg()
+    m.header.stamp = stamp(t)
+    m.header.frame_id = WORLD_FRAME
+    m.tick = int(tick)
+    m.leg = int(a.leg)
+    m.dx, m.dy, m.swing_duration = float(a.dx), float(a.dy), float(a.duration)
+    m.target_world = Point(x=float(target_world[0]), y=float(target_world[1]),
+                           z=float(target_world[2]))
+    m.probability = float(a.probability)
+    return m
+
+
+def msg_to_action(m: FootstepActionMsg) -> FootstepAction:
+    """Plain conversion: the controller's leg state machine validates (and counts) it."""
+    return FootstepAction(leg=int(m.leg), dx=float(m.dx), dy=float(m.dy),
+                          duration=float(m.swing_duration), probability=float(m.probability))
+
+
+def as_float32(a: FootstepAction) -> FootstepAction:
+    """The action as it arrives over ROS (float32 fields): the in-process loop uses this so
+    that both paths feed the controller identical numbers."""
+    f = np.float32
+    return FootstepAction(leg=int(a.leg), dx=float(f(a.dx)), dy=float(f(a.dy)),
+                          duration=float(f(a.duration)), probability=float(f(a.probability)))

@@ -1,0 +1,288 @@
+"""`ros2 run gaitnet_sim sim`: the MuJoCo Go1 as a deployment-style ROS 2 node.
+
+A thin shell over gaitnet_sim.sim.Go1Sim. The physics loop runs in the main thread; the
+rclpy executor (subscriptions, the reset service) spins in a second thread. Time modes:
+
+- lockstep: tick k's state is published, then the loop waits for the JointCommand whose
+  `tick` is k before stepping (re-publishing the state every `lockstep_republish` s of
+  wall time in case a late subscriber missed it). A run is a pure function of the seed
+  and the inputs, however loaded the machine is.
+- realtime: physics paced to the wall clock; commands are applied when they arrive. The
+  real-time factor achieved is published in /diagnostics.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import sys
+import threading
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from gaitnet_common import ros_io
+from gaitnet_common.constants import JOINT_NAMES
+from gaitnet_common.rosutil import declare_config
+from gaitnet_common.types import JointCommand
+from gaitnet_msgs.msg import HeightMap as HeightMapMsg
+from gaitnet_msgs.msg import JointCommand as JointCommandMsg
+from gaitnet_msgs.msg import RobotState as RobotStateMsg
+from gaitnet_msgs.srv import ResetSim
+from nav_msgs.msg import Odometry
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
+
+from gaitnet_sim.markers import terrain_markers
+from gaitnet_sim.sim import Go1Sim, SimConfig
+
+
+@dataclass
+class SimNodeConfig:
+    """Parameters of the sim node (ROS parameters of the same names, dotted for nesting)."""
+
+    mode: str = 'realtime'  # 'realtime' | 'lockstep'
+    max_duration: float = 0.0  # s of sim time after which the node exits 0; 0 = forever
+    state_rate: float = 1000.0  # Hz, /gaitnet/robot_state (must divide the physics rate)
+    heightmap_rate: float = 25.0  # Hz, /gaitnet/heightmap (the planner rate)
+    clock_rate: float = 1000.0  # Hz, /clock
+    tools_rate: float = 50.0  # Hz, /joint_states and /odom
+    diagnostics_rate: float = 1.0  # Hz (sim time), /diagnostics
+    lockstep_republish: float = 0.5  # s wall, re-send the waiting state in lockstep
+    exit_on_termination: bool = False  # exit 0 when a termination term fires
+    sim: SimConfig = field(default_factory=SimConfig)
+
+    def decimation(self, rate: float, name: str) -> int:
+        physics_rate = 1.0 / self.sim.physics_dt
+        n = physics_rate / rate
+        if rate <= 0 or abs(n - round(n)) > 1e-6:
+            raise ValueError(f'{name} {rate} Hz must divide the physics rate {physics_rate} Hz')
+        return int(round(n))
+
+
+class SimNode(Node):
+    def __init__(self) -> None:
+        super().__init__('sim')
+        self.cfg = declare_config(self, SimNodeConfig())
+        if self.cfg.mode not in ('realtime', 'lockstep'):
+            raise ValueError(f"mode must be 'realtime' or 'lockstep', got {self.cfg.mode!r}")
+        c = self.cfg
+        self.every_state = c.decimation(c.state_rate, 'state_rate')
+        self.every_hm = c.decimation(c.heightmap_rate, 'heightmap_rate')
+        self.every_clock = c.decimation(c.clock_rate, 'clock_rate')
+        self.every_tools = c.decimation(c.tools_rate, 'tools_rate')
+        self.every_diag = c.decimation(c.diagnostics_rate, 'diagnostics_rate')
+        self.sim = Go1Sim(c.sim)
+        self.lock = threading.Lock()
+        self.command_arrived = threading.Condition(self.lock)
+        self.pending: dict[int, JointCommand | None] = {}
+        self.last_command: JointCommand | None = None
+        self.rejected = 0
+        self.last_rejection = ''
+        self.termination_reason = ''
+        self.wall_start = time.monotonic()
+        self.rtf = 0.0
+
+        state_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.pub_state = self.create_publisher(RobotStateMsg, 'gaitnet/robot_state', state_qos)
+        self.pub_hm = self.create_publisher(HeightMapMsg, 'gaitnet/heightmap', 10)
+        self.pub_clock = self.create_publisher(Clock, 'clock', 10)
+        self.pub_joints = self.create_publisher(JointState, 'joint_states', 10)
+        self.pub_odom = self.create_publisher(Odometry, 'odom', 10)
+        self.pub_diag = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
+        self.pub_markers = self.create_publisher(MarkerArray, 'gaitnet/markers', latched)
+        self.create_subscription(JointCommandMsg, 'gaitnet/joint_command', self.on_command,
+                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self.create_service(ResetSim, 'gaitnet/reset', self.on_reset)
+        self.pub_markers.publish(terrain_markers(self.sim.terrain))
+        self.get_logger().info(
+            f'sim ready: mode {c.mode}, terrain {c.sim.terrain.kind} '
+            f'({c.sim.terrain.void_density:.0%} voids, seed {c.sim.terrain.seed}), '
+            f'physics {1.0 / c.sim.physics_dt:.0f} Hz')
+
+    # ------------------------------------------------------------------ callbacks
+    def on_command(self, msg: JointCommandMsg) -> None:
+        try:
+            cmd: JointCommand | None = ros_io.msg_to_command(msg)
+        except ros_io.MessageError as exc:
+            cmd = None
+            with self.lock:
+                self.rejected += 1
+                self.last_rejection = str(exc)
+            self.get_logger().warn(f'rejected JointCommand for tick {msg.tick}: {exc}; '
+                                   'the previous command stays in force',
+                                   throttle_duration_sec=1.0)
+        with self.command_arrived:
+            if cmd is not None:
+                self.last_command = cmd
+            self.pending[int(msg.tick)] = cmd
+            self.command_arrived.notify_all()
+
+    def on_reset(self, req: ResetSim.Request, resp: ResetSim.Response) -> ResetSim.Response:
+        from dataclasses import replace
+
+        try:
+            with self.lock:
+                terrain = self.sim.terrain_cfg
+                if req.terrain_kind:
+                    terrain = replace(terrain, kind=req.terrain_kind)
+                if req.void_density >= 0:
+                    terrain = replace(terrain, void_density=float(req.void_density))
+                if req.seed >= 0:
+                    terrain = replace(terrain, seed=int(req.seed))
+                terrain = replace(terrain, level=int(req.level))
+                terrain.validate()
+                self.sim.reset(terrain=terrain)
+                self.pending.clear()
+                self.last_command = None
+                self.termination_reason = ''
+            self.pub_markers.publish(terrain_markers(self.sim.terrain))
+            resp.success = True
+            resp.message = (f'reset: {terrain.kind}, {terrain.void_density:.0%} voids, '
+                            f'seed {terrain.seed}')
+        except ValueError as exc:
+            resp.success = False
+            resp.message = f'reset rejected: {exc}'
+        self.get_logger().info(resp.message)
+        return resp
+
+    # ------------------------------------------------------------------ publishing
+    def publish_tick(self) -> None:
+        sim, k = self.sim, self.sim.tick
+        t = sim.time
+        if k % self.every_clock == 0:
+            self.pub_clock.publish(Clock(clock=ros_io.stamp(t)))
+        state = sim.state()
+        if k % self.every_state == 0:
+            self.pub_state.publish(ros_io.state_to_msg(state))
+        if k % self.every_hm == 0:
+            self.pub_hm.publish(ros_io.heightmap_to_msg(sim.heightmap(), t))
+        if k % self.every_tools == 0:
+            self.publish_tools(state)
+        if k % self.every_diag == 0:
+            self.publish_diagnostics()
+
+    def publish_tools(self, s) -> None:
+        st = ros_io.stamp(s.time)
+        js = JointState()
+        js.header.stamp = st
+        js.name = list(JOINT_NAMES)
+        js.position, js.velocity, js.effort = s.q.tolist(), s.qd.tolist(), s.tau.tolist()
+        self.pub_joints.publish(js)
+        od = Odometry()
+        od.header.stamp = st
+        od.header.frame_id = ros_io.WORLD_FRAME
+        od.child_frame_id = ros_io.BASE_FRAME
+        p, q = od.pose.pose.position, od.pose.pose.orientation
+        p.x, p.y, p.z = (float(v) for v in s.base_pos)
+        q.w, q.x, q.y, q.z = (float(v) for v in s.base_quat)
+        tw = od.twist.twist
+        tw.linear.x, tw.linear.y, tw.linear.z = (float(v) for v in s.base_lin_vel)
+        tw.angular.x, tw.angular.y, tw.angular.z = (float(v) for v in s.base_ang_vel)
+        self.pub_odom.publish(od)
+
+    def publish_diagnostics(self) -> None:
+        wall = time.monotonic() - self.wall_start
+        self.rtf = self.sim.time / wall if wall > 0 else 0.0
+        status = DiagnosticStatus(name='gaitnet_sim', hardware_id='go1_mujoco')
+        status.level = DiagnosticStatus.ERROR if self.termination_reason else DiagnosticStatus.OK
+        status.message = self.termination_reason or 'running'
+        values = {'mode': self.cfg.mode, 'sim_time': f'{self.sim.time:.3f}',
+                  'tick': str(self.sim.tick), 'real_time_factor': f'{self.rtf:.3f}',
+                  'rejected_commands': str(self.rejected),
+                  'last_rejection': self.last_rejection,
+                  'termination': self.termination_reason}
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = ros_io.stamp(self.sim.time)
+        self.pub_diag.publish(msg)
+
+    # ------------------------------------------------------------------ the loop
+    def run(self) -> int:
+        """The physics loop; returns when max_duration is reached or on shutdown."""
+        lockstep = self.cfg.mode == 'lockstep'
+        dt = self.cfg.sim.physics_dt
+        self.wall_start = time.monotonic()
+        t_next = time.perf_counter()
+        while rclpy.ok(context=self.context):
+            with self.lock:
+                self.publish_tick()
+                k = self.sim.tick
+            if self.cfg.max_duration > 0 and self.sim.time >= self.cfg.max_duration - 1e-9:
+                break
+            if lockstep:
+                if not self.wait_for_command(k):
+                    break
+            else:
+                t_next += dt
+                delay = t_next - time.perf_counter()
+                if delay > 0:
+                    time.sleep(delay)
+                elif delay < -0.1:
+                    t_next = time.perf_counter()  # fell far behind: do not burst to catch up
+            with self.lock:
+                cmd = self.pending.pop(k, None) if lockstep else self.last_command
+                self.pending = {t: c for t, c in self.pending.items() if t > k}
+                self.sim.step(cmd)
+                self.check_termination()
+            if self.cfg.exit_on_termination and self.termination_reason:
+                break
+        self.publish_diagnostics()
+        self.get_logger().info(
+            f'sim stopped at t = {self.sim.time:.3f} s (real-time factor {self.rtf:.2f})')
+        return 0
+
+    def wait_for_command(self, k: int) -> bool:
+        with self.command_arrived:
+            while k not in self.pending:
+                if not rclpy.ok(context=self.context):
+                    return False
+                if not self.command_arrived.wait(timeout=self.cfg.lockstep_republish):
+                    self.pub_state.publish(ros_io.state_to_msg(self.sim.state()))
+                    if k % self.every_hm == 0:
+                        self.pub_hm.publish(ros_io.heightmap_to_msg(self.sim.heightmap(),
+                                                                    self.sim.time))
+        return True
+
+    def check_termination(self) -> None:
+        if self.termination_reason:
+            return
+        term = self.sim.termination()
+        if term.reason and term.reason != 'time_out':
+            self.termination_reason = term.reason
+            self.get_logger().warn(f'termination at t = {self.sim.time:.3f} s: {term.reason}')
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    executor = SingleThreadedExecutor()
+    spinner: threading.Thread | None = None
+    code = 0
+    try:
+        node = SimNode()
+        executor.add_node(node)
+        spinner = threading.Thread(target=executor.spin, daemon=True)
+        spinner.start()
+        code = node.run()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:
+        print(f'sim: error: {exc}', file=sys.stderr)
+        code = 2
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        if spinner is not None:
+            spinner.join(timeout=2.0)
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    sys.exit(code)
+
+
+if __name__ == '__main__':
+    main()
