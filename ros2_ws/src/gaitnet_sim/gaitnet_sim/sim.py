@@ -12,9 +12,9 @@ Code that writes `data.qpos`/`data.qvel` directly must call `forward()` afterwar
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 import copy
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, is_dataclass, replace
 
 from gaitnet_common.constants import NUM_JOINTS, STAND_JOINT_POS
 from gaitnet_common.types import HeightMap, JointCommand, RobotState
@@ -74,6 +74,58 @@ class SimConfig:
     @property
     def episode_ticks(self) -> int:
         return int(round(self.episode_duration / self.physics_dt))
+
+
+def config_to_params(cfg: object, prefix: str = '') -> dict[str, object]:
+    """Flatten a (nested) dataclass config to ROS-style parameters: 'terrain.kind' -> value.
+
+    Tuples become lists (ROS array parameters). config/sim.yaml holds exactly these keys.
+    """
+    out: dict[str, object] = {}
+    for f in fields(cfg):
+        value = getattr(cfg, f.name)
+        if is_dataclass(value):
+            out.update(config_to_params(value, f'{prefix}{f.name}.'))
+        else:
+            out[f'{prefix}{f.name}'] = list(value) if isinstance(value, tuple) else value
+    return out
+
+
+def config_from_params(params: Mapping[str, object], base: SimConfig | None = None
+                       ) -> SimConfig:
+    """A SimConfig from flattened parameters (as config_to_params writes), over `base`.
+
+    Ints are accepted for float fields and lists for tuple fields; an unknown key or a value
+    of the wrong type is a ValueError naming the key.
+    """
+    cfg = copy.deepcopy(base) if base is not None else SimConfig()
+    for key, value in params.items():
+        *path, name = key.split('.')
+        owner = cfg
+        for part in path:
+            owner = getattr(owner, part, None)
+            if not is_dataclass(owner):
+                raise ValueError(f'unknown sim parameter {key!r}')
+        if name not in {f.name for f in fields(owner)}:
+            raise ValueError(f'unknown sim parameter {key!r}')
+        current = getattr(owner, name)
+        if is_dataclass(current):
+            raise ValueError(f'sim parameter {key!r} is a group; set its fields')
+        if isinstance(current, bool):
+            ok = isinstance(value, bool)
+        elif isinstance(current, float):
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+            value = float(value) if ok else value
+        elif isinstance(current, tuple):
+            ok = isinstance(value, (list, tuple))
+            value = tuple(value) if ok else value
+        else:
+            ok = isinstance(value, type(current)) and not isinstance(value, bool)
+        if not ok:
+            raise ValueError(f'sim parameter {key!r} = {value!r} should be like {current!r}')
+        setattr(owner, name, value)
+    cfg.validate()
+    return cfg
 
 
 def _slice_if_contiguous(idx: np.ndarray) -> slice | np.ndarray:
