@@ -9,7 +9,7 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
-# Leg order everywhere (messages, arrays, networks): front-left, front-right, rear-left, rear-right.
+# Leg order everywhere (messages, arrays, networks): front/rear, left/right.
 LEG_NAMES: tuple[str, ...] = ('FL', 'FR', 'RL', 'RR')
 NUM_LEGS = 4
 FL, FR, RL, RR = 0, 1, 2, 3
@@ -22,7 +22,9 @@ NUM_JOINTS = NUM_LEGS * JOINTS_PER_LEG
 JOINT_NAMES: tuple[str, ...] = tuple(
     f'{leg}_{kind}_joint' for leg in LEG_NAMES for kind in JOINT_KINDS
 )
-ACTUATOR_NAMES: tuple[str, ...] = tuple(f'{leg}_{kind}' for leg in LEG_NAMES for kind in JOINT_KINDS)
+ACTUATOR_NAMES: tuple[str, ...] = tuple(
+    f'{leg}_{kind}' for leg in LEG_NAMES for kind in JOINT_KINDS
+)
 # MJCF names of the foot geoms (spheres, radius FOOT_RADIUS) and foot sites.
 FOOT_NAMES: tuple[str, ...] = LEG_NAMES
 FOOT_RADIUS = 0.023  # m, the MJCF foot sphere

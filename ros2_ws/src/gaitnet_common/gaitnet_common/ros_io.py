@@ -15,7 +15,7 @@ from gaitnet_msgs.msg import RobotState as RobotStateMsg
 from geometry_msgs.msg import Point
 import numpy as np
 
-from gaitnet_common.constants import NO_ACTION, NUM_JOINTS, NUM_LEGS
+from gaitnet_common.constants import NUM_JOINTS, NUM_LEGS
 from gaitnet_common.types import FootstepAction, HeightMap, JointCommand, RobotState
 
 WORLD_FRAME = 'odom'

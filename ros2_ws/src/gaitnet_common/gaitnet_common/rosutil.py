@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 import dataclasses
 import sys
-from collections.abc import Callable
 from typing import Any, TypeVar
 
+from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
 from rclpy.executors import ExternalShutdownException
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 C = TypeVar('C')

@@ -12,10 +12,10 @@ import argparse
 import importlib
 import math
 import os
+from pathlib import Path
 import shutil
 import sys
 import time
-from pathlib import Path
 from typing import Any
 
 import yaml
@@ -158,7 +158,8 @@ class _Graph:
     def spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
-            self.rclpy.spin_once(self.node, timeout_sec=min(0.05, max(0.0, end - time.monotonic())))
+            remaining = max(0.0, end - time.monotonic())
+            self.rclpy.spin_once(self.node, timeout_sec=min(0.05, remaining))
 
     def topics(self) -> dict[str, list[str]]:
         return dict(self.node.get_topic_names_and_types())
@@ -391,7 +392,8 @@ def cmd_run(args: argparse.Namespace, extra: list[str]) -> int:
 # ------------------------------------------------------------------------------ parser
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='ros2', description='ros2 subset (GaitNet, no ros2cli here)')
-    verbs = p.add_subparsers(dest='verb', metavar='Call `ros2 <command> -h` for more detailed usage.')
+    verbs = p.add_subparsers(dest='verb',
+                             metavar='Call `ros2 <command> -h` for more detailed usage.')
 
     run = verbs.add_parser('run', help='Run a package specific executable')
     run.add_argument('--prefix', help='Prefix command, e.g. "gdb -ex run --args"')

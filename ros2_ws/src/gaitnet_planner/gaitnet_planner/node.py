@@ -1,0 +1,265 @@
+"""`ros2 run gaitnet_planner planner`: footstep cost maps + policy at the planner rate.
+
+A thin shell over gaitnet_planner.policies. Every HeightMap (the sim publishes one per
+planner tick) triggers one decision from the RobotState of the same tick, the latest
+/cmd_vel and the controller's swing state; the node publishes the FootstepAction (a
+no-action too), the FootstepCandidates it considered and markers for Foxglove/RViz.
+
+lockstep: a decision waits until the state and the ControllerStatus of the heightmap's tick
+have arrived, so it uses exactly what the in-process loop uses. realtime: the latest state
+and status are used; inputs older than `stale_timeout_s` (steady clock) give a no-action
+and a diagnostic.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+import math
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from gaitnet_common import ros_io
+from gaitnet_common.constants import NO_ACTION, NOMINAL_FOOT_XY, NUM_LEGS
+from gaitnet_common.rosutil import declare_config, run_node
+from gaitnet_common.types import FootstepAction
+from gaitnet_msgs.msg import ControllerStatus as ControllerStatusMsg
+from gaitnet_msgs.msg import FootstepAction as FootstepActionMsg
+from gaitnet_msgs.msg import FootstepCandidates as FootstepCandidatesMsg
+from gaitnet_msgs.msg import HeightMap as HeightMapMsg
+from gaitnet_msgs.msg import RobotState as RobotStateMsg
+from geometry_msgs.msg import Point, Twist
+import numpy as np
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import ColorRGBA
+from visualization_msgs.msg import Marker, MarkerArray
+
+from gaitnet_planner.policies import Decision, PlannerConfig, make_policy
+
+LEG_COLOURS = ((0.1, 0.8, 0.1), (0.1, 0.4, 1.0), (1.0, 0.6, 0.0), (0.9, 0.1, 0.1))
+
+
+@dataclass
+class PlannerNodeConfig:
+    """Parameters of the planner node (ROS parameters of the same names)."""
+
+    mode: str = 'realtime'  # 'realtime' | 'lockstep' (must match the sim)
+    period_ticks: int = 40  # physics ticks per decision (1 kHz / 25 Hz); heightmap period
+    publish_markers: bool = True  # /gaitnet/markers with candidates and the chosen step
+    # The best shipped policy is the default (single_leg until GaitNet checkpoints ship).
+    planner: PlannerConfig = field(default_factory=lambda: PlannerConfig(policy='single_leg'))
+
+
+class PlannerNode(Node):
+    def __init__(self) -> None:
+        super().__init__('planner')
+        self.cfg = declare_config(self, PlannerNodeConfig())
+        if self.cfg.mode not in ('realtime', 'lockstep'):
+            raise ValueError(f"mode must be 'realtime' or 'lockstep', got {self.cfg.mode!r}")
+        self.policy = make_policy(self.cfg.planner)  # loads the checkpoints once
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.states: dict[int, tuple[RobotStateMsg, float]] = {}
+        self.latest_state: tuple[RobotStateMsg, float] | None = None
+        self.statuses: dict[int, ControllerStatusMsg] = {}
+        self.latest_status: ControllerStatusMsg | None = None
+        self.pending_hm: deque[HeightMapMsg] = deque()
+        self.u = np.zeros(3)
+        self.latency_ms: deque[float] = deque(maxlen=2000)
+        self.decisions = 0
+        self.steps = 0
+        self.skipped = 0
+        self.last_skip = ''
+        reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        self.pub_action = self.create_publisher(FootstepActionMsg, 'gaitnet/footstep_action',
+                                                reliable)
+        self.pub_cand = self.create_publisher(FootstepCandidatesMsg,
+                                              'gaitnet/footstep_candidates', 10)
+        self.pub_markers = self.create_publisher(MarkerArray, 'gaitnet/markers', 10)
+        self.pub_diag = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
+        self.create_subscription(RobotStateMsg, 'gaitnet/robot_state', self.on_state, reliable)
+        self.create_subscription(HeightMapMsg, 'gaitnet/heightmap', self.on_heightmap,
+                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self.create_subscription(ControllerStatusMsg, 'gaitnet/controller_status',
+                                 self.on_status, reliable)
+        self.create_subscription(Twist, 'cmd_vel', self.on_cmd_vel, 10)
+        self.create_timer(1.0, self.publish_diagnostics, clock=self.steady)
+        self.get_logger().info(f'planner ready: policy {self.policy.name}, mode {self.cfg.mode}')
+
+    def now(self) -> float:
+        return self.steady.now().nanoseconds * 1e-9
+
+    # ---------------------------------------------------------------- inputs
+    def on_cmd_vel(self, msg: Twist) -> None:
+        u = np.array([msg.linear.x, msg.linear.y, msg.angular.z])
+        if np.all(np.isfinite(u)):
+            self.u = u
+        else:
+            self.skip(f'/cmd_vel {u.tolist()} is not finite: ignored')
+
+    def on_state(self, msg: RobotStateMsg) -> None:
+        entry = (msg, self.now())
+        self.latest_state = entry
+        if self.cfg.mode == 'lockstep' and int(msg.tick) % self.cfg.period_ticks == 0:
+            self.states[int(msg.tick)] = entry
+            self.try_decide()
+
+    def on_status(self, msg: ControllerStatusMsg) -> None:
+        self.latest_status = msg
+        self.statuses[int(msg.tick)] = msg
+        if len(self.statuses) > 50:
+            for t in sorted(self.statuses)[:-50]:
+                del self.statuses[t]
+        self.try_decide()
+
+    def on_heightmap(self, msg: HeightMapMsg) -> None:
+        self.pending_hm.append(msg)
+        self.try_decide()
+
+    # ---------------------------------------------------------------- deciding
+    def try_decide(self) -> None:
+        while self.pending_hm:
+            hm_msg = self.pending_hm[0]
+            tick = int(hm_msg.tick)
+            if self.cfg.mode == 'lockstep':
+                state = self.states.get(tick)
+                status = self.statuses.get(tick)
+                if state is None or status is None:
+                    return
+            else:
+                state, status = self.latest_state, self.latest_status
+            self.pending_hm.popleft()
+            self.states = {t: s for t, s in self.states.items() if t > tick}
+            self.decide(hm_msg, state, status)
+
+    def decide(self, hm_msg: HeightMapMsg, state_entry: tuple[RobotStateMsg, float] | None,
+               status: ControllerStatusMsg | None) -> None:
+        tick = int(hm_msg.tick)
+        stamp = ros_io.stamp_to_sec(hm_msg.header.stamp)
+        why = self.input_problem(state_entry)
+        if why is not None:
+            self.skip(why)
+            self.pub_action.publish(ros_io.action_to_msg(FootstepAction(), tick, stamp))
+            return
+        try:
+            state = ros_io.msg_to_state(state_entry[0])
+            hm = ros_io.msg_to_heightmap(hm_msg)
+        except ros_io.MessageError as exc:
+            self.skip(f'rejected input: {exc}')
+            self.pub_action.publish(ros_io.action_to_msg(FootstepAction(), tick, stamp))
+            return
+        in_swing = np.array(status.in_swing, dtype=bool) if status is not None \
+            else np.zeros(NUM_LEGS, dtype=bool)
+        t0 = time.perf_counter()
+        decision = self.policy.decide(state, hm, self.u, in_swing)
+        self.latency_ms.append((time.perf_counter() - t0) * 1e3)
+        self.decisions += 1
+        action = decision.action
+        target = self.world_target(state, action)
+        self.pub_action.publish(ros_io.action_to_msg(action, tick, stamp, target))
+        if action.leg != NO_ACTION:
+            self.steps += 1
+        self.pub_cand.publish(self.candidates_msg(decision, tick, stamp))
+        if self.cfg.publish_markers:
+            self.pub_markers.publish(self.markers(decision, state, stamp, target))
+
+    def input_problem(self, state_entry: tuple[RobotStateMsg, float] | None) -> str | None:
+        if state_entry is None:
+            return 'no robot_state received yet: no action'
+        if self.cfg.mode == 'realtime':
+            age = self.now() - state_entry[1]
+            if age > self.cfg.planner.stale_timeout_s:
+                return f'robot_state is {age:.2f} s old: no action'
+        return None
+
+    def skip(self, why: str) -> None:
+        self.skipped += 1
+        self.last_skip = why
+        self.get_logger().warn(why, throttle_duration_sec=2.0)
+
+    @staticmethod
+    def world_target(state, action: FootstepAction) -> tuple[float, float, float]:
+        if action.leg == NO_ACTION:
+            return (0.0, 0.0, 0.0)
+        w, x, y, z = state.base_quat
+        yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+        nx, ny = NOMINAL_FOOT_XY[action.leg]
+        bx, by = nx + action.dx, ny + action.dy
+        c, s = math.cos(yaw), math.sin(yaw)
+        return (float(state.base_pos[0] + c * bx - s * by),
+                float(state.base_pos[1] + s * bx + c * by), 0.0)
+
+    # ---------------------------------------------------------------- outputs
+    @staticmethod
+    def candidates_msg(d: Decision, tick: int, t: float) -> FootstepCandidatesMsg:
+        m = FootstepCandidatesMsg()
+        m.header.stamp = ros_io.stamp(t)
+        m.header.frame_id = ros_io.WORLD_FRAME
+        m.tick = tick
+        m.grid_size = int(d.cost_maps.shape[-1])
+        m.grid_pitch = 0.075
+        m.cost_maps = np.asarray(d.cost_maps, dtype=np.float32).reshape(-1)
+        c = d.candidates
+        m.leg = np.asarray(c.legs, dtype=np.int8).tolist()
+        m.dx = np.asarray(c.dx, dtype=np.float32)
+        m.dy = np.asarray(c.dy, dtype=np.float32)
+        m.cost = np.asarray(c.cost, dtype=np.float32)
+        m.logit = np.nan_to_num(np.asarray(d.logits, dtype=np.float32), neginf=-1e9)
+        m.duration = np.asarray(d.durations, dtype=np.float32)
+        m.chosen = int(d.chosen)
+        return m
+
+    def markers(self, d: Decision, state, t: float, target) -> MarkerArray:
+        """Candidates as spheres coloured by leg (alpha by cost), the chosen step as a cube."""
+        out = MarkerArray()
+        pts = Marker(ns='candidates', id=0, type=Marker.SPHERE_LIST, action=Marker.ADD)
+        pts.header.frame_id = ros_io.WORLD_FRAME
+        pts.header.stamp = ros_io.stamp(t)
+        pts.scale.x = pts.scale.y = pts.scale.z = 0.02
+        pts.pose.orientation.w = 1.0
+        c = d.candidates
+        for i in np.flatnonzero(~c.noaction):
+            leg = int(c.legs[i])
+            x, y, _ = self.world_target(
+                state, FootstepAction(leg=leg, dx=float(c.dx[i]), dy=float(c.dy[i])))
+            pts.points.append(Point(x=x, y=y, z=0.01))
+            r, g, b = LEG_COLOURS[leg]
+            pts.colors.append(ColorRGBA(r=r, g=g, b=b, a=float(1.0 - 0.7 * min(c.cost[i], 1))))
+        out.markers.append(pts)
+        chosen = Marker(ns='chosen_step', id=0, type=Marker.CUBE)
+        chosen.header = pts.header
+        chosen.pose.orientation.w = 1.0
+        chosen.scale.x = chosen.scale.y = 0.04
+        chosen.scale.z = 0.01
+        if d.action.leg == NO_ACTION:
+            chosen.action = Marker.DELETE
+        else:
+            chosen.action = Marker.ADD
+            chosen.pose.position.x, chosen.pose.position.y = target[0], target[1]
+            chosen.pose.position.z = 0.01
+            chosen.color.r, chosen.color.g, chosen.color.b = LEG_COLOURS[d.action.leg]
+            chosen.color.a = 1.0
+        out.markers.append(chosen)
+        return out
+
+    def publish_diagnostics(self) -> None:
+        lat = np.array(self.latency_ms) if self.latency_ms else np.full(1, np.nan)
+        status = DiagnosticStatus(name='gaitnet_planner', hardware_id='cpu')
+        status.level = DiagnosticStatus.WARN if self.last_skip else DiagnosticStatus.OK
+        status.message = self.last_skip or 'planning'
+        values = {'policy': self.policy.name, 'decisions': str(self.decisions),
+                  'steps': str(self.steps), 'skipped': str(self.skipped),
+                  'latency_ms_p50': f'{np.percentile(lat, 50):.3f}',
+                  'latency_ms_p99': f'{np.percentile(lat, 99):.3f}'}
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        self.pub_diag.publish(DiagnosticArray(status=[status]))
+        self.last_skip = ''
+
+
+def main(args: list[str] | None = None) -> None:
+    raise SystemExit(run_node(PlannerNode, args))
+
+
+if __name__ == '__main__':
+    main()
