@@ -510,6 +510,7 @@ class BagReader:
         with open(self.files[index], 'rb') as stream:
             reader = make_reader(stream)
             for schema, channel, message in reader.iter_messages(
-                    topics=topics, start_time=start_ns, end_time=end_ns, log_time_order=True):
+                    topics=topics, starting_at=start_ns, ending_before=end_ns,
+                    log_time_order=True):
                 yield RawMessage(channel.topic, schema.name if schema else '',
                                  message.log_time, message.publish_time, message.data)
