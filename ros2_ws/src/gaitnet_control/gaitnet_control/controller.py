@@ -50,6 +50,15 @@ from gaitnet_control.mpc import NX, ConvexMpc, MpcConfig, MpcProblem
 from gaitnet_control.swing import SwingGains, swing_force, swing_reference
 
 
+def _state_finite(state: RobotState) -> bool:
+    """True when every number in the state is finite (NaN/inf propagate through a sum)."""
+    total = 0.0
+    for a in (state.base_pos, state.base_quat, state.base_lin_vel, state.base_ang_vel,
+              state.gravity_base, state.q, state.qd, state.tau, state.foot_pos_base):
+        total += float(np.add.reduce(a, axis=None))
+    return math.isfinite(total) and math.isfinite(state.time)
+
+
 class Mode(enum.Enum):
     STANDUP = 'STANDUP'
     STAND = 'STAND'
@@ -69,6 +78,7 @@ class ControllerConfig:
     mpc_weights: tuple[float, ...] = (5.0, 5.0, 10.0, 10.0, 10.0, 50.0,
                                       0.1, 0.1, 0.3, 1.0, 1.0, 1.0)
     mpc_alpha: float = 1e-5  # force regularisation (about the equal weight split), 1/N^2
+    mpc_prepare_solvers: bool = True  # set up all OSQP sizes at construction (no later stalls)
     mu: float = 0.4  # friction coefficient of the MPC's friction pyramid
     f_min: float = 0.0  # N, minimum stance normal force
     f_max: float = 150.0  # N, maximum stance normal force
@@ -153,6 +163,8 @@ class Controller:
         self.kin = Kinematics()
         rb = self.kin.rigid_body
         self.mpc = ConvexMpc(self.cfg.mpc_config(), rb.mass, rb.inertia_base)
+        if self.cfg.mpc_prepare_solvers:
+            self.mpc.prepare()
         self.legs = LegStateMachine(self.cfg.leg_config())
         self.swing_gains = SwingGains(tuple(self.cfg.swing_kp), tuple(self.cfg.swing_kd))
         ctrl_range = np.abs(self.kin.model.actuator_ctrlrange).min(axis=1)
@@ -246,7 +258,7 @@ class Controller:
     def step(self, state: RobotState, state_age: float = 0.0) -> JointCommand:
         """One control tick: the joint command to apply until the next tick."""
         self._tick += 1
-        if not state.is_finite() or not math.isfinite(state_age):
+        if not _state_finite(state) or not math.isfinite(state_age):
             self.input_rejects += 1
             self._enter(Mode.DAMPING, 'state contains NaN or inf')
             return self._damping()
@@ -271,9 +283,8 @@ class Controller:
             if self.mode is Mode.STAND and self._mode_time >= self.cfg.walk_settle_time:
                 self._enter(Mode.WALK, 'stand settled')
             cmd = self._balance(state)
-        tau = np.clip(cmd.tau, -self.torque_limit, self.torque_limit)
-        cmd.tau = tau
-        if cmd.validate() is not None:
+        cmd.tau = np.clip(cmd.tau, -self.torque_limit, self.torque_limit)
+        if not math.isfinite(float(cmd.tau.sum() + cmd.q.sum() + cmd.qd.sum())):
             self._enter(Mode.DAMPING, 'non-finite command')
             return self._damping()
         return cmd
@@ -404,11 +415,12 @@ class Controller:
         rz = yaw_rotation(self._yaw_des)[:2, :2]
         self._p_des = self._p_des + rz @ u[:2] * cfg.control_dt
         self._yaw_des += u[2] * cfg.control_dt
-        lead = np.clip(self._p_des - state.base_pos[:2], -cfg.position_lead_limit,
-                       cfg.position_lead_limit)
-        self._p_des = state.base_pos[:2] + lead
+        lim = cfg.position_lead_limit
+        lead = self._p_des - state.base_pos[:2]
+        if abs(lead[0]) > lim or abs(lead[1]) > lim:
+            self._p_des = state.base_pos[:2] + np.clip(lead, -lim, lim)
         dyaw = math.remainder(self._yaw_des - yaw, 2 * math.pi)
-        self._yaw_des = yaw + float(np.clip(dyaw, -cfg.yaw_lead_limit, cfg.yaw_lead_limit))
+        self._yaw_des = yaw + min(max(dyaw, -cfg.yaw_lead_limit), cfg.yaw_lead_limit)
 
     def _solve_mpc(self, state: RobotState) -> None:
         cfg, kin = self.cfg, self.kin

@@ -11,6 +11,7 @@ Frames: world (z up) unless a name says otherwise; `R` rotates base-frame vector
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 
 from gaitnet_common.constants import (
     BASE_BODY,
@@ -38,9 +39,9 @@ def quat_to_mat(quat: np.ndarray) -> np.ndarray:
 
 def mat_to_rpy(rot: np.ndarray) -> np.ndarray:
     """ZYX Euler angles (roll, pitch, yaw) of a rotation matrix, rad."""
-    pitch = -np.arcsin(np.clip(rot[2, 0], -1.0, 1.0))
-    roll = np.arctan2(rot[2, 1], rot[2, 2])
-    yaw = np.arctan2(rot[1, 0], rot[0, 0])
+    pitch = -math.asin(min(max(float(rot[2, 0]), -1.0), 1.0))
+    roll = math.atan2(rot[2, 1], rot[2, 2])
+    yaw = math.atan2(rot[1, 0], rot[0, 0])
     return np.array([roll, pitch, yaw])
 
 
@@ -113,17 +114,17 @@ class Kinematics:
                base_lin_vel: np.ndarray, base_ang_vel: np.ndarray, qd: np.ndarray) -> None:
         """Pose the model (velocities in the base frame, as in RobotState) and refresh outputs."""
         m, d = self.model, self.data
-        self.rot = quat_to_mat(base_quat)
-        self.rpy = mat_to_rpy(self.rot)
         d.qpos[0:3] = base_pos
         d.qpos[3:7] = base_quat
         d.qpos[self._qpos_adr] = q
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        self.rot = d.xmat[self._trunk_id].reshape(3, 3).copy()  # MuJoCo normalises the quat
+        self.rpy = mat_to_rpy(self.rot)
         # Free joint velocity: linear in world, angular in the body frame.
         self._qvel[0:3] = self.rot @ base_lin_vel
         self._qvel[3:6] = base_ang_vel
         self._qvel[self._dof_adr] = qd
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)
         for leg, site in enumerate(self._site_ids):
             mujoco.mj_jacSite(m, d, self._jacp, None, site)
             self.foot_pos[leg] = d.site_xpos[site]

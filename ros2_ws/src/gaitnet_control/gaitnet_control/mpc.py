@@ -47,6 +47,7 @@ class MpcConfig:
     f_max: float = 150.0  # N, maximum normal force of a stance foot
     eps: float = 1e-4  # OSQP absolute and relative tolerance
     max_iter: int = 400  # OSQP iteration limit
+    rho: float = 0.01  # OSQP initial ADMM step (measured: fewer iterations than 0.1 here)
 
 
 @dataclass
@@ -106,7 +107,7 @@ class _SolverSlot:
         self.solver.setup(p_pattern, np.zeros(n), a_mat, self.lower, self.upper,
                           verbose=False, warm_starting=True, polishing=False,
                           eps_abs=cfg.eps, eps_rel=cfg.eps, max_iter=cfg.max_iter,
-                          adaptive_rho=True, check_termination=5)
+                          adaptive_rho=True, check_termination=5, rho=cfg.rho)
 
 
 class ConvexMpc:
@@ -123,6 +124,12 @@ class ConvexMpc:
         self._lower_mask = (self._lag >= 0)[..., None, None]
         self._lag_clipped = np.clip(self._lag, 0, None)
         self._slots: dict[int, _SolverSlot] = {}
+
+    def prepare(self) -> None:
+        """Set up a solver for every possible problem size now, not at first use (~4 ms each)."""
+        for n in range(3, self.cfg.horizon * NU + 1, 3):
+            if n not in self._slots:
+                self._slots[n] = _SolverSlot(n, self.cfg)
 
     def _dynamics(self, p: MpcProblem) -> tuple[np.ndarray, np.ndarray]:
         """Discrete A (13x13) and the per-step B (H, 13, 12)."""

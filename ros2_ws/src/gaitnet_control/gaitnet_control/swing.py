@@ -20,10 +20,14 @@ class SwingGains:
     kp: tuple[float, float, float] = (700.0, 700.0, 400.0)  # N/m along x, y, z
     kd: tuple[float, float, float] = (12.0, 12.0, 12.0)  # N*s/m along x, y, z
 
+    def __post_init__(self) -> None:
+        self.kp_array = np.asarray(self.kp, dtype=float)
+        self.kd_array = np.asarray(self.kd, dtype=float)
 
-def _bezier(s: np.ndarray | float) -> tuple[float, float, float]:
+
+def _bezier(s: float) -> tuple[float, float, float]:
     """Cubic Bezier blend with zero end slopes: value, d/ds, d2/ds2 at s in [0, 1]."""
-    s = float(np.clip(s, 0.0, 1.0))
+    s = min(max(float(s), 0.0), 1.0)
     return s * s * (3.0 - 2.0 * s), 6.0 * s * (1.0 - s), 6.0 - 12.0 * s
 
 
@@ -33,7 +37,7 @@ def swing_reference(p0: np.ndarray, pf: np.ndarray, apex_height: float, phase: f
 
     The apex is `apex_height` above the higher of the two end points.
     """
-    phase = float(np.clip(phase, 0.0, 1.0))
+    phase = min(max(float(phase), 0.0), 1.0)
     b, db, ddb = _bezier(phase)
     delta = pf - p0
     pos = p0 + delta * b
@@ -54,6 +58,4 @@ def swing_reference(p0: np.ndarray, pf: np.ndarray, apex_height: float, phase: f
 def swing_force(gains: SwingGains, pos_des: np.ndarray, vel_des: np.ndarray,
                 pos: np.ndarray, vel: np.ndarray) -> np.ndarray:
     """Cartesian PD force on the foot (world frame, N)."""
-    kp = np.asarray(gains.kp)
-    kd = np.asarray(gains.kd)
-    return kp * (pos_des - pos) + kd * (vel_des - vel)
+    return gains.kp_array * (pos_des - pos) + gains.kd_array * (vel_des - vel)
