@@ -1,0 +1,169 @@
+"""SingleLegPolicy and GaitNetPolicy decisions, make_policy and the planner.yaml defaults."""
+
+from __future__ import annotations
+
+from dataclasses import fields
+from pathlib import Path
+
+from gaitnet_common.types import HeightMap, RobotState
+from gaitnet_planner.candidates import CandidateConfig
+from gaitnet_planner.checkpoints import CheckpointError, save_checkpoint
+from gaitnet_planner.networks import CostMapModel, GaitNetActorCritic, GaitNetConfig
+from gaitnet_planner.policies import GaitNetPolicy, PlannerConfig, SingleLegPolicy, make_policy
+import numpy as np
+import pytest
+import torch
+import yaml
+
+N = 25
+U = np.array([0.1, 0.0, 0.0])
+NO_SWING = np.zeros(4, dtype=bool)
+YAML = Path(__file__).resolve().parents[2] / 'ros2_ws/src/gaitnet_planner/config/planner.yaml'
+
+
+def constant_costmap(maps: np.ndarray) -> CostMapModel:
+    """A CostMapModel whose output is `maps` (4, 5, 5) whatever the input."""
+    model = CostMapModel()
+    with torch.no_grad():
+        for leg, net in enumerate(model.legs):
+            net.out.weight.zero_()
+            net.out.bias.copy_(torch.as_tensor(maps[leg].ravel()))
+    return model
+
+
+def flat_heightmap() -> HeightMap:
+    return HeightMap(heights=np.zeros((4, N, N), np.float32),
+                     valid=np.ones((4, N, N), dtype=bool), centers=np.zeros((4, 2)),
+                     yaw=0.0, resolution=0.015)
+
+
+def state() -> RobotState:
+    s = RobotState()
+    s.base_pos[2] = 0.3
+    s.foot_contact[:] = True
+    return s
+
+
+def baseline_maps() -> np.ndarray:
+    maps = np.full((4, 5, 5), 0.8, dtype=np.float32)
+    maps[0, 2, 2] = 0.5
+    maps[2, 3, 2] = 0.1  # the global minimum: RL, dx = +0.075, dy = 0
+    maps[3, 1, 1] = 0.3
+    return maps
+
+
+def test_single_leg_picks_the_lowest_cost_over_all_legs() -> None:
+    policy = SingleLegPolicy(constant_costmap(baseline_maps()))
+    d = policy.decide(state(), flat_heightmap(), U, NO_SWING)
+    assert d.action.leg == 2
+    assert d.action.dx == pytest.approx(0.075) and d.action.dy == pytest.approx(0.0)
+    assert d.action.duration == 0.2
+    assert d.chosen == 16  # first row of leg 2's slot
+    assert d.cost_maps.shape == (4, 5, 5) and d.logits.shape == (33,)
+    np.testing.assert_allclose(d.cost_maps, baseline_maps(), atol=1e-6)
+
+
+def test_single_leg_waits_while_any_leg_swings_and_avoids_voids() -> None:
+    policy = SingleLegPolicy(constant_costmap(baseline_maps()))
+    d = policy.decide(state(), flat_heightmap(), U, np.array([False, False, False, True]))
+    assert d.action.is_noop and d.candidates.noaction[d.chosen]
+    hm = flat_heightmap()
+    hm.valid[2, 14:20, 9:16] = False  # a hole over RL's best region (cell row 17, col 12)
+    d = policy.decide(state(), hm, U, NO_SWING)
+    assert (d.action.leg, d.action.dx, d.action.dy) == (3, pytest.approx(-0.075),
+                                                        pytest.approx(-0.075))
+
+
+def test_single_leg_never_adds_noise() -> None:
+    policy = SingleLegPolicy(constant_costmap(baseline_maps()), CandidateConfig(noise=True))
+    d = policy.decide(state(), flat_heightmap(), U, NO_SWING)
+    assert not policy.cfg.noise
+    assert d.candidates.cost[16] == pytest.approx(0.1, abs=1e-6)
+
+
+def gaitnet(cfg: GaitNetConfig = GaitNetConfig()) -> GaitNetActorCritic:
+    torch.manual_seed(0)
+    model = GaitNetActorCritic(cfg)
+    with torch.no_grad():
+        model.actor.logit_head.weight.normal_(std=1.0)  # a decisive untrained policy
+        model.actor.duration_head.weight.normal_(std=1.0)
+    return model
+
+
+def test_gaitnet_deterministic_is_reproducible_and_argmax() -> None:
+    policy = GaitNetPolicy(constant_costmap(baseline_maps()), gaitnet(), seed=3)
+    first = [policy.decide(state(), flat_heightmap(), U, NO_SWING) for _ in range(3)]
+    policy.reset()
+    again = [policy.decide(state(), flat_heightmap(), U, NO_SWING) for _ in range(3)]
+    for a, b in zip(first, again):
+        assert a.action == b.action and a.chosen == b.chosen
+    d = first[0]
+    masked = np.where(d.candidates.noaction, -np.inf, d.logits)
+    noop = int(np.flatnonzero(d.candidates.noaction)[0])
+    masked[noop] = d.logits[noop]
+    assert d.chosen == int(np.argmax(masked))
+    assert d.action.probability == 1.0
+    if not d.action.is_noop:
+        assert d.action.duration == pytest.approx(d.durations[d.chosen])
+        assert 0.1 <= d.action.duration <= 0.3
+    # Noise differs between successive decisions (same state), as seeded.
+    assert not np.array_equal(first[0].candidates.cost, first[1].candidates.cost)
+
+
+def test_gaitnet_sampled_is_seeded() -> None:
+    policy = GaitNetPolicy(constant_costmap(baseline_maps()), gaitnet(), sample=True, seed=5)
+    a = [policy.decide(state(), flat_heightmap(), U, NO_SWING).action for _ in range(5)]
+    policy.reset(5)
+    b = [policy.decide(state(), flat_heightmap(), U, NO_SWING).action for _ in range(5)]
+    assert a == b
+    assert all(0.0 < x.probability <= 1.0 for x in a)
+
+
+def test_gaitnet_two_swinging_legs_means_no_action() -> None:
+    policy = GaitNetPolicy(constant_costmap(baseline_maps()), gaitnet(), sample=True)
+    for _ in range(5):
+        d = policy.decide(state(), flat_heightmap(), U, np.array([True, True, False, False]))
+        assert d.action.is_noop
+
+
+def test_gaitnet_rejects_non_finite_state() -> None:
+    policy = GaitNetPolicy(constant_costmap(baseline_maps()), gaitnet())
+    s = state()
+    s.base_lin_vel[0] = np.nan
+    with pytest.raises(ValueError, match='non-finite'):
+        policy.decide(s, flat_heightmap(), U, NO_SWING)
+
+
+def test_make_policy_from_checkpoints(tmp_path: Path) -> None:
+    costmap = save_checkpoint(tmp_path / 'costmap.pt', constant_costmap(baseline_maps()),
+                              commit='test')
+    ablated = save_checkpoint(tmp_path / 'dur.pt', gaitnet(GaitNetConfig(
+        top_k=4, fixed_duration=0.247)), commit='test')
+    policy = make_policy(PlannerConfig(policy='gaitnet_duration_ablated',
+                                       costmap_model=str(costmap), gaitnet_model=str(ablated)))
+    assert isinstance(policy, GaitNetPolicy) and policy.cfg.top_k == 4
+    for _ in range(10):
+        d = policy.decide(state(), flat_heightmap(), U, NO_SWING)
+        assert d.candidates.legs.shape == (17,)
+        if not d.action.is_noop:
+            assert d.action.duration == pytest.approx(0.247)
+    single = make_policy(PlannerConfig(policy='single_leg', costmap_model=str(costmap)))
+    assert isinstance(single, SingleLegPolicy)
+    assert single.decide(state(), flat_heightmap(), U, NO_SWING).action.leg == 2
+
+
+def test_make_policy_reports_a_missing_checkpoint(tmp_path: Path) -> None:
+    costmap = save_checkpoint(tmp_path / 'costmap.pt', CostMapModel(), commit='test')
+    with pytest.raises(CheckpointError, match='absent.pt: no such checkpoint file'):
+        make_policy(PlannerConfig(costmap_model=str(costmap),
+                                  gaitnet_model=str(tmp_path / 'absent.pt')))
+    with pytest.raises(ValueError, match='policy'):
+        PlannerConfig(policy='random')
+
+
+def test_planner_yaml_mirrors_the_config_defaults() -> None:
+    params = yaml.safe_load(YAML.read_text())['planner']['ros__parameters']
+    defaults = PlannerConfig().to_dict()
+    assert set(params) == {f.name for f in fields(PlannerConfig)}
+    for name, value in params.items():
+        assert value == defaults[name], name
