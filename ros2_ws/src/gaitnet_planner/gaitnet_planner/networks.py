@@ -265,8 +265,9 @@ class FootstepDistribution:
 
     def entropy(self) -> torch.Tensor:
         """(B,) categorical entropy (masked rows contribute 0)."""
-        p = self.probs
-        return -torch.where(p > 0, p * self.log_probs, torch.zeros_like(p)).sum(-1)
+        # Zero the -inf log-probs first: 0 * -inf would make the value and gradient NaN.
+        log_p = self.log_probs.masked_fill(torch.isneginf(self.log_probs), 0.0)
+        return -(log_p.exp() * log_p).sum(-1)
 
 
 class ActResult(NamedTuple):
