@@ -23,7 +23,7 @@ import numpy as np
 
 from gaitnet_sim import terminations
 from gaitnet_sim.heightmap import HeightmapConfig, HeightScanner
-from gaitnet_sim.robot import TERRAIN_GEOM_GROUP, ModelIndex, build_model, standing_base_height
+from gaitnet_sim.robot import ModelIndex, build_model, standing_base_height
 from gaitnet_sim.terminations import Termination, TerminationConfig
 from gaitnet_sim.terrain import Terrain, TerrainConfig
 
@@ -161,8 +161,7 @@ class Go1Sim:
         self.model = build_model(self.terrain, self.cfg.physics_dt)
         self.data = mujoco.MjData(self.model)
         self.index = ModelIndex.of(self.model)
-        self.scanner = HeightScanner(self.cfg.heightmap, self.model, TERRAIN_GEOM_GROUP,
-                                     self.terrain.void_depth)
+        self.scanner = HeightScanner(self.cfg.heightmap, self.terrain)
         init_q = np.array(self.cfg.init_joint_pos, dtype=np.float64)
         self._spawn_z = (standing_base_height(self.model, self.index, init_q)
                          + self.cfg.spawn_clearance)
@@ -306,8 +305,7 @@ class Go1Sim:
         """Per-leg height patches around the nominal feet, at the current base pose."""
         b = self._b
         base_pos = self.data.qpos[b:b + 3]
-        return self.scanner.scan(self.data, base_pos, yaw_of(self.data.qpos[b + 3:b + 7]),
-                                 self.tick)
+        return self.scanner.scan(base_pos, yaw_of(self.data.qpos[b + 3:b + 7]), self.tick)
 
     def termination(self) -> Termination:
         """Termination terms at the current tick (failures first, then time-outs)."""
