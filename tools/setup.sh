@@ -26,9 +26,9 @@ if [ ${#need_apt[@]} -gt 0 ]; then
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
     echo "setup: installing Debian packages for: ${need_apt[*]}"
     apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
-      libegl1 libosmesa6 libgl1 cmake g++ >/dev/null
+      libegl1 libegl-mesa0 libosmesa6 libgl1 cmake g++ >/dev/null
   else
-    echo "setup: warning: missing ${need_apt[*]}; install libegl1 libosmesa6 libgl1 cmake g++ (rendering and the msg build need them)" >&2
+    echo "setup: warning: missing ${need_apt[*]}; install libegl1 libegl-mesa0 libosmesa6 libgl1 cmake g++ (rendering and the msg build need them)" >&2
   fi
 fi
 

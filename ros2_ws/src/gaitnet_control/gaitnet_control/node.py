@@ -15,7 +15,7 @@ only) switches to damping when states stop for longer than the stale timeout.
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import math
 import time
 
@@ -48,7 +48,6 @@ class ControllerNodeConfig:
     planner_period_ticks: int = 40  # control ticks per planner decision (1 kHz / 25 Hz)
     status_period_ticks: int = 40  # control ticks per ControllerStatus
     watchdog_rate: float = 200.0  # Hz (steady clock) of the stale-state watchdog
-    controller: ControllerConfig = field(default_factory=ControllerConfig)
 
 
 class ControllerNode(Node):
@@ -57,7 +56,9 @@ class ControllerNode(Node):
         self.cfg = declare_config(self, ControllerNodeConfig())
         if self.cfg.mode not in ('realtime', 'lockstep'):
             raise ValueError(f"mode must be 'realtime' or 'lockstep', got {self.cfg.mode!r}")
-        self.core = Controller(self.cfg.controller)
+        # The core's ControllerConfig fields are parameters too (mpc_horizon, mu, ...).
+        self.core_cfg = declare_config(self, ControllerConfig())
+        self.core = Controller(self.core_cfg)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.last_state_wall: float | None = None
         self.stale = False
@@ -175,14 +176,14 @@ class ControllerNode(Node):
             self.publish_status(tick, t)
         elapsed = time.perf_counter() - t0
         self.tick_ms.append(elapsed * 1e3)
-        if elapsed > self.cfg.controller.control_dt:
+        if elapsed > self.core_cfg.control_dt:
             self.overruns += 1
 
     def watchdog(self) -> None:
         if self.last_state_wall is None or self.stale:
             return
         age = self.steady.now().nanoseconds * 1e-9 - self.last_state_wall
-        if age > self.cfg.controller.stale_timeout:
+        if age > self.core_cfg.stale_timeout:
             self.stale = True
             cmd = self.core.notify_stale(age)
             self.pub_cmd.publish(ros_io.command_to_msg(cmd, self.last_tick, 0.0))

@@ -3,7 +3,7 @@
 planner:
   ros__parameters:
     # gaitnet | gaitnet_cost_ablated | gaitnet_duration_ablated | single_leg
-    policy: gaitnet
+    policy: single_leg   # the best shipped policy (GaitNet checkpoints: see models/)
     # Checkpoint paths; '' = the package's models/costmap.pt and models/<policy>.pt.
     costmap_model: ''
     gaitnet_model: ''

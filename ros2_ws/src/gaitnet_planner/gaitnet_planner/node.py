@@ -14,7 +14,7 @@ and a diagnostic.
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import math
 import time
 
@@ -48,8 +48,6 @@ class PlannerNodeConfig:
     mode: str = 'realtime'  # 'realtime' | 'lockstep' (must match the sim)
     period_ticks: int = 40  # physics ticks per decision (1 kHz / 25 Hz); heightmap period
     publish_markers: bool = True  # /gaitnet/markers with candidates and the chosen step
-    # The best shipped policy is the default (single_leg until GaitNet checkpoints ship).
-    planner: PlannerConfig = field(default_factory=lambda: PlannerConfig(policy='single_leg'))
 
 
 class PlannerNode(Node):
@@ -58,7 +56,10 @@ class PlannerNode(Node):
         self.cfg = declare_config(self, PlannerNodeConfig())
         if self.cfg.mode not in ('realtime', 'lockstep'):
             raise ValueError(f"mode must be 'realtime' or 'lockstep', got {self.cfg.mode!r}")
-        self.policy = make_policy(self.cfg.planner)  # loads the checkpoints once
+        # The policy's PlannerConfig fields are parameters too (policy, sample, top_k, ...).
+        # Default policy: the best shipped one (single_leg until GaitNet checkpoints ship).
+        self.planner_cfg = declare_config(self, PlannerConfig(policy='single_leg'))
+        self.policy = make_policy(self.planner_cfg)  # loads the checkpoints once
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.states: dict[int, tuple[RobotStateMsg, float]] = {}
         self.latest_state: tuple[RobotStateMsg, float] | None = None
@@ -169,7 +170,7 @@ class PlannerNode(Node):
             return 'no robot_state received yet: no action'
         if self.cfg.mode == 'realtime':
             age = self.now() - state_entry[1]
-            if age > self.cfg.planner.stale_timeout_s:
+            if age > self.planner_cfg.stale_timeout_s:
                 return f'robot_state is {age:.2f} s old: no action'
         return None
 

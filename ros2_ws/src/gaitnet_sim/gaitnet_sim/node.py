@@ -13,7 +13,7 @@ rclpy executor (subscriptions, the reset service) spins in a second thread. Time
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import sys
 import threading
 import time
@@ -53,10 +53,9 @@ class SimNodeConfig:
     diagnostics_rate: float = 1.0  # Hz (sim time), /diagnostics
     lockstep_republish: float = 0.5  # s wall, re-send the waiting state in lockstep
     exit_on_termination: bool = False  # exit 0 when a termination term fires
-    sim: SimConfig = field(default_factory=SimConfig)
 
-    def decimation(self, rate: float, name: str) -> int:
-        physics_rate = 1.0 / self.sim.physics_dt
+    def decimation(self, rate: float, name: str, physics_dt: float) -> int:
+        physics_rate = 1.0 / physics_dt
         n = physics_rate / rate
         if rate <= 0 or abs(n - round(n)) > 1e-6:
             raise ValueError(f'{name} {rate} Hz must divide the physics rate {physics_rate} Hz')
@@ -67,15 +66,17 @@ class SimNode(Node):
     def __init__(self) -> None:
         super().__init__('sim')
         self.cfg = declare_config(self, SimNodeConfig())
+        # The core's SimConfig fields are parameters too (terrain.kind, heightmap.rows, ...).
+        self.sim_cfg = declare_config(self, SimConfig())
         if self.cfg.mode not in ('realtime', 'lockstep'):
             raise ValueError(f"mode must be 'realtime' or 'lockstep', got {self.cfg.mode!r}")
-        c = self.cfg
-        self.every_state = c.decimation(c.state_rate, 'state_rate')
-        self.every_hm = c.decimation(c.heightmap_rate, 'heightmap_rate')
-        self.every_clock = c.decimation(c.clock_rate, 'clock_rate')
-        self.every_tools = c.decimation(c.tools_rate, 'tools_rate')
-        self.every_diag = c.decimation(c.diagnostics_rate, 'diagnostics_rate')
-        self.sim = Go1Sim(c.sim)
+        c, dt = self.cfg, self.sim_cfg.physics_dt
+        self.every_state = c.decimation(c.state_rate, 'state_rate', dt)
+        self.every_hm = c.decimation(c.heightmap_rate, 'heightmap_rate', dt)
+        self.every_clock = c.decimation(c.clock_rate, 'clock_rate', dt)
+        self.every_tools = c.decimation(c.tools_rate, 'tools_rate', dt)
+        self.every_diag = c.decimation(c.diagnostics_rate, 'diagnostics_rate', dt)
+        self.sim = Go1Sim(self.sim_cfg)
         self.lock = threading.Lock()
         self.command_arrived = threading.Condition(self.lock)
         self.pending: dict[int, JointCommand | None] = {}
@@ -100,9 +101,9 @@ class SimNode(Node):
         self.create_service(ResetSim, 'gaitnet/reset', self.on_reset)
         self.pub_markers.publish(terrain_markers(self.sim.terrain))
         self.get_logger().info(
-            f'sim ready: mode {c.mode}, terrain {c.sim.terrain.kind} '
-            f'({c.sim.terrain.void_density:.0%} voids, seed {c.sim.terrain.seed}), '
-            f'physics {1.0 / c.sim.physics_dt:.0f} Hz')
+            f'sim ready: mode {c.mode}, terrain {self.sim_cfg.terrain.kind} '
+            f'({self.sim_cfg.terrain.void_density:.0%} voids, seed {self.sim_cfg.terrain.seed}), '
+            f'physics {1.0 / self.sim_cfg.physics_dt:.0f} Hz')
 
     # ------------------------------------------------------------------ callbacks
     def on_command(self, msg: JointCommandMsg) -> None:
@@ -205,7 +206,7 @@ class SimNode(Node):
     def run(self) -> int:
         """The physics loop; returns when max_duration is reached or on shutdown."""
         lockstep = self.cfg.mode == 'lockstep'
-        dt = self.cfg.sim.physics_dt
+        dt = self.sim_cfg.physics_dt
         self.wall_start = time.monotonic()
         t_next = time.perf_counter()
         while rclpy.ok(context=self.context):

@@ -1,0 +1,189 @@
+"""Bring-up: start sim, controller and planner as separate processes and supervise them.
+
+`ros2 run gaitnet_tools bringup [--mode lockstep] [--policy single_leg] ...` (the same graph
+as launch/gaitnet.launch.py on machines with a real ROS 2 install). Each node is started
+with its package's params file (share/<pkg>/config/*.yaml) plus the overrides given here,
+the bring-up waits until every node has announced itself, then supervises: when the sim
+exits (max_duration reached) or any node dies, the others are stopped with SIGINT (then
+SIGTERM, then SIGKILL), and the exit code says what happened.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass, field
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+NODES = {  # node name -> (package, executable, params file)
+    'sim': ('gaitnet_sim', 'sim', 'sim.yaml'),
+    'controller': ('gaitnet_control', 'controller', 'controller.yaml'),
+    'planner': ('gaitnet_planner', 'planner', 'planner.yaml'),
+}
+READY_TEXT = 'ready'  # each node logs '<name> ready: ...' once it is up
+
+
+@dataclass
+class GraphConfig:
+    """What to run: the demo and the end-to-end tests fill this in."""
+
+    mode: str = 'lockstep'  # 'lockstep' | 'realtime'
+    nodes: tuple[str, ...] = ('sim', 'controller', 'planner')
+    terrain: str = 'strip'
+    void_density: float = 0.2
+    seed: int = 0
+    duration: float = 20.0  # s of sim time; the sim exits after it (0 = forever)
+    policy: str = 'single_leg'
+    extra: dict[str, list[str]] = field(default_factory=dict)  # node -> ['name:=value', ...]
+    log_dir: Path | None = None  # per-node stdout/stderr logs (None: inherit the terminal)
+
+    def overrides(self, node: str) -> list[str]:
+        lockstep = self.mode == 'lockstep'
+        common = [f'mode:={self.mode}']
+        per_node = {
+            'sim': [f'terrain.kind:={self.terrain}', f'terrain.void_density:={self.void_density}',
+                    f'terrain.seed:={self.seed}', f'max_duration:={self.duration}'],
+            'controller': [f'wait_for_planner:={str(lockstep and "planner" in self.nodes)}'],
+            'planner': [f'policy:={self.policy}', f'seed:={self.seed}'],
+        }[node]
+        return common + per_node + self.extra.get(node, [])
+
+
+def share_dir(package: str) -> Path:
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory(package))
+
+
+def node_command(cfg: GraphConfig, node: str) -> list[str]:
+    from ament_index_python.packages import get_package_prefix
+
+    package, exe, params = NODES[node]
+    path = Path(get_package_prefix(package)) / 'lib' / package / exe
+    args = [str(path), '--ros-args']
+    params_file = share_dir(package) / 'config' / params
+    if params_file.is_file():
+        args += ['--params-file', str(params_file)]
+    for item in cfg.overrides(node):
+        args += ['-p', item]
+    return args
+
+
+class Graph:
+    """The running node processes."""
+
+    def __init__(self, cfg: GraphConfig) -> None:
+        self.cfg = cfg
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.logs: dict[str, Path] = {}
+
+    def start(self, ready_timeout: float = 60.0) -> None:
+        env = dict(os.environ, PYTHONUNBUFFERED='1')
+        # The consumers first, so that the sim's first lockstep state finds them listening.
+        order = [n for n in ('planner', 'controller', 'sim') if n in self.cfg.nodes]
+        for node in order:
+            out = subprocess.DEVNULL
+            if self.cfg.log_dir is not None:
+                self.cfg.log_dir.mkdir(parents=True, exist_ok=True)
+                self.logs[node] = self.cfg.log_dir / f'{node}.log'
+                out = self.logs[node].open('w')
+            self.procs[node] = subprocess.Popen(node_command(self.cfg, node), env=env,
+                                                stdout=out, stderr=subprocess.STDOUT)
+            if node != 'sim':
+                self.wait_ready(node, ready_timeout)
+
+    def wait_ready(self, node: str, timeout: float) -> None:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            proc = self.procs[node]
+            if proc.poll() is not None:
+                raise RuntimeError(f'{node} exited with code {proc.returncode} during start-up'
+                                   f'{self.tail(node)}')
+            log = self.logs.get(node)
+            if log is None or READY_TEXT in log.read_text(errors='replace'):
+                if log is None:
+                    time.sleep(2.0)
+                return
+            time.sleep(0.1)
+        raise RuntimeError(f'{node} did not become ready in {timeout:.0f} s{self.tail(node)}')
+
+    def tail(self, node: str, lines: int = 15) -> str:
+        log = self.logs.get(node)
+        if log is None or not log.exists():
+            return ''
+        text = log.read_text(errors='replace').splitlines()[-lines:]
+        return '\n--- ' + node + ' log ---\n' + '\n'.join(text)
+
+    def wait(self, timeout: float | None = None) -> tuple[str, int]:
+        """Until the sim exits or any node dies: (which node, its exit code)."""
+        end = None if timeout is None else time.monotonic() + timeout
+        while end is None or time.monotonic() < end:
+            for node, proc in self.procs.items():
+                code = proc.poll()
+                if code is not None:
+                    return node, code
+            time.sleep(0.05)
+        return 'timeout', -1
+
+    def stop(self, node: str | None = None, grace: float = 5.0) -> None:
+        names = [node] if node else list(self.procs)
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            live = [n for n in names if self.procs[n].poll() is None]
+            if not live:
+                return
+            for n in live:
+                self.procs[n].send_signal(sig)
+            end = time.monotonic() + grace
+            while time.monotonic() < end and any(self.procs[n].poll() is None for n in live):
+                time.sleep(0.05)
+
+    def restart(self, node: str, ready_timeout: float = 60.0) -> None:
+        self.stop(node)
+        out = self.logs[node].open('a') if node in self.logs else subprocess.DEVNULL
+        self.procs[node] = subprocess.Popen(node_command(self.cfg, node), stdout=out,
+                                            stderr=subprocess.STDOUT,
+                                            env=dict(os.environ, PYTHONUNBUFFERED='1'))
+
+
+def parse_args(argv: list[str]) -> GraphConfig:
+    p = argparse.ArgumentParser(prog='bringup', description=__doc__.splitlines()[0])
+    p.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep')
+    p.add_argument('--no-planner', action='store_true', help='sim + controller only')
+    p.add_argument('--terrain', choices=('flat', 'strip', 'curriculum'), default='strip')
+    p.add_argument('--void-density', type=float, default=0.2)
+    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--duration', type=float, default=20.0, help='s of sim time (0 = forever)')
+    p.add_argument('--policy', default='single_leg')
+    p.add_argument('--log-dir', type=Path, default=None)
+    a = p.parse_args(argv)
+    if not 0.0 <= a.void_density <= 0.4:
+        p.error('--void-density must be in [0, 0.4]')
+    nodes = ('sim', 'controller') if a.no_planner else ('sim', 'controller', 'planner')
+    return GraphConfig(mode=a.mode, nodes=nodes, terrain=a.terrain,
+                       void_density=a.void_density, seed=a.seed, duration=a.duration,
+                       policy=a.policy, log_dir=a.log_dir)
+
+
+def main(argv: list[str] | None = None) -> int:
+    cfg = parse_args(sys.argv[1:] if argv is None else argv)
+    graph = Graph(cfg)
+    try:
+        graph.start()
+        node, code = graph.wait()
+        print(f'bringup: {node} exited with code {code}; stopping the graph', file=sys.stderr)
+        return code if node != 'sim' or code != 0 else 0
+    except RuntimeError as exc:
+        print(f'bringup: {exc}', file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        graph.stop()
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,222 @@
+"""`make demo`: the whole graph walking the Go1 over void terrain, recorded and summarised.
+
+Starts the MCAP recorder (`ros2 bag record -a`) and the graph (sim + controller + planner,
+separate processes, lockstep by default), commands a forward speed on /cmd_vel, watches the
+run, then stops everything, renders a GIF of the run and prints a summary whose last line
+is the same summary as one JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+import json
+import os
+from pathlib import Path
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+
+from gaitnet_tools.bringup import Graph, GraphConfig
+
+
+@dataclass
+class DemoArgs:
+    policy: str
+    void_density: float
+    speed: float
+    duration: float
+    seed: int
+    mode: str
+    out: Path
+    render: bool
+
+
+def parse_args(argv: list[str]) -> DemoArgs:
+    p = argparse.ArgumentParser(prog='demo', description=__doc__.splitlines()[0])
+    p.add_argument('--policy', default='single_leg')
+    p.add_argument('--void-density', type=float, default=0.2)
+    p.add_argument('--speed', type=float, default=0.1, help='forward command, m/s')
+    p.add_argument('--duration', type=float, default=20.0, help='s of sim time')
+    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep')
+    p.add_argument('--out', type=Path, default=None, help='bag folder (default bags/demo_*)')
+    p.add_argument('--no-render', action='store_true')
+    a = p.parse_args(argv)
+    if not 0.0 <= a.void_density <= 0.4:
+        p.error('--void-density must be in [0, 0.4]')
+    if a.duration <= 0:
+        p.error('--duration must be positive')
+    root = Path(os.environ.get('GAITNET_ROOT', '.'))
+    out = a.out or root / 'bags' / f'demo_{time.strftime("%Y%m%d_%H%M%S")}'
+    if out.exists():
+        p.error(f'{out} exists: choose another --out')
+    return DemoArgs(a.policy, a.void_density, a.speed, a.duration, a.seed, a.mode, out,
+                    not a.no_render)
+
+
+class Monitor:
+    """A node in the demo process: publishes /cmd_vel, collects what the summary needs."""
+
+    def __init__(self, speed: float) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from gaitnet_msgs.msg import ControllerStatus, RobotState
+        from geometry_msgs.msg import Twist
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node('demo_monitor', context=self.context)
+        self.twist = Twist()
+        self.twist.linear.x = float(speed)
+        self.pub = self.node.create_publisher(Twist, 'cmd_vel', 10)
+        self.node.create_timer(0.05, lambda: self.pub.publish(self.twist))
+        self.samples: list[np.ndarray] = []  # qpos every 40 ticks
+        self.first_walk_x: float | None = None
+        self.first_walk_t: float | None = None
+        self.last_x = 0.0
+        self.last_t = 0.0
+        self.status = None
+        self.diag: dict[str, dict[str, str]] = {}
+        self.node.create_subscription(RobotState, 'gaitnet/robot_state', self.on_state, 100)
+        self.node.create_subscription(ControllerStatus, 'gaitnet/controller_status',
+                                      self.on_status, 10)
+        self.node.create_subscription(DiagnosticArray, 'diagnostics', self.on_diag, 10)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def on_state(self, m) -> None:
+        if m.tick % 40:
+            return
+        p, q = m.base_pose.position, m.base_pose.orientation
+        self.samples.append(np.concatenate([[p.x, p.y, p.z, q.w, q.x, q.y, q.z],
+                                            np.asarray(m.joint_position)]))
+        self.last_x = p.x
+        self.last_t = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+
+    def on_status(self, m) -> None:
+        self.status = m
+        if m.mode == m.MODE_WALK and self.first_walk_x is None and self.samples:
+            self.first_walk_x = self.last_x
+            self.first_walk_t = self.last_t
+
+    def on_diag(self, m) -> None:
+        for s in m.status:
+            self.diag[s.name] = {kv.key: kv.value for kv in s.values}
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.thread.join(timeout=5)
+        self.node.destroy_node()
+        self.rclpy.shutdown(context=self.context)
+
+
+def summarise(args: DemoArgs, mon: Monitor, wall: float, sim_exit: int) -> dict:
+    sim = mon.diag.get('gaitnet_sim', {})
+    ctrl = mon.diag.get('gaitnet_control', {})
+    plan = mon.diag.get('gaitnet_planner', {})
+    reason = sim.get('termination', '')
+    walk_x = mon.first_walk_x if mon.first_walk_x is not None else mon.last_x
+    walk_t = mon.first_walk_t if mon.first_walk_t is not None else mon.last_t
+    distance = float(mon.last_x - (mon.samples[0][0] if mon.samples else 0.0))
+    walk_time = max(mon.last_t - walk_t, 1e-9)
+
+    def num(d: dict, k: str) -> float | None:
+        try:
+            return float(d[k])
+        except (KeyError, ValueError):
+            return None
+
+    return {
+        'survived': bool(mon.samples) and not reason and sim_exit == 0
+        and mon.last_t >= args.duration - 0.05,
+        'reason': reason or None,
+        'policy': args.policy, 'void_density': args.void_density, 'speed_cmd': args.speed,
+        'seed': args.seed, 'mode': args.mode,
+        'sim_time': round(mon.last_t, 3),
+        'distance_m': round(distance, 3),
+        'mean_speed': round(float(mon.last_x - walk_x) / walk_time, 4),
+        'steps': int(mon.status.accepted_actions) if mon.status else 0,
+        'rejected_actions': int(mon.status.rejected_actions) if mon.status else 0,
+        'real_time_factor': round(args.duration / wall, 3) if wall > 0 else None,
+        'controller_overruns': int(mon.status.overruns) if mon.status else None,
+        'planner_latency_ms_p50': num(plan, 'latency_ms_p50'),
+        'planner_latency_ms_p99': num(plan, 'latency_ms_p99'),
+        'mpc_solve_ms_p50': num(ctrl, 'mpc_solve_ms_p50'),
+        'mpc_solve_ms_p99': num(ctrl, 'mpc_solve_ms_p99'),
+        'bag': str(args.out),
+    }
+
+
+def render(args: DemoArgs, samples: list[np.ndarray], path: Path) -> Path | None:
+    from gaitnet_sim.render import render_trajectory
+    from gaitnet_sim.terrain import Terrain, TerrainConfig
+
+    if not samples:
+        return None
+    terrain = Terrain(TerrainConfig(kind='strip', void_density=args.void_density,
+                                    seed=args.seed))
+    return render_trajectory(terrain, samples[::2], 0.08, path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    log_dir = args.out.parent / f'{args.out.name}_logs'
+    cfg = GraphConfig(mode=args.mode, terrain='strip', void_density=args.void_density,
+                      seed=args.seed, duration=args.duration, policy=args.policy,
+                      log_dir=log_dir)
+    print(f'demo: {args.policy} on a {args.void_density:.0%}-void strip at {args.speed} m/s '
+          f'for {args.duration} s ({args.mode}); logs in {log_dir}', flush=True)
+    recorder = subprocess.Popen(['ros2', 'bag', 'record', '-a', '-o', str(args.out)],
+                                stdout=(log_dir.mkdir(parents=True, exist_ok=True) or
+                                        (log_dir / 'record.log').open('w')),
+                                stderr=subprocess.STDOUT)
+    mon = Monitor(args.speed)
+    graph = Graph(cfg)
+    t0 = time.monotonic()
+    sim_exit = 1
+    try:
+        time.sleep(2.0)  # recorder and monitor discover the graph as it comes up
+        graph.start()
+        t0 = time.monotonic()
+        node, code = graph.wait(timeout=args.duration * 50 + 120)
+        sim_exit = code if node == 'sim' else 1
+        if node != 'sim':
+            print(f'demo: {node} exited with code {code}{graph.tail(node)}', file=sys.stderr)
+        time.sleep(0.5)  # last diagnostics
+    except RuntimeError as exc:
+        print(f'demo: {exc}', file=sys.stderr)
+    finally:
+        wall = time.monotonic() - t0
+        graph.stop()
+        recorder.send_signal(2)
+        try:
+            recorder.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            recorder.kill()
+    summary = summarise(args, mon, wall, sim_exit)
+    mon.close()
+    if args.render:
+        try:
+            gif = render(args, mon.samples, args.out.parent / f'{args.out.name}.gif')
+            summary['video'] = str(gif) if gif else None
+        except Exception as exc:  # noqa: BLE001 - rendering is best effort, say why
+            print(f'demo: rendering failed: {exc}', file=sys.stderr)
+            summary['video'] = None
+    print('\n== demo summary ==')
+    for k, v in summary.items():
+        print(f'{k:>24}: {v}')
+    print(json.dumps(summary))
+    return 0 if summary['survived'] else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
