@@ -6,7 +6,9 @@ Time base of the log times (and so of the bag's start, duration and playback tim
 - default (auto): sim time if a /clock publisher is discovered before the decision, else the
   system clock (as rosbag2 without --use-sim-time). The decision waits AUTO_CLOCK_WAIT_S after
   the first publisher of another node is discovered (DDS discovery can take seconds), at most
-  AUTO_CLOCK_MAX_WAIT_S after the start. Messages are held until then, so none are lost.
+  AUTO_CLOCK_MAX_WAIT_S after the start. Messages are held until then, so none are lost
+  (unless the recorder is killed in that window). For the sim graph, pass --use-sim-time when
+  the recorder may start before the sim.
   A /clock appearing later does not change the base (a warning says so): one bag, one time
   base, the same as the graph's header stamps.
 Publish times are the DDS source timestamps (system clock), as rosbag2 writes them.
@@ -23,7 +25,7 @@ from typing import Any
 
 from gaitnet_tools.bag_format import BagError, BagWriter, qos_to_dict
 
-AUTO_CLOCK_WAIT_S = 1.0
+AUTO_CLOCK_WAIT_S = 0.3
 AUTO_CLOCK_MAX_WAIT_S = 5.0
 DISCOVERY_PERIOD_S = 0.5
 FLUSH_TIMER_S = 0.05
@@ -167,6 +169,7 @@ class Recorder:
         self.sim_ns = clock.sec * 1_000_000_000 + clock.nanosec
         if first:
             self._drain(self.sim_ns)
+            self.writer.flush()
 
     def _drain(self, sim_ns: int | None) -> None:
         """Write the held messages: at `sim_ns` (sim time), or at their arrival times."""
@@ -179,6 +182,7 @@ class Recorder:
             self.mode = 'wall'
             self.log.info('No /clock publisher: log times use the system clock')
             self._drain(None)
+            self.writer.flush()
         self.writer.flush_if_due()
 
     def finish(self) -> None:
