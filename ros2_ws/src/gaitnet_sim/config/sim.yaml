@@ -9,6 +9,7 @@ sim:
     init_joint_pos: [0.0, 0.9, -1.8, 0.0, 0.9, -1.8, 0.0, 0.9, -1.8, 0.0, 0.9, -1.8]  # rad
     spawn_clearance: 0.002         # m, lowest foot above the platform at reset
     init_yaw_range: 0.0            # rad, reset yaw uniform in +-this (0: face +x)
+    visual_meshes: false           # keep the Go1 visual meshes in the model (viewers)
     terrain:
       kind: strip                  # flat | strip | curriculum
       void_density: 0.0            # fraction of holes among eligible cells, [0, 0.4] (strip)

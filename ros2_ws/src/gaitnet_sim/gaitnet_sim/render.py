@@ -19,6 +19,8 @@ import numpy as np
 from gaitnet_sim.robot import build_model
 from gaitnet_sim.terrain import Terrain
 
+COLLISION_GEOM_GROUP = 3  # the Go1 MJCF's collision geoms (visual meshes are group 2)
+
 
 @dataclass
 class RenderConfig:
@@ -78,13 +80,16 @@ def render_frames(model: mujoco.MjModel, qpos: Sequence[np.ndarray], sample_dt: 
     camera.distance = cfg.distance
     camera.azimuth = cfg.azimuth
     camera.elevation = cfg.elevation
+    option = mujoco.MjvOption()
+    if model.nmesh == 0:  # a model built without visual meshes: draw the collision geoms
+        option.geomgroup[COLLISION_GEOM_GROUP] = 1
     frames = []
     renderer = mujoco.Renderer(model, cfg.height, cfg.width)
     try:
         for i in frame_indices(len(qpos), sample_dt, cfg.fps):
             data.qpos[:] = qpos[i]
             mujoco.mj_forward(model, data)
-            renderer.update_scene(data, camera)
+            renderer.update_scene(data, camera, scene_option=option)
             frames.append(renderer.render().copy())
     finally:
         renderer.close()
@@ -119,5 +124,5 @@ def render_trajectory(terrain: Terrain, qpos: Sequence[np.ndarray], sample_dt: f
     """Render a recorded trajectory (qpos every `sample_dt` s) on `terrain` to a video file."""
     cfg = cfg if cfg is not None else RenderConfig()
     _video_suffix(Path(path))  # fail before the slow part
-    model = build_model(terrain, physics_dt=sample_dt)
+    model = build_model(terrain, physics_dt=sample_dt, visual_meshes=True)
     return write_video(path, render_frames(model, qpos, sample_dt, cfg), cfg.fps)

@@ -45,10 +45,21 @@ def _go1_spec() -> mujoco.MjSpec:
     return mujoco.MjSpec.from_file(str(go1_xml_path()))
 
 
-def build_model(terrain: Terrain, physics_dt: float) -> mujoco.MjModel:
-    """Compile the Go1 standing on `terrain`, stepping at `physics_dt` seconds."""
+def build_model(terrain: Terrain, physics_dt: float,
+                visual_meshes: bool = False) -> mujoco.MjModel:
+    """Compile the Go1 standing on `terrain`, stepping at `physics_dt` seconds.
+
+    Without visual meshes (the default) a build takes ~1 ms instead of ~100 ms; the meshes
+    are drawing-only geoms (contype 0, no mass: the MJCF gives explicit inertials), so the
+    physics is identical either way.
+    """
     spec = _go1_spec().copy()
     spec.option.timestep = physics_dt
+    if not visual_meshes:
+        for geom in [g for g in spec.geoms if g.type == mujoco.mjtGeom.mjGEOM_MESH]:
+            spec.delete(geom)
+        for mesh in list(spec.meshes):
+            spec.delete(mesh)
     for geom in spec.geoms:
         if geom.contype or geom.conaffinity:
             geom.contype = ROBOT_CONTYPE

@@ -45,6 +45,9 @@ class SimConfig:
     """Gap between the lowest foot and the platform at reset, m."""
     init_yaw_range: float = 0.0
     """Reset yaw drawn uniformly in +-this, rad, from the terrain seed (0: face +x)."""
+    visual_meshes: bool = False
+    """Keep the Go1's visual meshes in `model` (for viewers). Physics is the same; a model
+    build (each new terrain) takes ~100 ms with them instead of ~1 ms."""
     terrain: TerrainConfig = field(default_factory=TerrainConfig)
     """The terrain of the first episode."""
     heightmap: HeightmapConfig = field(default_factory=HeightmapConfig)
@@ -158,7 +161,7 @@ class Go1Sim:
 
     def _build(self, terrain_cfg: TerrainConfig) -> None:
         self.terrain = Terrain(terrain_cfg)
-        self.model = build_model(self.terrain, self.cfg.physics_dt)
+        self.model = build_model(self.terrain, self.cfg.physics_dt, self.cfg.visual_meshes)
         self.data = mujoco.MjData(self.model)
         self.index = ModelIndex.of(self.model)
         self.scanner = HeightScanner(self.cfg.heightmap, self.terrain)
