@@ -132,6 +132,17 @@ def void_query(sim: object) -> Callable[[np.ndarray, np.ndarray], np.ndarray] | 
     return lambda x, y: sim.terrain.is_void(x, y)
 
 
+def stiffen_feet(sim: object) -> None:
+    """Diagnostic: MuJoCo's default (stiff) solimp on the four foot geoms.
+
+    The MJCF's foot solimp (0.015 1 0.031) lets a loaded foot sink ~2 cm; at a seam between
+    two terrain boxes the sphere centre can then drop below the top faces and get pinched by
+    side-face contacts. Stiff feet show what the controller does without that artefact.
+    """
+    for name in FOOT_NAMES:
+        sim.model.geom_solimp[sim.model.geom(name).id] = [0.9, 0.95, 0.001, 0.5, 2.0]
+
+
 @dataclass
 class RunLog:
     """What one closed-loop run measured."""
@@ -153,7 +164,8 @@ def run_closed_loop(sim: object, ctrl: Controller, seconds: float,
                     u: np.ndarray = np.zeros(3), planner: Planner | None = None,
                     planner_period: int = 40, log_every: int = 10,
                     on_tick: Callable[[int, RobotState], RobotState | None] | None = None,
-                    seed: int = 0) -> RunLog:
+                    seed: int = 0, after_reset: Callable[[object], None] | None = None,
+                    ) -> RunLog:
     """Step sim + controller for `seconds`; planner (if any) is called every planner_period.
 
     The sim is reset with `seed` first (Go1Sim rebuilds its terrain for a new seed: query
@@ -161,6 +173,8 @@ def run_closed_loop(sim: object, ctrl: Controller, seconds: float,
     """
     log = RunLog()
     state = sim.reset(seed)
+    if after_reset is not None:
+        after_reset(sim)
     ctrl.reset()
     ctrl.set_command(u)
     if hasattr(sim, 'terrain') and sim.terrain is not None and hasattr(sim.terrain,
