@@ -9,7 +9,13 @@ from gaitnet_common.types import HeightMap, RobotState
 from gaitnet_planner.candidates import CandidateConfig
 from gaitnet_planner.checkpoints import CheckpointError, save_checkpoint
 from gaitnet_planner.networks import CostMapModel, GaitNetActorCritic, GaitNetConfig
-from gaitnet_planner.policies import GaitNetPolicy, PlannerConfig, SingleLegPolicy, make_policy
+from gaitnet_planner.policies import (
+    POLICY_KINDS,
+    GaitNetPolicy,
+    PlannerConfig,
+    SingleLegPolicy,
+    make_policy,
+)
 import numpy as np
 import pytest
 import torch
@@ -165,5 +171,7 @@ def test_planner_yaml_mirrors_the_config_defaults() -> None:
     params = yaml.safe_load(YAML.read_text())['planner']['ros__parameters']
     defaults = PlannerConfig().to_dict()
     assert set(params) == {f.name for f in fields(PlannerConfig)}
+    assert PlannerConfig(**params).policy in POLICY_KINDS  # the deployment picks the policy
     for name, value in params.items():
-        assert value == defaults[name], name
+        if name != 'policy':
+            assert value == defaults[name], name

@@ -156,7 +156,7 @@ def make_candidates_batch(cost_maps: np.ndarray, valid: np.ndarray, resolution: 
     if cfg.noise and cfg.noise_std > 0:
         if rng is None:
             raise ValueError('noise is on: pass a seeded numpy Generator')
-        up += rng.normal(0.0, cfg.noise_std, size=up.shape).astype(np.float32)
+        up += np.float32(cfg.noise_std) * rng.standard_normal(up.shape, dtype=np.float32)
     mask = foothold_mask(valid, resolution, cfg)
     leg_ok = ~in_swing & (in_swing.sum(axis=1, keepdims=True) < cfg.max_swing_legs)
     mask &= leg_ok[:, :, None, None]

@@ -100,6 +100,29 @@ class CostMapModel(nn.Module):
         self.input_std.copy_(torch.as_tensor(std, dtype=torch.float32).clamp_min(min_std))
 
     def forward(self, xc: torch.Tensor) -> torch.Tensor:
+        """The four nets evaluated together: stacked per-leg weights, batched matmuls and a
+        grouped convolution (the same numbers as running each CostMapNet, fewer ops)."""
+        x = (xc - self.input_mean) / self.input_std
+        nets = list(self.legs)
+        b, legs, g = x.shape[0], len(nets), self.cfg.grid_size
+        side = nets[0].side
+
+        def linear(h: torch.Tensor, name: str) -> torch.Tensor:
+            w = torch.stack([getattr(n, name).weight for n in nets])  # (4, out, in)
+            bias = torch.stack([getattr(n, name).bias for n in nets])  # (4, out)
+            return torch.baddbmm(bias.unsqueeze(1), h, w.transpose(1, 2))  # (4, B, out)
+
+        h = F.relu(linear(x.unsqueeze(0).expand(legs, b, -1), 'fc1'))
+        h = F.relu(linear(h, 'fc2'))
+        conv_w = torch.cat([n.conv.weight for n in nets])  # (4 * C, 1, 3, 3)
+        conv_b = torch.cat([n.conv.bias for n in nets])
+        h = h.transpose(0, 1).reshape(b, legs, side, side)
+        h = F.relu(F.conv2d(h, conv_w, conv_b, padding=1, groups=legs))  # (B, 4 * C, s, s)
+        h = h.reshape(b, legs, -1).transpose(0, 1)  # (4, B, C * s * s), per-net flatten order
+        return linear(h, 'out').transpose(0, 1).reshape(b, legs, g, g)
+
+    def forward_per_leg(self, xc: torch.Tensor) -> torch.Tensor:
+        """Reference path: each CostMapNet on its own (equal to forward())."""
         x = (xc - self.input_mean) / self.input_std
         return torch.stack([net(x) for net in self.legs], dim=1)
 
@@ -300,6 +323,12 @@ class GaitNetActorCritic(nn.Module):
         self.value_mlp = nn.Sequential(*layers)
         self.register_buffer('xg_mean', torch.zeros(cfg.state_dim))
         self.register_buffer('xg_std', torch.ones(cfg.state_dim))
+        # Per-column factor on candidate rows: dx, dy / offset_scale; cost x 0 when ablated.
+        scale = torch.ones(CANDIDATE_DIM)
+        scale[NUM_LEGS:NUM_LEGS + 2] = 1.0 / cfg.offset_scale
+        if cfg.ablate_cost:
+            scale[COST_COLUMN] = 0.0
+        self.register_buffer('candidate_scale', scale, persistent=False)
 
     def set_normalization(self, mean: torch.Tensor, std: torch.Tensor,
                           min_std: float = 1e-6) -> None:
@@ -310,12 +339,7 @@ class GaitNetActorCritic(nn.Module):
     def _inputs(self, obs: GaitNetObs) -> tuple[torch.Tensor, torch.Tensor]:
         """Normalised x_g and scaled candidate rows (cost zeroed when ablated)."""
         xg = (obs.xg - self.xg_mean) / self.xg_std
-        cand = obs.candidates
-        scale = torch.ones(CANDIDATE_DIM, dtype=cand.dtype, device=cand.device)
-        scale[NUM_LEGS:NUM_LEGS + 2] = 1.0 / self.cfg.offset_scale
-        if self.cfg.ablate_cost:
-            scale[COST_COLUMN] = 0.0
-        return xg, cand * scale
+        return xg, obs.candidates * self.candidate_scale
 
     def actor_outputs(self, obs: GaitNetObs) -> tuple[torch.Tensor, torch.Tensor]:
         """Raw actor logits (B, K) and per-candidate duration means (B, K) in s."""

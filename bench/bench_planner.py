@@ -1,0 +1,119 @@
+"""Planner core latency: one 25 Hz decision on one thread, and batched inference for PPO.
+
+One decision = x_c/x_g -> 4 cost-map nets -> candidate post-processing -> GaitNet actor
+(target p99 <= 2 ms). Weights are freshly initialised: latency does not depend on them.
+The heightmap has ~20% void cells so the masking does real work.
+"""
+
+from __future__ import annotations
+
+import time
+
+from gaitnet_common.types import HeightMap, RobotState
+from gaitnet_planner.candidates import CandidateConfig, make_candidates, make_candidates_batch
+from gaitnet_planner.networks import CostMapModel, GaitNetActorCritic, GaitNetConfig
+from gaitnet_planner.observations import build_xc, build_xg
+from gaitnet_planner.policies import costmap_batch, GaitNetPolicy, make_obs, SingleLegPolicy
+import numpy as np
+import torch
+
+from bench.harness import Results, summarize
+
+N_DECISIONS = 3000
+BATCH = 64
+
+
+def _scene(seed: int = 0) -> tuple[RobotState, HeightMap]:
+    rng = np.random.default_rng(seed)
+    s = RobotState()
+    s.base_pos[2] = 0.3
+    s.base_lin_vel[:] = rng.normal(0, 0.1, 3)
+    s.base_ang_vel[:] = rng.normal(0, 0.1, 3)
+    s.foot_pos_base[:] = rng.normal(0, 0.1, (4, 3))
+    s.foot_contact[:] = True
+    # 12 cm voids on a 25x25 patch at 0.015 m: 8x8-cell blocks, about 20% of them missing.
+    blocks = rng.random((4, 4, 4)) > 0.2
+    valid = np.repeat(np.repeat(blocks, 8, axis=1), 8, axis=2)[:, :25, :25]
+    hm = HeightMap(heights=np.zeros((4, 25, 25), np.float32), valid=valid,
+                   centers=np.zeros((4, 2)), yaw=0.0, resolution=0.015)
+    return s, hm
+
+
+def run(results: Results) -> None:
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    state, hm = _scene()
+    u = np.array([0.1, 0.0, 0.1])
+    swing = np.zeros(4, dtype=bool)
+    costmap = CostMapModel().eval()
+    gaitnet = GaitNetActorCritic(GaitNetConfig(top_k=8)).eval()
+
+    policy = GaitNetPolicy(costmap, gaitnet, seed=0)
+    results.time('planner.decision gaitnet top_k=8 (1 thread)',
+                 lambda: policy.decide(state, hm, u, swing), n=N_DECISIONS, warmup=50,
+                 target_p99_us=2000)
+    big = GaitNetActorCritic(GaitNetConfig(top_k=16)).eval()
+    policy16 = GaitNetPolicy(costmap, big, seed=0)
+    results.time('planner.decision gaitnet top_k=16 (1 thread)',
+                 lambda: policy16.decide(state, hm, u, swing), n=N_DECISIONS, warmup=50)
+    single = SingleLegPolicy(costmap)
+    results.time('planner.decision single_leg (1 thread)',
+                 lambda: single.decide(state, hm, u, swing), n=N_DECISIONS, warmup=50)
+
+    # Stages of one decision.
+    xc, xg = build_xc(state, u), build_xg(state, u)
+    maps = costmap_batch(costmap, xc[None])[0]
+    rng = np.random.default_rng(0)
+    cands = make_candidates(maps, hm, swing, rng, CandidateConfig())
+    obs = make_obs(xg, cands)
+    results.time('planner.stage x_c + x_g', lambda: (build_xc(state, u), build_xg(state, u)),
+                 n=N_DECISIONS)
+    results.time('planner.stage cost-map nets', lambda: costmap_batch(costmap, xc[None]),
+                 n=N_DECISIONS)
+    results.time('planner.stage candidates', lambda: make_candidates(
+        maps, hm, swing, rng, CandidateConfig()), n=N_DECISIONS)
+
+    def actor() -> None:
+        with torch.inference_mode():
+            gaitnet.act(obs, deterministic=True, with_value=False)
+
+    results.time('planner.stage gaitnet actor', actor, n=N_DECISIONS)
+
+    # Batched inference for PPO rollouts: N robots, one step each (actor + critic).
+    xcs = np.repeat(xc[None], BATCH, 0)
+    xgs = np.repeat(xg[None], BATCH, 0)
+    valid = np.repeat(hm.valid[None], BATCH, 0)
+    swings = np.zeros((BATCH, 4), dtype=bool)
+
+    def rollout_step() -> None:
+        m = costmap_batch(costmap, xcs)
+        c = make_candidates_batch(m, valid, hm.resolution, swings, rng, CandidateConfig())
+        with torch.inference_mode():
+            gaitnet.act(make_obs(xgs, c), deterministic=False, with_value=True)
+
+    m = results.time(f'planner.batch rollout step N={BATCH} (1 thread)', rollout_step, n=300,
+                     unit='ms')
+    m.extra['decisions_per_s'] = round(BATCH / (m.p50 * 1e-3))
+
+    batch = make_obs(xgs, make_candidates_batch(costmap_batch(costmap, xcs), valid,
+                                                hm.resolution, swings, rng, CandidateConfig()))
+    action = gaitnet.act(batch).action.detach()
+    train = GaitNetActorCritic(GaitNetConfig(top_k=8))
+
+    def update() -> None:
+        log_prob, entropy, value = train.evaluate(batch, action)
+        (log_prob.mean() + entropy.mean() + value.mean()).backward()
+
+    m = results.time(f'planner.batch PPO evaluate+backward N={BATCH} (1 thread)', update,
+                     n=200, unit='ms')
+    m.extra['samples_per_s'] = round(BATCH / (m.p50 * 1e-3))
+
+    # Wall-clock of a 25 Hz loop's worth of decisions, as the node would run them.
+    t0 = time.perf_counter()
+    samples = np.empty(500)
+    for i in range(500):
+        t = time.perf_counter()
+        policy.decide(state, hm, u, swing)
+        samples[i] = (time.perf_counter() - t) * 1e6
+    results.add(summarize('planner.decision gaitnet (500 in a row)', samples, 'us',
+                          total_ms=round((time.perf_counter() - t0) * 1e3, 1)))
