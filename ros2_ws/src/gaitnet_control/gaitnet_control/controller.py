@@ -74,7 +74,7 @@ class ControllerConfig:
     mpc_period_ticks: int = 25  # control ticks per MPC solve; MPC step dt = this * control_dt
     mpc_horizon: int = 10  # MPC steps (0.25 s at the defaults)
     # MPC state weights [roll, pitch, yaw, x, y, z, wx, wy, wz, vx, vy, vz]; Cheetah's
-    # values except a larger pitch/roll and velocity weight suited to Go1's slow gaits.
+    # values except larger roll/pitch, position and velocity weights suited to Go1's slow gaits.
     mpc_weights: tuple[float, ...] = (5.0, 5.0, 10.0, 10.0, 10.0, 50.0,
                                       0.1, 0.1, 0.3, 1.0, 1.0, 1.0)
     mpc_alpha: float = 1e-5  # force regularisation (about the equal weight split), 1/N^2
