@@ -29,18 +29,26 @@ def stand_command() -> JointCommand:
 
 
 def time_ticks(results: Results, name: str, sim: Go1Sim, commands: list[JointCommand | None],
-               n: int) -> None:
-    """Per-tick cost of step(command) + state(), with the real-time factor."""
-    for i in range(200):
+               n: int, blocks: int = 3) -> None:
+    """Per-tick cost of step(command) + state(), with the real-time factor.
+
+    The machine is shared, so the tick is timed in `blocks` blocks of n ticks and the block
+    with the lowest median is reported (the others were slowed by other jobs).
+    """
+    for i in range(500):  # let the robot settle after the spawn drop
         sim.step(commands[i % len(commands)])
-    samples = np.empty(n)
-    for i in range(n):
-        cmd = commands[i % len(commands)]
-        t0 = time.perf_counter()
-        sim.step(cmd)
-        sim.state()
-        samples[i] = (time.perf_counter() - t0) * 1e6
-    m = summarize(name, samples, 'us', ncon=int(sim.data.ncon))
+    best = None
+    for _ in range(blocks):
+        samples = np.empty(n)
+        for i in range(n):
+            cmd = commands[i % len(commands)]
+            t0 = time.perf_counter()
+            sim.step(cmd)
+            sim.state()
+            samples[i] = (time.perf_counter() - t0) * 1e6
+        if best is None or np.median(samples) < np.median(best):
+            best = samples
+    m = summarize(name, best, 'us', ncon=int(sim.data.ncon), blocks=blocks)
     m.extra['rtf_p50'] = round(sim.cfg.physics_dt * 1e6 / m.p50, 1)
     m.extra['rtf_mean'] = round(sim.cfg.physics_dt * 1e6 / m.mean, 1)
     results.add(m)

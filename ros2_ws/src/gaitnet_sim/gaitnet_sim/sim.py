@@ -152,9 +152,10 @@ class Go1Sim:
         cfg.validate()
         self.cfg = cfg
         self.terrain_cfg: TerrainConfig | None = None
-        self.rejected_commands = 0
-        self.last_rejection: str | None = None
-        self._build(cfg.terrain)
+        self.rejected_commands = 0  # invalid commands received since construction
+        self.last_rejection: str | None = None  # why the last invalid command was rejected
+        self.builds = 0  # models compiled so far (one per terrain change)
+        self._build(replace(cfg.terrain))
         self.reset()
 
     # Model --------------------------------------------------------------------------------
@@ -175,7 +176,7 @@ class Go1Sim:
         self._b = ix.qpos_base
         self._vb = ix.qvel_base
         self.terrain_cfg = terrain_cfg
-        self.builds = getattr(self, 'builds', 0) + 1
+        self.builds += 1
 
     @property
     def time(self) -> float:
@@ -191,7 +192,8 @@ class Go1Sim:
         terrain replaces the terrain config; seed sets its hole layout; level its curriculum
         level. The model is rebuilt only when the resulting terrain config changes.
         """
-        terrain_cfg = terrain if terrain is not None else self.terrain_cfg
+        # A private copy: later changes to the caller's config must not alias ours.
+        terrain_cfg = replace(terrain if terrain is not None else self.terrain_cfg)
         if seed is not None:
             terrain_cfg = replace(terrain_cfg, seed=int(seed))
         if level is not None:
