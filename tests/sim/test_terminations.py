@@ -108,3 +108,13 @@ def test_disabled_terms_do_not_fire() -> None:
     assert not sim.termination().done
     with pytest.raises(ValueError, match='unknown termination'):
         TerminationConfig(enabled=('falling',)).validate()
+
+
+def test_physics_blow_up_is_reported_not_hidden() -> None:
+    sim = strip_sim()
+    sim.data.qvel[6] = 1e12  # MuJoCo rejects this and resets the data by itself
+    sim.step()
+    term = sim.termination()
+    assert sim.unstable and term.terminated and term.reason == 'physics_unstable'
+    sim.reset()
+    assert not sim.unstable and not sim.termination().done

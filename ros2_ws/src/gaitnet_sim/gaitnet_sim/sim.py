@@ -131,6 +131,11 @@ def config_from_params(params: Mapping[str, object], base: SimConfig | None = No
     return cfg
 
 
+_BADQPOS = int(mujoco.mjtWarning.mjWARN_BADQPOS)
+_BADQVEL = int(mujoco.mjtWarning.mjWARN_BADQVEL)
+_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+
+
 def _slice_if_contiguous(idx: np.ndarray) -> slice | np.ndarray:
     """A slice for consecutive indices (cheaper to read and write), else the index array."""
     if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
@@ -321,7 +326,14 @@ class Go1Sim:
         out = self.terrain.out_of_bounds(float(base_pos[0]), float(base_pos[1]),
                                          cfg.out_of_bounds_buffer)
         return terminations.check(cfg, self.tick >= self.cfg.episode_ticks, base_pos,
-                                  gravity_base, d.site_xpos[self.index.foot_sites, 2], out)
+                                  gravity_base, d.site_xpos[self.index.foot_sites, 2], out,
+                                  self.unstable)
+
+    @property
+    def unstable(self) -> bool:
+        """MuJoCo met a NaN/huge qpos, qvel or qacc since the reset (and reset the data)."""
+        w = self.data.warning
+        return bool(w[_BADQPOS].number or w[_BADQVEL].number or w[_BADQACC].number)
 
 
 class SimBatch:

@@ -3,6 +3,10 @@
 time_out and terrain_out_of_bounds are time-outs: the episode ends without a failure (no
 is_terminated penalty; in the evaluation a time-out counts as survival). The other three are
 failures. When several fire on the same tick, a failure is reported before a time-out.
+
+One more failure, not in the thesis: physics_unstable, when MuJoCo met a NaN/huge qpos, qvel
+or qacc. MuJoCo then resets the data to the model's qpos0 by itself, which would otherwise
+look like a robot teleported to the origin.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ BAD_ORIENTATION = 'bad_orientation'
 ROOT_HEIGHT = 'root_height_below_minimum'
 OUT_OF_BOUNDS = 'terrain_out_of_bounds'
 FOOT_IN_VOID = 'foot_in_void'
+PHYSICS_UNSTABLE = 'physics_unstable'
 TIME_OUT_REASONS: tuple[str, ...] = (TIME_OUT, OUT_OF_BOUNDS)
 
 
@@ -78,12 +83,16 @@ RUNNING = Termination()
 
 
 def check(cfg: TerminationConfig, elapsed: bool, base_pos: np.ndarray,
-          gravity_base: np.ndarray, foot_z: np.ndarray, out_of_bounds: bool) -> Termination:
+          gravity_base: np.ndarray, foot_z: np.ndarray, out_of_bounds: bool,
+          unstable: bool = False) -> Termination:
     """Evaluate the enabled terms, failures first.
 
     elapsed: the episode duration has passed; gravity_base: unit gravity in the base frame;
-    foot_z: (4,) world z of the foot centres; out_of_bounds: base left the task area.
+    foot_z: (4,) world z of the foot centres; out_of_bounds: base left the task area;
+    unstable: MuJoCo reported a bad qpos/qvel/qacc since the reset (always checked).
     """
+    if unstable:
+        return Termination(terminated=True, reason=PHYSICS_UNSTABLE)
     on = cfg.enabled
     if FOOT_IN_VOID in on and bool(np.any(foot_z < cfg.foot_void_z)):
         return Termination(terminated=True, reason=FOOT_IN_VOID)
