@@ -53,6 +53,7 @@ class SimNodeConfig:
     diagnostics_rate: float = 1.0  # Hz (sim time), /diagnostics
     lockstep_republish: float = 0.5  # s wall, re-send the waiting state in lockstep
     exit_on_termination: bool = False  # exit 0 when a termination term fires
+    realtime_wait_for_command: bool = True  # realtime: start the clock at the first command
 
     def decimation(self, rate: float, name: str, physics_dt: float) -> int:
         physics_rate = 1.0 / physics_dt
@@ -207,6 +208,13 @@ class SimNode(Node):
         """The physics loop; returns when max_duration is reached or on shutdown."""
         lockstep = self.cfg.mode == 'lockstep'
         dt = self.sim_cfg.physics_dt
+        if not lockstep and self.cfg.realtime_wait_for_command:
+            # Hold the first state until a controller answers, so the robot is not left
+            # under the damping default while the graph is still discovering itself.
+            with self.lock:
+                self.publish_tick()
+            if not self.wait_for_command(0):
+                return 0
         self.wall_start = time.monotonic()
         t_next = time.perf_counter()
         while rclpy.ok(context=self.context):
