@@ -194,3 +194,16 @@ def test_bad_sim_config_is_a_clear_value_error() -> None:
         Go1Sim(SimConfig(episode_duration=20.0005))
     with pytest.raises(ValueError, match='void_density'):
         Go1Sim(strip_cfg(density=0.45))
+
+
+def test_foot_velocities_and_joint_accelerations() -> None:
+    sim = Go1Sim(strip_cfg())
+    sim.data.qpos[2] += 0.3  # in the air
+    sim.data.qvel[0:3] = (0.4, -0.1, 0.2)  # pure translation of the whole robot
+    sim.forward()
+    np.testing.assert_allclose(sim.foot_velocities(), np.tile([0.4, -0.1, 0.2], (4, 1)),
+                               atol=1e-12)
+    sim.step(JointCommand(tau=np.full(NUM_JOINTS, 5.0)))
+    qdd = sim.joint_accelerations()
+    assert qdd.shape == (NUM_JOINTS,) and np.abs(qdd).max() > 1.0
+    np.testing.assert_allclose(qdd, sim.data.qacc[6:])

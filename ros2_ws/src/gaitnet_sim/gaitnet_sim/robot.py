@@ -45,16 +45,23 @@ def _go1_spec() -> mujoco.MjSpec:
     return mujoco.MjSpec.from_file(str(go1_xml_path()))
 
 
-def build_model(terrain: Terrain, physics_dt: float,
-                visual_meshes: bool = False) -> mujoco.MjModel:
+MJCF_FOOT_SOLIMP: tuple[float, ...] = (0.015, 1.0, 0.031, 0.5, 2.0)  # soft: ~2 cm sink
+STIFF_FOOT_SOLIMP: tuple[float, ...] = (0.9, 0.95, 0.001, 0.5, 2.0)  # MuJoCo's default
+
+
+def build_model(terrain: Terrain, physics_dt: float, visual_meshes: bool = False,
+                foot_solimp: tuple[float, ...] = MJCF_FOOT_SOLIMP) -> mujoco.MjModel:
     """Compile the Go1 standing on `terrain`, stepping at `physics_dt` seconds.
 
     Without visual meshes (the default) a build takes ~1 ms instead of ~100 ms; the meshes
     are drawing-only geoms (contype 0, no mass: the MJCF gives explicit inertials), so the
-    physics is identical either way.
+    physics is identical either way. foot_solimp is the foot geoms' contact impedance.
     """
     spec = _go1_spec().copy()
     spec.option.timestep = physics_dt
+    for geom in spec.geoms:
+        if geom.name in FOOT_NAMES:
+            geom.solimp = list(foot_solimp)
     if not visual_meshes:
         for geom in [g for g in spec.geoms if g.type == mujoco.mjtGeom.mjGEOM_MESH]:
             spec.delete(geom)
@@ -110,8 +117,7 @@ class ModelIndex:
     ctrl_high: np.ndarray
     base_body: int  # body id of the trunk
     foot_sites: np.ndarray  # (4,) site ids in leg order
-    foot_geoms: np.ndarray  # (4,) geom ids in leg order
-    leg_of_geom: np.ndarray  # (ngeom,) leg index of a foot geom, -1 for every other geom
+    foot_geoms: np.ndarray  # (4,) geom ids in leg order (for contact-force readout)
     is_terrain: np.ndarray  # (ngeom,) True for terrain geoms
     home_qpos: np.ndarray  # (nq,) the MJCF 'home' keyframe
     contact_adr: np.ndarray  # (4,) sensordata addresses of the foot contact flags
@@ -129,9 +135,6 @@ class ModelIndex:
         joint_ids = np.array([j.id for j in joints])
         if not np.array_equal(model.actuator_trnid[actuators, 0], joint_ids):
             raise ValueError('actuator order does not match joint order')
-        foot_geoms = np.array([model.geom(name).id for name in FOOT_NAMES])
-        leg_of_geom = np.full(model.ngeom, -1, dtype=np.int64)
-        leg_of_geom[foot_geoms] = np.arange(len(FOOT_NAMES))
         ctrl = model.actuator_ctrlrange[actuators]
         foot_pos = [int(model.sensor(f'{leg}_pos_base').adr[0]) for leg in FOOT_NAMES]
         if foot_pos != list(range(foot_pos[0], foot_pos[0] + 3 * len(FOOT_NAMES), 3)):
@@ -147,8 +150,7 @@ class ModelIndex:
             ctrl_high=ctrl[:, 1].copy(),
             base_body=model.body(BASE_BODY).id,
             foot_sites=np.array([model.site(name).id for name in FOOT_NAMES]),
-            foot_geoms=foot_geoms,
-            leg_of_geom=leg_of_geom,
+            foot_geoms=np.array([model.geom(name).id for name in FOOT_NAMES]),
             is_terrain=model.geom_group == TERRAIN_GEOM_GROUP,
             home_qpos=model.key('home').qpos.copy(),
             contact_adr=np.array([model.sensor(f'{leg}_contact').adr[0] for leg in FOOT_NAMES]),

@@ -23,7 +23,12 @@ import numpy as np
 
 from gaitnet_sim import terminations
 from gaitnet_sim.heightmap import HeightmapConfig, HeightScanner
-from gaitnet_sim.robot import ModelIndex, build_model, standing_base_height
+from gaitnet_sim.robot import (
+    MJCF_FOOT_SOLIMP,
+    ModelIndex,
+    build_model,
+    standing_base_height,
+)
 from gaitnet_sim.terminations import Termination, TerminationConfig
 from gaitnet_sim.terrain import Terrain, TerrainConfig
 
@@ -48,6 +53,11 @@ class SimConfig:
     visual_meshes: bool = False
     """Keep the Go1's visual meshes in `model` (for viewers). Physics is the same; a model
     build (each new terrain) takes ~100 ms with them instead of ~1 ms."""
+    foot_solimp: tuple[float, ...] = MJCF_FOOT_SOLIMP
+    """Foot contact impedance (MuJoCo solimp: dmin, dmax, width, midpoint, power). The
+    MJCF's soft feet sink ~2 cm under the standing load, and a foot pressed deeper than its
+    radius at a seam between two terrain boxes also touches their side faces.
+    robot.STIFF_FOOT_SOLIMP (0.9, 0.95, 0.001, 0.5, 2) sinks ~1 mm, like PhysX in the thesis."""
     terrain: TerrainConfig = field(default_factory=TerrainConfig)
     """The terrain of the first episode."""
     heightmap: HeightmapConfig = field(default_factory=HeightmapConfig)
@@ -68,6 +78,8 @@ class SimConfig:
             raise ValueError(f'default_kd = {self.default_kd} must be >= 0')
         if len(self.init_joint_pos) != NUM_JOINTS:
             raise ValueError(f'init_joint_pos needs {NUM_JOINTS} values')
+        if len(self.foot_solimp) != 5:
+            raise ValueError('foot_solimp needs 5 values (dmin, dmax, width, midpoint, power)')
         if self.spawn_clearance < 0.0 or self.init_yaw_range < 0.0:
             raise ValueError('spawn_clearance and init_yaw_range must be >= 0')
         self.terrain.validate()
@@ -167,7 +179,8 @@ class Go1Sim:
 
     def _build(self, terrain_cfg: TerrainConfig) -> None:
         self.terrain = Terrain(terrain_cfg)
-        self.model = build_model(self.terrain, self.cfg.physics_dt, self.cfg.visual_meshes)
+        self.model = build_model(self.terrain, self.cfg.physics_dt, self.cfg.visual_meshes,
+                                 self.cfg.foot_solimp)
         self.data = mujoco.MjData(self.model)
         self.index = ModelIndex.of(self.model)
         self.scanner = HeightScanner(self.cfg.heightmap, self.terrain)
@@ -310,6 +323,21 @@ class Go1Sim:
             foot_pos_base=sensors[ix.foot_pos_adr].reshape(4, 3).copy(),
             foot_contact=sensors[ix.contact_adr] > 0.0,
         )
+
+    def foot_velocities(self) -> np.ndarray:
+        """(4, 3) linear velocity of the foot centres in world, m/s (for slip penalties)."""
+        out = np.empty((4, 3))
+        vel = np.empty(6)
+        for leg, site in enumerate(self.index.foot_sites):
+            # flg_local=0: [angular, linear] in the world frame, at the site.
+            mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_SITE,
+                                     int(site), vel, 0)
+            out[leg] = vel[3:]
+        return out
+
+    def joint_accelerations(self) -> np.ndarray:
+        """(12,) joint accelerations of the last step, rad/s^2 (for joint_acc costs)."""
+        return self.data.qacc[self._vj].copy()
 
     def heightmap(self) -> HeightMap:
         """Per-leg height patches around the nominal feet, at the current base pose."""
