@@ -213,3 +213,44 @@ def test_play_into_subscriber_in_order_scaled_by_rate(ros: Ros, ros_env: dict[st
     time.sleep(0.3)
     assert run.returncode == 0, run.stderr
     assert [tick for _, tick in arrivals] == list(range(26, 51)), run.stderr
+
+
+def test_record_all_discovers_new_topics_and_switches_to_sim_time(
+        ros: Ros, ros_env: dict[str, str], tmp_path: Path) -> None:
+    """`record -a` started before the sim: early messages and later topics, one time base."""
+    from gaitnet_msgs.msg import RobotState
+    from geometry_msgs.msg import Twist
+    from rosgraph_msgs.msg import Clock
+
+    out_dir = tmp_path / 'all'
+    reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    cmd = ros.node.create_publisher(Twist, '/cmd_vel', reliable)
+    proc = subprocess.Popen(ros2('bag', 'record', '-a', '-o', str(out_dir)), env=ros_env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        wait_matched([cmd], proc)
+        for i in range(5):  # before any /clock: recorded on the system clock, for now
+            cmd.publish(Twist())
+            time.sleep(0.05)
+        clock = ros.node.create_publisher(Clock, '/clock', reliable)
+        state = ros.node.create_publisher(RobotState, '/gaitnet/robot_state', reliable)
+        wait_matched([clock, state], proc)  # new topics discovered while recording
+        for tick in range(1, 21):
+            clock.publish(make_message('rosgraph_msgs/msg/Clock', tick, tick * 1_000_000))
+            state.publish(make_message('gaitnet_msgs/msg/RobotState', tick, tick * 1_000_000))
+            time.sleep(0.005)
+        time.sleep(1.0)
+        code, _, err = stop(proc)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert code == 0, err
+    bag = BagReader(out_dir)
+    counts = {t: i.message_count for t, i in bag.topics.items()}
+    assert counts['/cmd_vel'] == 5 and counts['/clock'] == 20, counts
+    assert counts['/gaitnet/robot_state'] == 20, counts
+    times = [m.log_time for m in bag.messages()]
+    assert max(times) <= 20_000_000, 'every log time is sim time (no system-clock stamps)'
+    early = [m.log_time for m in bag.messages(['/cmd_vel'])]
+    assert early == [1_000_000] * 5, 'early messages take the first /clock time'

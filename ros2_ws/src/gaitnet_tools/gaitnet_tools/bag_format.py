@@ -285,19 +285,35 @@ class BagWriter:
             raise BagError(f"Output folder '{self.uri}' already exists.")
         self.uri.mkdir(parents=True)
         self.path = self.uri / f'{self.uri.name}_0.mcap'
-        self._file: BinaryIO = open(self.path, 'xb')
-        self._mcap = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
-        self._mcap.start(profile='ros2', library=LIBRARY)
+        self._chunk_size = chunk_size
         self._flush_period = flush_period_s
-        self._last_flush = time.monotonic()
-        self._dirty = False
+        self._definitions: dict[str, str] = {}
         self._schemas: dict[str, int] = {}
         self._topics: dict[str, tuple[int, TopicInfo]] = {}
+        self.closed = False
+        self._file: BinaryIO = open(self.path, 'xb')
+        self._start_file()
+
+    def _start_file(self) -> None:
+        self._mcap = Writer(self._file, chunk_size=self._chunk_size,
+                            compression=CompressionType.ZSTD)
+        self._mcap.start(profile='ros2', library=LIBRARY)
+        self._last_flush = time.monotonic()
+        self._dirty = False
         self._first_ns: int | None = None
         self._last_ns: int | None = None
-        self.closed = False
         self._mcap.add_metadata('rosbag2', {'serialized_metadata': dump_yaml(self._metadata())})
         self.flush()
+
+    def restart(self) -> None:
+        """Drop every message written so far: the file starts again with the same topics."""
+        self._file.close()
+        self._file = open(self.path, 'wb')
+        topics, self._topics, self._schemas = self.topics, {}, {}
+        self._start_file()
+        for t in topics:
+            self.add_topic(t.name, t.type, t.offered_qos_profiles, self._definitions[t.type],
+                           t.type_description_hash)
 
     @property
     def topics(self) -> list[TopicInfo]:
@@ -318,6 +334,7 @@ class BagWriter:
         full = f'{pkg}/msg/{short}'
         if full not in self._schemas:
             text = message_definition(full) if definition is None else definition
+            self._definitions[full] = text
             self._schemas[full] = self._mcap.register_schema(
                 name=full, encoding='ros2msg', data=text.encode())
         digest = type_hash(full) if type_description_hash is None else type_description_hash

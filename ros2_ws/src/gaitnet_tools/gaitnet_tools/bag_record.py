@@ -1,16 +1,16 @@
 """`ros2 bag record`: raw (CDR) subscriptions written to a rosbag2-compatible MCAP bag.
 
 Time base of the log times (and so of the bag's start, duration and playback timing):
-- `--use-sim-time`: the latest /clock value received (messages that arrive before the first
-  /clock message are held and stamped with it);
-- default (auto): sim time if a /clock publisher is discovered before the decision, else the
-  system clock (as rosbag2 without --use-sim-time). The decision waits AUTO_CLOCK_WAIT_S after
-  the first publisher of another node is discovered (DDS discovery can take seconds), at most
-  AUTO_CLOCK_MAX_WAIT_S after the start. Messages are held until then, so none are lost
-  (unless the recorder is killed in that window). For the sim graph, pass --use-sim-time when
-  the recorder may start before the sim.
-  A /clock appearing later does not change the base (a warning says so): one bag, one time
-  base, the same as the graph's header stamps.
+- `--use-sim-time`: the latest /clock value received. Messages that arrive before the first
+  /clock message are held in memory and stamped with it.
+- default (auto): sim time as soon as /clock messages arrive, else the system clock (as
+  rosbag2 without --use-sim-time). Until the first /clock message, messages are written at
+  once with their system-clock arrival time (crash-safe) and a copy is kept; when the first
+  /clock message arrives within AUTO_SWITCH_S of the start, the bag file is started again
+  with those early messages stamped with that first /clock time, and everything after is on
+  sim time. So a recorder started before the sim (as `make demo` does) still gives a bag on
+  one time base, the sim time of the graph's header stamps. A /clock that first appears
+  later than AUTO_SWITCH_S leaves the bag on the system clock (a warning says so).
 Publish times are the DDS source timestamps (system clock), as rosbag2 writes them.
 """
 
@@ -25,12 +25,12 @@ from typing import Any
 
 from gaitnet_tools.bag_format import BagError, BagWriter, qos_to_dict
 
-AUTO_CLOCK_WAIT_S = 0.3
-AUTO_CLOCK_MAX_WAIT_S = 5.0
+AUTO_SWITCH_S = 30.0
 DISCOVERY_PERIOD_S = 0.5
 FLUSH_TIMER_S = 0.05
 SUBSCRIPTION_DEPTH = 100
-MAX_PENDING = 200_000
+MAX_HELD = 100_000  # messages kept in memory for a time-base switch (or until the 1st /clock)
+MAX_HELD_BYTES = 64 << 20
 
 
 def _recording_qos(infos: Sequence[Any]) -> Any:
@@ -51,6 +51,7 @@ class Recorder:
     """Subscribes to topics as they appear and writes every message to a BagWriter.
 
     All callbacks run on one single-threaded executor, so the writer needs no lock.
+    mode: 'auto' (system clock, may switch to sim once), 'sim' or 'wall' (final).
     """
 
     def __init__(self, node: Any, writer: BagWriter, topics: Sequence[str] | None,
@@ -66,17 +67,16 @@ class Recorder:
         self.regex = re.compile(regex) if regex else None
         self.exclude = re.compile(exclude_regex) if exclude_regex else None
         self.log = node.get_logger()
-        self.mode: str | None = 'sim' if use_sim_time else None  # None: auto, undecided
+        self.mode = 'sim' if use_sim_time else 'auto'
         self.sim_ns: int | None = None
-        self.pending: list[tuple[str, bytes, int, int]] = []
-        self.dropped = 0
+        self.held: list[tuple[str, bytes, int, int]] = []  # (topic, data, arrival, publish)
+        self.held_bytes = 0
+        self.overflow = 0
         self.subscriptions: dict[str, Any] = {}
         self.recorded: set[str] = set()
         self.skipped: set[str] = set()
         self.late_clock_warned = False
         self.start = time.monotonic()
-        self.decide_at = self.start + AUTO_CLOCK_MAX_WAIT_S
-        self.foreign_seen = False
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.discovery_timer = node.create_timer(DISCOVERY_PERIOD_S, self.discover, clock=steady)
         self.flush_timer = node.create_timer(FLUSH_TIMER_S, self.tick, clock=steady)
@@ -95,20 +95,15 @@ class Recorder:
     def discover(self) -> None:
         from gaitnet_tools.ros2cli import CliError, get_interface
 
-        own = self.node.get_name()
         for topic, types in self.node.get_topic_names_and_types():
-            if self.mode is None and not self.foreign_seen and any(
-                    i.node_name != own for i in self.node.get_publishers_info_by_topic(topic)):
-                self.foreign_seen = True
-                self.decide_at = min(self.decide_at, time.monotonic()
-                                     + AUTO_CLOCK_WAIT_S)
             record = self._wanted(topic)
             need_clock = topic == '/clock' and self.mode != 'wall'
+            if topic == '/clock' and self.mode == 'wall' and not self.late_clock_warned:
+                self.late_clock_warned = True
+                self.log.warn(f'/clock appeared more than {AUTO_SWITCH_S:g} s after the start: '
+                              'log times stay on the system clock (use --use-sim-time)')
             if topic in self.subscriptions or topic in self.skipped or not (record or need_clock):
                 continue
-            if topic == '/clock' and self.mode is None:
-                self.mode = 'sim'
-                self.log.info("Found /clock publishers: log times use sim time (from '/clock')")
             if len(types) > 1:
                 self.log.warn(f"Topic '{topic}' has several types {types}: recording {types[0]}")
             try:
@@ -132,11 +127,6 @@ class Recorder:
                 cls, topic, self._callback(topic), _recording_qos(infos), raw=True)
             if record:
                 self.log.info(f"Subscribed to topic '{topic}'")
-        if self.mode == 'wall' and '/clock' in dict(self.node.get_topic_names_and_types()) \
-                and not self.late_clock_warned:
-            self.late_clock_warned = True
-            self.log.warn('/clock appeared after recording started: log times stay on the '
-                          'system clock (restart with --use-sim-time for sim time)')
 
     # ------------------------------------------------------------------- messages
     def _callback(self, topic: str) -> Any:
@@ -144,21 +134,29 @@ class Recorder:
             self.on_message(topic, data, int(info.get('source_timestamp') or 0))
         return on_message
 
+    def _hold(self, item: tuple[str, bytes, int, int]) -> None:
+        if len(self.held) < MAX_HELD and self.held_bytes < MAX_HELD_BYTES:
+            self.held.append(item)
+            self.held_bytes += len(item[1])
+        else:
+            self.overflow += 1
+
     def on_message(self, topic: str, data: bytes, publish_ns: int) -> None:
         arrival = time.time_ns()
-        if topic == '/clock' and self.mode == 'sim':
+        if topic == '/clock' and self.mode != 'wall':
             self._on_clock(data)
         if topic not in self.recorded:
             return
         publish_ns = publish_ns or arrival
-        if self.mode == 'wall':
-            self.writer.write(topic, data, arrival, publish_ns)
-        elif self.mode == 'sim' and self.sim_ns is not None:
-            self.writer.write(topic, data, self.sim_ns, publish_ns)
-        elif len(self.pending) < MAX_PENDING:
-            self.pending.append((topic, data, arrival, publish_ns))
-        else:
-            self.dropped += 1
+        if self.mode == 'sim':
+            if self.sim_ns is None:
+                self._hold((topic, data, arrival, publish_ns))
+            else:
+                self.writer.write(topic, data, self.sim_ns, publish_ns)
+            return
+        self.writer.write(topic, data, arrival, publish_ns)
+        if self.mode == 'auto':
+            self._hold((topic, data, arrival, publish_ns))
 
     def _on_clock(self, data: bytes) -> None:
         from rclpy.serialization import deserialize_message
@@ -167,33 +165,50 @@ class Recorder:
         clock = deserialize_message(data, Clock).clock
         first = self.sim_ns is None
         self.sim_ns = clock.sec * 1_000_000_000 + clock.nanosec
-        if first:
-            self._drain(self.sim_ns)
-            self.writer.flush()
+        if not first:
+            return
+        if self.mode == 'auto':
+            if self.overflow:
+                self._settle_on_wall(f'/clock arrived after more than {MAX_HELD} early messages')
+                return
+            self.writer.restart()
+            self.log.info(f'/clock is published: log times use sim time; {len(self.held)} '
+                          'messages received before it are stamped with its first value')
+            self.mode = 'sim'
+        self._write_held(self.sim_ns)
+        self.writer.flush()
 
-    def _drain(self, sim_ns: int | None) -> None:
-        """Write the held messages: at `sim_ns` (sim time), or at their arrival times."""
-        for topic, data, arrival, publish_ns in self.pending:
-            self.writer.write(topic, data, arrival if sim_ns is None else sim_ns, publish_ns)
-        self.pending.clear()
+    def _write_held(self, stamp_ns: int | None) -> None:
+        """Write the held messages at `stamp_ns` (None: at their arrival times)."""
+        for topic, data, arrival, publish_ns in self.held:
+            self.writer.write(topic, data, arrival if stamp_ns is None else stamp_ns, publish_ns)
+        self._forget_held()
+
+    def _forget_held(self) -> None:
+        self.held.clear()
+        self.held_bytes = 0
+
+    def _settle_on_wall(self, reason: str) -> None:
+        self.mode = 'wall'
+        self._forget_held()
+        self.log.warn(f'{reason}: log times stay on the system clock (use --use-sim-time)')
 
     def tick(self) -> None:
-        if self.mode is None and time.monotonic() >= self.decide_at:
+        if self.mode == 'auto' and time.monotonic() - self.start > AUTO_SWITCH_S:
             self.mode = 'wall'
-            self.log.info('No /clock publisher: log times use the system clock')
-            self._drain(None)
-            self.writer.flush()
+            self._forget_held()
+            self.log.info(f'No /clock within {AUTO_SWITCH_S:g} s: log times use the system clock')
         self.writer.flush_if_due()
 
     def finish(self) -> None:
         """Write what is still held (no /clock ever came: arrival times) and warn of drops."""
-        if self.pending:
-            if self.mode == 'sim':
-                self.log.warn(f'No /clock message arrived: {len(self.pending)} messages are '
+        if self.mode == 'sim' and self.sim_ns is None:
+            if self.held:
+                self.log.warn(f'No /clock message arrived: {len(self.held)} messages are '
                               'stamped with the system clock')
-            self._drain(None)
-        if self.dropped:
-            self.log.warn(f'{self.dropped} messages were dropped while waiting for /clock')
+            self._write_held(None)
+            if self.overflow:
+                self.log.warn(f'{self.overflow} messages were dropped while waiting for /clock')
 
 
 def record(output: str, topics: Sequence[str] | None, max_duration: float | None,
