@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from gaitnet_sim.sim import Go1Sim, SimConfig
 from gaitnet_sim.terminations import TerminationConfig
 from gaitnet_sim.terrain import TerrainConfig
@@ -110,7 +112,9 @@ def test_disabled_terms_do_not_fire() -> None:
         TerminationConfig(enabled=('falling',)).validate()
 
 
-def test_physics_blow_up_is_reported_not_hidden() -> None:
+def test_physics_blow_up_is_reported_not_hidden(tmp_path: Path,
+                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warning to MUJOCO_LOG.TXT in the cwd
     sim = strip_sim()
     sim.data.qvel[6] = 1e12  # MuJoCo rejects this and resets the data by itself
     sim.step()
