@@ -123,7 +123,12 @@ def _cells(length: float, cell_size: float) -> int:
 
 
 class Terrain:
-    """A built terrain: the solid grid, its platforms and its geometry queries."""
+    """A built terrain: the solid grid, its platform and its geometry queries.
+
+    Attributes: solid (nx, ny) bool, True = a solid square; eligible (nx, ny) bool, cells
+    that may be holes (not the platform or the border); origin (2,) world xy of the grid
+    corner (cell (0, 0) starts there), m; cell_size, void_depth (m); shape (nx, ny).
+    """
 
     def __init__(self, cfg: TerrainConfig) -> None:
         cfg.validate()
