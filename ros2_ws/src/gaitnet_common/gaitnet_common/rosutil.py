@@ -28,8 +28,11 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
     except SystemExit as exc:  # a node asked to stop (e.g. max_duration reached)
         code = int(exc.code or 0)
     except (ValueError, FileNotFoundError, RuntimeError) as exc:
-        print(f'[{make_node.__name__}] error: {exc}', file=sys.stderr)
-        code = 1
+        if node is not None and not rclpy.ok():
+            pass  # a callback raced the shutdown (publisher's context invalid): clean exit
+        else:
+            print(f'[{make_node.__name__}] error: {exc}', file=sys.stderr)
+            code = 1
     finally:
         if node is not None:
             node.destroy_node()

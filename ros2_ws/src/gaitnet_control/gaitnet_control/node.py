@@ -48,6 +48,9 @@ class ControllerNodeConfig:
     planner_period_ticks: int = 40  # control ticks per planner decision (1 kHz / 25 Hz)
     status_period_ticks: int = 40  # control ticks per ControllerStatus
     watchdog_rate: float = 200.0  # Hz (steady clock) of the stale-state watchdog
+    # The watchdog always runs in realtime; in lockstep a slow peer is not a fault, so it
+    # runs only when asked (tests of the damping path).
+    watchdog_in_lockstep: bool = False
 
 
 class ControllerNode(Node):
@@ -83,7 +86,7 @@ class ControllerNode(Node):
                                  QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
         self.create_subscription(Twist, 'cmd_vel', self.on_cmd_vel, 10)
         self.create_subscription(HeightMapMsg, 'gaitnet/heightmap', self.on_heightmap, 10)
-        if self.cfg.mode == 'realtime':
+        if self.cfg.mode == 'realtime' or self.cfg.watchdog_in_lockstep:
             self.create_timer(1.0 / self.cfg.watchdog_rate, self.watchdog, clock=self.steady)
         self.create_timer(1.0, self.publish_diagnostics, clock=self.steady)
         self.get_logger().info(f'controller ready: mode {self.cfg.mode}, '
