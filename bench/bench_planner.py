@@ -13,7 +13,7 @@ from gaitnet_common.types import HeightMap, RobotState
 from gaitnet_planner.candidates import CandidateConfig, make_candidates, make_candidates_batch
 from gaitnet_planner.networks import CostMapModel, GaitNetActorCritic, GaitNetConfig
 from gaitnet_planner.observations import build_xc, build_xg
-from gaitnet_planner.policies import costmap_batch, GaitNetPolicy, make_obs, SingleLegPolicy
+from gaitnet_planner.policies import GaitNetPolicy, SingleLegPolicy, costmap_batch, make_obs
 import numpy as np
 import torch
 

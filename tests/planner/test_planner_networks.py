@@ -207,16 +207,3 @@ def test_ppo_style_backward_reaches_both_heads() -> None:
     assert model.value_mlp[-1].weight.grad.abs().sum() > 0
     assert model.critic.noaction_embedding.grad is not None
 
-
-def test_fused_costmap_forward_equals_per_leg_nets() -> None:
-    model = CostMapModel()
-    model.set_normalization(torch.rand(18), torch.rand(18) + 0.5)
-    x = torch.randn(9, 18)
-    with torch.no_grad():
-        torch.testing.assert_close(model(x), model.forward_per_leg(x), rtol=1e-5, atol=1e-6)
-        for leg, net in enumerate(model.legs):
-            ref = net((x - model.input_mean) / model.input_std)
-            torch.testing.assert_close(model(x)[:, leg], ref, rtol=1e-5, atol=1e-6)
-    loss = model(x).pow(2).sum()
-    loss.backward()
-    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in model.parameters())

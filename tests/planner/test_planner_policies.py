@@ -9,11 +9,13 @@ from gaitnet_common.types import HeightMap, RobotState
 from gaitnet_planner.candidates import CandidateConfig
 from gaitnet_planner.checkpoints import CheckpointError, save_checkpoint
 from gaitnet_planner.networks import CostMapModel, GaitNetActorCritic, GaitNetConfig
+from gaitnet_planner.observations import build_xg
 from gaitnet_planner.policies import (
     POLICY_KINDS,
     GaitNetPolicy,
     PlannerConfig,
     SingleLegPolicy,
+    make_obs,
     make_policy,
 )
 import numpy as np
@@ -175,3 +177,18 @@ def test_planner_yaml_mirrors_the_config_defaults() -> None:
     for name, value in params.items():
         if name != 'policy':
             assert value == defaults[name], name
+
+
+def test_gaitnet_policy_matches_the_torch_actor() -> None:
+    model = gaitnet()
+    policy = GaitNetPolicy(constant_costmap(baseline_maps()), model, seed=2)
+    s = state()
+    for swing in (NO_SWING, np.array([False, True, False, False])):
+        d = policy.decide(s, flat_heightmap(), U, swing)
+        with torch.no_grad():
+            res = model.act(make_obs(build_xg(s, U), d.candidates), deterministic=True,
+                            with_value=False)
+        assert d.chosen == int(res.action[0, 0])
+        np.testing.assert_allclose(d.logits, res.logits[0].numpy(), rtol=1e-4, atol=1e-5)
+        if not d.action.is_noop:
+            assert d.action.duration == pytest.approx(float(res.action[0, 1]), rel=1e-5)

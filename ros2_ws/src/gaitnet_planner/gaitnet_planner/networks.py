@@ -21,6 +21,7 @@ import math
 from typing import Any, NamedTuple
 
 from gaitnet_common.constants import NUM_LEGS, XC_DIM, XG_DIM
+import numpy as np
 import torch
 from torch import nn
 from torch.nn import functional as F
@@ -100,29 +101,6 @@ class CostMapModel(nn.Module):
         self.input_std.copy_(torch.as_tensor(std, dtype=torch.float32).clamp_min(min_std))
 
     def forward(self, xc: torch.Tensor) -> torch.Tensor:
-        """The four nets evaluated together: stacked per-leg weights, batched matmuls and a
-        grouped convolution (the same numbers as running each CostMapNet, fewer ops)."""
-        x = (xc - self.input_mean) / self.input_std
-        nets = list(self.legs)
-        b, legs, g = x.shape[0], len(nets), self.cfg.grid_size
-        side = nets[0].side
-
-        def linear(h: torch.Tensor, name: str) -> torch.Tensor:
-            w = torch.stack([getattr(n, name).weight for n in nets])  # (4, out, in)
-            bias = torch.stack([getattr(n, name).bias for n in nets])  # (4, out)
-            return torch.baddbmm(bias.unsqueeze(1), h, w.transpose(1, 2))  # (4, B, out)
-
-        h = F.relu(linear(x.unsqueeze(0).expand(legs, b, -1), 'fc1'))
-        h = F.relu(linear(h, 'fc2'))
-        conv_w = torch.cat([n.conv.weight for n in nets])  # (4 * C, 1, 3, 3)
-        conv_b = torch.cat([n.conv.bias for n in nets])
-        h = h.transpose(0, 1).reshape(b, legs, side, side)
-        h = F.relu(F.conv2d(h, conv_w, conv_b, padding=1, groups=legs))  # (B, 4 * C, s, s)
-        h = h.reshape(b, legs, -1).transpose(0, 1)  # (4, B, C * s * s), per-net flatten order
-        return linear(h, 'out').transpose(0, 1).reshape(b, legs, g, g)
-
-    def forward_per_leg(self, xc: torch.Tensor) -> torch.Tensor:
-        """Reference path: each CostMapNet on its own (equal to forward())."""
         x = (xc - self.input_mean) / self.input_std
         return torch.stack([net(x) for net in self.legs], dim=1)
 
@@ -384,3 +362,136 @@ class GaitNetActorCritic(nn.Module):
         """PPO update: (log_prob (B,), entropy (B,), value (B,)) of stored actions."""
         dist = self.distribution(obs)
         return dist.log_prob(action), dist.entropy(), self.value(obs)
+
+
+# ----------------------------------------------------------------------------- inference
+# numpy snapshots of trained modules for the 25 Hz planner: the same numbers as the torch
+# forward passes (parity-tested) without torch's per-op dispatch cost on tiny batches.
+# A snapshot copies the weights when it is made; re-make it after further training.
+
+
+def _np(t: torch.Tensor) -> np.ndarray:
+    return t.detach().cpu().numpy().astype(np.float32)
+
+
+class CostMapInference:
+    """numpy CostMapModel.forward: (B, 18) or (18,) -> (B, 4, 5, 5) or (4, 5, 5)."""
+
+    def __init__(self, model: CostMapModel) -> None:
+        nets = list(model.legs)
+        g = model.cfg.grid_size
+        self.grid_size = g
+        self.mean, self.std = _np(model.input_mean), _np(model.input_std)
+        self.w1 = np.stack([_np(n.fc1.weight).T for n in nets])  # (4, 18, 64)
+        self.b1 = np.stack([_np(n.fc1.bias) for n in nets])[:, None, :]
+        self.w2 = np.stack([_np(n.fc2.weight).T for n in nets])
+        self.b2 = np.stack([_np(n.fc2.bias) for n in nets])[:, None, :]
+        # The 3x3 convolution is linear in its 8x8 input: its (64, C*64) matrix, found by
+        # convolving the 64 unit images; flattening is channel-major as in CostMapNet.
+        side = nets[0].side
+        basis = torch.eye(side * side).view(-1, 1, side, side)
+        with torch.no_grad():
+            self.wc = np.stack([
+                _np(F.conv2d(basis, n.conv.weight, None, padding=1).flatten(1)) for n in nets])
+        self.bc = np.stack([_np(n.conv.bias.repeat_interleave(side * side)) for n in nets])
+        self.bc = self.bc[:, None, :]
+        self.wo = np.stack([_np(n.out.weight).T for n in nets])
+        self.bo = np.stack([_np(n.out.bias) for n in nets])[:, None, :]
+
+    def __call__(self, xc: np.ndarray) -> np.ndarray:
+        x = np.asarray(xc, dtype=np.float32)
+        single = x.ndim == 1
+        x = ((x.reshape(-1, x.shape[-1]) - self.mean) / self.std)[None]  # (1, B, 18)
+        h = np.maximum(x @ self.w1 + self.b1, 0.0)
+        h = np.maximum(h @ self.w2 + self.b2, 0.0)
+        h = np.maximum(h @ self.wc + self.bc, 0.0)
+        out = (h @ self.wo + self.bo).transpose(1, 0, 2)  # (B, 4, g*g)
+        out = out.reshape(-1, NUM_LEGS, self.grid_size, self.grid_size)
+        return out[0] if single else out
+
+
+class GaitNetActorInference:
+    """numpy GaitNet actor: per-candidate logits and duration means, and the action choice.
+
+    Sampling draws from the same distribution as FootstepDistribution with a numpy
+    Generator (not torch's stream).
+    """
+
+    def __init__(self, model: GaitNetActorCritic) -> None:
+        cfg = model.cfg
+        self.cfg = cfg
+        actor = model.actor
+        self.xg_mean, self.xg_std = _np(model.xg_mean), _np(model.xg_std)
+        self.scale = _np(model.candidate_scale)
+        self.state = [(_np(m.weight).T, _np(m.bias)) for m in actor.state_encoder
+                      if isinstance(m, nn.Linear)]
+        self.cand = [(_np(m.weight).T, _np(m.bias)) for m in actor.candidate_encoder
+                     if isinstance(m, nn.Linear)]
+        self.noaction_embedding = _np(actor.noaction_embedding)
+        mods = list(actor.trunk)
+        self.trunk = [(_np(lin.weight).T, _np(lin.bias), _np(ln.weight), _np(ln.bias), ln.eps)
+                      for lin, ln in zip(mods[0::3], mods[1::3])]
+        assert actor.duration_head is not None
+        self.head_w = np.concatenate([_np(actor.logit_head.weight),
+                                      _np(actor.duration_head.weight)]).T  # (W, 2)
+        self.head_b = np.concatenate([_np(actor.logit_head.bias),
+                                      _np(actor.duration_head.bias)])
+
+    def outputs(self, xg: np.ndarray, candidates: np.ndarray,
+                noaction: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """xg (B, 25), candidates (B, K, 7), noaction (B, K) -> logits, durations (B, K)."""
+        s = (np.asarray(xg, dtype=np.float32) - self.xg_mean) / self.xg_std
+        for w, b in self.state:
+            s = np.maximum(s @ w + b, 0.0)
+        c = np.asarray(candidates, dtype=np.float32) * self.scale
+        for w, b in self.cand:
+            c = np.maximum(c @ w + b, 0.0)
+        c[noaction] = self.noaction_embedding
+        z = np.concatenate([np.broadcast_to(s[:, None, :], c.shape[:2] + s.shape[-1:]), c],
+                           axis=-1)
+        for w, b, gamma, beta, eps in self.trunk:
+            z = z @ w + b
+            mu = z.mean(axis=-1, keepdims=True)
+            var = np.square(z - mu).mean(axis=-1, keepdims=True)
+            z = np.maximum((z - mu) / np.sqrt(var + eps) * gamma + beta, 0.0)
+        out = z @ self.head_w + self.head_b
+        logits = out[..., 0]
+        if self.cfg.fixed_duration is not None:
+            durations = np.full_like(logits, self.cfg.fixed_duration)
+        else:
+            span = self.cfg.duration_max - self.cfg.duration_min
+            durations = self.cfg.duration_min + span / (1.0 + np.exp(-out[..., 1]))
+        return logits, durations.astype(np.float32)
+
+    @staticmethod
+    def masked_logits(logits: np.ndarray, noaction: np.ndarray) -> np.ndarray:
+        """All no-action rows but the first of each batch row set to -inf."""
+        extra = noaction & (np.cumsum(noaction, axis=-1) > 1)
+        return np.where(extra, -np.inf, logits)
+
+    def choose(self, logits: np.ndarray, durations: np.ndarray, noaction: np.ndarray,
+               rng: np.random.Generator | None = None
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(index, duration, categorical probability) per batch row.
+
+        rng None: argmax + mean duration. Otherwise a candidate is sampled, then its
+        duration from Normal(mean, duration_std) (footsteps only, not with a fixed duration).
+        """
+        masked = self.masked_logits(logits, noaction)
+        z = masked - masked.max(axis=-1, keepdims=True)
+        p = np.exp(z)
+        p /= p.sum(axis=-1, keepdims=True)
+        rows = np.arange(logits.shape[0])
+        if rng is None:
+            index = masked.argmax(axis=-1)
+            duration = durations[rows, index]
+        else:
+            u = rng.random(logits.shape[0])[:, None]
+            index = np.minimum((np.cumsum(p, axis=-1) < u).sum(axis=-1), logits.shape[1] - 1)
+            index = np.where(p[rows, index] > 0, index, masked.argmax(axis=-1))
+            duration = durations[rows, index].copy()
+            if self.cfg.fixed_duration is None:
+                step = ~noaction[rows, index]
+                noise = rng.standard_normal(logits.shape[0]).astype(np.float32)
+                duration[step] += self.cfg.duration_std * noise[step]
+        return index, duration, p[rows, index]

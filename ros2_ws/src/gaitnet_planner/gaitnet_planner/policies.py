@@ -24,7 +24,13 @@ import torch
 
 from gaitnet_planner.candidates import CandidateConfig, Candidates, make_candidates
 from gaitnet_planner.checkpoints import default_model_path, load_costmap, load_gaitnet
-from gaitnet_planner.networks import CostMapModel, GaitNetActorCritic, GaitNetObs
+from gaitnet_planner.networks import (
+    CostMapInference,
+    CostMapModel,
+    GaitNetActorCritic,
+    GaitNetActorInference,
+    GaitNetObs,
+)
 from gaitnet_planner.observations import build_xc, build_xg
 
 POLICY_KINDS = ('gaitnet', 'gaitnet_cost_ablated', 'gaitnet_duration_ablated', 'single_leg')
@@ -121,7 +127,7 @@ class SingleLegPolicy:
 
     def __init__(self, costmap: CostMapModel, cfg: CandidateConfig = CandidateConfig(),
                  swing_duration: float = 0.2) -> None:
-        self.costmap = costmap.eval()
+        self.costmap = CostMapInference(costmap.eval())
         self.cfg = CandidateConfig(**{**cfg.to_dict(), 'noise': False})
         self.swing_duration = swing_duration
 
@@ -133,7 +139,7 @@ class SingleLegPolicy:
         xc = build_xc(state, u)
         if not np.all(np.isfinite(xc)):
             raise ValueError('non-finite robot state or command')
-        maps = costmap_batch(self.costmap, xc[None])[0]
+        maps = self.costmap(xc)
         cands = make_candidates(maps, heightmap, in_swing, None, self.cfg)
         k = cands.legs.shape[0]
         durations = np.where(cands.noaction, 0.0, self.swing_duration).astype(np.float32)
@@ -146,13 +152,18 @@ class SingleLegPolicy:
 
 
 class GaitNetPolicy:
-    """Cost maps -> candidates -> GaitNet actor on one thread; seeded noise and sampling."""
+    """Cost maps -> candidates -> GaitNet actor on one thread; seeded noise and sampling.
+
+    The models are snapshotted into numpy (CostMapInference, GaitNetActorInference) once,
+    at construction. The noise and the sampling use separate streams of one seed, so
+    switching sampling on or off leaves the noise sequence unchanged.
+    """
 
     def __init__(self, costmap: CostMapModel, gaitnet: GaitNetActorCritic,
                  cfg: CandidateConfig | None = None, sample: bool = False, seed: int = 0,
                  name: str = 'gaitnet') -> None:
-        self.costmap = costmap.eval()
-        self.gaitnet = gaitnet.eval()
+        self.costmap = CostMapInference(costmap.eval())
+        self.actor = GaitNetActorInference(gaitnet.eval())
         self.cfg = cfg or CandidateConfig(top_k=gaitnet.cfg.top_k,
                                           num_noaction=gaitnet.cfg.num_noaction)
         self.sample = sample
@@ -163,8 +174,8 @@ class GaitNetPolicy:
 
     def reset(self, seed: int | None = None) -> None:
         seed = self.seed if seed is None else seed
-        self.rng = np.random.default_rng(seed)
-        self.generator = torch.Generator().manual_seed(seed)
+        self.noise_rng = np.random.default_rng([seed, 0])
+        self.sample_rng = np.random.default_rng([seed, 1])
 
     def decide(self, state: RobotState, heightmap: HeightMap, u: np.ndarray,
                in_swing: np.ndarray) -> Decision:
@@ -172,22 +183,18 @@ class GaitNetPolicy:
         xg = build_xg(state, u)
         if not np.all(np.isfinite(xg)):
             raise ValueError('non-finite robot state or command')
-        maps = costmap_batch(self.costmap, xc[None])[0]
-        cands = make_candidates(maps, heightmap, in_swing, self.rng, self.cfg)
-        obs = make_obs(xg, cands)
-        with torch.inference_mode():
-            res = self.gaitnet.act(obs, deterministic=not self.sample, with_value=False,
-                                   generator=self.generator)
-            index = int(res.action[0, 0])
-            duration = float(res.action[0, 1])
-            prob = 1.0
-            if self.sample:
-                dist = self.gaitnet.make_distribution(res.logits, res.duration_mean, obs.noaction)
-                prob = float(dist.probs[0, index])
-        durations = np.where(cands.noaction, 0.0, res.duration_mean[0].numpy())
-        action = footstep_from_choice(cands, index, duration, prob, self.duration_range)
-        return Decision(action, cands, maps, res.logits[0].numpy().astype(np.float32),
-                        durations.astype(np.float32), index, xc)
+        maps = self.costmap(xc)
+        cands = make_candidates(maps, heightmap, in_swing, self.noise_rng, self.cfg)
+        noaction = cands.noaction[None]
+        logits, durations = self.actor.outputs(xg[None], cands.features()[None], noaction)
+        index, duration, prob = self.actor.choose(
+            logits, durations, noaction, self.sample_rng if self.sample else None)
+        chosen = int(index[0])
+        action = footstep_from_choice(cands, chosen, float(duration[0]),
+                                      float(prob[0]) if self.sample else 1.0,
+                                      self.duration_range)
+        shown = np.where(cands.noaction, 0.0, durations[0]).astype(np.float32)
+        return Decision(action, cands, maps, logits[0].astype(np.float32), shown, chosen, xc)
 
 
 def make_policy(cfg: PlannerConfig) -> SingleLegPolicy | GaitNetPolicy:
