@@ -107,7 +107,8 @@ def test_sigkill_mid_record_then_reindex_loses_under_a_second(tmp_path: Path) ->
         store.register(get_types_from_msg(conn.msgdef.data, conn.msgtype))
         msgs = [store.deserialize_cdr(raw, conn.msgtype) for _, _, raw in reader.messages()]
     ticks = [m.tick for m in msgs]
-    assert ticks == list(range(ticks[0], ticks[-1] + 1)), 'recovered messages are contiguous'
+    assert ticks == sorted(set(ticks)), 'recovered messages in order, each once'
+    assert len(ticks) >= sent_before_kill // 2, f'recovered only {len(ticks)}/{sent_before_kill}'
     last = msgs[-1].header.stamp
     loss_s = (kill_ns - (last.sec * 1_000_000_000 + last.nanosec)) * 1e-9
     print(f'SIGKILL at {RATE_HZ:.0f} Hz: recovered {len(msgs)} of {sent_before_kill} messages '

@@ -28,7 +28,7 @@ from gaitnet_tools.bag_format import BagError, BagWriter, qos_to_dict
 AUTO_SWITCH_S = 30.0
 DISCOVERY_PERIOD_S = 0.5
 FLUSH_TIMER_S = 0.05
-SUBSCRIPTION_DEPTH = 100
+SUBSCRIPTION_DEPTH = 500  # keep last: rides out executor stalls at 1 kHz
 MAX_HELD = 100_000  # messages kept in memory for a time-base switch (or until the 1st /clock)
 MAX_HELD_BYTES = 64 << 20
 
