@@ -105,7 +105,8 @@ class LegStateMachine:
         if abs(action.dx) > cfg.max_offset or abs(action.dy) > cfg.max_offset:
             return (f'offset ({action.dx:.3f}, {action.dy:.3f}) m exceeds '
                     f'{cfg.max_offset:.3f} m')
-        if not cfg.min_duration <= action.duration <= cfg.max_duration:
+        # 1e-6 s of slack: a duration of exactly 0.3 s arrives as float32 0.30000001.
+        if not cfg.min_duration - 1e-6 <= action.duration <= cfg.max_duration + 1e-6:
             return (f'duration {action.duration:.3f} s outside '
                     f'[{cfg.min_duration}, {cfg.max_duration}] s')
         if not walking:
