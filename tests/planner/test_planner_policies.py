@@ -15,6 +15,9 @@ from gaitnet_planner.policies import (
     GaitNetPolicy,
     PlannerConfig,
     SingleLegPolicy,
+    candidate_config,
+    candidates_batch,
+    footsteps_from_actions,
     make_obs,
     make_policy,
 )
@@ -192,3 +195,29 @@ def test_gaitnet_policy_matches_the_torch_actor() -> None:
         np.testing.assert_allclose(d.logits, res.logits[0].numpy(), rtol=1e-4, atol=1e-5)
         if not d.action.is_noop:
             assert d.action.duration == pytest.approx(float(res.action[0, 1]), rel=1e-5)
+
+
+def test_batch_helpers_for_rollouts() -> None:
+    """N robots: x_c -> cost maps -> candidates -> actor-critic -> FootstepActions."""
+    cfg = GaitNetConfig(top_k=4)
+    model = gaitnet(cfg)
+    n = 3
+    xc = np.zeros((n, 18), np.float32)
+    xg = np.zeros((n, 25), np.float32)
+    valid = np.ones((n, 4, N, N), dtype=bool)
+    swing = np.zeros((n, 4), dtype=bool)
+    swing[2, :2] = True
+    maps, cands = candidates_batch(constant_costmap(baseline_maps()), xc, valid, 0.015, swing,
+                                   np.random.default_rng(0), candidate_config(cfg))
+    assert maps.shape == (n, 4, 5, 5) and cands.legs.shape == (n, 17)
+    res = model.act(make_obs(xg, cands), generator=torch.Generator().manual_seed(0))
+    assert res.value is not None and res.value.shape == (n,)
+    actions = footsteps_from_actions(cands, res.action.detach().numpy(),
+                                     res.log_prob.exp().detach().numpy())
+    assert len(actions) == n and actions[2].is_noop
+    for i, a in enumerate(actions):
+        row = int(res.action[i, 0])
+        assert a.leg == cands.legs[i, row]
+        if not a.is_noop:
+            assert a.dx == pytest.approx(float(cands.dx[i, row]))
+            assert 0.1 <= a.duration <= 0.3

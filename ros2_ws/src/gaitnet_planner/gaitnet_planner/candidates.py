@@ -76,6 +76,12 @@ class Candidates:
     upsampled: np.ndarray  # float32 (..., 4, rows, cols) maps after noise, before masking
     mask: np.ndarray  # bool (..., 4, rows, cols) cells left after masking
 
+    def select(self, i: int) -> Candidates:
+        """Robot i's (K,) candidates out of a batch."""
+        return Candidates(legs=self.legs[i], dx=self.dx[i], dy=self.dy[i], cost=self.cost[i],
+                          noaction=self.noaction[i], rows=self.rows[i], cols=self.cols[i],
+                          upsampled=self.upsampled[i], mask=self.mask[i])
+
     @property
     def valid(self) -> np.ndarray:
         """True on footstep rows."""
@@ -194,8 +200,5 @@ def make_candidates(cost_maps: np.ndarray, heightmap: HeightMap, in_swing: np.nd
     Cells with a non-finite height count as voids.
     """
     valid = np.asarray(heightmap.valid, dtype=bool) & np.isfinite(heightmap.heights)
-    b = make_candidates_batch(np.asarray(cost_maps)[None], valid[None], heightmap.resolution,
-                              np.asarray(in_swing)[None], rng, cfg)
-    return Candidates(legs=b.legs[0], dx=b.dx[0], dy=b.dy[0], cost=b.cost[0],
-                      noaction=b.noaction[0], rows=b.rows[0], cols=b.cols[0],
-                      upsampled=b.upsampled[0], mask=b.mask[0])
+    return make_candidates_batch(np.asarray(cost_maps)[None], valid[None], heightmap.resolution,
+                                 np.asarray(in_swing)[None], rng, cfg).select(0)

@@ -202,7 +202,7 @@ class CandidateScorer(nn.Module):
         return logits, torch.sigmoid(self.duration_head(h).squeeze(-1))
 
 
-def first_noaction_mask(noaction: torch.Tensor) -> torch.Tensor:
+def extra_noaction_mask(noaction: torch.Tensor) -> torch.Tensor:
     """True on the no-action rows that the distribution removes (all but the first)."""
     first = noaction & (torch.cumsum(noaction.to(torch.int32), dim=-1) == 1)
     return noaction & ~first
@@ -220,7 +220,7 @@ class FootstepDistribution:
     def __init__(self, logits: torch.Tensor, duration_mean: torch.Tensor,
                  noaction: torch.Tensor, duration_std: float,
                  fixed_duration: float | None) -> None:
-        self.logits = logits.masked_fill(first_noaction_mask(noaction), float('-inf'))
+        self.logits = logits.masked_fill(extra_noaction_mask(noaction), float('-inf'))
         self.log_probs = torch.log_softmax(self.logits, dim=-1)
         self.duration_mean = duration_mean
         self.noaction = noaction

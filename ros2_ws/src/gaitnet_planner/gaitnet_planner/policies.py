@@ -14,7 +14,7 @@ N robots, for the in-process training and evaluation loops.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Protocol
 
 from gaitnet_common.constants import NO_ACTION
@@ -22,13 +22,19 @@ from gaitnet_common.types import FootstepAction, HeightMap, RobotState
 import numpy as np
 import torch
 
-from gaitnet_planner.candidates import CandidateConfig, Candidates, make_candidates
+from gaitnet_planner.candidates import (
+    CandidateConfig,
+    Candidates,
+    make_candidates,
+    make_candidates_batch,
+)
 from gaitnet_planner.checkpoints import default_model_path, load_costmap, load_gaitnet
 from gaitnet_planner.networks import (
     CostMapInference,
     CostMapModel,
     GaitNetActorCritic,
     GaitNetActorInference,
+    GaitNetConfig,
     GaitNetObs,
 )
 from gaitnet_planner.observations import build_xc, build_xg
@@ -116,6 +122,31 @@ def footstep_from_choice(candidates: Candidates, index: int, duration: float,
                           duration=float(np.clip(duration, lo, hi)), probability=probability)
 
 
+def candidate_config(gaitnet_cfg: GaitNetConfig, **overrides: Any) -> CandidateConfig:
+    """The CandidateConfig whose K_total matches a GaitNet (critic) config."""
+    return CandidateConfig(**{'top_k': gaitnet_cfg.top_k,
+                              'num_noaction': gaitnet_cfg.num_noaction, **overrides})
+
+
+def candidates_batch(costmap: CostMapModel, xc: np.ndarray, valid: np.ndarray,
+                     resolution: float, in_swing: np.ndarray, rng: np.random.Generator | None,
+                     cfg: CandidateConfig) -> tuple[np.ndarray, Candidates]:
+    """N robots' cost maps (N, 4, 5, 5) and candidates (N, K): the decision's first half."""
+    maps = costmap_batch(costmap, xc)
+    return maps, make_candidates_batch(maps, valid, resolution, in_swing, rng, cfg)
+
+
+def footsteps_from_actions(candidates: Candidates, action: np.ndarray,
+                           probability: np.ndarray | None = None,
+                           duration_range: tuple[float, float] = (0.1, 0.3)
+                           ) -> list[FootstepAction]:
+    """FootstepActions of N robots from batched candidates (N, K) and actions (N, 2)."""
+    action = np.asarray(action)
+    prob = np.ones(len(action)) if probability is None else np.asarray(probability)
+    return [footstep_from_choice(candidates.select(i), int(action[i, 0]), float(action[i, 1]),
+                                 float(prob[i]), duration_range) for i in range(len(action))]
+
+
 def _first_noaction(candidates: Candidates) -> int:
     return int(np.flatnonzero(candidates.noaction)[0])
 
@@ -128,7 +159,7 @@ class SingleLegPolicy:
     def __init__(self, costmap: CostMapModel, cfg: CandidateConfig = CandidateConfig(),
                  swing_duration: float = 0.2) -> None:
         self.costmap = CostMapInference(costmap.eval())
-        self.cfg = CandidateConfig(**{**cfg.to_dict(), 'noise': False})
+        self.cfg = replace(cfg, noise=False)
         self.swing_duration = swing_duration
 
     def reset(self, seed: int | None = None) -> None:
@@ -164,8 +195,7 @@ class GaitNetPolicy:
                  name: str = 'gaitnet') -> None:
         self.costmap = CostMapInference(costmap.eval())
         self.actor = GaitNetActorInference(gaitnet.eval())
-        self.cfg = cfg or CandidateConfig(top_k=gaitnet.cfg.top_k,
-                                          num_noaction=gaitnet.cfg.num_noaction)
+        self.cfg = cfg or candidate_config(gaitnet.cfg)
         self.sample = sample
         self.seed = seed
         self.name = name
@@ -207,13 +237,12 @@ def make_policy(cfg: PlannerConfig) -> SingleLegPolicy | GaitNetPolicy:
         return SingleLegPolicy(costmap, cand, cfg.swing_duration)
     gaitnet = load_gaitnet(cfg.gaitnet_model or default_model_path(cfg.policy))
     top_k = cfg.top_k if cfg.top_k > 0 else gaitnet.cfg.top_k
-    cand = CandidateConfig(top_k=top_k, num_noaction=gaitnet.cfg.num_noaction,
-                           noise=cfg.noise, noise_std=cfg.noise_std,
-                           extra_margin=cfg.extra_margin)
+    cand = candidate_config(gaitnet.cfg, top_k=top_k, noise=cfg.noise,
+                            noise_std=cfg.noise_std, extra_margin=cfg.extra_margin)
     return GaitNetPolicy(costmap, gaitnet, cand, sample=cfg.sample, seed=cfg.seed,
                          name=cfg.policy)
 
 
-__all__ = ['Decision', 'GaitNetPolicy', 'POLICY_KINDS', 'PlannerConfig',
-           'Policy', 'SingleLegPolicy', 'costmap_batch', 'footstep_from_choice', 'make_obs',
-           'make_policy']
+__all__ = ['Decision', 'GaitNetPolicy', 'POLICY_KINDS', 'PlannerConfig', 'Policy',
+           'SingleLegPolicy', 'candidate_config', 'candidates_batch', 'costmap_batch',
+           'footstep_from_choice', 'footsteps_from_actions', 'make_obs', 'make_policy']
