@@ -162,3 +162,24 @@ def test_bagio_topic_and_time_window(sample_bag: Path) -> None:
     assert bagio.to_dict(window[0].msg)['tick'] == 101
     all_topics = {m.topic for m in bagio.read_messages(sample_bag)}
     assert all_topics == set(expected)
+
+
+def test_playback_qos_follows_the_recorded_profiles(sample_bag: Path) -> None:
+    from gaitnet_tools.bag_format import BagReader, playback_qos
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+    topics = BagReader(sample_bag).topics
+    clock = playback_qos(topics['/clock'].offered_qos_profiles)
+    assert clock.reliability == ReliabilityPolicy.BEST_EFFORT
+    markers = playback_qos(topics['/gaitnet/markers'].offered_qos_profiles)
+    assert markers.durability == DurabilityPolicy.TRANSIENT_LOCAL
+    state = playback_qos(topics['/gaitnet/robot_state'].offered_qos_profiles)
+    assert state.reliability == ReliabilityPolicy.RELIABLE
+    assert state.durability == DurabilityPolicy.VOLATILE
+    # metadata <= v8 int enums (rosbag2 test bags): reliable=1, transient_local=1
+    old = [{'history': 3, 'depth': 0, 'reliability': 1, 'durability': 1}]
+    qos = playback_qos(old)
+    assert qos.reliability == ReliabilityPolicy.RELIABLE
+    assert qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
+    mixed = old + [{'history': 1, 'depth': 5, 'reliability': 2, 'durability': 2}]
+    assert playback_qos(mixed).durability == DurabilityPolicy.VOLATILE
