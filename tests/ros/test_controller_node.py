@@ -51,7 +51,8 @@ def test_stands_rejects_bad_actions_and_damps_on_stale_state(tmp_path) -> None:
             accepted = statuses[-1].accepted_actions
             pub.publish(action(0, dx=0.03, duration=0.3))
             pub.publish(action(3, dx=0.03, duration=0.3))
-            wait_for(lambda: statuses[-1].accepted_actions == accepted + 2, 10, 'two swings')
+            wait_for(lambda: statuses[-1].accepted_actions == accepted + 2, 10,
+                     f'two swings {statuses[-1]}')
             expect_reject(action(0, dx=0.03), 'already in swing')
             expect_reject(action(1, dx=0.03), 'legs already in swing')  # a third leg
             t_now = states[-1].header.stamp.sec + states[-1].header.stamp.nanosec * 1e-9
