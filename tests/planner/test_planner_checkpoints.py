@@ -41,7 +41,10 @@ def test_costmap_round_trip_with_normalization_and_card(tmp_path: Path) -> None:
     card = card_path(path).read_text()
     for text in ('flat ground, 10 samples', 'abc123', 'val_mse', '"grid_size": 5'):
         assert text in card
-    assert checkpoint_meta(path)['metrics']['val_mse'] == pytest.approx(0.01)
+    meta = checkpoint_meta(path)
+    assert meta['metrics']['val_mse'] == pytest.approx(0.01)
+    assert meta['normalization']['input_std'][-1] == pytest.approx(2.0)
+    assert '- input_mean: -1, ' in card
 
 
 def test_gaitnet_round_trip_keeps_config(tmp_path: Path) -> None:

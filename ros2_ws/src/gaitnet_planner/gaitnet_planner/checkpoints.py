@@ -89,11 +89,16 @@ def git_commit(repo: Path | None = None) -> str:
 
 
 def model_card(kind: str, config: dict[str, Any], data: str, metrics: dict[str, Any],
-               commit: str, notes: str = '') -> str:
+               commit: str, notes: str = '',
+               normalization: dict[str, list[float]] | None = None) -> str:
     """Markdown model card text."""
     lines = [f'# Model card: {kind}', '', '## Data', '', data or 'not stated', '',
-             '## Config', '', '```json', json.dumps(config, indent=2, sort_keys=True), '```',
-             '', '## Commit', '', f'`{commit}`', '', '## Metrics', '']
+             '## Config', '', '```json', json.dumps(config, indent=2, sort_keys=True), '```']
+    if normalization:
+        lines += ['', '## Input normalisation', '']
+        lines += [f'- {k}: ' + ', '.join(f'{x:.4g}' for x in v)
+                  for k, v in normalization.items()]
+    lines += ['', '## Commit', '', f'`{commit}`', '', '## Metrics', '']
     if metrics:
         lines += ['| metric | value |', '| --- | --- |']
         lines += [f'| {k} | {v} |' for k, v in metrics.items()]
@@ -139,16 +144,20 @@ def save_checkpoint(path: Path | str, model: CostMapModel | GaitNetActorCritic, 
     path.parent.mkdir(parents=True, exist_ok=True)
     kind, config = _kind_of(model)
     metrics = _plain(dict(metrics or {}))
+    normalization = {k: _plain(v) for k, v in model.state_dict().items()
+                     if k.endswith(('_mean', '_std'))}
     payload = {
         'format': FORMAT, 'version': VERSION, 'kind': kind, 'config': config,
-        'meta': _plain({'data': data, 'metrics': metrics, **(meta or {})}),
+        'meta': _plain({'data': data, 'metrics': metrics, 'normalization': normalization,
+                        **(meta or {})}),
         'state_dict': {k: v.detach().cpu().clone() for k, v in model.state_dict().items()},
     }
     tmp = path.with_name(path.name + '.tmp')
     torch.save(payload, tmp)
     tmp.replace(path)
     commit = commit if commit is not None else git_commit()
-    card_path(path).write_text(model_card(kind, config, data, metrics, commit, notes))
+    card_path(path).write_text(model_card(kind, config, data, metrics, commit, notes,
+                                          normalization))
     return path
 
 

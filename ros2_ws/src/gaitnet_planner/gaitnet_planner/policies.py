@@ -8,8 +8,10 @@ Policy protocol: reset(seed), decide(state, heightmap, u, in_swing) -> Decision.
   duration by default or sampled; cost/duration ablations come from the checkpoint config.
 make_policy(PlannerConfig) builds either one from checkpoints (the planner node's entry).
 
-The batch helpers (costmap_batch, make_obs, footstep_from_choice) are the same steps for
-N robots, for the in-process training and evaluation loops.
+The batch helpers (candidate_config, costmap_batch, candidates_batch, make_obs,
+footsteps_from_actions) are the same steps for N robots, in torch, for the in-process
+training and evaluation loops; the policies themselves run numpy snapshots of the models
+(networks.CostMapInference, GaitNetActorInference) on one thread.
 """
 
 from __future__ import annotations
