@@ -1,0 +1,152 @@
+"""The evaluation protocol end to end on a tiny grid: outputs, resumption, determinism,
+network policies from fresh checkpoints, argument errors."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import evaluate
+from gaitnet_planner.checkpoints import save_checkpoint
+from gaitnet_planner.networks import CostMapModel, GaitNetActorCritic, GaitNetConfig
+import pytest
+import torch
+
+GRID = ['--void-densities', '0,0.4', '--velocities', '0.15', '--duration', '2',
+        '--seed', '7', '--no-progress']
+VOLATILE = {'wall_time'}
+
+
+def rows_of(out: Path) -> list[dict[str, str]]:
+    with (out / 'results.csv').open(newline='') as f:
+        return list(csv.DictReader(f))
+
+
+def stable(row: dict[str, str]) -> dict[str, str]:
+    return {k: v for k, v in row.items() if k not in VOLATILE}
+
+
+@pytest.fixture(scope='module')
+def scripted_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp('scripted')
+    args = ['--policy', 'scripted', *GRID, '--trials', '2', '--out', str(out),
+            '--schedule-cell', '0.4,0.15']
+    assert evaluate.main(args) == 0
+    return out
+
+
+@pytest.fixture(scope='module')
+def checkpoints(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Freshly initialised (untrained) cost-map and GaitNet checkpoints."""
+    d = tmp_path_factory.mktemp('models')
+    torch.manual_seed(0)
+    save_checkpoint(d / 'costmap.pt', CostMapModel(), data='untrained (test)', commit='test')
+    save_checkpoint(d / 'gaitnet.pt', GaitNetActorCritic(GaitNetConfig()),
+                    data='untrained (test)', commit='test')
+    return d
+
+
+def test_tiny_grid_outputs(scripted_run: Path) -> None:
+    rows = rows_of(scripted_run)
+    assert len(rows) == 4
+    assert {(r['cell'], r['trial']) for r in rows} == {
+        ('d0.00_v0.15', '0'), ('d0.00_v0.15', '1'), ('d0.40_v0.15', '0'),
+        ('d0.40_v0.15', '1')}
+    assert len({r['seed'] for r in rows}) == 4
+    for r in rows:
+        assert r['reason'] in ('time_out', 'foot_in_void', 'bad_orientation',
+                               'root_height_below_minimum', 'terrain_out_of_bounds')
+        assert r['survived'] == str(int(r['reason'] == 'time_out'))
+        assert int(r['swings_n']) == len(r['swing_durations'].split())
+    summary = json.loads((scripted_run / 'summary.json').read_text())
+    assert summary['cells_done'] == 2 and summary['episodes'] == 4 and summary['complete']
+    rates = [c['survival'] for c in summary['cells'].values()]
+    assert summary['survival_mean'] == pytest.approx(sum(rates) / 2)
+    assert summary['hardware']['cpu'] and summary['wall_s_total'] > 0.0
+    assert summary['command'].startswith('python training/evaluate.py --policy scripted')
+    for cell in summary['cells'].values():
+        assert cell['steps_per_s_mean'] > 0.0 and cell['sim_s_per_wall_s'] > 0.0
+    for name in ('survival.png', 'schedule.png', 'swing_durations.png'):
+        assert (scripted_run / name).stat().st_size > 1000
+
+
+def test_rerun_resumes_and_extends(scripted_run: Path, tmp_path: Path) -> None:
+    out = tmp_path / 'copy'
+    out.mkdir()
+    for name in ('results.csv', 'config.json', 'summary.json'):
+        (out / name).write_bytes((scripted_run / name).read_bytes())
+    before = rows_of(out)
+    assert evaluate.main(['--policy', 'scripted', *GRID, '--trials', '2',
+                          '--out', str(out)]) == 0
+    assert rows_of(out) == before  # nothing recomputed
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['runs'][-1]['episodes_run'] == 0 and len(summary['runs']) == 2
+    # One more trial per cell runs only the two new episodes.
+    assert evaluate.main(['--policy', 'scripted', *GRID, '--trials', '3',
+                          '--out', str(out)]) == 0
+    after = rows_of(out)
+    assert after[:4] == before and len(after) == 6
+    assert {r['trial'] for r in after[4:]} == {'2'}
+
+
+def test_same_seed_same_results(scripted_run: Path, tmp_path: Path) -> None:
+    # The episode seed depends on (seed, density, velocity, trial) only: a smaller grid
+    # reproduces the same episode.
+    assert evaluate.main(['--policy', 'scripted', '--void-densities', '0.4',
+                          '--velocities', '0.15', '--duration', '2', '--seed', '7',
+                          '--no-progress', '--trials', '1', '--out', str(tmp_path)]) == 0
+    again = rows_of(tmp_path)
+    first = [r for r in rows_of(scripted_run) if r['cell'] == 'd0.40_v0.15'
+             and r['trial'] == '0']
+    assert [stable(r) for r in again] == [stable(r) for r in first]
+
+
+@pytest.mark.slow
+def test_parallel_workers_match_in_process(scripted_run: Path, tmp_path: Path) -> None:
+    assert evaluate.main(['--policy', 'scripted', *GRID, '--trials', '1', '--workers', '2',
+                          '--out', str(tmp_path)]) == 0
+    parallel = sorted((stable(r) for r in rows_of(tmp_path)), key=lambda r: r['cell'])
+    serial = sorted((stable(r) for r in rows_of(scripted_run) if r['trial'] == '0'),
+                    key=lambda r: r['cell'])
+    assert parallel == serial
+
+
+def test_untrained_network_policies(checkpoints: Path, tmp_path: Path) -> None:
+    small = ['--void-densities', '0.2', '--velocities', '0.2', '--duration', '1.6',
+             '--trials', '1', '--no-progress']
+    assert evaluate.main(['--policy', 'single_leg', '--costmap',
+                          str(checkpoints / 'costmap.pt'), *small,
+                          '--out', str(tmp_path / 'single')]) == 0
+    assert evaluate.main(['--policy', str(checkpoints / 'gaitnet.pt'), '--costmap',
+                          str(checkpoints / 'costmap.pt'), *small,
+                          '--out', str(tmp_path / 'gaitnet')]) == 0
+    for name, label in (('single', 'single_leg'), ('gaitnet', 'gaitnet[gaitnet]')):
+        rows = rows_of(tmp_path / name)
+        assert len(rows) == 1 and int(rows[0]['steps']) > 0  # the network stepped
+        summary = json.loads((tmp_path / name / 'summary.json').read_text())
+        assert summary['policy'] == label
+
+
+@pytest.mark.parametrize('bad', [
+    ['--policy', 'no_such_policy'],
+    ['--policy', 'scripted', '--void-densities', '0,0.5'],
+    ['--policy', 'scripted', '--void-densities', 'a,b'],
+    ['--policy', 'scripted', '--velocities', '0'],
+    ['--policy', 'scripted', '--trials', '0'],
+    ['--policy', 'scripted', '--schedule-cell', '0.3,0.15', '--void-densities', '0'],
+    ['--policy', 'single_leg', '--costmap', '/nonexistent/costmap.pt'],
+    ['--policy', '/nonexistent/model.pt'],
+])
+def test_bad_arguments_exit_2(bad: list[str], tmp_path: Path,
+                              capsys: pytest.CaptureFixture[str]) -> None:
+    assert evaluate.main([*bad, '--out', str(tmp_path / 'out')]) == 2
+    assert 'error' in capsys.readouterr().err
+
+
+def test_other_run_in_same_dir_is_refused(scripted_run: Path, tmp_path: Path) -> None:
+    out = tmp_path / 'copy'
+    out.mkdir()
+    (out / 'config.json').write_bytes((scripted_run / 'config.json').read_bytes())
+    assert evaluate.main(['--policy', 'scripted', *GRID, '--seed', '8', '--trials', '1',
+                          '--out', str(out)]) == 2

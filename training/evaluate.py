@@ -1,0 +1,557 @@
+"""The thesis' evaluation protocol (section 4.3), in-process: survival over a grid of void
+density x commanded forward velocity on the strip terrain.
+
+    python training/evaluate.py --policy scripted --trials 5 --out results/scripted
+    python training/evaluate.py --policy single_leg --out results/single_leg   # thesis grid
+
+Grid: void densities x velocities (default the thesis' 9 x 4), `--trials` episodes of
+`--duration` s per cell. Success = the full duration without a failure termination
+(thesis A.2: bad_orientation, root_height_below_minimum, foot_in_void). On the strip,
+terrain_out_of_bounds (the base left the strip lengthwise before the duration) also counts
+as a failure here, although the sim reports it as a time-out: leaving the test track is
+not finishing the trial.
+
+Episode seeds come from (--seed, void density, velocity, trial), so a run is deterministic
+and a larger grid or more trials keep the seeds of the episodes already run. Episodes are
+appended to DIR/results.csv as they finish: a rerun with the same DIR skips them (resume).
+Parallel over processes (--workers), one sim + controller + policy per process.
+
+Policies: scripted (the controller's scripted crawl, a non-learning reference), single_leg,
+gaitnet, gaitnet_cost_ablated, gaitnet_duration_ablated (checkpoints from the planner's
+models/ directory, or --costmap/--gaitnet paths), or a checkpoint path (.pt: a cost-map
+checkpoint evaluates single_leg with it, a GaitNet checkpoint evaluates GaitNet).
+
+Outputs in DIR: results.csv (one row per episode), summary.json, survival.png (heatmap, as
+thesis Figs 4.10/4.11), schedule.png (swing schedule of one episode of --schedule-cell, as
+Fig 4.3) and swing_durations.png (swing-duration histogram of that cell, as Fig 4.8).
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections import Counter
+import csv
+from dataclasses import dataclass
+import json
+import math
+import multiprocessing as mp
+import os
+from pathlib import Path
+import platform
+import subprocess
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from loop import EpisodeResult, ScriptedPolicy, run_episode  # noqa: E402
+
+THESIS_DENSITIES = tuple(round(0.05 * i, 2) for i in range(9))
+THESIS_VELOCITIES = (0.05, 0.1, 0.15, 0.2)
+NAMED_POLICIES = ('scripted', 'single_leg', 'gaitnet', 'gaitnet_cost_ablated',
+                  'gaitnet_duration_ablated')
+MAX_VOID_DENSITY = 0.4
+DEFAULT_SCHEDULE_CELL = '0.1,0.15'  # the cell of thesis Fig 4.18
+CSV_FIELDS = ('cell', 'void_density', 'velocity', 'trial', 'seed', 'survived', 'reason',
+              'time', 'distance', 'mean_speed', 'steps', 'steps_per_s', 'swings_n',
+              'swing_mean', 'landing_error_median', 'rejected', 'wall_time', 'ticks',
+              'swing_durations', 'swings')
+FAILURE_REASONS_NOTE = ('failure = bad_orientation, root_height_below_minimum, foot_in_void '
+                        '(thesis A.2) or terrain_out_of_bounds (left the strip)')
+
+
+class UsageError(ValueError):
+    """A bad command-line argument (exit status 2)."""
+
+
+@dataclass(frozen=True)
+class PolicySpec:
+    """What to build in each worker."""
+
+    kind: str  # 'scripted' or a gaitnet_planner POLICY_KINDS entry
+    costmap: str  # cost-map checkpoint path ('' = default)
+    gaitnet: str  # GaitNet checkpoint path ('' = default)
+    name: str  # label for the outputs
+
+    def to_dict(self) -> dict[str, str]:
+        return {'kind': self.kind, 'costmap': self.costmap, 'gaitnet': self.gaitnet,
+                'name': self.name}
+
+
+@dataclass(frozen=True)
+class Task:
+    """One episode of the grid."""
+
+    void_density: float
+    velocity: float
+    trial: int
+    seed: int
+
+    @property
+    def cell(self) -> str:
+        return cell_name(self.void_density, self.velocity)
+
+    @property
+    def key(self) -> tuple[str, int]:
+        return self.cell, self.trial
+
+
+def cell_name(void_density: float, velocity: float) -> str:
+    return f'd{void_density:.2f}_v{velocity:.2f}'
+
+
+def episode_seed(seed: int, void_density: float, velocity: float, trial: int) -> int:
+    """Terrain/policy seed of one episode, from the run seed and the episode's grid point."""
+    ss = np.random.SeedSequence([int(seed), int(round(void_density * 1000)),
+                                 int(round(velocity * 1000)), int(trial)])
+    return int(ss.generate_state(1)[0] & 0x7FFFFFFF)
+
+
+# ---------------------------------------------------------------------------- arguments
+
+def parse_floats(text: str, name: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(v) for v in text.split(',') if v.strip())
+    except ValueError as exc:
+        raise UsageError(f'--{name}: not a comma-separated list of numbers: {text!r}') from exc
+    if not values:
+        raise UsageError(f'--{name}: empty list')
+    if any(not math.isfinite(v) for v in values):
+        raise UsageError(f'--{name}: values must be finite')
+    if len(set(values)) != len(values):
+        raise UsageError(f'--{name}: repeated values in {text!r}')
+    return values
+
+
+def resolve_policy(policy: str, costmap: str, gaitnet: str) -> PolicySpec:
+    """Check the policy name and that its checkpoints load; UsageError otherwise."""
+    from gaitnet_planner.checkpoints import (
+        CheckpointError,
+        default_model_path,
+        load_costmap,
+        load_gaitnet,
+        read_checkpoint,
+    )
+    if policy == 'scripted':
+        return PolicySpec('scripted', '', '', 'scripted')
+    if policy.endswith('.pt') or os.sep in policy:
+        path = Path(policy)
+        if not path.is_file():
+            raise UsageError(f'--policy: checkpoint {path} does not exist')
+        try:
+            torch_kind = _checkpoint_kind(path)
+            if torch_kind == 'costmap':
+                read_checkpoint(path, 'costmap')
+                load_costmap(path)
+                return PolicySpec('single_leg', str(path), '', f'single_leg[{path.stem}]')
+            load_gaitnet(path)
+            costmap_path = costmap or str(default_model_path('costmap'))
+            load_costmap(costmap_path)
+        except CheckpointError as exc:
+            raise UsageError(f'--policy: {exc}') from exc
+        return PolicySpec('gaitnet', costmap, str(path), f'gaitnet[{path.stem}]')
+    if policy not in NAMED_POLICIES:
+        raise UsageError(f'--policy: unknown policy {policy!r}; use one of '
+                         f'{", ".join(NAMED_POLICIES)} or a checkpoint path')
+    try:
+        load_costmap(costmap or default_model_path('costmap'))
+        if policy != 'single_leg':
+            load_gaitnet(gaitnet or default_model_path(policy))
+    except CheckpointError as exc:
+        raise UsageError(f'--policy {policy}: {exc}') from exc
+    return PolicySpec(policy, costmap, gaitnet, policy)
+
+
+def _checkpoint_kind(path: Path) -> str:
+    import torch
+    try:
+        payload = torch.load(path, map_location='cpu', weights_only=True)
+    except Exception as exc:  # torch raises many types for a damaged file
+        raise UsageError(f'--policy: {path}: unreadable checkpoint ({exc})') from exc
+    kind = payload.get('kind') if isinstance(payload, dict) else None
+    if kind not in ('costmap', 'gaitnet'):
+        raise UsageError(f'--policy: {path}: not a gaitnet-checkpoint file')
+    return str(kind)
+
+
+def build_policy(spec: PolicySpec) -> Any:
+    """The policy object of a spec (in the worker process)."""
+    if spec.kind == 'scripted':
+        return ScriptedPolicy()
+    from gaitnet_planner.policies import PlannerConfig, make_policy
+    return make_policy(PlannerConfig(policy=spec.kind, costmap_model=spec.costmap,
+                                     gaitnet_model=spec.gaitnet))
+
+
+# ---------------------------------------------------------------------------- workers
+
+_WORKER: dict[str, Any] = {}
+
+
+def _init_worker(spec: PolicySpec, duration: float) -> None:
+    os.environ.setdefault('OMP_NUM_THREADS', '1')
+    import torch
+    torch.set_num_threads(1)
+    from gaitnet_control.controller import Controller
+    from gaitnet_sim.sim import Go1Sim, SimConfig
+    from gaitnet_sim.terrain import TerrainConfig
+    _WORKER['sim'] = Go1Sim(SimConfig(terrain=TerrainConfig(kind='strip'),
+                                      episode_duration=duration))
+    _WORKER['make_controller'] = Controller
+    _WORKER['policy'] = build_policy(spec)
+    _WORKER['duration'] = duration
+
+
+def _run_task(task: Task) -> dict[str, Any]:
+    from gaitnet_sim.terrain import TerrainConfig
+    terrain = TerrainConfig(kind='strip', void_density=task.void_density, seed=task.seed)
+    # A fresh controller per episode: a reused one carries its MPC solvers' warm start over
+    # (see loop.py), and then an episode's result would depend on the worker's history.
+    result = run_episode(_WORKER['sim'], _WORKER['make_controller'](), _WORKER['policy'],
+                         task.velocity, task.seed, _WORKER['duration'], terrain=terrain)
+    return episode_row(task, result)
+
+
+def episode_row(task: Task, r: EpisodeResult) -> dict[str, Any]:
+    durations = r.swing_durations
+    errors = r.landing_errors
+    return {
+        'cell': task.cell, 'void_density': f'{task.void_density:.2f}',
+        'velocity': f'{task.velocity:.2f}', 'trial': task.trial, 'seed': task.seed,
+        'survived': int(r.survived), 'reason': r.reason, 'time': f'{r.time:.3f}',
+        'distance': f'{r.distance:.4f}', 'mean_speed': f'{r.mean_speed:.4f}',
+        'steps': r.steps, 'steps_per_s': f'{r.steps_per_second:.3f}',
+        'swings_n': len(durations),
+        'swing_mean': f'{np.mean(durations):.4f}' if durations else 'nan',
+        'landing_error_median': f'{np.median(errors):.4f}' if errors else 'nan',
+        'rejected': sum(r.rejected.values()) - r.rejected_not_walking,
+        'wall_time': f'{r.wall_time:.3f}', 'ticks': r.ticks,
+        'swing_durations': ' '.join(f'{d:.3f}' for d in durations),
+        'swings': ' '.join(f'{s.leg}:{s.start:.3f}:{s.duration:.3f}' for s in r.swings),
+    }
+
+
+# ---------------------------------------------------------------------------- results
+
+def read_rows(path: Path) -> list[dict[str, str]]:
+    if not path.is_file():
+        return []
+    with path.open(newline='') as f:
+        return [row for row in csv.DictReader(f) if row.get('cell')]
+
+
+def hardware() -> dict[str, Any]:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path('/proc/cpuinfo').read_text().splitlines():
+            if line.startswith('model name'):
+                cpu = line.split(':', 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {'cpu': cpu, 'cpus_visible': len(os.sched_getaffinity(0)),
+            'python': platform.python_version(), 'platform': platform.platform()}
+
+
+def git_commit() -> str:
+    try:
+        out = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], capture_output=True,
+                             text=True, cwd=Path(__file__).resolve().parent, timeout=10)
+        return out.stdout.strip() or 'unknown'
+    except (OSError, subprocess.SubprocessError):
+        return 'unknown'
+
+
+def summarize(rows: list[dict[str, str]], densities: tuple[float, ...],
+              velocities: tuple[float, ...], trials: int) -> dict[str, Any]:
+    """Per-cell and grid figures over the rows of this grid (trial < trials)."""
+    cells: dict[str, Any] = {}
+    rates = []
+    for d in densities:
+        for v in velocities:
+            name = cell_name(d, v)
+            mine = [r for r in rows if r['cell'] == name and int(r['trial']) < trials]
+            n = len(mine)
+            if not n:
+                continue
+            survived = [int(r['survived']) for r in mine]
+            rate = float(np.mean(survived))
+            rates.append(rate)
+            swing = [float(x) for r in mine for x in r['swing_durations'].split()]
+            cells[name] = {
+                'void_density': d, 'velocity': v, 'episodes': n, 'survival': rate,
+                'reasons': dict(Counter(r['reason'] for r in mine)),
+                'distance_mean': float(np.mean([float(r['distance']) for r in mine])),
+                'speed_mean': _nanmean([float(r['mean_speed']) for r in mine]),
+                'steps_per_s_mean': float(np.mean([float(r['steps_per_s']) for r in mine])),
+                'swing_duration_mean': float(np.mean(swing)) if swing else math.nan,
+                'swing_duration_std': float(np.std(swing)) if swing else math.nan,
+                'episode_wall_s': float(np.sum([float(r['wall_time']) for r in mine])),
+                'sim_s_per_wall_s': (float(np.sum([float(r['time']) for r in mine]))
+                                     / max(float(np.sum([float(r['wall_time'])
+                                                         for r in mine])), 1e-9)),
+            }
+    expected = len(densities) * len(velocities)
+    return {
+        'survival_mean': float(np.mean(rates)) if rates else math.nan,
+        'cells_done': len(rates), 'cells_expected': expected,
+        'episodes': int(sum(c['episodes'] for c in cells.values())),
+        'complete': len(rates) == expected and all(c['episodes'] == trials
+                                                   for c in cells.values()),
+        'reasons': dict(Counter(r['reason'] for r in rows if int(r['trial']) < trials)),
+        'cells': cells,
+    }
+
+
+def _nanmean(values: list[float]) -> float:
+    finite = [v for v in values if math.isfinite(v)]
+    return float(np.mean(finite)) if finite else math.nan
+
+
+# ---------------------------------------------------------------------------- plots
+
+def plot_survival(summary: dict[str, Any], densities: tuple[float, ...],
+                  velocities: tuple[float, ...], title: str, path: Path) -> None:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    grid = np.full((len(velocities), len(densities)), np.nan)
+    for i, v in enumerate(velocities):
+        for j, d in enumerate(densities):
+            cell = summary['cells'].get(cell_name(d, v))
+            if cell:
+                grid[i, j] = 100.0 * cell['survival']
+    fig, ax = plt.subplots(figsize=(1.0 + 0.9 * len(densities), 1.2 + 0.8 * len(velocities)))
+    im = ax.imshow(grid, origin='lower', cmap='RdYlGn', vmin=0, vmax=100, aspect='auto')
+    for i in range(len(velocities)):
+        for j in range(len(densities)):
+            text = 'n/a' if np.isnan(grid[i, j]) else f'{grid[i, j]:.0f}%'
+            ax.text(j, i, text, ha='center', va='center', fontsize=9)
+    ax.set_xticks(range(len(densities)), [f'{100 * d:.0f}%' for d in densities])
+    ax.set_yticks(range(len(velocities)), [f'{v:.2f}' for v in velocities])
+    ax.set_xlabel('terrain difficulty (void density)')
+    ax.set_ylabel('commanded forward velocity, m/s')
+    mean = summary['survival_mean']
+    ax.set_title(f'{title}: mean survival {100 * mean:.1f}%', fontsize=10)
+    fig.colorbar(im, ax=ax, label='survival, %')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def parse_swings(text: str) -> list[tuple[int, float, float]]:
+    out = []
+    for item in text.split():
+        leg, start, dur = item.split(':')
+        out.append((int(leg), float(start), float(dur)))
+    return out
+
+
+def plot_schedule(row: dict[str, str], title: str, path: Path) -> None:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    from gaitnet_common.constants import LEG_NAMES
+    swings = parse_swings(row['swings'])
+    fig, ax = plt.subplots(figsize=(10, 2.6))
+    colors = plt.get_cmap('tab10').colors
+    for leg in range(len(LEG_NAMES)):
+        bars = [(s, d) for lg, s, d in swings if lg == leg]
+        ax.broken_barh(bars, (leg - 0.4, 0.8), color=colors[leg])
+    ax.set_yticks(range(len(LEG_NAMES)), LEG_NAMES)
+    ax.set_ylim(-0.6, len(LEG_NAMES) - 0.4)
+    ax.invert_yaxis()
+    ax.set_xlim(0.0, float(row['time']))
+    ax.set_xlabel('time, s (bars: leg in swing)')
+    ax.set_title(f'{title}: swing schedule, void density {float(row["void_density"]):.0%}, '
+                 f'{float(row["velocity"]):.2f} m/s, seed {row["seed"]} ({row["reason"]})',
+                 fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_durations(durations: list[float], title: str, path: Path) -> None:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(6, 3.2))
+    if durations:
+        ax.hist(durations, bins=np.arange(0.1, 0.3125, 0.0125), color='tab:blue',
+                edgecolor='black')
+        stats = f'mean {np.mean(durations):.3f} s, std {np.std(durations):.3f} s, ' \
+                f'n = {len(durations)}'
+    else:
+        stats = 'no completed swings'
+    ax.set_xlabel('swing duration, s')
+    ax.set_ylabel('swings')
+    ax.set_title(f'{title}: {stats}', fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+# ---------------------------------------------------------------------------- main
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--policy', required=True,
+                   help=f'{", ".join(NAMED_POLICIES)}, or a checkpoint .pt path')
+    p.add_argument('--void-densities', default=','.join(f'{d:g}' for d in THESIS_DENSITIES),
+                   help='comma-separated, each in [0, 0.4] (default: 0,0.05,...,0.4)')
+    p.add_argument('--velocities', default=','.join(f'{v:g}' for v in THESIS_VELOCITIES),
+                   help='commanded forward velocities, m/s (default: 0.05,0.1,0.15,0.2)')
+    p.add_argument('--trials', type=int, default=50, help='episodes per cell (default 50)')
+    p.add_argument('--duration', type=float, default=20.0, help='episode length, s (20)')
+    p.add_argument('--seed', type=int, default=0, help='run seed (default 0)')
+    p.add_argument('--workers', type=int, default=1, help='processes (default 1)')
+    p.add_argument('--out', required=True, help='output directory (resumed if it exists)')
+    p.add_argument('--schedule-cell', default=None,
+                   help='void density,velocity of the schedule/histogram plots (0.1,0.15)')
+    p.add_argument('--costmap', default='', help='cost-map checkpoint (default models/)')
+    p.add_argument('--gaitnet', default='', help='GaitNet checkpoint (default models/)')
+    p.add_argument('--no-progress', action='store_true', help='no tqdm progress bar')
+    return p
+
+
+def check_args(args: argparse.Namespace) -> tuple[tuple[float, ...], tuple[float, ...],
+                                                  tuple[float, float] | None]:
+    densities = parse_floats(args.void_densities, 'void-densities')
+    if any(not 0.0 <= d <= MAX_VOID_DENSITY for d in densities):
+        raise UsageError(f'--void-densities: each must be in [0, {MAX_VOID_DENSITY}], '
+                         f'got {densities}')
+    velocities = parse_floats(args.velocities, 'velocities')
+    if any(not 0.0 < v <= 1.0 for v in velocities):
+        raise UsageError(f'--velocities: each must be in (0, 1] m/s, got {velocities}')
+    if args.trials < 1:
+        raise UsageError('--trials must be >= 1')
+    if not args.duration > 0.0 or abs(args.duration * 1000 - round(args.duration * 1000)) > 1e-6:
+        raise UsageError('--duration must be > 0 and a whole number of milliseconds')
+    if args.workers < 1:
+        raise UsageError('--workers must be >= 1')
+    explicit = args.schedule_cell is not None
+    cell = parse_floats(args.schedule_cell or DEFAULT_SCHEDULE_CELL, 'schedule-cell')
+    if len(cell) != 2:
+        raise UsageError('--schedule-cell: give void density,velocity')
+    in_grid = (any(abs(cell[0] - d) < 1e-9 for d in densities)
+               and any(abs(cell[1] - v) < 1e-9 for v in velocities))
+    if not in_grid:
+        if explicit:
+            raise UsageError(f'--schedule-cell {cell} is not a cell of the grid')
+        return densities, velocities, (densities[0], velocities[-1])
+    return densities, velocities, (cell[0], cell[1])
+
+
+def run_config(args: argparse.Namespace, spec: PolicySpec) -> dict[str, Any]:
+    """The settings that must match for a resumed run to add to the same results."""
+    return {'policy': spec.to_dict(), 'duration': args.duration, 'seed': args.seed,
+            'terrain': 'strip', 'physics_dt': 0.001, 'planner_rate_hz': 25.0}
+
+
+def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
+    """Run (or resume) an evaluation; returns the summary. Raises UsageError."""
+    args = build_parser().parse_args(argv)
+    densities, velocities, sched = check_args(args)
+    spec = resolve_policy(args.policy, args.costmap, args.gaitnet)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    config = run_config(args, spec)
+    config_path = out / 'config.json'
+    if config_path.is_file():
+        old = json.loads(config_path.read_text())
+        if old != config:
+            raise UsageError(f'--out {out} holds results of a different run '
+                             f'({config_path}: {old}); use another directory')
+    else:
+        config_path.write_text(json.dumps(config, indent=1) + '\n')
+
+    csv_path = out / 'results.csv'
+    rows = read_rows(csv_path)
+    done = {(r['cell'], int(r['trial'])) for r in rows}
+    tasks = [Task(d, v, t, episode_seed(args.seed, d, v, t))
+             for t in range(args.trials) for v in velocities for d in densities]
+    todo = [t for t in tasks if t.key not in done]
+    wall0 = time.perf_counter()
+    new_file = not csv_path.is_file() or csv_path.stat().st_size == 0
+    with csv_path.open('a', newline='') as f:
+        writer = csv.DictWriter(f, fieldnames=CSV_FIELDS)
+        if new_file:
+            writer.writeheader()
+        for row in _execute(todo, spec, args.duration, args.workers, not args.no_progress):
+            writer.writerow(row)
+            f.flush()
+            rows.append({k: str(v) for k, v in row.items()})
+    wall = time.perf_counter() - wall0
+
+    summary = summarize(rows, densities, velocities, args.trials)
+    previous = {}
+    if (out / 'summary.json').is_file():
+        previous = json.loads((out / 'summary.json').read_text())
+    runs = list(previous.get('runs', []))
+    runs.append({'command': 'python training/evaluate.py ' + ' '.join(
+                     _quote(a) for a in (argv if argv is not None else sys.argv[1:])),
+                 'episodes_run': len(todo), 'workers': args.workers, 'wall_s': wall,
+                 'finished': time.strftime('%Y-%m-%d %H:%M:%S %Z'), 'commit': git_commit()})
+    summary.update({
+        'policy': spec.name, 'config': config, 'densities': list(densities),
+        'velocities': list(velocities), 'trials': args.trials, 'duration': args.duration,
+        'success_rule': FAILURE_REASONS_NOTE, 'hardware': hardware(), 'runs': runs,
+        'wall_s_total': float(sum(r['wall_s'] for r in runs)),
+        'command': runs[-1]['command'],
+    })
+    (out / 'summary.json').write_text(json.dumps(summary, indent=1, allow_nan=True) + '\n')
+    plot_survival(summary, densities, velocities, spec.name, out / 'survival.png')
+    if sched is not None:
+        name = cell_name(*sched)
+        mine = sorted((r for r in rows if r['cell'] == name and int(r['trial']) < args.trials),
+                      key=lambda r: int(r['trial']))
+        if mine:
+            plot_schedule(mine[0], spec.name, out / 'schedule.png')
+            durations = [float(x) for r in mine for x in r['swing_durations'].split()]
+            plot_durations(durations, f'{spec.name}, {name}', out / 'swing_durations.png')
+    return summary
+
+
+def _quote(arg: str) -> str:
+    return arg if arg and all(c.isalnum() or c in '-_.,/=:' for c in arg) else repr(arg)
+
+
+def _execute(tasks: list[Task], spec: PolicySpec, duration: float, workers: int,
+             progress: bool) -> Any:
+    from tqdm import tqdm
+    bar = tqdm(total=len(tasks), disable=not progress or not tasks, unit='ep',
+               desc=spec.name, file=sys.stderr)
+    if workers == 1 or len(tasks) <= 1:
+        if tasks:
+            _init_worker(spec, duration)
+        for task in tasks:
+            yield _run_task(task)
+            bar.update()
+    else:
+        ctx = mp.get_context('spawn')
+        with ctx.Pool(min(workers, len(tasks)), initializer=_init_worker,
+                      initargs=(spec, duration)) as pool:
+            for row in pool.imap_unordered(_run_task, tasks):
+                yield row
+                bar.update()
+    bar.close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        summary = evaluate(argv)
+    except UsageError as exc:
+        print(f'evaluate.py: error: {exc}', file=sys.stderr)
+        return 2
+    print(f'{summary["policy"]}: mean survival {100 * summary["survival_mean"]:.1f}% over '
+          f'{summary["cells_done"]}/{summary["cells_expected"]} cells, '
+          f'{summary["episodes"]} episodes')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
