@@ -7,13 +7,13 @@ Each component adds a `bench_<component>.py` module with a `run(results: Results
 
 from __future__ import annotations
 
-import json
-import os
-import platform
-import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
+import json
+import os
 from pathlib import Path
+import platform
+import time
 
 import numpy as np
 

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import threading
-import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+import threading
+import time
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor

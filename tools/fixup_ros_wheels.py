@@ -8,9 +8,9 @@ Usage: python tools/fixup_ros_wheels.py [VENV]
 
 from __future__ import annotations
 
+from pathlib import Path
 import sys
 import sysconfig
-from pathlib import Path
 
 BUILD_HOST_INCLUDE = '/opt/python/cp311-cp311/include/python3.11'
 BUILD_HOST_SITE = '/opt/python/cp311-cp311/lib/python3.11/site-packages'

@@ -6,7 +6,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from gaitnet_common import ros_io
 from gaitnet_common.constants import STAND_JOINT_POS
 from gaitnet_common.types import JointCommand
-from gaitnet_msgs.msg import HeightMap, JointCommand as JointCommandMsg, RobotState
+from gaitnet_msgs.msg import HeightMap, RobotState
+from gaitnet_msgs.msg import JointCommand as JointCommandMsg
 from gaitnet_msgs.srv import ResetSim
 from nodes import ros2_run, wait_log
 import numpy as np

@@ -56,7 +56,7 @@ def test_topic_tools_against_a_live_publisher() -> None:
         listed = ros2('topic', 'list', '-t')
         assert '/cli_test/chatter [std_msgs/msg/String]' in listed.stdout, listed.stdout
         echo = ros2('topic', 'echo', '/cli_test/chatter', '--once')
-        assert echo.returncode == 0 and "data: hello" in echo.stdout and '---' in echo.stdout
+        assert echo.returncode == 0 and 'data: hello' in echo.stdout and '---' in echo.stdout
         field = ros2('topic', 'echo', '/cli_test/chatter', '--once', '--field', 'data')
         assert field.stdout.splitlines()[0] == 'hello', field.stdout
         info = ros2('topic', 'info', '/cli_test/chatter', '-v')

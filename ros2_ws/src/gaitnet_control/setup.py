@@ -19,7 +19,10 @@ setup(
     zip_safe=True,
     maintainer='GaitNet developers',
     maintainer_email='dev@gaitnet.dev',
-    description='Convex MPC + PD controller executing acyclic footstep actions: ROS-free core and the controller node.',
+    description=(
+        'Convex MPC + PD controller executing acyclic footstep actions: ROS-free core and '
+        'the controller node.'
+    ),
     license='BSD-3-Clause',
     entry_points={
         'console_scripts': [

@@ -19,7 +19,10 @@ setup(
     zip_safe=True,
     maintainer='GaitNet developers',
     maintainer_email='dev@gaitnet.dev',
-    description='Footstep cost-map network, candidate post-processing and GaitNet policies: ROS-free core and the 25 Hz planner node.',
+    description=(
+        'Footstep cost-map network, candidate post-processing and GaitNet policies: '
+        'ROS-free core and the 25 Hz planner node.'
+    ),
     license='BSD-3-Clause',
     entry_points={
         'console_scripts': [

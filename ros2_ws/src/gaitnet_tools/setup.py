@@ -19,7 +19,10 @@ setup(
     zip_safe=True,
     maintainer='GaitNet developers',
     maintainer_email='dev@gaitnet.dev',
-    description='Bring-up, demo and a ros2 command-line subset (run, topic, interface, node, bag) for machines without ros2cli.',
+    description=(
+        'Bring-up, demo and a ros2 command-line subset (run, topic, interface, node, bag) '
+        'for machines without ros2cli.'
+    ),
     license='BSD-3-Clause',
     entry_points={
         'console_scripts': [

@@ -1,1 +1,4 @@
-"""Footstep cost-map network, candidate post-processing and GaitNet policies: ROS-free core and the 25 Hz planner node."""
+"""Footstep cost-map network, candidate post-processing and GaitNet policies.
+
+ROS-free core and the 25 Hz planner node.
+"""

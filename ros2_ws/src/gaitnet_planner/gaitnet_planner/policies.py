@@ -41,7 +41,8 @@ from gaitnet_planner.networks import (
 )
 from gaitnet_planner.observations import build_xc, build_xg
 
-POLICY_KINDS = ('gaitnet', 'gaitnet_cost_ablated', 'gaitnet_duration_ablated', 'single_leg')
+POLICY_KINDS = ('gaitnet', 'gaitnet_cost_ablated', 'gaitnet_duration_ablated', 'single_leg',
+                'scripted')  # scripted: no network (gaitnet_planner.scripted_policy)
 
 
 @dataclass
@@ -232,6 +233,10 @@ class GaitNetPolicy:
 def make_policy(cfg: PlannerConfig) -> SingleLegPolicy | GaitNetPolicy:
     """Load the checkpoints named by cfg (once) and build the policy; one torch thread."""
     torch.set_num_threads(1)
+    if cfg.policy == 'scripted':
+        from gaitnet_planner.scripted_policy import ScriptedPolicy
+
+        return ScriptedPolicy()
     costmap = load_costmap(cfg.costmap_model or default_model_path('costmap'))
     if cfg.policy == 'single_leg':
         cand = CandidateConfig(top_k=cfg.top_k if cfg.top_k > 0 else 8, noise=False,

@@ -1,1 +1,2 @@
-"""Bring-up, demo and a ros2 command-line subset (run, topic, interface, node, bag) for machines without ros2cli."""
+"""Bring-up, demo and a ros2 command-line subset (run, topic, interface, node, bag) for machines w
+"""

@@ -62,10 +62,10 @@ class Monitor:
     """A node in the demo process: publishes /cmd_vel, collects what the summary needs."""
 
     def __init__(self, speed: float) -> None:
-        import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from gaitnet_msgs.msg import ControllerStatus, RobotState
         from geometry_msgs.msg import Twist
+        import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
         self.rclpy = rclpy
