@@ -1,0 +1,395 @@
+"""Train the footstep cost-map network (thesis 3.3.1-3.3.2) on collect_costmaps.py bags.
+
+    python training/train_costmap.py --data data/costmaps
+    python training/train_costmap.py --data /tmp/cm --out /tmp/cm/costmap.pt --smoke
+
+Reads every closed bag shard in DATA (the MCAP reader of training/bagio.py), drops the
+samples withdrawn on /costmap/discard, splits train/validation by search subtree (worker,
+tree, depth-1 branch: siblings and descendants of one branch never straddle the split),
+fits the x_c normalisation on the training part, and trains the four per-leg nets of
+gaitnet_planner.networks.CostMapModel with MSE, AdamW (lr 1e-3), ReduceLROnPlateau and early
+stopping on the validation MSE (the best epoch is kept). Writes the checkpoint and model
+card with gaitnet_planner.checkpoints, and figures: ground truth vs prediction for a typical
+and a hard validation sample (cf. thesis Figures 4.1/4.2), the foot-position coverage of the
+data set (cf. Figure 3.9) and the learning curves.
+
+Metrics: validation MSE on the [0, 1] maps, and the within-one-cell rate: the share of
+(sample, leg) maps whose predicted best cell is within Chebyshev distance 1 of the true best
+cell (maps whose cells all failed have no best cell and are left out), per leg and overall,
+next to the rate of a constant predictor (the mean training map) for reference.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+import json
+from pathlib import Path
+import pickle
+import sys
+import time
+from typing import Any
+
+import bagio
+from collect_costmaps import (
+    DISCARD_TOPIC,
+    GRID,
+    PITCH,
+    SAMPLE_TOPIC,
+    SearchState,
+    parse_args,
+    unpack_sample,
+)
+from gaitnet_common.constants import LEG_NAMES, NOMINAL_FOOT_XY, NUM_LEGS
+from gaitnet_planner.checkpoints import git_commit, load_costmap, save_checkpoint
+from gaitnet_planner.networks import CostMapConfig, CostMapModel
+import numpy as np
+import torch
+from torch import nn
+
+REPO = Path(__file__).resolve().parent.parent
+DEFAULT_OUT = REPO / 'ros2_ws/src/gaitnet_planner/models/costmap.pt'
+
+
+@dataclass
+class Args:
+    data: str = 'data/costmaps'
+    """folder of collect_costmaps.py bag shards"""
+    out: str = str(DEFAULT_OUT)
+    """checkpoint path (the model card is written beside it as .md)"""
+    figures: str = str(REPO / 'docs/figures')
+    """folder for costmap_*.png ('' = no figures)"""
+    seed: int = 0
+    """seed of the split, the initialisation and the batch order"""
+    val_fraction: float = 0.15
+    """share of the samples (whole subtrees) held out for validation"""
+    batch_size: int = 32
+    """minibatch size"""
+    lr: float = 1e-3
+    """AdamW learning rate"""
+    weight_decay: float = 1e-2
+    """AdamW weight decay"""
+    max_epochs: int = 3000
+    """epoch limit"""
+    plateau_patience: int = 40
+    """epochs without validation improvement before the LR is halved"""
+    early_stop_patience: int = 150
+    """epochs without validation improvement before training stops"""
+    min_std: float = 1e-3
+    """floor of the x_c normalisation std"""
+    smoke: bool = False
+    """tiny run for tests: 20 epochs, no figures unless --figures is given explicitly"""
+
+
+# ----------------------------------------------------------------------------- data
+
+
+@dataclass
+class Dataset:
+    xc: np.ndarray  # (N, 18) float32
+    maps: np.ndarray  # (N, 4, 5, 5) float32 in [0, 1]
+    costs: np.ndarray  # (N, 4, 5, 5) raw, inf = failed
+    group: np.ndarray  # (N,) int: subtree id for the split
+    meta: list[dict[str, int]]
+    shards: int
+    discarded: int
+    collect_seconds: float | None
+
+
+def shard_folders(data: Path) -> list[Path]:
+    """Closed shards (metadata.yaml written at close) in name order."""
+    return sorted(p for p in data.glob('w*_s*') if (p / 'metadata.yaml').is_file())
+
+
+class _CollectorUnpickler(pickle.Unpickler):
+    """Search states pickled by collect_costmaps.py run as a script name its classes
+    `__main__.X`: resolve them in the collect_costmaps module."""
+
+    def find_class(self, module: str, name: str) -> Any:
+        if module == '__main__':
+            module = 'collect_costmaps'
+        return super().find_class(module, name)
+
+
+def load_dataset(data: Path) -> Dataset:
+    rows: dict[tuple[int, int], dict[str, Any]] = {}
+    withdrawn: set[tuple[int, int]] = set()
+    shards = shard_folders(data)
+    for shard in shards:
+        worker = int(shard.name.split('_s')[0][1:])
+        for m in bagio.read_messages(shard, topics=[SAMPLE_TOPIC, DISCARD_TOPIC]):
+            if m.topic == DISCARD_TOPIC:
+                withdrawn.update((worker, int(n)) for n in m.msg.data)
+            else:
+                s = unpack_sample(m.msg.data)
+                rows[(s['meta']['worker'], s['meta']['node'])] = s
+    keep = [k for k in sorted(rows) if k not in withdrawn]
+    if not keep:
+        raise SystemExit(f'{data}: no samples in {len(shards)} closed shards')
+    samples = [rows[k] for k in keep]
+    groups: dict[tuple[int, int, int], int] = {}
+    group = [groups.setdefault((s['meta']['worker'], s['meta']['tree'], s['meta']['branch']),
+                               len(groups)) for s in samples]
+    seconds = 0.0
+    for path in data.glob('w*_state.pkl'):
+        with open(path, 'rb') as f:
+            st: SearchState = _CollectorUnpickler(f).load()
+        seconds += st.collect_seconds
+    return Dataset(
+        xc=np.stack([s['xc'] for s in samples]).astype(np.float32),
+        maps=np.stack([s['maps'] for s in samples]).astype(np.float32),
+        costs=np.stack([s['costs'] for s in samples]),
+        group=np.array(group), meta=[s['meta'] for s in samples], shards=len(shards),
+        discarded=len(withdrawn & set(rows)), collect_seconds=seconds or None)
+
+
+def split_by_group(group: np.ndarray, fraction: float, seed: int
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Indices (train, val): whole groups to val, in random order, until `fraction` is met.
+
+    With a single group (tiny smoke data) both parts are the whole set.
+    """
+    ids = np.unique(group)
+    if len(ids) < 2:
+        idx = np.arange(len(group))
+        return idx, idx
+    rng = np.random.default_rng(seed)
+    val_groups: list[int] = []
+    target = fraction * len(group)
+    for g in rng.permutation(ids):
+        if np.isin(group, val_groups).sum() >= target:
+            break
+        val_groups.append(int(g))
+    if len(val_groups) == len(ids):
+        val_groups.pop()
+    is_val = np.isin(group, val_groups)
+    return np.flatnonzero(~is_val), np.flatnonzero(is_val)
+
+
+# ----------------------------------------------------------------------------- metrics
+
+
+def best_cells(maps: np.ndarray) -> np.ndarray:
+    """(..., 5, 5) -> (..., 2) row, col of the lowest cost."""
+    flat = maps.reshape(*maps.shape[:-2], -1).argmin(-1)
+    return np.stack(np.unravel_index(flat, maps.shape[-2:]), axis=-1)
+
+
+def within_one_cell(pred: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 4, 5, 5) each -> (hit (N, 4) bool, valid (N, 4) bool): Chebyshev <= 1 between
+    the best cells; a truth map without a best cell (all cells 1.0, all failed) is invalid."""
+    dist = np.abs(best_cells(pred) - best_cells(truth)).max(-1)
+    valid = truth.reshape(*truth.shape[:2], -1).min(-1) < 1.0
+    return (dist <= 1) & valid, valid
+
+
+def rates(hit: np.ndarray, valid: np.ndarray) -> dict[str, float]:
+    out = {f'within_one_cell_{LEG_NAMES[leg]}':
+           float(hit[:, leg].sum() / max(valid[:, leg].sum(), 1)) for leg in range(NUM_LEGS)}
+    out['within_one_cell'] = float(hit.sum() / max(valid.sum(), 1))
+    return out
+
+
+# ----------------------------------------------------------------------------- figures
+
+
+def plot_examples(path: Path, truth: np.ndarray, pred: np.ndarray, mse: np.ndarray) -> None:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    order = np.argsort(mse)
+    picks = [('typical', int(order[len(order) // 2])), ('hard', int(order[-1]))]
+    fig, axes = plt.subplots(4, NUM_LEGS, figsize=(9, 9.2), constrained_layout=True)
+    ext = (GRID - 1) / 2 * PITCH + PITCH / 2
+    for p, (name, i) in enumerate(picks):
+        for r, (what, maps) in enumerate((('truth', truth), ('prediction', pred))):
+            for leg in range(NUM_LEGS):
+                ax = axes[2 * p + r, leg]
+                # rows = dx (forward, drawn upwards), columns = dy (left, drawn leftwards)
+                im = ax.imshow(maps[i, leg], origin='lower', cmap='viridis_r', vmin=0, vmax=1,
+                               extent=(-ext, ext, -ext, ext))
+                ax.invert_xaxis()
+                b = best_cells(maps[i, leg])
+                c = (np.asarray(b) - (GRID - 1) / 2) * PITCH
+                ax.plot(c[1], c[0], 'r+', ms=12, mew=2)
+                ax.set_title(f'{name} {what}: {LEG_NAMES[leg]}', fontsize=8)
+                ax.tick_params(labelsize=6)
+                if leg == 0:
+                    ax.set_ylabel('dx (m)', fontsize=7)
+                if r == 1:
+                    ax.set_xlabel('dy (m)', fontsize=7)
+        axes[2 * p, 0].annotate(f'sample MSE {mse[i]:.4f}', (0, 1.25),
+                                xycoords='axes fraction', fontsize=8)
+    fig.colorbar(im, ax=axes, shrink=0.6, label='normalised cost (dark = better)')
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_coverage(path: Path, xc: np.ndarray) -> None:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(5.5, 5), constrained_layout=True)
+    feet = xc[:, :8].reshape(-1, NUM_LEGS, 2)
+    span = (GRID - 1) / 2 * PITCH + PITCH
+    for leg in range(NUM_LEGS):
+        nx, ny = NOMINAL_FOOT_XY[leg]
+        h, xe, ye = np.histogram2d(feet[:, leg, 0], feet[:, leg, 1], bins=40,
+                                   range=((nx - span, nx + span), (ny - span, ny + span)))
+        h = np.ma.masked_equal(h, 0)
+        ax.pcolormesh(ye, xe, h, cmap='Blues', vmin=0)
+        grid = nx + (np.arange(GRID) - (GRID - 1) / 2) * PITCH, \
+            ny + (np.arange(GRID) - (GRID - 1) / 2) * PITCH
+        gx, gy = np.meshgrid(*grid, indexing='ij')
+        ax.plot(gy.ravel(), gx.ravel(), 'k.', ms=2)
+        ax.text(ny, nx + span + 0.01, LEG_NAMES[leg], ha='center', fontsize=8)
+    ax.set_xlabel('y, base frame (m)')
+    ax.set_ylabel('x, base frame (m)')
+    ax.invert_xaxis()
+    ax.set_aspect('equal')
+    ax.set_title(f'foot positions in the data ({len(xc)} samples); dots: 5x5 grids')
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_curves(path: Path, history: list[tuple[float, float, float]]) -> None:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    h = np.array(history)
+    fig, ax = plt.subplots(figsize=(6, 3.5), constrained_layout=True)
+    ax.semilogy(h[:, 0], label='train MSE')
+    ax.semilogy(h[:, 1], label='validation MSE')
+    ax.set_xlabel('epoch')
+    ax.legend()
+    ax2 = ax.twinx()
+    ax2.semilogy(h[:, 2], 'k:', lw=0.8)
+    ax2.set_ylabel('learning rate (dotted)')
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+# ----------------------------------------------------------------------------- main
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(Args, argv)
+    if args.smoke:
+        args.max_epochs = 20
+        if '--figures' not in (argv if argv is not None else sys.argv):
+            args.figures = ''
+    torch.manual_seed(args.seed)
+    torch.set_num_threads(1)
+    t0 = time.monotonic()
+
+    ds = load_dataset(Path(args.data))
+    train_idx, val_idx = split_by_group(ds.group, args.val_fraction, args.seed)
+    print(f'train_costmap: {len(ds.xc)} samples ({ds.discarded} withdrawn) from {ds.shards} '
+          f'shards, {len(np.unique(ds.group))} subtrees; train {len(train_idx)}, '
+          f'val {len(val_idx)}', flush=True)
+    xc = torch.from_numpy(ds.xc)
+    maps = torch.from_numpy(ds.maps)
+    model = CostMapModel(CostMapConfig())
+    model.set_normalization(xc[train_idx].mean(0), xc[train_idx].std(0, unbiased=False),
+                            min_std=args.min_std)
+    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=args.weight_decay)
+    sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=0.5,
+                                                       patience=args.plateau_patience)
+    loss_fn = nn.MSELoss()
+    gen = torch.Generator().manual_seed(args.seed)
+    best = (float('inf'), 0, {k: v.clone() for k, v in model.state_dict().items()})
+    history: list[tuple[float, float, float]] = []
+    xt, yt, xv, yv = xc[train_idx], maps[train_idx], xc[val_idx], maps[val_idx]
+    for epoch in range(args.max_epochs):
+        model.train()
+        perm = torch.randperm(len(xt), generator=gen)
+        total = 0.0
+        for s in range(0, len(xt), args.batch_size):
+            b = perm[s:s + args.batch_size]
+            loss = loss_fn(model(xt[b]), yt[b])
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += loss.item() * len(b)
+        model.eval()
+        with torch.no_grad():
+            val = float(loss_fn(model(xv), yv))
+        sched.step(val)
+        history.append((total / len(xt), val, opt.param_groups[0]['lr']))
+        if val < best[0]:
+            best = (val, epoch, {k: v.clone() for k, v in model.state_dict().items()})
+        if epoch % 100 == 0:
+            print(f'epoch {epoch:4d}  train {total / len(xt):.5f}  val {val:.5f}  '
+                  f'lr {opt.param_groups[0]["lr"]:.1e}', flush=True)
+        if epoch - best[1] >= args.early_stop_patience:
+            break
+    model.load_state_dict(best[2])
+    model.eval()
+
+    # Metrics on the validation split (and train, for the overfitting gap).
+    with torch.no_grad():
+        pv = model(xv).numpy()
+        pt = model(xt).numpy()
+    tv, tt = ds.maps[val_idx], ds.maps[train_idx]
+    hit, valid = within_one_cell(pv, tv)
+    mean_map = np.repeat(tt.mean(0, keepdims=True), len(tv), axis=0)
+    base_hit, _ = within_one_cell(mean_map, tv)
+    per_sample = ((pv - tv) ** 2).mean(axis=(1, 2, 3))
+    metrics: dict[str, Any] = {
+        'val_mse': float(((pv - tv) ** 2).mean()),
+        'train_mse': float(((pt - tt) ** 2).mean()),
+        **{f'val_{k}': v for k, v in rates(hit, valid).items()},
+        'val_within_one_cell_mean_map_baseline': rates(base_hit, valid)['within_one_cell'],
+        'val_exact_best_cell': float(((best_cells(pv) == best_cells(tv)).all(-1) & valid).sum()
+                                     / max(valid.sum(), 1)),
+        'train_within_one_cell': rates(*within_one_cell(pt, tt))['within_one_cell'],
+        'val_maps_scored': int(valid.sum()),
+        'best_epoch': best[1], 'epochs': len(history),
+    }
+    print('train_costmap: ' + json.dumps(metrics), flush=True)
+
+    failed_share = float(np.isinf(ds.costs).mean())
+    depth = np.array([m['depth'] for m in ds.meta])
+    minutes = f'{ds.collect_seconds / 60:.1f} min' if ds.collect_seconds else 'unknown time'
+    data = (f'{len(ds.xc)} samples (one per search iteration: x_c + four 5x5 maps from '
+            f'100 rollouts) from {ds.shards} bag shards in `{args.data}`, collected by '
+            f'training/collect_costmaps.py on flat ground at 1 kHz in {minutes} of '
+            f'single-core collection ({len(np.unique([m["tree"] for m in ds.meta]))} trees, '
+            f'depth up to {int(depth.max())}, {ds.discarded} samples withdrawn by the '
+            f'fall rule, {failed_share:.1%} of the rollouts failed). Split by subtree: '
+            f'{len(train_idx)} train / {len(val_idx)} validation samples.')
+    notes = (
+        'Labels: training/costs.py (thesis-code weights 0.8 lin_vel_z^2, 0.04 ang_vel_xy^2, '
+        '4e-4 tau^2, 4e-8 qdd^2, 0.3 tracking error as time means over the 0.2 s swing + '
+        '0.05 s settle; -1.5 x inscribed-circle radius, +0.7 x foot-hip distance at the end; '
+        'a failed or unfinished step = 1.0 after per-leg [0, 1] normalisation). Grid: rows = '
+        'dx, columns = dy, 0.075 m pitch around the nominal foot.\n\n'
+        f'Training: MSE, AdamW lr {args.lr} wd {args.weight_decay}, batch {args.batch_size}, '
+        f'ReduceLROnPlateau(0.5, {args.plateau_patience}), early stopping '
+        f'({args.early_stop_patience} epochs) on the validation MSE, best epoch kept; '
+        f'seed {args.seed}; {time.monotonic() - t0:.0f} s on one CPU thread.\n\n'
+        'within_one_cell: predicted best cell within Chebyshev distance 1 of the true best '
+        'cell, over validation maps that have a best cell; the mean-map baseline predicts the '
+        'mean training map for every input.\n\n'
+        'Reproduce: `python training/collect_costmaps.py --out data/costmaps '
+        '--budget-minutes 60 --seed 0` then `python training/train_costmap.py --data '
+        'data/costmaps`.\n\n'
+        'Figures: docs/figures/costmap_examples.png (typical = median validation sample MSE, '
+        'hard = worst), costmap_coverage.png, costmap_training.png.')
+    save_checkpoint(args.out, model, data=data, metrics=metrics,
+                    meta={'args': asdict(args), 'samples': len(ds.xc),
+                          'train': len(train_idx), 'val': len(val_idx),
+                          'collect_seconds': ds.collect_seconds},
+                    notes=notes, commit=git_commit(REPO))
+    load_costmap(args.out)  # the written file must load through the planner's loader
+    if args.figures:
+        fig_dir = Path(args.figures)
+        fig_dir.mkdir(parents=True, exist_ok=True)
+        plot_examples(fig_dir / 'costmap_examples.png', tv, pv, per_sample)
+        plot_coverage(fig_dir / 'costmap_coverage.png', ds.xc)
+        plot_curves(fig_dir / 'costmap_training.png', history)
+    print(f'train_costmap: wrote {args.out}', flush=True)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
