@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
-
-from bench.harness import Results, summarize
 from gaitnet_control.controller import Controller
 from gaitnet_control.scripted import ScriptedConfig, ScriptedPlanner
 from gaitnet_sim.sim import Go1Sim, SimConfig
 from gaitnet_sim.terrain import TerrainConfig
+import numpy as np
+
+from bench.harness import Results, summarize
 
 
 def _walk_timings(seconds: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
