@@ -353,8 +353,8 @@ def parse_swings(text: str) -> list[tuple[int, float, float]]:
 def plot_schedule(row: dict[str, str], title: str, path: Path) -> None:
     import matplotlib
     matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
     from gaitnet_common.constants import LEG_NAMES
+    import matplotlib.pyplot as plt
     swings = parse_swings(row['swings'])
     fig, ax = plt.subplots(figsize=(10, 2.6))
     colors = plt.get_cmap('tab10').colors

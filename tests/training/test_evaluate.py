@@ -150,3 +150,24 @@ def test_other_run_in_same_dir_is_refused(scripted_run: Path, tmp_path: Path) ->
     (out / 'config.json').write_bytes((scripted_run / 'config.json').read_bytes())
     assert evaluate.main(['--policy', 'scripted', *GRID, '--seed', '8', '--trials', '1',
                           '--out', str(out)]) == 2
+
+
+def test_compare_and_results_page(scripted_run: Path, tmp_path: Path) -> None:
+    import compare
+    import make_results
+    root = tmp_path / 'results'
+    (root / 'scripted').mkdir(parents=True)
+    for f in scripted_run.iterdir():
+        (root / 'scripted' / f.name).write_bytes(f.read_bytes())
+    md = tmp_path / 'cmp.md'
+    assert compare.main([str(root / 'scripted'), '--markdown', str(md),
+                         '--figure', str(tmp_path / 'cmp.png')]) == 0
+    text = md.read_text()
+    assert '| scripted | this repo (reduced protocol) | 2/2 | 2 |' in text
+    assert '69.4%' in text and '25.6%' in text and '77.7%' in text and '67.2%' in text
+    page = tmp_path / 'docs' / 'RESULTS.md'
+    assert make_results.main(['--results', str(root), '--out', str(page)]) == 0
+    body = page.read_text()
+    assert 'Reduced protocol' in body and 'python training/evaluate.py --policy scripted' in body
+    assert '](../results/scripted/survival.png)' in body
+    assert (root / 'comparison.png').is_file()

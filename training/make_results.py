@@ -1,0 +1,138 @@
+"""Regenerate docs/RESULTS.md from the evaluation result folders results/*/summary.json.
+
+    python training/make_results.py            # after any training/evaluate.py run
+
+RESULTS.md is generated: edit this script, not the file. It states for each run the grid
+actually evaluated (and plainly when it is less than the thesis protocol), the exact
+commands that produced it, the hardware and the wall time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+from pathlib import Path
+import sys
+import time
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from compare import THESIS_GRID, figure, is_reduced, load_summary, table  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def cell_table(s: dict[str, Any]) -> str:
+    """Survival per cell: rows velocity, columns void density."""
+    densities, velocities = s['densities'], s['velocities']
+    lines = ['| v (m/s) \\ void density | ' + ' | '.join(f'{100 * d:.0f}%' for d in densities)
+             + ' |', '|' + '---|' * (len(densities) + 1)]
+    for v in velocities:
+        cells = []
+        for d in densities:
+            c = s['cells'].get(f'd{d:.2f}_v{v:.2f}')
+            cells.append('n/a' if c is None else
+                         f'{100 * c["survival"]:.0f}% ({c["episodes"]})')
+        lines.append(f'| {v:.2f} | ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines) + '\n'
+
+
+def protocol_line(s: dict[str, Any]) -> str:
+    done = (f'{s["cells_done"]} of {s["cells_expected"]} cells, {s["trials"]} trial(s) per '
+            f'cell, {s["duration"]:g} s episodes, {s["episodes"]} episodes')
+    if not is_reduced(s):
+        return f'Full thesis protocol: {done}.'
+    parts = []
+    if s['cells_done'] < THESIS_GRID['cells']:
+        parts.append(f'{s["cells_done"]} cells instead of {THESIS_GRID["cells"]}')
+    if s['trials'] < THESIS_GRID['trials']:
+        parts.append(f'{s["trials"]} trial(s) per cell instead of {THESIS_GRID["trials"]}')
+    if s['duration'] < THESIS_GRID['duration']:
+        parts.append(f'{s["duration"]:g} s episodes instead of {THESIS_GRID["duration"]:g} s')
+    if not s['complete']:
+        parts.append('the requested grid is not finished')
+    return (f'**Reduced protocol** ({"; ".join(parts)}): {done}. With so few trials a '
+            f'cell\'s survival is coarse (steps of {100 / s["trials"]:.0f}%); the grid '
+            f"mean is comparable to the thesis' only as a rough indication.")
+
+
+def section(folder: Path, s: dict[str, Any], doc_dir: Path) -> str:
+    rel = folder.relative_to(ROOT) if folder.is_relative_to(ROOT) else folder
+    cells = list(s['cells'].values())
+    episode_wall = sum(c['episode_wall_s'] for c in cells)
+    sim_time = sum(c['sim_s_per_wall_s'] * c['episode_wall_s'] for c in cells)
+    reasons = ', '.join(f'{k} {v}' for k, v in sorted(s['reasons'].items(),
+                                                      key=lambda kv: -kv[1]))
+    hw = s['hardware']
+    out = [f'## {s["policy"]}  (`{rel}/`)', '',
+           protocol_line(s), '',
+           f'Mean survival over the cells run: **{100 * s["survival_mean"]:.1f}%**. '
+           f'Success rule: {s["success_rule"]}.', '',
+           cell_table(s),
+           f'Episode endings: {reasons}.', '',
+           f'Cost: {episode_wall:.0f} s of episode wall time for {sim_time:.0f} s of sim '
+           f'time ({sim_time / max(episode_wall, 1e-9):.2f} sim s per wall s per process, '
+           f'1 kHz physics with the MPC and the 25 Hz planner in the loop); '
+           f'{s["wall_s_total"]:.0f} s wall in total over {len(s["runs"])} invocation(s).',
+           '',
+           f'Hardware: {hw["cpu"]}, {hw["cpus_visible"]} CPU(s) visible (shared with other '
+           f'jobs while it ran), Python {hw["python"]}, {hw["platform"]}.', '',
+           'Commands (in order; each resumes the same folder):', '', '```']
+    for run in s['runs']:
+        out.append(f'{run["command"]}   # {run["episodes_run"]} episodes, '
+                   f'{run["workers"]} worker(s), {run["wall_s"]:.0f} s, commit {run["commit"]}, '
+                   f'{run["finished"]}')
+    out += ['```', '']
+    for name, caption in (('survival.png', 'survival heatmap (Figs 4.10/4.11 style)'),
+                          ('schedule.png', 'swing schedule of one episode (Fig 4.3 style)'),
+                          ('swing_durations.png', 'swing durations (Fig 4.8 style)')):
+        if (folder / name).is_file():
+            link = os.path.relpath(folder / name, doc_dir)
+            out.append(f'![{s["policy"]}: {caption}]({link})')
+            out.append('')
+    return '\n'.join(out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    p.add_argument('--results', default=str(ROOT / 'results'), help='result folders root')
+    p.add_argument('--out', default=str(ROOT / 'docs' / 'RESULTS.md'))
+    args = p.parse_args(argv)
+    root = Path(args.results)
+    folders = sorted(f.parent for f in root.glob('*/summary.json'))
+    summaries = [load_summary(f) for f in folders]
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    lines = ['# Evaluation results', '',
+             '<!-- Generated by training/make_results.py from results/*/summary.json. '
+             'Do not edit by hand. -->', '',
+             'Protocol (thesis section 4.3): the strip terrain (a narrow void-grid strip, '
+             'solid start platform, robot facing +x), commanded forward velocity x void '
+             'density grid, episodes of 20 s; an episode succeeds when it runs the full '
+             'duration without a failure termination. Runs below say plainly where they '
+             'used less (fewer trials, shorter episodes, part of the grid). Episodes run '
+             'in-process (training/loop.py, the tick order of the ROS lockstep graph).', '',
+             f'Generated {time.strftime("%Y-%m-%d %H:%M %Z")}.', '']
+    if not summaries:
+        lines += ['No evaluation results yet: run `python training/evaluate.py`.', '']
+    else:
+        lines += ['## Comparison', '', table(summaries), '',
+                  'Thesis rows are the published grid means (36 cells x 50 trials x 20 s, '
+                  'Isaac Lab, its own controller); they are references, not reproductions. '
+                  '"scripted" is this project\'s fixed crawl with void avoidance, a '
+                  'non-learning reference the thesis does not have.', '']
+        fig_path = root / 'comparison.png'
+        figure(summaries, fig_path)
+        rel = os.path.relpath(fig_path, out.parent)
+        lines += [f'![comparison]({rel})', '']
+        for folder, s in zip(folders, summaries):
+            lines.append(section(folder, s, out.parent))
+    out.write_text('\n'.join(lines).rstrip() + '\n')
+    print(f'wrote {out} ({len(summaries)} result folder(s))')
+    return 0 if not any(math.isnan(s['survival_mean']) for s in summaries) else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
