@@ -6,9 +6,10 @@ published with the state's `tick` (the sim's lockstep waits on it). Footstep act
 /cmd_vel take effect at the next tick. Every `status_period_ticks` ticks (default: every
 planner tick) a ControllerStatus for exactly that tick is published.
 
-Lockstep with a planner (`wait_for_planner: true`): the state that follows a planner tick
-p is held until the planner's FootstepAction for tick p has arrived, so the action takes
-effect at tick p + 1 exactly as in the in-process loop. A steady-clock watchdog (realtime
+Lockstep: the state that follows a planner tick p is held until the HeightMap of tick p
+(and, with `wait_for_planner: true`, the planner's FootstepAction for tick p) has arrived,
+so both take effect at tick p + 1 exactly as in the in-process loop. The sim must publish
+its height map every `planner_period_ticks` ticks (its default heightmap_rate). A steady-clock watchdog (realtime
 only) switches to damping when states stop for longer than the stale timeout.
 """
 
@@ -22,6 +23,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from gaitnet_common import ros_io
 from gaitnet_common.rosutil import declare_config, run_node
+from gaitnet_common.types import HeightMap
 from gaitnet_msgs.msg import ControllerStatus as ControllerStatusMsg
 from gaitnet_msgs.msg import FootstepAction as FootstepActionMsg
 from gaitnet_msgs.msg import HeightMap as HeightMapMsg
@@ -69,6 +71,7 @@ class ControllerNode(Node):
         self.last_reply: JointCommandMsg | None = None
         self.held: deque[RobotStateMsg] = deque()
         self.actions: dict[int, FootstepActionMsg] = {}
+        self.heightmaps: dict[int, HeightMap] = {}
         self.overruns = 0
         self.solve_ms: deque[float] = deque(maxlen=200)
         self.tick_ms: deque[float] = deque(maxlen=5000)
@@ -100,9 +103,15 @@ class ControllerNode(Node):
 
     def on_heightmap(self, msg: HeightMapMsg) -> None:
         try:
-            self.core.update_heightmap(ros_io.msg_to_heightmap(msg))
+            hm = ros_io.msg_to_heightmap(msg)
         except ros_io.MessageError as exc:
             self.reject_input(f'heightmap: {exc}')
+            return
+        if self.cfg.mode == 'lockstep':
+            self.heightmaps[hm.tick] = hm  # applied in tick order by drain()
+            self.drain()
+        else:
+            self.core.update_heightmap(hm)
 
     def on_action(self, msg: FootstepActionMsg) -> None:
         if self.cfg.mode == 'lockstep' and self.cfg.wait_for_planner:
@@ -129,6 +138,7 @@ class ControllerNode(Node):
             self.core.reset()
             self.last_tick = -1
             self.actions.clear()
+            self.heightmaps.clear()
             self.held.clear()
         if tick <= self.last_tick:  # a lockstep re-send: answer with the same command
             if tick == self.last_tick and self.last_reply is not None:
@@ -138,18 +148,30 @@ class ControllerNode(Node):
         self.drain()
 
     def drain(self) -> None:
-        """Process held states in order, each once its planner action (if needed) is in."""
+        """Process held states in order, each once the inputs of the tick before are in.
+
+        Lockstep keeps the in-process order exactly: after the command for a planner tick p,
+        the height map of tick p is applied, then the planner's action for tick p is
+        submitted (wait_for_planner), and only then is the state of tick p + 1 processed.
+        """
         period = self.cfg.planner_period_ticks
+        lockstep = self.cfg.mode == 'lockstep'
         while self.held:
             msg = self.held[0]
             tick = int(msg.tick)
-            if self.cfg.mode == 'lockstep' and self.cfg.wait_for_planner and tick > 0 \
-                    and (tick - 1) % period == 0:
-                action = self.actions.pop(tick - 1, None)
-                if action is None:
-                    return  # wait for the planner's decision on tick - 1
-                self.submit(action)
+            if lockstep and tick > 0 and (tick - 1) % period == 0:
+                hm = self.heightmaps.get(tick - 1)
+                if hm is None:
+                    return  # wait for the height map of tick - 1
+                if self.cfg.wait_for_planner:
+                    action = self.actions.get(tick - 1)
+                    if action is None:
+                        return  # wait for the planner's decision on tick - 1
+                self.core.update_heightmap(hm)
+                if self.cfg.wait_for_planner:
+                    self.submit(self.actions.pop(tick - 1))
                 self.actions = {t: a for t, a in self.actions.items() if t >= tick}
+                self.heightmaps = {t: h for t, h in self.heightmaps.items() if t >= tick}
             self.held.popleft()
             self.control_tick(msg)
 

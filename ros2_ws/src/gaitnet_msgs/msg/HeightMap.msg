@@ -11,8 +11,8 @@ std_msgs/Header header          # stamp: sim time; frame_id 'odom'
 uint64 tick                     # physics tick of the scan
 uint16 rows
 uint16 cols
-float32 resolution              # m per cell
-float32 yaw                     # rad, base yaw used to orient the patches
+float64 resolution              # m per cell
+float64 yaw                     # rad, base yaw used to orient the patches
 geometry_msgs/Point[4] center   # patch centres in odom (z unused, 0), m
 float32[] heights               # 4 * rows * cols, m
 uint8[] valid                   # 4 * rows * cols, 1 = solid support, 0 = void
