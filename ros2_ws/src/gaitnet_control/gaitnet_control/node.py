@@ -9,8 +9,9 @@ planner tick) a ControllerStatus for exactly that tick is published.
 Lockstep: the state that follows a planner tick p is held until the HeightMap of tick p
 (and, with `wait_for_planner: true`, the planner's FootstepAction for tick p) has arrived,
 so both take effect at tick p + 1 exactly as in the in-process loop. The sim must publish
-its height map every `planner_period_ticks` ticks (its default heightmap_rate). A steady-clock watchdog (realtime
-only) switches to damping when states stop for longer than the stale timeout.
+its height map every `planner_period_ticks` ticks (its default heightmap_rate). A
+steady-clock watchdog (realtime only) switches to damping when states stop for longer than
+the stale timeout.
 """
 
 from __future__ import annotations
