@@ -237,10 +237,24 @@ def episode_row(task: Task, r: EpisodeResult) -> dict[str, Any]:
 # ---------------------------------------------------------------------------- results
 
 def read_rows(path: Path) -> list[dict[str, str]]:
+    """The complete episode rows of a results.csv.
+
+    A run killed while writing can leave a partial last line: the file is then rewritten
+    with the complete rows only, so that the resumed run appends cleanly.
+    """
     if not path.is_file():
         return []
+    text = path.read_text()
     with path.open(newline='') as f:
-        return [row for row in csv.DictReader(f) if row.get('cell')]
+        rows = list(csv.DictReader(f))
+    good = [r for r in rows if r.get('cell') and None not in r.values()
+            and all(r.get(k) not in (None, '') for k in ('ticks', 'survived', 'trial'))]
+    if len(good) != len(rows) or (text and not text.endswith('\n')):
+        with path.open('w', newline='') as f:
+            writer = csv.DictWriter(f, fieldnames=CSV_FIELDS)
+            writer.writeheader()
+            writer.writerows(good)
+    return good
 
 
 def hardware() -> dict[str, Any]:

@@ -171,3 +171,15 @@ def test_compare_and_results_page(scripted_run: Path, tmp_path: Path) -> None:
     assert 'Reduced protocol' in body and 'python training/evaluate.py --policy scripted' in body
     assert '](../results/scripted/survival.png)' in body
     assert (root / 'comparison.png').is_file()
+
+
+def test_partial_last_line_is_dropped_on_resume(scripted_run: Path, tmp_path: Path) -> None:
+    for name in ('results.csv', 'config.json'):
+        (tmp_path / name).write_bytes((scripted_run / name).read_bytes())
+    text = (tmp_path / 'results.csv').read_text()
+    cut = text.rstrip('\n').rsplit('\n', 1)[0] + '\n' + text.rstrip('\n').rsplit('\n', 1)[1][:30]
+    (tmp_path / 'results.csv').write_text(cut)  # as if killed while writing the last row
+    rows = evaluate.read_rows(tmp_path / 'results.csv')
+    assert len(rows) == 3
+    assert (tmp_path / 'results.csv').read_text().endswith('\n')
+    assert evaluate.read_rows(tmp_path / 'results.csv') == rows
