@@ -97,9 +97,9 @@ class Args:
     """s in WALK (u = 0) before a new tree's root state is taken"""
     keep_best: int = 10
     """best outcomes per iteration kept as children"""
-    resample_every: int = 3
+    resample_every: int = 2
     """a child at a depth divisible by this gets a new random u"""
-    tree_iterations: int = 25
+    tree_iterations: int = 12
     """iterations per tree before a fresh tree is started"""
     fall_fraction: float = 0.5
     """an iteration with more than this share of fallen rollouts is dropped"""

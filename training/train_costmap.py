@@ -74,8 +74,14 @@ class Args:
     """epochs without validation improvement before the LR is halved"""
     early_stop_patience: int = 150
     """epochs without validation improvement before training stops"""
-    min_std: float = 1e-3
+    min_std: float = 0.02
+    """floor of the x_c normalisation std (inputs nearly constant in a small training set,
+    e.g. one command u per tree, must not blow up on validation inputs)"""
+    mirror: bool = True
+    """add the left-right mirror image of every training sample (validation untouched)"""
     """floor of the x_c normalisation std"""
+    data_notes: str = ''
+    """extra text for the model card's data section (how the data set was collected)"""
     smoke: bool = False
     """tiny run for tests: 20 epochs, no figures unless --figures is given explicitly"""
 
@@ -165,6 +171,23 @@ def split_by_group(group: np.ndarray, fraction: float, seed: int
     return np.flatnonzero(~is_val), np.flatnonzero(is_val)
 
 
+MIRROR_LEGS = [1, 0, 3, 2]  # FL <-> FR, RL <-> RR
+# x_c sign under y -> -y: foot y, v_y, w_x, w_z, u_vy, u_wz flip.
+MIRROR_SIGN = np.array([1, -1] * 4 + [1] + [1, -1, 1] + [-1, 1, -1] + [1, -1, -1],
+                       dtype=np.float32)
+
+
+def mirror(xc: np.ndarray, maps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The left-right mirror image of samples: x_c (N, 18), maps (N, 4, 5, 5).
+
+    Legs swap sides and the maps flip along dy (columns); the Go1 model and the controller
+    are left-right symmetric, so the mirrored step has the mirrored cost.
+    """
+    feet = xc[:, :8].reshape(-1, 4, 2)[:, MIRROR_LEGS].reshape(-1, 8)
+    out = np.concatenate([feet, xc[:, 8:]], axis=1) * MIRROR_SIGN
+    return out.astype(np.float32), maps[:, MIRROR_LEGS, :, ::-1].copy()
+
+
 # ----------------------------------------------------------------------------- metrics
 
 
@@ -180,6 +203,14 @@ def within_one_cell(pred: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np
     dist = np.abs(best_cells(pred) - best_cells(truth)).max(-1)
     valid = truth.reshape(*truth.shape[:2], -1).min(-1) < 1.0
     return (dist <= 1) & valid, valid
+
+
+def regret(pred: np.ndarray, truth: np.ndarray, valid: np.ndarray) -> float:
+    """Mean true normalised cost of the predicted best cell (0 = always the true best)."""
+    b = best_cells(pred)
+    n, legs = np.indices(b.shape[:2])
+    chosen = truth[n, legs, b[..., 0], b[..., 1]]
+    return float(chosen[valid].mean()) if valid.any() else float('nan')
 
 
 def rates(hit: np.ndarray, valid: np.ndarray) -> dict[str, float]:
@@ -205,12 +236,12 @@ def plot_examples(path: Path, truth: np.ndarray, pred: np.ndarray, mse: np.ndarr
             for leg in range(NUM_LEGS):
                 ax = axes[2 * p + r, leg]
                 # rows = dx (forward, drawn upwards), columns = dy (left, drawn leftwards)
-                im = ax.imshow(maps[i, leg], origin='lower', cmap='viridis_r', vmin=0, vmax=1,
+                im = ax.imshow(maps[i, leg], origin='lower', cmap='viridis', vmin=0, vmax=1,
                                extent=(-ext, ext, -ext, ext))
                 ax.invert_xaxis()
                 b = best_cells(maps[i, leg])
                 c = (np.asarray(b) - (GRID - 1) / 2) * PITCH
-                ax.plot(c[1], c[0], 'r+', ms=12, mew=2)
+                ax.plot(c[1], c[0], 'r+', ms=12, mew=2)  # best cell
                 ax.set_title(f'{name} {what}: {LEG_NAMES[leg]}', fontsize=8)
                 ax.tick_params(labelsize=6)
                 if leg == 0:
@@ -228,25 +259,26 @@ def plot_coverage(path: Path, xc: np.ndarray) -> None:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(5.5, 5), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(5.5, 5.5), constrained_layout=True)
     feet = xc[:, :8].reshape(-1, NUM_LEGS, 2)
-    span = (GRID - 1) / 2 * PITCH + PITCH
+    span = (GRID - 1) / 2 * PITCH + PITCH / 2
+    colours = ('Blues', 'Oranges', 'Greens', 'Reds')
     for leg in range(NUM_LEGS):
         nx, ny = NOMINAL_FOOT_XY[leg]
-        h, xe, ye = np.histogram2d(feet[:, leg, 0], feet[:, leg, 1], bins=40,
+        h, xe, ye = np.histogram2d(feet[:, leg, 0], feet[:, leg, 1], bins=30,
                                    range=((nx - span, nx + span), (ny - span, ny + span)))
-        h = np.ma.masked_equal(h, 0)
-        ax.pcolormesh(ye, xe, h, cmap='Blues', vmin=0)
-        grid = nx + (np.arange(GRID) - (GRID - 1) / 2) * PITCH, \
-            ny + (np.arange(GRID) - (GRID - 1) / 2) * PITCH
-        gx, gy = np.meshgrid(*grid, indexing='ij')
-        ax.plot(gy.ravel(), gx.ravel(), 'k.', ms=2)
-        ax.text(ny, nx + span + 0.01, LEG_NAMES[leg], ha='center', fontsize=8)
-    ax.set_xlabel('y, base frame (m)')
-    ax.set_ylabel('x, base frame (m)')
+        ax.pcolormesh(ye, xe, np.ma.masked_equal(h, 0), cmap=colours[leg], vmin=0,
+                      alpha=0.85)
+        cells = (np.arange(GRID) - (GRID - 1) / 2) * PITCH
+        gx, gy = np.meshgrid(nx + cells, ny + cells, indexing='ij')
+        ax.plot(gy.ravel(), gx.ravel(), '.', ms=3, color=plt.get_cmap(colours[leg])(0.8),
+                label=f'{LEG_NAMES[leg]} grid cells')
+    ax.set_xlabel('y, base frame (m), left is +')
+    ax.set_ylabel('x, base frame (m), forward is +')
     ax.invert_xaxis()
     ax.set_aspect('equal')
-    ax.set_title(f'foot positions in the data ({len(xc)} samples); dots: 5x5 grids')
+    ax.legend(fontsize=7, loc='center')
+    ax.set_title(f'foot positions at the start states ({len(xc)} samples)', fontsize=9)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -288,9 +320,12 @@ def main(argv: list[str] | None = None) -> int:
           f'val {len(val_idx)}', flush=True)
     xc = torch.from_numpy(ds.xc)
     maps = torch.from_numpy(ds.maps)
+    xt, yt, xv, yv = xc[train_idx], maps[train_idx], xc[val_idx], maps[val_idx]
+    if args.mirror:
+        mx, my = mirror(ds.xc[train_idx], ds.maps[train_idx])
+        xt, yt = torch.cat([xt, torch.from_numpy(mx)]), torch.cat([yt, torch.from_numpy(my)])
     model = CostMapModel(CostMapConfig())
-    model.set_normalization(xc[train_idx].mean(0), xc[train_idx].std(0, unbiased=False),
-                            min_std=args.min_std)
+    model.set_normalization(xt.mean(0), xt.std(0, unbiased=False), min_std=args.min_std)
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=args.weight_decay)
     sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=0.5,
                                                        patience=args.plateau_patience)
@@ -298,7 +333,6 @@ def main(argv: list[str] | None = None) -> int:
     gen = torch.Generator().manual_seed(args.seed)
     best = (float('inf'), 0, {k: v.clone() for k, v in model.state_dict().items()})
     history: list[tuple[float, float, float]] = []
-    xt, yt, xv, yv = xc[train_idx], maps[train_idx], xc[val_idx], maps[val_idx]
     for epoch in range(args.max_epochs):
         model.train()
         perm = torch.randperm(len(xt), generator=gen)
@@ -328,7 +362,7 @@ def main(argv: list[str] | None = None) -> int:
     # Metrics on the validation split (and train, for the overfitting gap).
     with torch.no_grad():
         pv = model(xv).numpy()
-        pt = model(xt).numpy()
+        pt = model(xc[train_idx]).numpy()
     tv, tt = ds.maps[val_idx], ds.maps[train_idx]
     hit, valid = within_one_cell(pv, tv)
     mean_map = np.repeat(tt.mean(0, keepdims=True), len(tv), axis=0)
@@ -339,6 +373,8 @@ def main(argv: list[str] | None = None) -> int:
         'train_mse': float(((pt - tt) ** 2).mean()),
         **{f'val_{k}': v for k, v in rates(hit, valid).items()},
         'val_within_one_cell_mean_map_baseline': rates(base_hit, valid)['within_one_cell'],
+        'val_regret': regret(pv, tv, valid),
+        'val_regret_mean_map_baseline': regret(mean_map, tv, valid),
         'val_exact_best_cell': float(((best_cells(pv) == best_cells(tv)).all(-1) & valid).sum()
                                      / max(valid.sum(), 1)),
         'train_within_one_cell': rates(*within_one_cell(pt, tt))['within_one_cell'],
@@ -356,22 +392,26 @@ def main(argv: list[str] | None = None) -> int:
             f'single-core collection ({len(np.unique([m["tree"] for m in ds.meta]))} trees, '
             f'depth up to {int(depth.max())}, {ds.discarded} samples withdrawn by the '
             f'fall rule, {failed_share:.1%} of the rollouts failed). Split by subtree: '
-            f'{len(train_idx)} train / {len(val_idx)} validation samples.')
+            f'{len(train_idx)} train / {len(val_idx)} validation samples.'
+            + (f' {args.data_notes}' if args.data_notes else ''))
     notes = (
         'Labels: training/costs.py (thesis-code weights 0.8 lin_vel_z^2, 0.04 ang_vel_xy^2, '
         '4e-4 tau^2, 4e-8 qdd^2, 0.3 tracking error as time means over the 0.2 s swing + '
         '0.05 s settle; -1.5 x inscribed-circle radius, +0.7 x foot-hip distance at the end; '
         'a failed or unfinished step = 1.0 after per-leg [0, 1] normalisation). Grid: rows = '
         'dx, columns = dy, 0.075 m pitch around the nominal foot.\n\n'
-        f'Training: MSE, AdamW lr {args.lr} wd {args.weight_decay}, batch {args.batch_size}, '
+        f'Training: MSE{", train split + its left-right mirror" if args.mirror else ""}, '
+        f'AdamW lr {args.lr} wd {args.weight_decay}, batch {args.batch_size}, '
         f'ReduceLROnPlateau(0.5, {args.plateau_patience}), early stopping '
         f'({args.early_stop_patience} epochs) on the validation MSE, best epoch kept; '
         f'seed {args.seed}; {time.monotonic() - t0:.0f} s on one CPU thread.\n\n'
         'within_one_cell: predicted best cell within Chebyshev distance 1 of the true best '
         'cell, over validation maps that have a best cell; the mean-map baseline predicts the '
-        'mean training map for every input.\n\n'
+        'mean training map for every input. regret: the true normalised cost of the '
+        'predicted best cell (0 = the true best; 1 = the worst or a failed step).\n\n'
         'Reproduce: `python training/collect_costmaps.py --out data/costmaps '
-        '--budget-minutes 60 --seed 0` then `python training/train_costmap.py --data '
+        '--budget-minutes 60 --seed 0` (optionally stopped and continued with `--resume`) '
+        'then `python training/train_costmap.py --data '
         'data/costmaps`.\n\n'
         'Figures: docs/figures/costmap_examples.png (typical = median validation sample MSE, '
         'hard = worst), costmap_coverage.png, costmap_training.png.')
