@@ -1,7 +1,9 @@
 """Simulator core costs: physics + state readout per tick, height scans, resets.
 
 Real-time factor (rtf) = physics_dt / (step + state time): how many simulated seconds one
-core runs per wall-clock second for one robot.
+core runs per wall-clock second for one robot. The machine is shared, so the tick rows also
+give the thread CPU time per tick (cpu_us, time.thread_time over a whole block) and its
+real-time factor (rtf_cpu): what one uncontended core would do.
 """
 
 from __future__ import annotations
@@ -37,18 +39,21 @@ def time_ticks(results: Results, name: str, sim: Go1Sim, commands: list[JointCom
     """
     for i in range(500):  # let the robot settle after the spawn drop
         sim.step(commands[i % len(commands)])
-    best = None
+    best, cpu = None, np.inf
     for _ in range(blocks):
         samples = np.empty(n)
+        c0 = time.thread_time()
         for i in range(n):
             cmd = commands[i % len(commands)]
             t0 = time.perf_counter()
             sim.step(cmd)
             sim.state()
             samples[i] = (time.perf_counter() - t0) * 1e6
+        cpu = min(cpu, (time.thread_time() - c0) / n * 1e6)
         if best is None or np.median(samples) < np.median(best):
             best = samples
-    m = summarize(name, best, 'us', ncon=int(sim.data.ncon), blocks=blocks)
+    m = summarize(name, best, 'us', ncon=int(sim.data.ncon), blocks=blocks,
+                  cpu_us=round(cpu, 1), rtf_cpu=round(sim.cfg.physics_dt * 1e6 / cpu, 1))
     m.extra['rtf_p50'] = round(sim.cfg.physics_dt * 1e6 / m.p50, 1)
     m.extra['rtf_mean'] = round(sim.cfg.physics_dt * 1e6 / m.mean, 1)
     results.add(m)

@@ -207,3 +207,16 @@ def test_foot_velocities_and_joint_accelerations() -> None:
     qdd = sim.joint_accelerations()
     assert qdd.shape == (NUM_JOINTS,) and np.abs(qdd).max() > 1.0
     np.testing.assert_allclose(qdd, sim.data.qacc[6:])
+
+
+def test_snapshot_restore_continues_bit_identically() -> None:
+    sim = Go1Sim(strip_cfg(seed=3))
+    random_torque_run(sim, 0, 300)
+    snap = sim.snapshot()
+    first = random_torque_run(sim, 1, 500)
+    tau_first = sim.state().tau
+    sim.restore(snap)
+    assert sim.tick == 300
+    again = random_torque_run(sim, 1, 500)
+    assert np.array_equal(first, again)
+    assert np.array_equal(tau_first, sim.state().tau)

@@ -161,6 +161,20 @@ def yaw_of(quat: np.ndarray) -> float:
     return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
 
 
+_SNAPSHOT_STATE = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+
+
+@dataclass
+class SimSnapshot:
+    """Everything needed to continue an episode exactly from a tick (same terrain/model)."""
+
+    physics: np.ndarray  # mj_getState(mjSTATE_INTEGRATION): time, qpos, qvel, warm start, ...
+    tick: int
+    command: np.ndarray  # (3, 12) active command as kp, kd, offset (see Go1Sim._set_command)
+    tau: np.ndarray  # (12,) torque applied in the last step, N*m
+    has_command: bool
+
+
 class Go1Sim:
     """One Go1 in one MuJoCo world. Public: model, data, terrain, tick, time."""
 
@@ -238,6 +252,22 @@ class Go1Sim:
         self.has_command = False
         self.forward()
         return self.state()
+
+    def snapshot(self) -> SimSnapshot:
+        """The full simulation state now; `restore` continues bit-identically from it."""
+        physics = np.empty(mujoco.mj_stateSize(self.model, _SNAPSHOT_STATE))
+        mujoco.mj_getState(self.model, self.data, physics, _SNAPSHOT_STATE)
+        return SimSnapshot(physics, self.tick, np.stack((self._kp, self._kd, self._offset)),
+                           self._tau.copy(), self.has_command)
+
+    def restore(self, snap: SimSnapshot) -> None:
+        """Go back to a snapshot taken on this terrain (for tree search over futures)."""
+        mujoco.mj_setState(self.model, self.data, snap.physics, _SNAPSHOT_STATE)
+        self.forward()
+        self.tick = snap.tick
+        self._kp, self._kd, self._offset = (row.copy() for row in snap.command)
+        self._tau = snap.tau.copy()
+        self.has_command = snap.has_command
 
     def forward(self) -> None:
         """Recompute kinematics and contacts after a direct write to data.qpos/qvel."""
