@@ -15,6 +15,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 import copy
 from dataclasses import dataclass, field, fields, is_dataclass, replace
+import math
 
 from gaitnet_common.constants import NUM_JOINTS, STAND_JOINT_POS
 from gaitnet_common.types import HeightMap, JointCommand, RobotState
@@ -287,7 +288,7 @@ class Go1Sim:
             packed = None
         if packed is None or packed.shape != (5, NUM_JOINTS):
             reason = cmd.validate() or 'malformed command'
-        elif not np.isfinite(packed.sum()):  # a sum is finite only if every term is
+        elif not math.isfinite(packed.sum()):  # a sum is finite only if every term is
             reason = 'command contains NaN or inf'
         elif packed[2:4].min() < 0.0:
             reason = 'negative gain'
