@@ -7,11 +7,18 @@ The heightmap has ~20% void cells so the masking does real work.
 
 from __future__ import annotations
 
+import os
 import time
 
 from gaitnet_common.types import HeightMap, RobotState
 from gaitnet_planner.candidates import CandidateConfig, make_candidates, make_candidates_batch
-from gaitnet_planner.networks import CostMapModel, GaitNetActorCritic, GaitNetConfig
+from gaitnet_planner.networks import (
+    CostMapInference,
+    CostMapModel,
+    GaitNetActorCritic,
+    GaitNetActorInference,
+    GaitNetConfig,
+)
 from gaitnet_planner.observations import build_xc, build_xg
 from gaitnet_planner.policies import GaitNetPolicy, SingleLegPolicy, costmap_batch, make_obs
 import numpy as np
@@ -49,9 +56,17 @@ def run(results: Results) -> None:
     gaitnet = GaitNetActorCritic(GaitNetConfig(top_k=8)).eval()
 
     policy = GaitNetPolicy(costmap, gaitnet, seed=0)
-    results.time('planner.decision gaitnet top_k=8 (1 thread)',
-                 lambda: policy.decide(state, hm, u, swing), n=N_DECISIONS, warmup=50,
-                 target_p99_us=2000)
+    for _ in range(50):
+        policy.decide(state, hm, u, swing)
+    samples = np.empty(N_DECISIONS)
+    for i in range(N_DECISIONS):
+        t = time.perf_counter()
+        policy.decide(state, hm, u, swing)
+        samples[i] = (time.perf_counter() - t) * 1e6
+    # min and the load average tell a busy machine (scheduling stalls in p99) from slow code.
+    results.add(summarize('planner.decision gaitnet top_k=8 (1 thread)', samples, 'us',
+                          target_p99_us=2000, min_us=round(float(samples.min()), 1),
+                          load_avg_1min=round(os.getloadavg()[0], 2)))
     big = GaitNetActorCritic(GaitNetConfig(top_k=16)).eval()
     policy16 = GaitNetPolicy(costmap, big, seed=0)
     results.time('planner.decision gaitnet top_k=16 (1 thread)',
@@ -60,24 +75,35 @@ def run(results: Results) -> None:
     results.time('planner.decision single_leg (1 thread)',
                  lambda: single.decide(state, hm, u, swing), n=N_DECISIONS, warmup=50)
 
-    # Stages of one decision.
+    # Stages of one decision, as GaitNetPolicy runs them (numpy snapshots), then the torch
+    # modules on the same single-robot batch for comparison (the training path).
     xc, xg = build_xc(state, u), build_xg(state, u)
-    maps = costmap_batch(costmap, xc[None])[0]
+    fast_costmap, fast_actor = CostMapInference(costmap), GaitNetActorInference(gaitnet)
+    maps = fast_costmap(xc)
     rng = np.random.default_rng(0)
-    cands = make_candidates(maps, hm, swing, rng, CandidateConfig())
-    obs = make_obs(xg, cands)
+    cfg = CandidateConfig()
+    cands = make_candidates(maps, hm, swing, rng, cfg)
+    feats, noaction = cands.features()[None], cands.noaction[None]
     results.time('planner.stage x_c + x_g', lambda: (build_xc(state, u), build_xg(state, u)),
                  n=N_DECISIONS)
-    results.time('planner.stage cost-map nets', lambda: costmap_batch(costmap, xc[None]),
+    results.time('planner.stage cost-map nets (numpy)', lambda: fast_costmap(xc), n=N_DECISIONS)
+    results.time('planner.stage candidates', lambda: make_candidates(maps, hm, swing, rng, cfg),
                  n=N_DECISIONS)
-    results.time('planner.stage candidates', lambda: make_candidates(
-        maps, hm, swing, rng, CandidateConfig()), n=N_DECISIONS)
 
-    def actor() -> None:
+    def actor_np() -> None:
+        logits, durations = fast_actor.outputs(xg[None], feats, noaction)
+        fast_actor.choose(logits, durations, noaction)
+
+    results.time('planner.stage gaitnet actor + argmax (numpy)', actor_np, n=N_DECISIONS)
+    results.time('planner.stage cost-map nets (torch)', lambda: costmap_batch(costmap, xc[None]),
+                 n=N_DECISIONS)
+    obs = make_obs(xg, cands)
+
+    def actor_torch() -> None:
         with torch.inference_mode():
             gaitnet.act(obs, deterministic=True, with_value=False)
 
-    results.time('planner.stage gaitnet actor', actor, n=N_DECISIONS)
+    results.time('planner.stage gaitnet actor + argmax (torch)', actor_torch, n=N_DECISIONS)
 
     # Batched inference for PPO rollouts: N robots, one step each (actor + critic).
     xcs = np.repeat(xc[None], BATCH, 0)

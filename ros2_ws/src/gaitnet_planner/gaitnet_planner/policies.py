@@ -230,8 +230,11 @@ class GaitNetPolicy:
         return Decision(action, cands, maps, logits[0].astype(np.float32), shown, chosen, xc)
 
 
-def make_policy(cfg: PlannerConfig) -> SingleLegPolicy | GaitNetPolicy:
-    """Load the checkpoints named by cfg (once) and build the policy; one torch thread."""
+def make_policy(cfg: PlannerConfig) -> Policy:
+    """Load the checkpoints named by cfg (once) and build the policy; one torch thread.
+
+    Raises CheckpointError (naming the file) when a checkpoint is missing or unusable.
+    """
     torch.set_num_threads(1)
     if cfg.policy == 'scripted':
         from gaitnet_planner.scripted_policy import ScriptedPolicy
