@@ -23,7 +23,6 @@ from gaitnet_common.constants import (
     FOOT_NAMES,
     FOOT_RADIUS,
     JOINT_NAMES,
-    NUM_JOINTS,
     go1_xml_path,
 )
 import mujoco
@@ -169,7 +168,3 @@ def standing_base_height(model: mujoco.MjModel, index: ModelIndex,
     mujoco.mj_kinematics(model, data)
     return float(-data.site_xpos[index.foot_sites, 2].min() + FOOT_RADIUS)
 
-
-def check_joint_vector(name: str, value: np.ndarray) -> None:
-    if np.shape(value) != (NUM_JOINTS,):
-        raise ValueError(f'{name} must have {NUM_JOINTS} values, got shape {np.shape(value)}')
