@@ -26,8 +26,10 @@ import torch
 
 from bench.harness import Results, summarize
 
-N_DECISIONS = 3000
-BATCH = 64
+N_DECISIONS = 3000  # timed single decisions per measurement
+BATCH = 64  # robots per batched rollout step / PPO mini-batch
+N_BATCH_STEPS = 200  # timed batched calls
+N_IN_A_ROW = 500  # decisions of the back-to-back run
 
 
 def _scene(seed: int = 0) -> tuple[RobotState, HeightMap]:
@@ -117,8 +119,8 @@ def run(results: Results) -> None:
         with torch.inference_mode():
             gaitnet.act(make_obs(xgs, c), deterministic=False, with_value=True)
 
-    m = results.time(f'planner.batch rollout step N={BATCH} (1 thread)', rollout_step, n=300,
-                     unit='ms')
+    m = results.time(f'planner.batch rollout step N={BATCH} (1 thread)', rollout_step,
+                     n=N_BATCH_STEPS, unit='ms')
     m.extra['decisions_per_s'] = round(BATCH / (m.p50 * 1e-3))
 
     batch = make_obs(xgs, make_candidates_batch(costmap_batch(costmap, xcs), valid,
@@ -131,15 +133,15 @@ def run(results: Results) -> None:
         (log_prob.mean() + entropy.mean() + value.mean()).backward()
 
     m = results.time(f'planner.batch PPO evaluate+backward N={BATCH} (1 thread)', update,
-                     n=200, unit='ms')
+                     n=N_BATCH_STEPS, unit='ms')
     m.extra['samples_per_s'] = round(BATCH / (m.p50 * 1e-3))
 
     # Wall-clock of a 25 Hz loop's worth of decisions, as the node would run them.
     t0 = time.perf_counter()
-    samples = np.empty(500)
-    for i in range(500):
+    samples = np.empty(N_IN_A_ROW)
+    for i in range(N_IN_A_ROW):
         t = time.perf_counter()
         policy.decide(state, hm, u, swing)
         samples[i] = (time.perf_counter() - t) * 1e6
-    results.add(summarize('planner.decision gaitnet (500 in a row)', samples, 'us',
+    results.add(summarize(f'planner.decision gaitnet ({N_IN_A_ROW} in a row)', samples, 'us',
                           total_ms=round((time.perf_counter() - t0) * 1e3, 1)))
