@@ -1,0 +1,149 @@
+"""The GaitNet training environment: reward terms, terminations, commands, curriculum, and
+the vectorised env's tick bookkeeping (with an untrained cost-map net: only the plumbing is
+tested here, not what the candidates are worth)."""
+
+from __future__ import annotations
+
+import math
+
+from gaitnet_env import (
+    REWARD_TERMS,
+    CommandConfig,
+    CurriculumConfig,
+    EnvConfig,
+    GaitNetVecEnv,
+    RewardWeights,
+    compute_reward_terms,
+    next_level,
+    sample_command,
+    weighted_reward,
+)
+from gaitnet_planner.networks import CostMapModel, GaitNetActorCritic, GaitNetConfig
+from gaitnet_sim.sim import Go1Sim, SimConfig
+from gaitnet_sim.terrain import TerrainConfig
+import numpy as np
+import pytest
+import torch
+
+T = {name: i for i, name in enumerate(REWARD_TERMS)}
+
+
+def _terms(lin=(0.1, 0.0, 0.0), ang=(0.0, 0.0, 0.2), grav=(0.0, 0.0, -1.0), u=(0.1, 0.0, 0.2),
+           foot_vel=None, contact=(True,) * 4, acted=False, terminated=False) -> np.ndarray:
+    fv = np.zeros((1, 4, 3)) if foot_vel is None else np.asarray(foot_vel, float)[None]
+    return compute_reward_terms(np.array([lin]), np.array([ang]), np.array([grav]),
+                                np.array([u]), fv, np.array([contact]), np.array([acted]),
+                                np.array([terminated]))[0]
+
+
+def test_perfect_tracking_gives_exp0_terms_and_no_penalties() -> None:
+    terms = _terms()
+    assert terms[T['is_alive']] == 1.0
+    assert terms[T['track_lin_vel_xy_exp']] == 1.0
+    assert terms[T['track_ang_vel_z_exp']] == 1.0
+    for name in ('op_reward', 'is_terminated', 'lin_vel_z_l2', 'ang_vel_xy_l2',
+                 'flat_orientation_l2', 'foot_slip'):
+        assert terms[T[name]] == 0.0, name
+    total = weighted_reward(terms[None], RewardWeights(), 0.04)[0]
+    assert total == pytest.approx(0.04 * (0.4 + 0.5 + 0.5))
+    assert weighted_reward(terms[None], RewardWeights(), None)[0] == pytest.approx(1.4)
+
+
+def test_hand_computed_terms() -> None:
+    s = math.sin(0.3)
+    terms = _terms(lin=(-0.3, 0.0, 0.1), ang=(0.1, -0.2, 0.7), grav=(s, 0.0, -math.cos(0.3)),
+                   u=(0.2, 0.0, 0.2),
+                   foot_vel=[[3.0, 4.0, 9.0], [1.0, 0.0, 0.0], [0.0, 0.0, 5.0], [7.0, 7.0, 7.0]],
+                   contact=(True, True, True, False), acted=True)
+    assert terms[T['track_lin_vel_xy_exp']] == pytest.approx(math.exp(-0.25 / 0.25))
+    assert terms[T['track_ang_vel_z_exp']] == pytest.approx(math.exp(-0.25 / 0.25))
+    assert terms[T['lin_vel_z_l2']] == pytest.approx(0.01)
+    assert terms[T['ang_vel_xy_l2']] == pytest.approx(0.05)
+    assert terms[T['flat_orientation_l2']] == pytest.approx(s * s)
+    # ||(3, 4)|| + ||(1, 0)|| + ||(0, 0)||; the lifted foot does not count.
+    assert terms[T['foot_slip']] == pytest.approx(6.0)
+    assert terms[T['op_reward']] == 1.0
+    w = RewardWeights()
+    expected = (0.4 + 0.5 * math.exp(-1) * 2 - 0.1 - 2.5 * 0.01 - 0.1 * 0.05 - 8 * s * s
+                - 6 * 6.0)
+    assert weighted_reward(terms[None], w, None)[0] == pytest.approx(expected)
+
+
+def test_a_fallen_robot_is_terminated_and_pays_the_penalty() -> None:
+    sim = Go1Sim(SimConfig(terrain=TerrainConfig(kind='curriculum', level=0)))
+    b = sim.index.qpos_base
+    sim.data.qpos[b + 2] = 0.08  # lying on the ground ...
+    sim.data.qpos[b + 3:b + 7] = (math.cos(0.8), math.sin(0.8), 0.0, 0.0)  # ... rolled 92 deg
+    sim.forward()
+    term = sim.termination()
+    assert term.terminated and not term.time_out
+    state = sim.state()
+    terms = compute_reward_terms(state.base_lin_vel[None], state.base_ang_vel[None],
+                                 state.gravity_base[None], np.zeros((1, 3)), np.zeros((1, 4, 3)),
+                                 state.foot_contact[None], np.array([False]),
+                                 np.array([term.terminated]))[0]
+    assert terms[T['is_terminated']] == 1.0 and terms[T['is_alive']] == 0.0
+    assert terms[T['flat_orientation_l2']] > 0.9
+    # A time-out is not a failure: alive, no penalty.
+    timeout = _terms(terminated=False)
+    assert timeout[T['is_terminated']] == 0.0 and timeout[T['is_alive']] == 1.0
+
+
+def test_commands_follow_a3() -> None:
+    rng = np.random.default_rng(0)
+    cfg = CommandConfig()
+    u = np.array([sample_command(rng, cfg) for _ in range(4000)])
+    assert np.all(np.abs(u[:, :2]) <= 0.2) and np.all(np.abs(u[:, 2]) <= 0.4)
+    zero = np.all(u == 0.0, axis=1).mean()
+    assert 0.03 < zero < 0.07
+    assert u[:, 0].std() > 0.1 and u[:, 2].std() > 0.2
+
+
+def test_curriculum_promotes_demotes_and_clamps() -> None:
+    cfg = CurriculumConfig()
+    assert next_level(3, failed=True, moved=5.0, commanded=1.0, cfg=cfg) == 2
+    assert next_level(0, failed=True, moved=0.0, commanded=1.0, cfg=cfg) == 0
+    assert next_level(3, failed=False, moved=0.6, commanded=1.0, cfg=cfg) == 4
+    assert next_level(3, failed=False, moved=0.4, commanded=1.0, cfg=cfg) == 3
+    assert next_level(9, failed=False, moved=2.0, commanded=1.0, cfg=cfg) == 9
+    off = CurriculumConfig(enabled=False)
+    assert next_level(3, failed=True, moved=0.0, commanded=1.0, cfg=off) == 3
+
+
+def test_env_decides_every_40_ticks_in_walk_and_bootstraps_time_outs() -> None:
+    torch.manual_seed(0)
+    cfg = EnvConfig(num_envs=2, seed=3, episode_duration=1.4)
+    env = GaitNetVecEnv(cfg, CostMapModel())  # untrained net: plumbing only
+    model = GaitNetActorCritic(GaitNetConfig())
+    robots = env.groups[0].robots
+    obs = env.reset()
+    assert obs.xg.shape == (2, 25) and obs.candidates.shape == (2, 33, 7)
+    gen = torch.Generator().manual_seed(0)
+    time_outs = 0
+    for _ in range(14):
+        for r in robots:
+            assert r.ctrl.mode.value == 'WALK'
+            assert r.sim.tick % cfg.decision_ticks == 0  # a planner tick
+        ticks = [r.sim.tick for r in robots]
+        with torch.no_grad():
+            act = model.act(obs, generator=gen).action
+        # Make the robots stand still (no-action) so that they live to the time-out.
+        act[:, 0] = obs.noaction.int().argmax(1).float()
+        st = env.step(act.numpy())
+        for i, r in enumerate(robots):
+            if not (st.terminated[i] or st.time_out[i]):
+                assert r.sim.tick == ticks[i] + cfg.decision_ticks
+        assert st.reward.shape == (2,) and st.terms.shape == (2, len(REWARD_TERMS))
+        if st.time_out.any():
+            time_outs += int(st.time_out.sum())
+            assert st.terminal_obs is not None
+            assert st.terminal_obs.xg.shape[0] == len(st.terminal_index)
+            assert np.array_equal(st.terminal_index, np.flatnonzero(st.time_out))
+            assert all(e.survived and e.reason == 'time_out' for e in st.episodes)
+        obs = st.obs
+    assert time_outs == 2  # both robots reached the 1.4 s time-out once
+    timing, ticks = env.take_timing()
+    assert ticks > 14 * 2 * 30 and timing['physics'] > 0.0 and timing['controller'] > 0.0
+    state = env.get_state()
+    assert len(state['levels']) == 2 and len(state['robot_rng']) == 2
+    env.close()

@@ -1,0 +1,104 @@
+"""PPO loss and update on a tiny fixed batch; actor/critic shapes with padded candidates."""
+
+from __future__ import annotations
+
+from gaitnet_common.constants import NUM_LEGS, XG_DIM
+from gaitnet_planner.networks import CANDIDATE_DIM, GaitNetActorCritic, GaitNetConfig, GaitNetObs
+from ppo import PPO, PPOConfig, RolloutStorage, ppo_loss
+import pytest
+import torch
+
+
+def _obs(b: int, cfg: GaitNetConfig, seed: int = 0) -> GaitNetObs:
+    """A batch whose rows have a varying number of real candidates, the rest padded."""
+    g = torch.Generator().manual_seed(seed)
+    k = cfg.num_candidates
+    cand = torch.zeros(b, k, CANDIDATE_DIM)
+    noaction = torch.ones(b, k, dtype=torch.bool)
+    for i in range(b):
+        real = i % (k - 1)  # row 0: no footstep at all (two legs in swing)
+        for j in range(real):
+            leg = j // cfg.top_k
+            cand[i, j, leg] = 1.0
+            cand[i, j, NUM_LEGS:NUM_LEGS + 2] = 0.1 * torch.randn(2, generator=g)
+            cand[i, j, NUM_LEGS + 2] = torch.rand(1, generator=g)
+            noaction[i, j] = False
+    return GaitNetObs(torch.randn(b, XG_DIM, generator=g), cand, noaction)
+
+
+def test_actor_critic_shapes_with_padded_noaction_candidates() -> None:
+    cfg = GaitNetConfig(top_k=2)
+    model = GaitNetActorCritic(cfg)
+    obs = _obs(5, cfg)
+    res = model.act(obs, generator=torch.Generator().manual_seed(1))
+    assert res.action.shape == (5, 2) and res.log_prob.shape == (5,)
+    assert res.value.shape == (5,) and res.logits.shape == (5, cfg.num_candidates)
+    # Row 0 has only no-action rows: the first one is the only choice.
+    assert int(res.action[0, 0]) == 0
+    # Never an extra (masked) no-action row.
+    chosen = res.action[:, 0].long()
+    first_noop = obs.noaction.int().argmax(1)
+    is_noop = obs.noaction.gather(1, chosen[:, None]).squeeze(1)
+    assert torch.all(~is_noop | (chosen == first_noop))
+    logp, ent, value = model.evaluate(obs, res.action)
+    assert torch.allclose(logp, res.log_prob) and ent.shape == (5,) and value.shape == (5,)
+    assert torch.isfinite(ent).all() and ent[0] == 0.0
+
+
+def _batch(model: GaitNetActorCritic, obs: GaitNetObs) -> dict[str, torch.Tensor]:
+    with torch.no_grad():
+        res = model.act(obs, generator=torch.Generator().manual_seed(2))
+    adv = torch.linspace(-1.0, 1.0, obs.xg.shape[0])
+    return {'xg': obs.xg, 'candidates': obs.candidates, 'noaction': obs.noaction,
+            'actions': res.action, 'log_probs': res.log_prob, 'values': res.value,
+            'advantages': adv, 'returns': res.value + adv}
+
+
+def test_ratio_one_at_start_makes_the_clipped_objective_the_plain_one() -> None:
+    cfg = GaitNetConfig(top_k=2)
+    torch.manual_seed(0)
+    model = GaitNetActorCritic(cfg)
+    batch = _batch(model, _obs(8, cfg))
+    with torch.no_grad():
+        terms = ppo_loss(model, batch, PPOConfig())
+    assert float(terms.approx_kl) == pytest.approx(0.0, abs=1e-6)
+    assert float(terms.clip_fraction) == 0.0
+    assert float(terms.surrogate) == pytest.approx(float(terms.unclipped_surrogate), abs=1e-6)
+    assert float(terms.surrogate) == pytest.approx(-float(batch['advantages'].mean()), abs=1e-6)
+    # Values equal the stored ones: clipped and plain value losses agree (returns - V = A).
+    assert float(terms.value) == pytest.approx(float(batch['advantages'].pow(2).mean()),
+                                               rel=1e-5)
+    expected = (float(terms.surrogate) + 0.5 * float(terms.value)
+                - 0.02 * float(terms.entropy))
+    assert float(terms.loss) == pytest.approx(expected, rel=1e-5)
+
+
+def test_update_moves_the_policy_towards_positive_advantages() -> None:
+    cfg = GaitNetConfig(top_k=2)
+    torch.manual_seed(0)
+    model = GaitNetActorCritic(cfg)
+    obs = _obs(16, cfg, seed=3)
+    storage = RolloutStorage(2, 8, cfg.num_candidates, XG_DIM, CANDIDATE_DIM)
+    with torch.no_grad():
+        res = model.act(obs, generator=torch.Generator().manual_seed(4))
+    reward = torch.where(res.log_prob > res.log_prob.median(), 1.0, -1.0)
+    for t in range(2):
+        sl = slice(8 * t, 8 * (t + 1))
+        storage.add(GaitNetObs(obs.xg[sl], obs.candidates[sl], obs.noaction[sl]),
+                    res.action[sl], res.log_prob[sl], res.value[sl], reward[sl],
+                    torch.ones(8, dtype=torch.bool), torch.zeros(8))
+    storage.compute_returns(torch.zeros(8), 0.99, 0.95)
+    before = storage.flat()
+    ppo = PPO(model, PPOConfig(learning_rate=1e-3), torch.Generator().manual_seed(5))
+    stats = ppo.update(storage)
+    assert {'loss', 'value', 'entropy', 'approx_kl', 'clip_fraction', 'grad_norm'} <= set(stats)
+    with torch.no_grad():
+        logp, _, _ = model.evaluate(GaitNetObs(before['xg'], before['candidates'],
+                                               before['noaction']), before['actions'])
+    gain = (logp - before['log_probs']) * before['advantages'].sign()
+    assert float(gain.mean()) > 0.0
+    with pytest.raises(RuntimeError):
+        for _ in range(3):
+            storage.add(GaitNetObs(obs.xg[:8], obs.candidates[:8], obs.noaction[:8]),
+                        res.action[:8], res.log_prob[:8], res.value[:8], reward[:8],
+                        torch.zeros(8, dtype=torch.bool), torch.zeros(8))

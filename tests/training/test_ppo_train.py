@@ -1,0 +1,65 @@
+"""train_ppo.py end to end: --smoke, --resume continues the iteration count, --export.
+
+The cost-map checkpoint here is a freshly initialised net saved in a tmp dir (the
+plumbing is tested, not the cost maps)."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+from gaitnet_planner.checkpoints import checkpoint_meta, load_gaitnet, save_checkpoint
+from gaitnet_planner.networks import CostMapModel
+import pytest
+import torch
+import train_ppo
+
+
+def _rows(out: Path) -> list[dict[str, str]]:
+    with (out / 'metrics.csv').open() as f:
+        return list(csv.DictReader(f))
+
+
+def test_smoke_resume_and_export(tmp_path: Path) -> None:
+    torch.manual_seed(0)
+    costmap = save_checkpoint(tmp_path / 'costmap.pt', CostMapModel(),
+                              data='untrained test net')
+    out = tmp_path / 'run'
+    export = tmp_path / 'gaitnet.pt'
+    base = ['--smoke', '--costmap', str(costmap), '--out', str(out), '--no-tensorboard']
+    assert train_ppo.main(base + ['--export', str(export)]) == 0
+    rows = _rows(out)
+    assert [int(r['iteration']) for r in rows] == [1, 2]
+    assert int(rows[-1]['decisions']) == 2 * 2 * 6
+    assert (out / 'checkpoint.pt').is_file() and (out / 'ppo_curves.png').is_file()
+    model = load_gaitnet(export)
+    assert not torch.all(model.xg_std == 1.0)  # normalisation was set
+    meta = checkpoint_meta(export)
+    assert meta['metrics']['iterations'] == 2
+    assert meta['metrics']['training_decisions'] == 24
+    card = export.with_suffix('.md').read_text()
+    assert 'training_decisions' in card and 'thesis' in card
+
+    assert train_ppo.main(base + ['--resume', '--iterations', '3']) == 0
+    rows = _rows(out)
+    assert [int(r['iteration']) for r in rows] == [1, 2, 3]
+    assert int(rows[-1]['decisions']) == 36
+    payload = torch.load(out / 'checkpoint.pt', weights_only=False)
+    assert payload['iteration'] == 3 and len(payload['env_state']['levels']) == 2
+
+
+def test_export_refuses_an_untrained_costmap(tmp_path: Path) -> None:
+    args = train_ppo.parse_args(['--smoke', '--costmap', 'random', '--out', str(tmp_path),
+                                 '--export', str(tmp_path / 'x.pt')])
+    with pytest.raises(SystemExit):
+        train_ppo.export(args, None, {}, [], '', None, None)  # type: ignore[arg-type]
+
+
+def test_help_lists_the_flags(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        train_ppo.parse_args(['--help'])
+    text = capsys.readouterr().out
+    for flag in ('--num-envs', '--steps-per-env', '--iterations', '--ablate-cost',
+                 '--fixed-duration', '--costmap', '--resume', '--smoke', '--workers',
+                 '--export'):
+        assert flag in text

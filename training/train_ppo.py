@@ -1,0 +1,480 @@
+"""Train GaitNet with PPO in the in-process vectorised environment (thesis 3.4.2, App. A).
+
+    python training/train_ppo.py --smoke --out /tmp/ppo_smoke           # < 1 min end to end
+    python training/train_ppo.py --num-envs 8 --steps-per-env 64 --out runs/gaitnet
+    python training/train_ppo.py --out runs/gaitnet --resume            # continue a run
+    python training/train_ppo.py --out runs/gaitnet --resume --iterations 0 \\
+        --export ros2_ws/src/gaitnet_planner/models/gaitnet.pt           # export only
+    python training/train_ppo.py --ablate-cost --out runs/gaitnet_cost_ablated
+    python training/train_ppo.py --fixed-duration 0.247 --out runs/gaitnet_duration_ablated
+
+One iteration = a rollout of --steps-per-env decisions from each of --num-envs robots
+(thesis: 100 robots x 500 decisions = 20 s each), then the PPO update (Table A.3). Before
+the first iteration the x_g normalisation of the actor-critic is set from --norm-steps
+decisions of the initial policy (those decisions are not trained on, they are counted in
+the budget). --iterations is the total to reach: --resume continues from OUT/checkpoint.pt
+(model, optimizer, iteration, curriculum levels, RNG states; robots start fresh episodes)
+up to it. --max-minutes stops early at an iteration boundary (the run stays resumable).
+
+Outputs in OUT: checkpoint.pt (every iteration), metrics.csv, TensorBoard events in
+OUT/tb, ppo_curves.png, args.json. --export PATH writes the planner checkpoint and its
+model card (gaitnet_planner.checkpoints) after the last iteration; it refuses a run whose
+cost-map model was not a trained checkpoint.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from dataclasses import asdict, dataclass, field, fields
+import json
+import math
+import os
+from pathlib import Path
+import platform
+import sys
+import time
+from typing import Any
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from gaitnet_env import REWARD_TERMS, EnvConfig, EpisodeRecord, GaitNetVecEnv  # noqa: E402
+from gaitnet_planner.checkpoints import (  # noqa: E402
+    default_model_path,
+    load_costmap,
+    save_checkpoint,
+)
+from gaitnet_planner.networks import (  # noqa: E402
+    COST_COLUMN,
+    CostMapModel,
+    GaitNetActorCritic,
+    GaitNetConfig,
+    GaitNetObs,
+)
+from ppo import PPO, PPOConfig, RolloutStorage  # noqa: E402
+
+RANDOM_COSTMAP = 'random'  # --costmap value: a freshly initialised (untrained) cost-map net
+THESIS_DECISIONS = 700 * 100 * 500  # the thesis' budget: iterations x agents x decisions
+
+
+@dataclass
+class Args:
+    """Command-line arguments (each field is a --flag; see --help)."""
+
+    num_envs: int = field(default=8, metadata={'help': 'robots simulated in parallel'})
+    steps_per_env: int = field(default=500, metadata={
+        'help': 'decisions per robot per iteration (thesis 500 = 20 s)'})
+    iterations: int = field(default=700, metadata={
+        'help': 'total PPO iterations to reach (with --resume: including those done)'})
+    seed: int = field(default=0, metadata={'help': 'seed of terrains, commands, noise, nets'})
+    ablate_cost: bool = field(default=False, metadata={
+        'help': 'Cost-Ablated GaitNet: the candidate cost input is zeroed'})
+    fixed_duration: float | None = field(default=None, metadata={
+        'help': 'Duration-Ablated GaitNet: this swing duration in s (thesis 0.247)'})
+    costmap: str = field(default='', metadata={
+        'help': f"cost-map checkpoint ('' = models/costmap.pt, '{RANDOM_COSTMAP}' = an "
+                'untrained net, for development only)'})
+    out: str = field(default='runs/gaitnet', metadata={'help': 'run directory'})
+    resume: bool = field(default=False, metadata={'help': 'continue from OUT/checkpoint.pt'})
+    smoke: bool = field(default=False, metadata={
+        'help': 'tiny end-to-end run (2 robots, 2 iterations, short episodes)'})
+    workers: int = field(default=1, metadata={
+        'help': 'processes running the robots (1 = in this process)'})
+    export: str = field(default='', metadata={
+        'help': 'write the planner checkpoint + model card here after training'})
+    max_minutes: float = field(default=0.0, metadata={
+        'help': 'stop at the first iteration boundary after this wall time (0 = no limit)'})
+    norm_steps: int = field(default=25, metadata={
+        'help': 'decisions per robot used for the x_g normalisation before iteration 1'})
+    start_level: int = field(default=0, metadata={'help': 'initial curriculum level (0-9)'})
+    episode_duration: float = field(default=20.0, metadata={'help': 'episode length, s'})
+    top_k: int = field(default=8, metadata={'help': 'candidates per leg'})
+    noise_std: float = field(default=0.05, metadata={'help': 'cost-map exploration noise'})
+    learning_rate: float = field(default=3e-4, metadata={'help': 'Adam learning rate'})
+    entropy_coef: float = field(default=0.02, metadata={'help': 'entropy bonus weight'})
+    gamma: float = field(default=0.99, metadata={'help': 'discount per decision'})
+    lam: float = field(default=0.95, metadata={'help': 'GAE lambda'})
+    epochs: int = field(default=8, metadata={'help': 'PPO epochs per iteration'})
+    mini_batches: int = field(default=4, metadata={'help': 'PPO mini-batches per epoch'})
+    no_tensorboard: bool = field(default=False, metadata={'help': 'skip TensorBoard logs'})
+
+
+def parse_args(argv: list[str] | None = None) -> Args:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter,
+                                     epilog=__doc__.split('\n\n', 1)[1])
+    for f in fields(Args):
+        flag = '--' + f.name.replace('_', '-')
+        help_text = f.metadata.get('help', '')
+        if f.type in ('bool', bool):
+            parser.add_argument(flag, action='store_true', help=help_text)
+        elif f.name == 'fixed_duration':
+            parser.add_argument(flag, type=float, default=None, help=help_text)
+        else:
+            typ = {'int': int, 'float': float, 'str': str}[str(f.type)]
+            parser.add_argument(flag, type=typ, default=f.default,
+                                help=f'{help_text} (default {f.default})')
+    ns = parser.parse_args(argv)
+    args = Args(**vars(ns))
+    if args.smoke:
+        # Tiny values for every setting left at its default (explicit flags still win).
+        smoke = {'num_envs': 2, 'steps_per_env': 6, 'iterations': 2, 'norm_steps': 2,
+                 'episode_duration': 1.4, 'epochs': 2, 'mini_batches': 2}
+        defaults = Args()
+        for name, value in smoke.items():
+            if getattr(args, name) == getattr(defaults, name):
+                setattr(args, name, value)
+    if args.num_envs < 1 or args.steps_per_env < 1 or args.iterations < 0:
+        parser.error('--num-envs and --steps-per-env must be >= 1, --iterations >= 0')
+    return args
+
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def make_configs(args: Args) -> tuple[EnvConfig, GaitNetConfig, PPOConfig]:
+    env_cfg = EnvConfig(num_envs=args.num_envs, seed=args.seed,
+                        episode_duration=args.episode_duration, top_k=args.top_k,
+                        noise_std=args.noise_std, workers=args.workers)
+    env_cfg.curriculum.start_level = args.start_level
+    net_cfg = GaitNetConfig(top_k=args.top_k, ablate_cost=args.ablate_cost,
+                            fixed_duration=args.fixed_duration)
+    ppo_cfg = PPOConfig(learning_rate=args.learning_rate, entropy_coef=args.entropy_coef,
+                        gamma=args.gamma, lam=args.lam, num_learning_epochs=args.epochs,
+                        num_mini_batches=args.mini_batches)
+    return env_cfg, net_cfg, ppo_cfg
+
+
+def load_costmap_arg(spec: str, seed: int) -> tuple[CostMapModel, str]:
+    """The cost-map model and a description of where it came from."""
+    if spec == RANDOM_COSTMAP:
+        torch.manual_seed(seed + 12345)
+        return CostMapModel().eval(), 'UNTRAINED randomly initialised cost-map net (dev only)'
+    path = Path(spec) if spec else default_model_path('costmap')
+    return load_costmap(path), str(path)
+
+
+def pearson(x: np.ndarray, y: np.ndarray) -> float:
+    if x.size < 3 or np.std(x) < 1e-12 or np.std(y) < 1e-12:
+        return math.nan
+    return float(np.corrcoef(x, y)[0, 1])
+
+
+def obs_rows(obs: GaitNetObs, idx: torch.Tensor) -> GaitNetObs:
+    return GaitNetObs(obs.xg[idx], obs.candidates[idx], obs.noaction[idx])
+
+
+class Logger:
+    """metrics.csv (appended on resume) + optional TensorBoard."""
+
+    def __init__(self, out: Path, tensorboard: bool) -> None:
+        self.path = out / 'metrics.csv'
+        self.writer = None
+        if tensorboard:
+            from torch.utils.tensorboard import SummaryWriter
+            self.writer = SummaryWriter(str(out / 'tb'))
+
+    def log(self, row: dict[str, Any]) -> None:
+        new = not self.path.exists()
+        if not new:
+            with self.path.open() as f:
+                header = f.readline().strip().split(',')
+            if header != list(row):
+                new = True  # columns changed: start a fresh file (keep the old one)
+                self.path.rename(self.path.with_suffix(f'.{int(time.time())}.csv'))
+        with self.path.open('a', newline='') as f:
+            w = csv.DictWriter(f, fieldnames=list(row))
+            if new:
+                w.writeheader()
+            w.writerow(row)
+        if self.writer is not None:
+            for k, v in row.items():
+                if isinstance(v, (int, float)) and math.isfinite(v) and k != 'iteration':
+                    self.writer.add_scalar(k, v, row['iteration'])
+            self.writer.flush()
+
+    def close(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+
+
+def read_metrics(path: Path) -> list[dict[str, float]]:
+    if not path.exists():
+        return []
+    with path.open() as f:
+        return [{k: float(v) if v not in ('', 'nan') else math.nan for k, v in r.items()}
+                for r in csv.DictReader(f)]
+
+
+def plot_curves(rows: list[dict[str, float]], path: Path, title: str) -> None:
+    """Training curves PNG: reward, episode length, survival, level, swings, cost-logit r."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    if not rows:
+        return
+    it = [r['iteration'] for r in rows]
+    panels = [('mean_reward', 'mean reward per decision'),
+              ('ep_length', 'episode length (decisions)'),
+              ('survival', 'survival of finished episodes'),
+              ('level_mean', 'mean curriculum level'),
+              ('swing_mean', 'swing duration (s), mean +- std'),
+              ('cost_logit_corr', 'corr(candidate cost, logit) (Fig 4.14)')]
+    fig, axes = plt.subplots(2, 3, figsize=(13, 6.5))
+    for ax, (key, label) in zip(axes.flat, panels):
+        y = np.array([r.get(key, math.nan) for r in rows])
+        ax.plot(it, y, '.-')
+        if key == 'swing_mean':
+            s = np.array([r.get('swing_std', math.nan) for r in rows])
+            ax.fill_between(it, y - s, y + s, alpha=0.3)
+        ax.set_title(label, fontsize=10)
+        ax.set_xlabel('iteration')
+        ax.grid(alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def save_state(path: Path, model: GaitNetActorCritic, ppo: PPO, env: GaitNetVecEnv,
+               iteration: int, totals: dict[str, float], gens: dict[str, torch.Generator],
+               args: Args) -> None:
+    payload = {
+        'model': model.state_dict(), 'model_config': model.cfg.to_dict(),
+        'optimizer': ppo.optimizer.state_dict(), 'iteration': iteration, 'totals': totals,
+        'env_state': env.get_state(),
+        'generators': {k: g.get_state() for k, g in gens.items()},
+        'torch_rng': torch.get_rng_state(), 'args': asdict(args)}
+    tmp = path.with_name(path.name + '.tmp')
+    torch.save(payload, tmp)
+    tmp.replace(path)
+
+
+# ----------------------------------------------------------------------------- training
+
+
+def collect(env: GaitNetVecEnv, model: GaitNetActorCritic, obs: GaitNetObs, steps: int,
+            gen: torch.Generator, storage: RolloutStorage | None
+            ) -> tuple[GaitNetObs, dict[str, Any]]:
+    """Run `steps` decisions of every robot; fill `storage` when given."""
+    rewards, terms_sum = [], np.zeros(len(REWARD_TERMS))
+    episodes: list[EpisodeRecord] = []
+    costs, logits, durations, acted = [], [], [], 0
+    xg = []
+    t_net = 0.0
+    for _ in range(steps):
+        t0 = time.perf_counter()
+        with torch.no_grad():
+            res = model.act(obs, generator=gen)
+        t_net += time.perf_counter() - t0
+        st = env.step(res.action.numpy())
+        bootstrap = torch.zeros(env.num_envs)
+        if st.terminal_obs is not None:
+            t0 = time.perf_counter()
+            with torch.no_grad():
+                bootstrap[torch.from_numpy(st.terminal_index)] = model.value(st.terminal_obs)
+            t_net += time.perf_counter() - t0
+        done = torch.from_numpy(st.terminated | st.time_out)
+        if storage is not None:
+            storage.add(obs, res.action, res.log_prob, res.value,
+                        torch.from_numpy(st.reward).float(), done, bootstrap)
+        # Statistics: chosen swings, cost vs logit on footstep rows (Fig 4.14).
+        index = res.action[:, 0].long()
+        chosen_noop = obs.noaction.gather(1, index[:, None]).squeeze(1)
+        step_rows = ~chosen_noop
+        acted += int(step_rows.sum())
+        durations.append(res.action[step_rows, 1].clamp(0.1, 0.3).numpy())
+        valid = ~obs.noaction
+        costs.append(obs.candidates[..., COST_COLUMN][valid].numpy())
+        logits.append(res.logits[valid].numpy())
+        xg.append(obs.xg.numpy())
+        rewards.append(st.reward)
+        terms_sum += st.terms.sum(axis=0)
+        episodes += st.episodes
+        obs = st.obs
+    dur = np.concatenate(durations) if durations else np.zeros(0)
+    n = steps * env.num_envs
+    stats = {'rewards': np.stack(rewards), 'terms': terms_sum / n, 'episodes': episodes,
+             'swing_mean': float(dur.mean()) if dur.size else math.nan,
+             'swing_std': float(dur.std()) if dur.size else math.nan,
+             'action_rate': acted / n,
+             'cost_logit_corr': pearson(np.concatenate(costs), np.concatenate(logits)),
+             'xg': np.concatenate(xg), 't_net': t_net}
+    return obs, stats
+
+
+def export(args: Args, model: GaitNetActorCritic, totals: dict[str, float],
+           rows: list[dict[str, float]], costmap_desc: str, env_cfg: EnvConfig,
+           ppo_cfg: PPOConfig) -> Path:
+    if args.costmap == RANDOM_COSTMAP:
+        raise SystemExit('refusing to export: the run used an untrained cost-map net')
+    last = rows[-1] if rows else {}
+    tail = rows[-5:]
+
+    def tail_mean(key: str) -> float:
+        vals = [r[key] for r in tail if math.isfinite(r.get(key, math.nan))]
+        return round(float(np.mean(vals)), 4) if vals else math.nan
+
+    variant = ('Cost-Ablated' if args.ablate_cost else
+               f'Duration-Ablated ({args.fixed_duration} s)' if args.fixed_duration else
+               'GaitNet')
+    metrics = {
+        'iterations': int(totals['iteration']),
+        'training_decisions': int(totals['decisions']),
+        'normalisation_decisions': int(totals['norm_decisions']),
+        'physics_ticks': int(totals['ticks']),
+        'wall_time_h': round(totals['wall_s'] / 3600.0, 3),
+        'thesis_budget_decisions': THESIS_DECISIONS,
+        'budget_fraction_of_thesis': f"{totals['decisions'] / THESIS_DECISIONS:.2e}",
+        'last5_mean_reward': tail_mean('mean_reward'),
+        'last5_ep_length': tail_mean('ep_length'),
+        'last5_survival': tail_mean('survival'),
+        'last5_level_mean': tail_mean('level_mean'),
+        'last5_swing_mean_s': tail_mean('swing_mean'),
+        'last5_swing_std_s': tail_mean('swing_std'),
+        'last5_action_rate': tail_mean('action_rate'),
+        'last5_cost_logit_corr': tail_mean('cost_logit_corr'),
+        'final_decisions_per_s': round(last.get('decisions_per_s', math.nan), 2),
+    }
+    data = (f'{variant} trained with PPO by training/train_ppo.py in the in-process MuJoCo '
+            f'environment (training/gaitnet_env.py): {args.num_envs} robots x '
+            f'{args.steps_per_env} decisions per iteration, {int(totals["iteration"])} '
+            f'iterations = {int(totals["decisions"])} decisions '
+            f'({totals["decisions"] / THESIS_DECISIONS:.2%} of the thesis\' ~35 M), '
+            f'{totals["wall_s"] / 3600:.2f} h wall time on {platform.node()} '
+            f'({os.cpu_count()} CPUs, shared). Curriculum void-grid tiles, commands per '
+            f'thesis A.3, rewards A.1 (x dt = {env_cfg.decision_dt} s), terminations A.2. '
+            f'Cost maps: {costmap_desc}.')
+    notes = ('Training metrics are from the training rollouts (stochastic policy, curriculum '
+             'terrain), not the thesis evaluation protocol: run training/evaluate.py for '
+             'survival on the strip grid. The budget is orders of magnitude below the '
+             "thesis' (see budget_fraction_of_thesis): treat this checkpoint as an early "
+             'PPO snapshot, not a reproduction of the thesis results.')
+    meta = {'args': asdict(args), 'env_config': env_cfg.to_dict(),
+            'ppo_config': ppo_cfg.to_dict(), 'totals': totals}
+    path = save_checkpoint(args.export, model, data=data, metrics=metrics, meta=meta,
+                           notes=notes)
+    return path
+
+
+def train(args: Args) -> dict[str, Any]:
+    torch.set_num_threads(1)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    ckpt_path = out / 'checkpoint.pt'
+    env_cfg, net_cfg, ppo_cfg = make_configs(args)
+    costmap, costmap_desc = load_costmap_arg(args.costmap, args.seed)
+    print(f'cost maps: {costmap_desc}', flush=True)
+
+    torch.manual_seed(args.seed)
+    model = GaitNetActorCritic(net_cfg)
+    gens = {'act': torch.Generator().manual_seed(args.seed + 1),
+            'ppo': torch.Generator().manual_seed(args.seed + 2)}
+    ppo = PPO(model, ppo_cfg, generator=gens['ppo'])
+    env = GaitNetVecEnv(env_cfg, costmap)
+    totals = {'iteration': 0, 'decisions': 0, 'norm_decisions': 0, 'ticks': 0, 'wall_s': 0.0}
+    resumed = False
+    if args.resume and ckpt_path.exists():
+        payload = torch.load(ckpt_path, map_location='cpu', weights_only=False)
+        if payload['model_config'] != net_cfg.to_dict():
+            raise SystemExit(f'{ckpt_path}: model config differs from the arguments')
+        model.load_state_dict(payload['model'])
+        ppo.optimizer.load_state_dict(payload['optimizer'])
+        totals = dict(payload['totals'])
+        env.set_state(payload['env_state'])
+        for k, g in gens.items():
+            g.set_state(payload['generators'][k])
+        torch.set_rng_state(payload['torch_rng'])
+        resumed = True
+        print(f'resumed {ckpt_path} at iteration {totals["iteration"]}', flush=True)
+    elif args.resume:
+        print(f'no {ckpt_path}: starting a new run', flush=True)
+    (out / 'args.json').write_text(json.dumps(asdict(args), indent=2))
+    logger = Logger(out, tensorboard=not args.no_tensorboard)
+    wall0 = time.perf_counter()
+    wall_base = totals['wall_s']
+    obs = env.reset()
+    if not resumed:
+        # x_g normalisation from the initial policy's observations (not trained on).
+        obs, stats = collect(env, model, obs, args.norm_steps, gens['act'], None)
+        xg = torch.from_numpy(stats['xg'])
+        model.set_normalization(xg.mean(0), xg.std(0), min_std=1e-2)
+        totals['norm_decisions'] = args.norm_steps * args.num_envs
+        env.take_timing()
+    storage = RolloutStorage(args.steps_per_env, args.num_envs, net_cfg.num_candidates,
+                             net_cfg.state_dim, obs.candidates.shape[-1])
+    title = (f'PPO {Path(args.out).name}: {args.num_envs} robots x {args.steps_per_env} '
+             f'decisions / iteration')
+    while totals['iteration'] < args.iterations:
+        if args.max_minutes > 0 and time.perf_counter() - wall0 > 60 * args.max_minutes:
+            print('--max-minutes reached: stopping (resumable)', flush=True)
+            break
+        t_iter = time.perf_counter()
+        storage.clear()
+        obs, stats = collect(env, model, obs, args.steps_per_env, gens['act'], storage)
+        t_roll = time.perf_counter() - t_iter
+        with torch.no_grad():
+            last_values = model.value(obs)
+        storage.compute_returns(last_values, ppo_cfg.gamma, ppo_cfg.lam)
+        t0 = time.perf_counter()
+        upd = ppo.update(storage)
+        t_update = time.perf_counter() - t0
+        timing, ticks = env.take_timing()
+        n_dec = args.steps_per_env * args.num_envs
+        totals['iteration'] += 1
+        totals['decisions'] += n_dec
+        totals['ticks'] += ticks
+        totals['wall_s'] = wall_base + time.perf_counter() - wall0
+        eps = stats['episodes']
+        it_time = time.perf_counter() - t_iter
+        row: dict[str, Any] = {
+            'iteration': int(totals['iteration']), 'decisions': int(totals['decisions']),
+            'wall_s': round(totals['wall_s'], 2),
+            'mean_reward': float(stats['rewards'].mean()),
+            'episodes': len(eps),
+            'ep_return': float(np.mean([e.ret for e in eps])) if eps else math.nan,
+            'ep_length': float(np.mean([e.length for e in eps])) if eps else math.nan,
+            'survival': float(np.mean([e.survived for e in eps])) if eps else math.nan,
+            'level_mean': float(env.levels.mean()), 'level_max': int(env.levels.max()),
+            'decisions_per_s': n_dec / t_roll, 'steps_per_s': n_dec / it_time,
+            'ticks_per_s': ticks / t_roll, 'action_rate': stats['action_rate'],
+            'swing_mean': stats['swing_mean'], 'swing_std': stats['swing_std'],
+            'cost_logit_corr': stats['cost_logit_corr'],
+        }
+        row.update({f'r_{k}': float(v) for k, v in zip(REWARD_TERMS, stats['terms'])})
+        row.update({f'ppo_{k}': v for k, v in upd.items()})
+        row.update({f't_{k}': round(v, 3) for k, v in timing.items()})
+        row['t_network'] = round(stats['t_net'], 3)
+        row['t_update'] = round(t_update, 3)
+        row['t_rollout'] = round(t_roll, 3)
+        logger.log(row)
+        save_state(ckpt_path, model, ppo, env, int(totals['iteration']), totals, gens, args)
+        plot_curves(read_metrics(logger.path), out / 'ppo_curves.png', title)
+        print(f"it {row['iteration']:4d} dec {row['decisions']:8d} "
+              f"r {row['mean_reward']:+.4f} len {row['ep_length']:6.1f} "
+              f"surv {row['survival']:.2f} lvl {row['level_mean']:.2f} "
+              f"act {row['action_rate']:.2f} swing {row['swing_mean']:.3f} "
+              f"corr {row['cost_logit_corr']:+.2f} {row['decisions_per_s']:.1f} dec/s "
+              f"kl {upd.get('approx_kl', math.nan):.4f}", flush=True)
+    logger.close()
+    env.close()
+    result: dict[str, Any] = {'totals': totals, 'out': str(out)}
+    if args.export:
+        rows = read_metrics(logger.path)
+        result['export'] = str(export(args, model, totals, rows, costmap_desc, env_cfg,
+                                      ppo_cfg))
+        print(f'exported {result["export"]}', flush=True)
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    train(args)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
