@@ -5,6 +5,7 @@ from __future__ import annotations
 from gaitnet_common.types import HeightMap
 from gaitnet_planner.candidates import (
     CandidateConfig,
+    dilate,
     foothold_mask,
     make_candidates,
     make_candidates_batch,
@@ -182,3 +183,19 @@ def test_batch_matches_single() -> None:
         np.testing.assert_array_equal(batch.legs[i], one.legs)
         np.testing.assert_array_equal(batch.cost[i], one.cost)
         np.testing.assert_array_equal(batch.dx[i], one.dx)
+
+
+def test_dilate_matches_a_brute_force_square_dilation() -> None:
+    rng = np.random.default_rng(3)
+    mask = rng.random((2, 9, 11)) < 0.08
+    for radius in (0, 1, 2, 3):
+        for border in (False, True):
+            expected = np.zeros_like(mask)
+            for b in range(2):
+                for r in range(9):
+                    for c in range(11):
+                        r0, r1, c0, c1 = r - radius, r + radius + 1, c - radius, c + radius + 1
+                        outside = r0 < 0 or c0 < 0 or r1 > 9 or c1 > 11
+                        window = mask[b, max(r0, 0):r1, max(c0, 0):c1]
+                        expected[b, r, c] = window.any() or (border and outside)
+            np.testing.assert_array_equal(dilate(mask, radius, border), expected)

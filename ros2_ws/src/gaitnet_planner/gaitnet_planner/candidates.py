@@ -123,17 +123,22 @@ def upsample(cost_maps: np.ndarray, rows: int, cols: int, resolution: float,
 
 
 def dilate(mask: np.ndarray, radius: int, border_value: bool) -> np.ndarray:
-    """Square binary dilation of the last two axes by `radius` cells (separable)."""
+    """Square binary dilation of the last two axes by `radius` cells (separable).
+
+    Cells beyond the array count as `border_value`.
+    """
     if radius <= 0:
         return mask.copy()
-    pad = [(0, 0)] * (mask.ndim - 2) + [(radius, radius), (radius, radius)]
-    p = np.pad(mask, pad, constant_values=border_value)
     rows, cols = mask.shape[-2:]
-    acc = np.zeros(p.shape[:-2] + (rows, p.shape[-1]), dtype=bool)
-    for s in range(2 * radius + 1):
-        acc |= p[..., s:s + rows, :]
-    out = np.zeros(mask.shape, dtype=bool)
-    for s in range(2 * radius + 1):
+    width = 2 * radius + 1
+    padded = np.full(mask.shape[:-2] + (rows + 2 * radius, cols + 2 * radius), border_value,
+                     dtype=bool)
+    padded[..., radius:radius + rows, radius:radius + cols] = mask
+    acc = padded[..., 0:rows, :].copy()
+    for s in range(1, width):
+        acc |= padded[..., s:s + rows, :]
+    out = acc[..., 0:cols].copy()
+    for s in range(1, width):
         out |= acc[..., s:s + cols]
     return out
 
