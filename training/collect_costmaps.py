@@ -175,6 +175,20 @@ def restore(sim: Go1Sim, ctrl: Controller, snap: Snapshot) -> None:
     sim._tau = snap.command[3].copy()
     sim.has_command = snap.has_command
     ctrl.__dict__.update(copy.deepcopy(snap.controller))
+    reset_solvers(ctrl)
+
+
+def reset_solvers(ctrl: Controller) -> None:
+    """The controller's OSQP solvers to one start (zero warm start, initial rho), so that a
+    rollout from a snapshot does not depend on the rollouts run before it. Only the sizes
+    with at most one leg in swing are used here (one footstep at a time): ~1 ms each."""
+    mpc = ctrl.mpc
+    smallest = 3 * (NUM_LEGS - 1) * mpc.cfg.horizon
+    for n, slot in mpc._slots.items():
+        if n < smallest:
+            continue
+        slot.solver.update_settings(rho=mpc.cfg.rho)
+        slot.solver.warm_start(x=np.zeros(n), y=np.zeros(5 * n // 3))
 
 
 # ----------------------------------------------------------------------------- rollouts
