@@ -47,7 +47,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from loop import EpisodeResult, ScriptedPolicy, run_episode  # noqa: E402
+from loop import EpisodeResult, run_episode  # noqa: E402
 
 THESIS_DENSITIES = tuple(round(0.05 * i, 2) for i in range(9))
 THESIS_VELOCITIES = (0.05, 0.1, 0.15, 0.2)
@@ -180,6 +180,7 @@ def _checkpoint_kind(path: Path) -> str:
 def build_policy(spec: PolicySpec) -> Any:
     """The policy object of a spec (in the worker process)."""
     if spec.kind == 'scripted':
+        from gaitnet_planner.scripted_policy import ScriptedPolicy
         return ScriptedPolicy()
     from gaitnet_planner.policies import PlannerConfig, make_policy
     return make_policy(PlannerConfig(policy=spec.kind, costmap_model=spec.costmap,

@@ -21,8 +21,9 @@ before WALK are rejected by it and counted in `EpisodeResult.rejected_not_walkin
 
 A policy is any object with `decide(state, heightmap, u, in_swing)` returning something with
 an `.action` (a FootstepAction) and optionally `reset(seed)`: the planner's
-SingleLegPolicy/GaitNetPolicy, or `ScriptedPolicy` below (the controller's scripted crawl as
-a non-learning reference).
+SingleLegPolicy/GaitNetPolicy, or gaitnet_planner.scripted_policy.ScriptedPolicy (the
+controller's scripted crawl as a non-learning reference; the ROS planner node's
+`policy: scripted` runs the same class).
 
 Determinism: the sim resets exactly, but a reused Controller keeps its OSQP solvers'
 warm start and adapted rho from the previous episode, which changes the result in the
@@ -40,9 +41,8 @@ from typing import Any, Protocol
 
 from gaitnet_common.constants import NO_ACTION, NUM_LEGS
 from gaitnet_common.ros_io import as_float32
-from gaitnet_common.types import FootstepAction, HeightMap, RobotState
+from gaitnet_common.types import HeightMap, RobotState
 from gaitnet_control.controller import Controller
-from gaitnet_control.scripted import ScriptedConfig, ScriptedPlanner, heightmap_void_query
 from gaitnet_sim.sim import Go1Sim
 from gaitnet_sim.terrain import TerrainConfig
 import numpy as np
@@ -57,42 +57,6 @@ class EpisodePolicy(Protocol):
     def decide(self, state: RobotState, heightmap: HeightMap, u: np.ndarray,
                in_swing: np.ndarray) -> Any:
         """Return an object with an `.action` FootstepAction."""
-
-
-@dataclass
-class ScriptedDecision:
-    """The decision of ScriptedPolicy: only the action (no candidates)."""
-
-    action: FootstepAction
-
-
-@dataclass
-class _WalkStatus:
-    mode: str
-    in_swing: np.ndarray
-
-
-class ScriptedPolicy:
-    """The controller's scripted planner behind the planner-policy interface.
-
-    The scripted planner voids footholds with the height map it is given. It assumes it is
-    called in WALK (the policy interface carries no controller mode): actions before WALK
-    are rejected by the controller, which only advances the fixed leg sequence.
-    """
-
-    def __init__(self, cfg: ScriptedConfig | None = None) -> None:
-        self.cfg = cfg or ScriptedConfig()
-        self.name = f'scripted_{self.cfg.pattern}'
-        self.planner = ScriptedPlanner(self.cfg)
-
-    def reset(self, seed: int | None = None) -> None:
-        self.planner.reset()
-
-    def decide(self, state: RobotState, heightmap: HeightMap, u: np.ndarray,
-               in_swing: np.ndarray) -> ScriptedDecision:
-        self.planner.is_void = heightmap_void_query(heightmap)
-        status = _WalkStatus('WALK', np.asarray(in_swing, dtype=bool))
-        return ScriptedDecision(self.planner(state, np.asarray(u, dtype=float), status))
 
 
 @dataclass
@@ -254,5 +218,4 @@ def run_episode(sim: Go1Sim, controller: Controller, policy: EpisodePolicy, u: A
     return result
 
 
-__all__ = ['EpisodePolicy', 'EpisodeResult', 'PLANNER_RATE_HZ', 'ScriptedDecision',
-           'ScriptedPolicy', 'SwingRecord', 'run_episode']
+__all__ = ['EpisodePolicy', 'EpisodeResult', 'PLANNER_RATE_HZ', 'SwingRecord', 'run_episode']

@@ -5,10 +5,11 @@ from __future__ import annotations
 from typing import Any
 
 from gaitnet_control.controller import Controller
+from gaitnet_planner.scripted_policy import ScriptedPolicy
 from gaitnet_sim.sim import Go1Sim, SimConfig
 from gaitnet_sim.terminations import TerminationConfig
 from gaitnet_sim.terrain import TerrainConfig
-from loop import ScriptedPolicy, run_episode
+from loop import run_episode
 import pytest
 
 
