@@ -80,7 +80,7 @@ class Args:
     budget_minutes: float = 45.0
     """wall-time budget of this invocation, min (the run stops cleanly after it)"""
     seed: int = 0
-    """seed of the search (worker k uses seed + 1000 k)"""
+    """seed of the search (worker k draws from the seed sequence (seed, k))"""
     workers: int = 1
     """worker processes, each with its own trees and shards"""
     resume: bool = False
