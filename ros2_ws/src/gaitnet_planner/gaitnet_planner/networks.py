@@ -431,6 +431,10 @@ class GaitNetActorInference:
         mods = list(actor.trunk)
         self.trunk = [(_np(lin.weight).T, _np(lin.bias), _np(ln.weight), _np(ln.bias), ln.eps)
                       for lin, ln in zip(mods[0::3], mods[1::3])]
+        # The first trunk layer acts on concat(state, candidate): split its weight so the
+        # state part is computed once per robot rather than once per candidate.
+        self.first_state_w = self.trunk[0][0][:cfg.state_hidden]
+        self.first_cand_w = self.trunk[0][0][cfg.state_hidden:]
         assert actor.duration_head is not None
         self.head_w = np.concatenate([_np(actor.logit_head.weight),
                                       _np(actor.duration_head.weight)]).T  # (W, 2)
@@ -447,13 +451,17 @@ class GaitNetActorInference:
         for w, b in self.cand:
             c = np.maximum(c @ w + b, 0.0)
         c[noaction] = self.noaction_embedding
-        z = np.concatenate([np.broadcast_to(s[:, None, :], c.shape[:2] + s.shape[-1:]), c],
-                           axis=-1)
-        for w, b, gamma, beta, eps in self.trunk:
-            z = z @ w + b
-            mu = z.mean(axis=-1, keepdims=True)
-            var = np.square(z - mu).mean(axis=-1, keepdims=True)
-            z = np.maximum((z - mu) / np.sqrt(var + eps) * gamma + beta, 0.0)
+        z = c
+        for i, (w, b, gamma, beta, eps) in enumerate(self.trunk):
+            if i == 0:
+                z = z @ self.first_cand_w + (s @ self.first_state_w + b)[:, None, :]
+            else:
+                z = z @ w + b
+            z -= z.mean(axis=-1, keepdims=True)
+            scale = gamma / np.sqrt(np.square(z).mean(axis=-1, keepdims=True) + eps)
+            z *= scale
+            z += beta
+            np.maximum(z, 0.0, out=z)
         out = z @ self.head_w + self.head_b
         logits = out[..., 0]
         if self.cfg.fixed_duration is not None:
