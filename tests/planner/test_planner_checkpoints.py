@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
+from gaitnet_planner import checkpoints
 from gaitnet_planner.checkpoints import (
     CheckpointError,
     card_path,
@@ -132,3 +133,19 @@ def test_default_paths() -> None:
         assert path.parent.name == 'models'
     with pytest.raises(ValueError, match='unknown model'):
         default_model_path('resnet')
+
+
+def test_default_path_prefers_the_first_directory_holding_the_file(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    share, source = tmp_path / 'share' / 'models', tmp_path / 'src' / 'models'
+    monkeypatch.setattr(checkpoints, 'model_dirs', lambda: [share, source])
+    assert default_model_path('gaitnet') == source / 'gaitnet.pt'  # none exists: the source
+    save_checkpoint(source / 'gaitnet.pt', GaitNetActorCritic(), commit='x')
+    assert default_model_path('gaitnet') == source / 'gaitnet.pt'
+    save_checkpoint(share / 'gaitnet.pt', GaitNetActorCritic(), commit='x')
+    assert default_model_path('gaitnet') == share / 'gaitnet.pt'
+
+
+def test_model_dirs_end_with_the_source_tree() -> None:
+    dirs = checkpoints.model_dirs()
+    assert dirs[-1] == Path(checkpoints.__file__).resolve().parent.parent / 'models'
