@@ -66,9 +66,20 @@ def run(results: Results) -> None:
         policy.decide(state, hm, u, swing)
         samples[i] = (time.perf_counter() - t) * 1e6
     # min and the load average tell a busy machine (scheduling stalls in p99) from slow code.
-    results.add(summarize('planner.decision gaitnet top_k=8 (1 thread)', samples, 'us',
-                          target_p99_us=2000, min_us=round(float(samples.min()), 1),
-                          load_avg_1min=round(os.getloadavg()[0], 2)))
+    headline = results.add(summarize(
+        'planner.decision gaitnet top_k=8 (1 thread)', samples, 'us', target_p99_us=2000,
+        min_us=round(float(samples.min()), 1), load_avg_1min=round(os.getloadavg()[0], 2)))
+    # Control: a pure busy-wait as long as the median decision. Its tail is the machine's
+    # scheduling (other processes, steal), not planner code; compare its p99 with the above.
+    wait_s = headline.p50 * 1e-6
+
+    def busy_wait() -> None:
+        t_end = time.perf_counter() + wait_s
+        while time.perf_counter() < t_end:
+            pass
+
+    results.time('planner.control busy-wait of the median decision', busy_wait,
+                 n=N_DECISIONS, warmup=0)
     big = GaitNetActorCritic(GaitNetConfig(top_k=16)).eval()
     policy16 = GaitNetPolicy(costmap, big, seed=0)
     results.time('planner.decision gaitnet top_k=16 (1 thread)',
