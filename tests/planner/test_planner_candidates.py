@@ -199,3 +199,22 @@ def test_dilate_matches_a_brute_force_square_dilation() -> None:
                         window = mask[b, max(r0, 0):r1, max(c0, 0):c1]
                         expected[b, r, c] = window.any() or (border and outside)
             np.testing.assert_array_equal(dilate(mask, radius, border), expected)
+
+
+def test_other_heightmap_grids() -> None:
+    """A 31x31 patch at 0.01 m: offsets, grid-cell hits and the margin follow the resolution."""
+    res, n = 0.01, 31
+    maps = ramp_maps()
+    up = upsample(maps, n, n, res)
+    # Cost-map cell i sits at offset (i - 2) * 0.075 m = row 15 + 7.5 (i - 2): rows 0 and 30
+    # are beyond +-0.15 m (clamped), row 15 is the centre cell.
+    np.testing.assert_allclose(up[:, 15, 15], maps[:, 2, 2], atol=1e-6)
+    np.testing.assert_allclose(up[:, 0, 15], maps[:, 0, 2], atol=1e-6)
+    hm = HeightMap(heights=np.zeros((4, n, n), np.float32), valid=np.ones((4, n, n), bool),
+                   centers=np.zeros((4, 2)), yaw=0.0, resolution=res)
+    cands = make_candidates(maps, hm, NO_SWING, None, NO_NOISE)
+    assert NO_NOISE.margin_cells(res) == 3  # ceil(0.023 / 0.01)
+    assert cands.mask.sum() == 4 * 25 * 25
+    step = ~cands.noaction
+    np.testing.assert_allclose(cands.dx[step], (cands.rows[step] - 15) * res, atol=1e-7)
+    np.testing.assert_allclose(cands.dy[step], (cands.cols[step] - 15) * res, atol=1e-7)

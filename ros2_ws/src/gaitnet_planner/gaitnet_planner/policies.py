@@ -19,7 +19,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Protocol
 
-from gaitnet_common.constants import NO_ACTION
+from gaitnet_common.constants import NO_ACTION, XC_DIM
 from gaitnet_common.types import FootstepAction, HeightMap, RobotState
 import numpy as np
 import torch
@@ -212,8 +212,8 @@ class GaitNetPolicy:
 
     def decide(self, state: RobotState, heightmap: HeightMap, u: np.ndarray,
                in_swing: np.ndarray) -> Decision:
-        xc = build_xc(state, u)
         xg = build_xg(state, u)
+        xc = xg[:XC_DIM]
         if not np.all(np.isfinite(xg)):
             raise ValueError('non-finite robot state or command')
         maps = self.costmap(xc)
