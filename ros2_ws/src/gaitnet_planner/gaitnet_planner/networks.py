@@ -211,10 +211,11 @@ def extra_noaction_mask(noaction: torch.Tensor) -> torch.Tensor:
 class FootstepDistribution:
     """Categorical over candidates, then Normal(duration_mean[chosen], std) for the duration.
 
-    The duration term only counts when the chosen row is a footstep (a no-action row has no
-    duration to execute, so its normal would only add noise to the gradient) and not at all
-    with a fixed duration. Its entropy is a constant (fixed std), so entropy() is the
-    categorical entropy alone.
+    A no-action row executes no swing: no duration is sampled for it (its mean is returned)
+    and its log-prob has no normal term; with a fixed duration there is no normal term at
+    all. The normal's entropy is a constant (fixed std), so entropy() is the categorical
+    entropy alone. Sampled durations are not clipped (the stored action must match its
+    log-prob); footstep_from_choice clips what is executed to [duration_min, duration_max].
     """
 
     def __init__(self, logits: torch.Tensor, duration_mean: torch.Tensor,
@@ -242,7 +243,8 @@ class FootstepDistribution:
         index = torch.multinomial(self.probs, 1, generator=generator).squeeze(-1)
         mean = self._mean_at(index)
         if self.fixed_duration is None:
-            noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype)
+            noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype,
+                                device=mean.device)
             duration = torch.where(self._is_step(index), mean + self.duration_std * noise, mean)
         else:
             duration = mean
