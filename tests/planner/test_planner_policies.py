@@ -172,6 +172,22 @@ def test_make_policy_reports_a_missing_checkpoint(tmp_path: Path) -> None:
         PlannerConfig(policy='random')
 
 
+def test_make_policy_checks_the_ablation_matches_the_policy(tmp_path: Path) -> None:
+    costmap = save_checkpoint(tmp_path / 'costmap.pt', CostMapModel(), commit='test')
+    plain = save_checkpoint(tmp_path / 'plain.pt', GaitNetActorCritic(), commit='test')
+    for policy, flag in (('gaitnet_cost_ablated', 'ablate_cost'),
+                         ('gaitnet_duration_ablated', 'fixed_duration')):
+        with pytest.raises(CheckpointError, match=f'plain.pt: policy {policy} .*{flag}'):
+            make_policy(PlannerConfig(policy=policy, costmap_model=str(costmap),
+                                      gaitnet_model=str(plain)))
+    cost_ablated = save_checkpoint(tmp_path / 'ca.pt', GaitNetActorCritic(
+        GaitNetConfig(ablate_cost=True)), commit='test')
+    policy = make_policy(PlannerConfig(policy='gaitnet_cost_ablated',
+                                       costmap_model=str(costmap),
+                                       gaitnet_model=str(cost_ablated)))
+    assert policy.name == 'gaitnet_cost_ablated'
+
+
 def test_planner_yaml_mirrors_the_config_defaults() -> None:
     params = yaml.safe_load(YAML.read_text())['planner']['ros__parameters']
     defaults = PlannerConfig().to_dict()

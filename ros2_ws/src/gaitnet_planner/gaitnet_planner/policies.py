@@ -30,7 +30,12 @@ from gaitnet_planner.candidates import (
     make_candidates,
     make_candidates_batch,
 )
-from gaitnet_planner.checkpoints import default_model_path, load_costmap, load_gaitnet
+from gaitnet_planner.checkpoints import (
+    CheckpointError,
+    default_model_path,
+    load_costmap,
+    load_gaitnet,
+)
 from gaitnet_planner.networks import (
     CostMapInference,
     CostMapModel,
@@ -245,7 +250,14 @@ def make_policy(cfg: PlannerConfig) -> Policy:
         cand = CandidateConfig(top_k=cfg.top_k if cfg.top_k > 0 else 8, noise=False,
                                extra_margin=cfg.extra_margin)
         return SingleLegPolicy(costmap, cand, cfg.swing_duration)
-    gaitnet = load_gaitnet(cfg.gaitnet_model or default_model_path(cfg.policy))
+    gaitnet_path = cfg.gaitnet_model or default_model_path(cfg.policy)
+    gaitnet = load_gaitnet(gaitnet_path)
+    if cfg.policy == 'gaitnet_cost_ablated' and not gaitnet.cfg.ablate_cost:
+        raise CheckpointError(f'{gaitnet_path}: policy gaitnet_cost_ablated needs a '
+                              f'checkpoint trained with ablate_cost=True')
+    if cfg.policy == 'gaitnet_duration_ablated' and gaitnet.cfg.fixed_duration is None:
+        raise CheckpointError(f'{gaitnet_path}: policy gaitnet_duration_ablated needs a '
+                              f'checkpoint trained with a fixed_duration')
     top_k = cfg.top_k if cfg.top_k > 0 else gaitnet.cfg.top_k
     cand = candidate_config(gaitnet.cfg, top_k=top_k, noise=cfg.noise,
                             noise_std=cfg.noise_std, extra_margin=cfg.extra_margin)
