@@ -8,7 +8,12 @@ from pathlib import Path
 from gaitnet_common.types import HeightMap, RobotState
 from gaitnet_planner.candidates import CandidateConfig
 from gaitnet_planner.checkpoints import CheckpointError, save_checkpoint
-from gaitnet_planner.networks import CostMapModel, GaitNetActorCritic, GaitNetConfig
+from gaitnet_planner.networks import (
+    CostMapInference,
+    CostMapModel,
+    GaitNetActorCritic,
+    GaitNetConfig,
+)
 from gaitnet_planner.observations import build_xg
 from gaitnet_planner.policies import (
     POLICY_KINDS,
@@ -226,6 +231,11 @@ def test_batch_helpers_for_rollouts() -> None:
     maps, cands = candidates_batch(constant_costmap(baseline_maps()), xc, valid, 0.015, swing,
                                    np.random.default_rng(0), candidate_config(cfg))
     assert maps.shape == (n, 4, 5, 5) and cands.legs.shape == (n, 17)
+    fast_maps, fast = candidates_batch(CostMapInference(constant_costmap(baseline_maps())), xc,
+                                       valid, 0.015, swing, np.random.default_rng(0),
+                                       candidate_config(cfg))
+    np.testing.assert_allclose(fast_maps, maps, atol=1e-6)
+    np.testing.assert_array_equal(fast.legs, cands.legs)
     res = model.act(make_obs(xg, cands), generator=torch.Generator().manual_seed(0))
     assert res.value is not None and res.value.shape == (n,)
     actions = footsteps_from_actions(cands, res.action.detach().numpy(),

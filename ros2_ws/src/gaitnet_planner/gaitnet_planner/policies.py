@@ -136,11 +136,18 @@ def candidate_config(gaitnet_cfg: GaitNetConfig, **overrides: Any) -> CandidateC
                               'num_noaction': gaitnet_cfg.num_noaction, **overrides})
 
 
-def candidates_batch(costmap: CostMapModel, xc: np.ndarray, valid: np.ndarray,
-                     resolution: float, in_swing: np.ndarray, rng: np.random.Generator | None,
+def candidates_batch(costmap: CostMapModel | CostMapInference, xc: np.ndarray,
+                     valid: np.ndarray, resolution: float, in_swing: np.ndarray,
+                     rng: np.random.Generator | None,
                      cfg: CandidateConfig) -> tuple[np.ndarray, Candidates]:
-    """N robots' cost maps (N, 4, 5, 5) and candidates (N, K): the decision's first half."""
-    maps = costmap_batch(costmap, xc)
+    """N robots' cost maps (N, 4, 5, 5) and candidates (N, K): the decision's first half.
+
+    costmap: the torch model, or its numpy snapshot (faster for small N, same numbers).
+    """
+    if isinstance(costmap, CostMapInference):
+        maps = costmap(xc)
+    else:
+        maps = costmap_batch(costmap, xc)
     return maps, make_candidates_batch(maps, valid, resolution, in_swing, rng, cfg)
 
 
