@@ -45,6 +45,12 @@ Terminations (A.2) come from the sim (gaitnet_sim.terminations, thresholds there
 bad_orientation, root_height_below_minimum, foot_in_void (and physics_unstable) are
 failures; time_out (20 s) and terrain_out_of_bounds are time-outs (the value is
 bootstrapped from the terminal observation, which `step` returns for those robots).
+One more failure, checked every tick: controller_damping, the controller's latched safety
+stop (roll or pitch beyond its tilt_limit, 0.8 rad). The robot cannot walk again without a
+reset, and without this term PPO found an absorbing state: a robot lying tilted at ~40 deg
+(inside the sim's 1.0 rad bad_orientation limit and above its minimum height), where the
+reward per step (the exp tracking kernels give ~0.93 for standing still at these small
+commands) roughly equals the discounted termination penalty.
 
 Curriculum: each robot has a terrain level (void density level / 9 * 40%). At the end of an
 episode it is promoted when the episode did not fail and the base moved more than
@@ -68,18 +74,21 @@ from typing import Any
 from gaitnet_common.constants import NO_ACTION, NUM_LEGS
 from gaitnet_common.ros_io import as_float32
 from gaitnet_common.types import FootstepAction, HeightMap, JointCommand, RobotState
-from gaitnet_control.controller import Controller, ControllerConfig
+from gaitnet_control.controller import Controller, ControllerConfig, Mode
 from gaitnet_planner.candidates import CandidateConfig, Candidates
 from gaitnet_planner.networks import CostMapModel, GaitNetObs
 from gaitnet_planner.observations import xc_from_arrays, xg_from_arrays
 from gaitnet_planner.policies import candidates_batch, footsteps_from_actions, make_obs
 from gaitnet_sim.sim import Go1Sim, SimConfig
+from gaitnet_sim.terminations import Termination
 from gaitnet_sim.terrain import TerrainConfig
 import numpy as np
 
 REWARD_TERMS: tuple[str, ...] = (
     'is_alive', 'track_lin_vel_xy_exp', 'track_ang_vel_z_exp', 'op_reward', 'is_terminated',
     'lin_vel_z_l2', 'ang_vel_xy_l2', 'flat_orientation_l2', 'foot_slip')
+# The controller's latched safety stop (roll or pitch beyond its tilt_limit) as a failure.
+CONTROLLER_DAMPING = Termination(terminated=True, reason='controller_damping')
 TIMING_KEYS: tuple[str, ...] = ('state', 'controller', 'mpc', 'heightmap', 'physics',
                                 'termination', 'reset', 'reward')
 
@@ -326,6 +335,8 @@ class _Robot:
             self.ticks += 1
             t3 = time.perf_counter()
             term = self.sim.termination()
+            if not term.done and self.ctrl.mode is Mode.DAMPING:
+                term = CONTROLLER_DAMPING
             t4 = time.perf_counter()
             timing['physics'] += t3 - t2
             timing['termination'] += t4 - t3

@@ -54,6 +54,7 @@ from gaitnet_planner.networks import (  # noqa: E402
     GaitNetConfig,
     GaitNetObs,
 )
+from gaitnet_planner.observations import XG_CONTACT  # noqa: E402
 from ppo import PPO, PPOConfig, RolloutStorage  # noqa: E402
 
 RANDOM_COSTMAP = 'random'  # --costmap value: a freshly initialised (untrained) cost-map net
@@ -163,8 +164,17 @@ def pearson(x: np.ndarray, y: np.ndarray) -> float:
     return float(np.corrcoef(x, y)[0, 1])
 
 
-def obs_rows(obs: GaitNetObs, idx: torch.Tensor) -> GaitNetObs:
-    return GaitNetObs(obs.xg[idx], obs.candidates[idx], obs.noaction[idx])
+def xg_normalization(xg: np.ndarray, min_std: float = 0.05
+                     ) -> tuple[torch.Tensor, torch.Tensor]:
+    """x_g mean and std from observations; the 0/1 contacts get a fixed 0.5 +- 0.5.
+
+    The std floor keeps features that hardly vary in the first decisions (base height,
+    tilt) from being blown up later, when they do vary (a robot falling).
+    """
+    x = torch.as_tensor(xg, dtype=torch.float32)
+    mean, std = x.mean(0), x.std(0).clamp_min(min_std)
+    mean[XG_CONTACT], std[XG_CONTACT] = 0.5, 0.5
+    return mean, std
 
 
 class Logger:
@@ -400,8 +410,7 @@ def train(args: Args) -> dict[str, Any]:
     if not resumed:
         # x_g normalisation from the initial policy's observations (not trained on).
         obs, stats = collect(env, model, obs, args.norm_steps, gens['act'], None)
-        xg = torch.from_numpy(stats['xg'])
-        model.set_normalization(xg.mean(0), xg.std(0), min_std=1e-2)
+        model.set_normalization(*xg_normalization(stats['xg']))
         totals['norm_decisions'] = args.norm_steps * args.num_envs
         env.take_timing()
     storage = RolloutStorage(args.steps_per_env, args.num_envs, net_cfg.num_candidates,

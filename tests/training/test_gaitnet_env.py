@@ -147,3 +147,26 @@ def test_env_decides_every_40_ticks_in_walk_and_bootstraps_time_outs() -> None:
     state = env.get_state()
     assert len(state['levels']) == 2 and len(state['robot_rng']) == 2
     env.close()
+
+
+def test_worker_processes_give_the_same_numbers_as_one_process() -> None:
+    torch.manual_seed(0)
+    costmap = CostMapModel()
+    model = GaitNetActorCritic(GaitNetConfig())
+    results = []
+    for workers in (1, 2):
+        env = GaitNetVecEnv(EnvConfig(num_envs=2, seed=5, workers=workers), costmap)
+        obs = env.reset()
+        gen = torch.Generator().manual_seed(1)
+        rewards = []
+        for _ in range(3):
+            with torch.no_grad():
+                act = model.act(obs, generator=gen).action
+            st = env.step(act.numpy())
+            rewards.append(st.reward)
+            obs = st.obs
+        results.append((np.stack(rewards), obs.xg.numpy().copy()))
+        env.close()
+    # Same robots, seeds and order; only last-digit float differences between processes.
+    np.testing.assert_allclose(results[0][0], results[1][0], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(results[0][1], results[1][1], rtol=1e-6, atol=1e-6)
