@@ -53,9 +53,11 @@ def protocol_line(s: dict[str, Any]) -> str:
         parts.append(f'{s["duration"]:g} s episodes instead of {THESIS_GRID["duration"]:g} s')
     if not s['complete']:
         parts.append('the requested grid is not finished')
-    return (f'**Reduced protocol** ({"; ".join(parts)}): {done}. With so few trials a '
-            f'cell\'s survival is coarse (steps of {100 / s["trials"]:.0f}%); the grid '
-            f"mean is comparable to the thesis' only as a rough indication.")
+    coarse = ('each cell is a single pass/fail episode' if s['trials'] == 1 else
+              f'the survival of a cell moves in steps of {100 / s["trials"]:.0f}%')
+    return (f'**Reduced protocol** ({"; ".join(parts)}): {done}. With so few trials '
+            f'{coarse}; the grid mean compares with the thesis results only as a '
+            f'rough indication.')
 
 
 def section(folder: Path, s: dict[str, Any], doc_dir: Path) -> str:
