@@ -70,6 +70,7 @@ class ControllerNode(Node):
         self.stale = False
         self.last_tick = -1
         self.last_reply: JointCommandMsg | None = None
+        self.last_status: ControllerStatusMsg | None = None
         self.held: deque[RobotStateMsg] = deque()
         self.actions: dict[int, FootstepActionMsg] = {}
         self.heightmaps: dict[int, HeightMap] = {}
@@ -141,9 +142,13 @@ class ControllerNode(Node):
             self.actions.clear()
             self.heightmaps.clear()
             self.held.clear()
-        if tick <= self.last_tick:  # a lockstep re-send: answer with the same command
+        if tick <= self.last_tick or any(int(h.tick) == tick for h in self.held):
+            # A lockstep re-send (a peer may have missed something): answer with the same
+            # command and status again; the core never sees a tick twice.
             if tick == self.last_tick and self.last_reply is not None:
                 self.pub_cmd.publish(self.last_reply)
+            if self.last_status is not None:
+                self.pub_status.publish(self.last_status)
             return
         self.held.append(msg)
         self.drain()
@@ -233,6 +238,7 @@ class ControllerNode(Node):
         m.last_reject_reason = s.last_reject_reason
         m.overruns = int(self.overruns)
         self.pub_status.publish(m)
+        self.last_status = m
 
     def publish_diagnostics(self) -> None:
         s = self.core.status()

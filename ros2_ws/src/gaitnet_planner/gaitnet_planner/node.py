@@ -66,6 +66,8 @@ class PlannerNode(Node):
         self.statuses: dict[int, ControllerStatusMsg] = {}
         self.latest_status: ControllerStatusMsg | None = None
         self.pending_hm: deque[HeightMapMsg] = deque()
+        self.last_decided = -1
+        self.last_action: FootstepActionMsg | None = None
         self.u = np.zeros(3)
         self.latency_ms: deque[float] = deque(maxlen=2000)
         self.decisions = 0
@@ -115,6 +117,18 @@ class PlannerNode(Node):
         self.try_decide()
 
     def on_heightmap(self, msg: HeightMapMsg) -> None:
+        tick = int(msg.tick)
+        if tick == 0 and self.last_decided > 0:  # the sim was reset: a new episode
+            self.last_decided = -1
+            self.pending_hm.clear()
+            self.states.clear()
+            self.policy.reset()
+        if tick <= self.last_decided or any(int(h.tick) == tick for h in self.pending_hm):
+            # A lockstep re-send: decide nothing twice, repeat the decision in case the
+            # controller missed it.
+            if tick == self.last_decided and self.last_action is not None:
+                self.pub_action.publish(self.last_action)
+            return
         self.pending_hm.append(msg)
         self.try_decide()
 
@@ -132,6 +146,7 @@ class PlannerNode(Node):
                 state, status = self.latest_state, self.latest_status
             self.pending_hm.popleft()
             self.states = {t: s for t, s in self.states.items() if t > tick}
+            self.last_decided = tick
             self.decide(hm_msg, state, status)
 
     def decide(self, hm_msg: HeightMapMsg, state_entry: tuple[RobotStateMsg, float] | None,
@@ -141,14 +156,14 @@ class PlannerNode(Node):
         why = self.input_problem(state_entry)
         if why is not None:
             self.skip(why)
-            self.pub_action.publish(ros_io.action_to_msg(FootstepAction(), tick, stamp))
+            self.publish_action(ros_io.action_to_msg(FootstepAction(), tick, stamp))
             return
         try:
             state = ros_io.msg_to_state(state_entry[0])
             hm = ros_io.msg_to_heightmap(hm_msg)
         except ros_io.MessageError as exc:
             self.skip(f'rejected input: {exc}')
-            self.pub_action.publish(ros_io.action_to_msg(FootstepAction(), tick, stamp))
+            self.publish_action(ros_io.action_to_msg(FootstepAction(), tick, stamp))
             return
         in_swing = np.array(status.in_swing, dtype=bool) if status is not None \
             else np.zeros(NUM_LEGS, dtype=bool)
@@ -158,12 +173,16 @@ class PlannerNode(Node):
         self.decisions += 1
         action = decision.action
         target = self.world_target(state, action)
-        self.pub_action.publish(ros_io.action_to_msg(action, tick, stamp, target))
+        self.publish_action(ros_io.action_to_msg(action, tick, stamp, target))
         if action.leg != NO_ACTION:
             self.steps += 1
         self.pub_cand.publish(self.candidates_msg(decision, tick, stamp))
         if self.cfg.publish_markers:
             self.pub_markers.publish(self.markers(decision, state, stamp, target))
+
+    def publish_action(self, msg: FootstepActionMsg) -> None:
+        self.pub_action.publish(msg)
+        self.last_action = msg
 
     def input_problem(self, state_entry: tuple[RobotStateMsg, float] | None) -> str | None:
         if state_entry is None:

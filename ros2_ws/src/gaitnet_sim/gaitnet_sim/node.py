@@ -85,6 +85,7 @@ class SimNode(Node):
         self.rejected = 0
         self.last_rejection = ''
         self.termination_reason = ''
+        self.last_hm: HeightMapMsg | None = None
         self.wall_start = time.monotonic()
         self.rtf = 0.0
 
@@ -162,7 +163,8 @@ class SimNode(Node):
         if k % self.every_state == 0:
             self.pub_state.publish(ros_io.state_to_msg(state))
         if k % self.every_hm == 0:
-            self.pub_hm.publish(ros_io.heightmap_to_msg(sim.heightmap(), t))
+            self.last_hm = ros_io.heightmap_to_msg(sim.heightmap(), t)
+            self.pub_hm.publish(self.last_hm)
         if k % self.every_tools == 0:
             self.publish_tools(state)
         if k % self.every_diag == 0:
@@ -251,10 +253,11 @@ class SimNode(Node):
                 if not rclpy.ok(context=self.context):
                     return False
                 if not self.command_arrived.wait(timeout=self.cfg.lockstep_republish):
+                    # A peer that matched late may have missed them: send the waiting
+                    # state and the latest height map again (receivers drop duplicates).
                     self.pub_state.publish(ros_io.state_to_msg(self.sim.state()))
-                    if k % self.every_hm == 0:
-                        self.pub_hm.publish(ros_io.heightmap_to_msg(self.sim.heightmap(),
-                                                                    self.sim.time))
+                    if self.last_hm is not None:
+                        self.pub_hm.publish(self.last_hm)
         return True
 
     def check_termination(self) -> None:
