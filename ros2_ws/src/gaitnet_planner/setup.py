@@ -13,6 +13,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*')),
         ('share/' + package_name + '/launch', glob('launch/*')),
+        ('share/' + package_name + '/models', glob('models/*')),
     ],
     package_data={package_name: ['py.typed']},
     install_requires=['setuptools'],

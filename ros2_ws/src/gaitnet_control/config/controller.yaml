@@ -25,7 +25,7 @@ controller:
     body_height: 0.28
     # m, how far a loaded foot sphere sinks into the ground (the MJCF's soft foot contact):
     # used to estimate the ground from the feet when no height map or function is known.
-    contact_sink: 0.02
+    contact_sink: 0.002
     # m, how far the integrated xy target may lead the body
     position_lead_limit: 0.05
     # rad, how far the integrated yaw target may lead the body

@@ -83,9 +83,9 @@ class ControllerConfig:
     f_min: float = 0.0  # N, minimum stance normal force
     f_max: float = 150.0  # N, maximum stance normal force
     body_height: float = 0.28  # m, trunk origin above the terrain under the stance feet
-    # m, how far a loaded foot sphere sinks into the ground (the MJCF's soft foot contact):
+    # m, how far a loaded foot sphere sinks into the ground (~1 mm with the stiff feet):
     # used to estimate the ground from the feet when no height map or function is known.
-    contact_sink: float = 0.02
+    contact_sink: float = 0.002
     position_lead_limit: float = 0.05  # m, how far the integrated xy target may lead the body
     yaw_lead_limit: float = 0.2  # rad, how far the integrated yaw target may lead the body
     swing_height: float = 0.06  # m, swing apex above the higher of lift-off and target

@@ -10,8 +10,8 @@ sim:
     spawn_clearance: 0.002         # m, lowest foot above the platform at reset
     init_yaw_range: 0.0            # rad, reset yaw uniform in +-this (0: face +x)
     visual_meshes: false           # keep the Go1 visual meshes in the model (viewers)
-    foot_solimp: [0.015, 1.0, 0.031, 0.5, 2.0]  # foot contact impedance (MJCF soft feet);
-                                   # [0.9, 0.95, 0.001, 0.5, 2.0] = stiff (~1 mm sink)
+    foot_solimp: [0.9, 0.95, 0.001, 0.5, 2.0]  # foot contact impedance: stiff (~1 mm sink);
+                                   # [0.015, 1.0, 0.031, 0.5, 2.0] = the MJCF's soft feet
     terrain:
       kind: strip                  # flat | strip | curriculum
       void_density: 0.0            # fraction of holes among eligible cells, [0, 0.4] (strip)

@@ -25,7 +25,7 @@ import numpy as np
 from gaitnet_sim import terminations
 from gaitnet_sim.heightmap import HeightmapConfig, HeightScanner
 from gaitnet_sim.robot import (
-    MJCF_FOOT_SOLIMP,
+    STIFF_FOOT_SOLIMP,
     ModelIndex,
     build_model,
     standing_base_height,
@@ -54,11 +54,12 @@ class SimConfig:
     visual_meshes: bool = False
     """Keep the Go1's visual meshes in `model` (for viewers). Physics is the same; a model
     build (each new terrain) takes ~100 ms with them instead of ~1 ms."""
-    foot_solimp: tuple[float, ...] = MJCF_FOOT_SOLIMP
-    """Foot contact impedance (MuJoCo solimp: dmin, dmax, width, midpoint, power). The
-    MJCF's soft feet sink ~2 cm under the standing load, and a foot pressed deeper than its
-    radius at a seam between two terrain boxes also touches their side faces.
-    robot.STIFF_FOOT_SOLIMP (0.9, 0.95, 0.001, 0.5, 2) sinks ~1 mm, like PhysX in the thesis."""
+    foot_solimp: tuple[float, ...] = STIFF_FOOT_SOLIMP
+    """Foot contact impedance (MuJoCo solimp: dmin, dmax, width, midpoint, power). Default:
+    robot.STIFF_FOOT_SOLIMP (0.9, 0.95, 0.001, 0.5, 2), ~1 mm sink, like PhysX in the thesis.
+    The MJCF's own soft feet (robot.MJCF_FOOT_SOLIMP) sink ~2 cm under the standing load, and
+    a foot pressed deeper than its radius at a seam between two terrain boxes also touches
+    their side faces and gets trapped (seen as rare 8-22 cm landing errors on void strips)."""
     terrain: TerrainConfig = field(default_factory=TerrainConfig)
     """The terrain of the first episode."""
     heightmap: HeightmapConfig = field(default_factory=HeightmapConfig)
