@@ -76,7 +76,7 @@ from gaitnet_common.ros_io import as_float32
 from gaitnet_common.types import FootstepAction, HeightMap, JointCommand, RobotState
 from gaitnet_control.controller import Controller, ControllerConfig, Mode
 from gaitnet_planner.candidates import CandidateConfig, Candidates
-from gaitnet_planner.networks import CostMapModel, GaitNetObs
+from gaitnet_planner.networks import CostMapInference, CostMapModel, GaitNetObs
 from gaitnet_planner.observations import xc_from_arrays, xg_from_arrays
 from gaitnet_planner.policies import candidates_batch, footsteps_from_actions, make_obs
 from gaitnet_sim.sim import Go1Sim, SimConfig
@@ -564,7 +564,8 @@ class GaitNetVecEnv:
 
     def __init__(self, cfg: EnvConfig, costmap: CostMapModel) -> None:
         self.cfg = cfg
-        self.costmap = costmap.eval()
+        # The cost maps are frozen during GaitNet training: a numpy snapshot is faster.
+        self.costmap = CostMapInference(costmap.eval())
         self.cand_cfg = cfg.candidate_config()
         self.noise_rng = np.random.default_rng([cfg.seed, 99])
         n = cfg.num_envs

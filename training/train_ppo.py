@@ -16,7 +16,8 @@ the budget). --iterations is the total to reach: --resume continues from OUT/che
 (model, optimizer, iteration, curriculum levels, RNG states; robots start fresh episodes)
 up to it. --max-minutes stops early at an iteration boundary (the run stays resumable).
 
-Outputs in OUT: checkpoint.pt (every iteration), metrics.csv, TensorBoard events in
+Outputs in OUT: checkpoint.pt (every iteration; snapshots/it_NNNNN.pt keep each
+iteration's weights for --export-iteration), metrics.csv, TensorBoard events in
 OUT/tb, ppo_curves.png, args.json. --export PATH writes the planner checkpoint and its
 model card (gaitnet_planner.checkpoints) after the last iteration; it refuses a run whose
 cost-map model was not a trained checkpoint.
@@ -58,6 +59,9 @@ from gaitnet_planner.observations import XG_CONTACT  # noqa: E402
 from ppo import PPO, PPOConfig, RolloutStorage  # noqa: E402
 
 RANDOM_COSTMAP = 'random'  # --costmap value: a freshly initialised (untrained) cost-map net
+END_REASONS = ('time_out', 'terrain_out_of_bounds', 'bad_orientation',
+               'root_height_below_minimum', 'foot_in_void', 'controller_damping',
+               'physics_unstable')  # episode ends counted in metrics.csv (end_<reason>)
 THESIS_DECISIONS = 700 * 100 * 500  # the thesis' budget: iterations x agents x decisions
 
 
@@ -86,6 +90,8 @@ class Args:
         'help': 'processes running the robots (1 = in this process)'})
     export: str = field(default='', metadata={
         'help': 'write the planner checkpoint + model card here after training'})
+    export_iteration: int = field(default=0, metadata={
+        'help': 'export the weights of this iteration (OUT/snapshots) instead of the last'})
     max_minutes: float = field(default=0.0, metadata={
         'help': 'stop at the first iteration boundary after this wall time (0 = no limit)'})
     norm_steps: int = field(default=25, metadata={
@@ -453,6 +459,9 @@ def train(args: Args) -> dict[str, Any]:
             'swing_mean': stats['swing_mean'], 'swing_std': stats['swing_std'],
             'cost_logit_corr': stats['cost_logit_corr'],
         }
+        for reason in END_REASONS:
+            row[f'end_{reason}'] = (sum(e.reason == reason for e in eps) / len(eps)
+                                    if eps else math.nan)
         row.update({f'r_{k}': float(v) for k, v in zip(REWARD_TERMS, stats['terms'])})
         row.update({f'ppo_{k}': v for k, v in upd.items()})
         row.update({f't_{k}': round(v, 3) for k, v in timing.items()})
@@ -461,6 +470,10 @@ def train(args: Args) -> dict[str, Any]:
         row['t_rollout'] = round(t_roll, 3)
         logger.log(row)
         save_state(ckpt_path, model, ppo, env, int(totals['iteration']), totals, gens, args)
+        snap_dir = out / 'snapshots'
+        snap_dir.mkdir(exist_ok=True)
+        torch.save({'model': model.state_dict(), 'totals': dict(totals)},
+                   snap_dir / f"it_{int(totals['iteration']):05d}.pt")
         plot_curves(read_metrics(logger.path), out / 'ppo_curves.png', title)
         print(f"it {row['iteration']:4d} dec {row['decisions']:8d} "
               f"r {row['mean_reward']:+.4f} len {row['ep_length']:6.1f} "
@@ -473,6 +486,13 @@ def train(args: Args) -> dict[str, Any]:
     result: dict[str, Any] = {'totals': totals, 'out': str(out)}
     if args.export:
         rows = read_metrics(logger.path)
+        if args.export_iteration > 0:
+            # Export an earlier iteration's weights (equal budgets across variants).
+            snap = torch.load(out / 'snapshots' / f'it_{args.export_iteration:05d}.pt',
+                              map_location='cpu', weights_only=True)
+            model.load_state_dict(snap['model'])
+            totals = dict(snap['totals'])
+            rows = [r for r in rows if r['iteration'] <= args.export_iteration]
         result['export'] = str(export(args, model, totals, rows, costmap_desc, env_cfg,
                                       ppo_cfg))
         print(f'exported {result["export"]}', flush=True)
