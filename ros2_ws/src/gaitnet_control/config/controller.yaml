@@ -30,6 +30,8 @@ controller:
     position_lead_limit: 0.05
     # rad, how far the integrated yaw target may lead the body
     yaw_lead_limit: 0.2
+    # m, how far the xy target may lead the centroid of the feet (holds without steps)
+    support_lead_limit: 0.08
     # m, swing apex above the higher of lift-off and target
     swing_height: 0.06
     # N/m, Cartesian, world

@@ -88,6 +88,9 @@ class ControllerConfig:
     contact_sink: float = 0.002
     position_lead_limit: float = 0.05  # m, how far the integrated xy target may lead the body
     yaw_lead_limit: float = 0.2  # rad, how far the integrated yaw target may lead the body
+    # m, how far the xy target may lead the centroid of the feet (stance + swing targets):
+    # with no footsteps the body holds over its support instead of drifting off it.
+    support_lead_limit: float = 0.08
     swing_height: float = 0.06  # m, swing apex above the higher of lift-off and target
     swing_kp: tuple[float, float, float] = (1000.0, 1000.0, 1000.0)  # N/m, Cartesian, world
     swing_kd: tuple[float, float, float] = (20.0, 20.0, 20.0)  # N*s/m, Cartesian, world
@@ -190,6 +193,7 @@ class Controller:
         self.legs.reset()
         self._forces = np.zeros((NUM_LEGS, 3))
         self._p_des: np.ndarray | None = None
+        self._held = False
         self._yaw_des = 0.0
         self._heightmap: HeightMap | None = None
         self.mpc_solve_ms = 0.0
@@ -421,6 +425,18 @@ class Controller:
             self._p_des = state.base_pos[:2] + np.clip(lead, -lim, lim)
         dyaw = math.remainder(self._yaw_des - yaw, 2 * math.pi)
         self._yaw_des = yaw + min(max(dyaw, -cfg.yaw_lead_limit), cfg.yaw_lead_limit)
+        # Without footsteps the body must not leave its support: the target may lead the
+        # centroid of the feet (stance feet and swing targets) by support_lead_limit only;
+        # while it is held there the MPC's velocity reference is zero (the robot stands).
+        feet = self.kin.foot_pos[:, :2].copy()
+        for leg, swing in enumerate(self.legs.swings):
+            if swing is not None:
+                feet[leg] = swing.target[:2]
+        support = self._p_des - feet.mean(axis=0)
+        dist = float(np.hypot(*support))
+        self._held = dist > cfg.support_lead_limit
+        if self._held:
+            self._p_des = feet.mean(axis=0) + support * (cfg.support_lead_limit / dist)
 
     def _solve_mpc(self, state: RobotState) -> None:
         cfg, kin = self.cfg, self.kin
@@ -438,7 +454,9 @@ class Controller:
             if swing is not None:
                 feet[leg] = swing.target
         ground = self._ground_height(kin.foot_pos[~in_swing])
-        u = self._u if self.mode is Mode.WALK else np.zeros(3)
+        u = self._u.copy() if self.mode is Mode.WALK else np.zeros(3)
+        if self._held:
+            u[:2] = 0.0  # no footsteps carry the body forward: hold it over the support
         # Reference: yaw and xy integrate the command from the bounded targets.
         t = (np.arange(h) + 1) * dt
         yaw_ref = self._yaw_des + u[2] * t
