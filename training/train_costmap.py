@@ -4,19 +4,20 @@
     python training/train_costmap.py --data /tmp/cm --out /tmp/cm/costmap.pt --smoke
 
 Reads every closed bag shard in DATA (the MCAP reader of training/bagio.py), drops the
-samples withdrawn on /costmap/discard, splits train/validation by search subtree (worker,
-tree, depth-1 branch: siblings and descendants of one branch never straddle the split),
-fits the x_c normalisation on the training part, and trains the four per-leg nets of
-gaitnet_planner.networks.CostMapModel with MSE, AdamW (lr 1e-3), ReduceLROnPlateau and early
-stopping on the validation MSE (the best epoch is kept). Writes the checkpoint and model
-card with gaitnet_planner.checkpoints, and figures: ground truth vs prediction for a typical
-and a hard validation sample (cf. thesis Figures 4.1/4.2), the foot-position coverage of the
-data set (cf. Figure 3.9) and the learning curves.
+samples withdrawn on /costmap/discard, splits train/validation by search tree (worker,
+tree: the states of one tree descend from each other and never straddle the split), fits
+the x_c normalisation on the training part plus its left-right mirror image, and trains the
+four per-leg nets of gaitnet_planner.networks.CostMapModel with MSE, AdamW (lr 1e-3),
+ReduceLROnPlateau and early stopping on the validation MSE (the best epoch is kept). Writes
+the checkpoint and model card with gaitnet_planner.checkpoints, and figures: ground truth
+vs prediction for a typical and a hard validation sample (cf. thesis Figures 4.1/4.2), the
+foot-position coverage of the data set (cf. Figure 3.9) and the learning curves.
 
 Metrics: validation MSE on the [0, 1] maps, and the within-one-cell rate: the share of
 (sample, leg) maps whose predicted best cell is within Chebyshev distance 1 of the true best
 cell (maps whose cells all failed have no best cell and are left out), per leg and overall,
-next to the rate of a constant predictor (the mean training map) for reference.
+next to the rate of a constant predictor (the mean training map) for reference, and the
+regret: the true normalised cost of the predicted best cell (0 = the true best).
 """
 
 from __future__ import annotations
@@ -61,7 +62,7 @@ class Args:
     seed: int = 0
     """seed of the split, the initialisation and the batch order"""
     val_fraction: float = 0.15
-    """share of the samples (whole subtrees) held out for validation"""
+    """share of the samples (whole trees) held out for validation"""
     batch_size: int = 32
     """minibatch size"""
     lr: float = 1e-3
@@ -94,7 +95,7 @@ class Dataset:
     xc: np.ndarray  # (N, 18) float32
     maps: np.ndarray  # (N, 4, 5, 5) float32 in [0, 1]
     costs: np.ndarray  # (N, 4, 5, 5) raw, inf = failed
-    group: np.ndarray  # (N,) int: subtree id for the split
+    group: np.ndarray  # (N,) int: tree id for the split
     meta: list[dict[str, int]]
     shards: int
     discarded: int
@@ -132,9 +133,9 @@ def load_dataset(data: Path) -> Dataset:
     if not keep:
         raise SystemExit(f'{data}: no samples in {len(shards)} closed shards')
     samples = [rows[k] for k in keep]
-    groups: dict[tuple[int, int, int], int] = {}
-    group = [groups.setdefault((s['meta']['worker'], s['meta']['tree'], s['meta']['branch']),
-                               len(groups)) for s in samples]
+    groups: dict[tuple[int, int], int] = {}
+    group = [groups.setdefault((s['meta']['worker'], s['meta']['tree']), len(groups))
+             for s in samples]
     seconds = 0.0
     for path in data.glob('w*_state.pkl'):
         with open(path, 'rb') as f:
@@ -316,7 +317,7 @@ def main(argv: list[str] | None = None) -> int:
     ds = load_dataset(Path(args.data))
     train_idx, val_idx = split_by_group(ds.group, args.val_fraction, args.seed)
     print(f'train_costmap: {len(ds.xc)} samples ({ds.discarded} withdrawn) from {ds.shards} '
-          f'shards, {len(np.unique(ds.group))} subtrees; train {len(train_idx)}, '
+          f'shards, {len(np.unique(ds.group))} trees; train {len(train_idx)}, '
           f'val {len(val_idx)}', flush=True)
     xc = torch.from_numpy(ds.xc)
     maps = torch.from_numpy(ds.maps)
@@ -372,6 +373,7 @@ def main(argv: list[str] | None = None) -> int:
         'val_mse': float(((pv - tv) ** 2).mean()),
         'train_mse': float(((pt - tt) ** 2).mean()),
         **{f'val_{k}': v for k, v in rates(hit, valid).items()},
+        'val_mse_mean_map_baseline': float(((mean_map - tv) ** 2).mean()),
         'val_within_one_cell_mean_map_baseline': rates(base_hit, valid)['within_one_cell'],
         'val_regret': regret(pv, tv, valid),
         'val_regret_mean_map_baseline': regret(mean_map, tv, valid),
@@ -391,7 +393,7 @@ def main(argv: list[str] | None = None) -> int:
             f'training/collect_costmaps.py on flat ground at 1 kHz in {minutes} of '
             f'single-core collection ({len(np.unique([m["tree"] for m in ds.meta]))} trees, '
             f'depth up to {int(depth.max())}, {ds.discarded} samples withdrawn by the '
-            f'fall rule, {failed_share:.1%} of the rollouts failed). Split by subtree: '
+            f'fall rule, {failed_share:.1%} of the rollouts failed). Split by tree: '
             f'{len(train_idx)} train / {len(val_idx)} validation samples.'
             + (f' {args.data_notes}' if args.data_notes else ''))
     notes = (
