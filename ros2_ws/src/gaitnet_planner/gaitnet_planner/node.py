@@ -67,6 +67,7 @@ class PlannerNode(Node):
         self.latest_status: ControllerStatusMsg | None = None
         self.pending_hm: deque[HeightMapMsg] = deque()
         self.last_decided = -1
+        self.swing_until = np.zeros(NUM_LEGS)  # realtime: sim time each sent swing ends
         self.last_action: FootstepActionMsg | None = None
         self.u = np.zeros(3)
         self.latency_ms: deque[float] = deque(maxlen=2000)
@@ -120,6 +121,7 @@ class PlannerNode(Node):
         tick = int(msg.tick)
         if tick == 0 and self.last_decided > 0:  # the sim was reset: a new episode
             self.last_decided = -1
+            self.swing_until[:] = 0.0
             self.pending_hm.clear()
             self.states.clear()
             self.policy.reset()
@@ -167,6 +169,10 @@ class PlannerNode(Node):
             return
         in_swing = np.array(status.in_swing, dtype=bool) if status is not None \
             else np.zeros(NUM_LEGS, dtype=bool)
+        if self.cfg.mode == 'realtime':
+            # The status may be up to a planner period old: a leg this node sent into swing
+            # counts as swinging until its swing can have ended (lockstep needs no guess).
+            in_swing |= self.swing_until > state.time
         t0 = time.perf_counter()
         decision = self.policy.decide(state, hm, self.u, in_swing)
         self.latency_ms.append((time.perf_counter() - t0) * 1e3)
@@ -176,6 +182,7 @@ class PlannerNode(Node):
         self.publish_action(ros_io.action_to_msg(action, tick, stamp, target))
         if action.leg != NO_ACTION:
             self.steps += 1
+            self.swing_until[action.leg] = state.time + action.duration
         self.pub_cand.publish(self.candidates_msg(decision, tick, stamp))
         if self.cfg.publish_markers:
             self.pub_markers.publish(self.markers(decision, state, stamp, target))
