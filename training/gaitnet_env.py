@@ -16,9 +16,11 @@ decision. The cost maps and candidates of all robots are built in one batch
 
 Decisions in WALK only: after a reset the robot runs the controller's STANDUP -> STAND ->
 WALK sequence (about 1 s, 25 planner ticks) with the same tick order but no policy call;
-the first observation of an episode is the first planner tick in WALK. These warm-up ticks
-are simulated (they count in the physics time and in the 20 s episode) but are not
-decisions: the policy has nothing to choose before WALK (the controller rejects footsteps).
+the first observation of an episode is the first planner tick in WALK. The warm-up counts
+in the 20 s episode but gives no decisions: the policy has nothing to choose before WALK
+(the controller rejects footsteps). `warm_start` (default) simulates it once per robot and
+restores its end state for later episodes (see _Robot.reset): with short early-training
+episodes the warm-up was ~1/3 of the rollout time.
 
 Commands (A.3): u = [vx, vy, wz] uniform in (-0.2, 0.2) x (-0.2, 0.2) x (-0.4, 0.4),
 resampled every U(2.5, 10) s (checked at planner ticks), zero with probability 0.05.
@@ -64,6 +66,7 @@ part); the cost maps, candidates and networks stay in the main process.
 from __future__ import annotations
 
 from collections.abc import Sequence
+import copy
 from dataclasses import asdict, dataclass, field
 import math
 import multiprocessing as mp
@@ -82,11 +85,15 @@ from gaitnet_planner.policies import candidates_batch, footsteps_from_actions, m
 from gaitnet_sim.sim import Go1Sim, SimConfig
 from gaitnet_sim.terminations import Termination
 from gaitnet_sim.terrain import TerrainConfig
+import mujoco
 import numpy as np
 
 REWARD_TERMS: tuple[str, ...] = (
     'is_alive', 'track_lin_vel_xy_exp', 'track_ang_vel_z_exp', 'op_reward', 'is_terminated',
     'lin_vel_z_l2', 'ang_vel_xy_l2', 'flat_orientation_l2', 'foot_slip')
+# Controller attributes a warm-start snapshot shares instead of copying.
+_CTRL_SHARED = frozenset({'cfg', 'mpc', 'kin', 'swing_gains', 'torque_limit', '_stand_q',
+                          '_joint_damping', '_height_fn'})
 # The controller's latched safety stop (roll or pitch beyond its tilt_limit) as a failure.
 CONTROLLER_DAMPING = Termination(terminated=True, reason='controller_damping')
 TIMING_KEYS: tuple[str, ...] = ('state', 'controller', 'mpc', 'heightmap', 'physics',
@@ -144,6 +151,7 @@ class EnvConfig:
     scale_by_dt: bool = True  # multiply rewards by the decision period (Isaac Lab)
     tracking_std: float = math.sqrt(0.25)  # std of the exp tracking kernels
     max_warmup_s: float = 3.0  # s, give up on an episode that has not reached WALK by then
+    warm_start: bool = True  # simulate the STANDUP/STAND warm-up once per robot, then restore
     top_k: int = 8  # candidates per leg (must match the GaitNet config)
     num_noaction: int = 1  # no-action rows (must match the GaitNet config)
     noise_std: float = 0.05  # cost-map exploration noise (candidates, costs span [0, 1])
@@ -295,6 +303,7 @@ class _Robot:
         self.hm: HeightMap | None = None
         self.in_swing = np.zeros(NUM_LEGS, dtype=bool)
         self.ticks = 0  # physics ticks run (a counter the group drains)
+        self.warm: dict[str, Any] | None = None  # state before the first WALK planner tick
 
     def _observe_tick(self, timing: dict[str, float]) -> None:
         """First half of a planner tick: state, ctrl.step, heightmap, update, status."""
@@ -344,8 +353,36 @@ class _Robot:
                 return term
         return term
 
+    def _snapshot(self) -> dict[str, Any]:
+        """Everything that evolves in the sim and the controller (the MPC solvers and the
+        kinematics model are shared: the solvers only keep a warm start, the kinematics are
+        recomputed from the state every tick)."""
+        m, d, sim = self.sim.model, self.sim.data, self.sim
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        state = np.empty(mujoco.mj_stateSize(m, spec))
+        mujoco.mj_getState(m, d, state, spec)
+        ctrl = {k: copy.deepcopy(v) for k, v in vars(self.ctrl).items()
+                if k not in _CTRL_SHARED}
+        sim_vars = {k: copy.deepcopy(getattr(sim, k))
+                    for k in ('tick', '_kp', '_kd', '_offset', '_tau', 'has_command')}
+        return {'mj': state, 'ctrl': ctrl, 'sim': sim_vars}
+
+    def _restore(self, snap: dict[str, Any]) -> None:
+        m, d, sim = self.sim.model, self.sim.data, self.sim
+        mujoco.mj_setState(m, d, snap['mj'], mujoco.mjtState.mjSTATE_INTEGRATION)
+        for k, v in snap['sim'].items():
+            setattr(sim, k, copy.deepcopy(v))
+        sim.forward()
+        vars(self.ctrl).update(copy.deepcopy(snap['ctrl']))
+
     def reset(self, timing: dict[str, float]) -> None:
-        """New tile, new command, warm-up to the first planner tick in WALK."""
+        """New tile, new command, then the warm-up to the first planner tick in WALK.
+
+        With cfg.warm_start the warm-up is simulated once per robot and later episodes
+        restore its end state (sim + controller, just before the first WALK planner tick):
+        the warm-up happens on the solid spawn platform with the command ignored (STAND),
+        so it is the same on every tile up to the MPC solvers' warm start (last digits).
+        """
         t0 = time.perf_counter()
         max_ticks = int(round(self.cfg.max_warmup_s / self.cfg.physics_dt))
         while True:
@@ -353,13 +390,20 @@ class _Robot:
             self.sim.reset(seed, level=self.level)
             self.ctrl.reset()
             self.u = sample_command(self.rng, self.cfg.commands)
-            self.ctrl.set_command(self.u)
             self.next_resample = float(self.rng.uniform(*self.cfg.commands.resample_range))
+            if self.cfg.warm_start and self.warm is not None:
+                self._restore(self.warm)
+                self.ctrl.set_command(self.u)
+                self._observe_tick(timing)
+                break
+            self.ctrl.set_command(self.u)
             ok = False
             while self.sim.tick <= max_ticks:
+                snap = self._snapshot() if self.cfg.warm_start else None
                 self._observe_tick(timing)
-                if self.ctrl.mode.value == 'WALK':
+                if self.ctrl.mode is Mode.WALK:
                     ok = True
+                    self.warm = snap
                     break
                 term = self._run_ticks(self.cfg.decision_ticks, timing)
                 if term is not None and term.done:

@@ -428,9 +428,11 @@ def train(args: Args) -> dict[str, Any]:
             print('--max-minutes reached: stopping (resumable)', flush=True)
             break
         t_iter = time.perf_counter()
+        cpu0 = time.process_time()
         storage.clear()
         obs, stats = collect(env, model, obs, args.steps_per_env, gens['act'], storage)
         t_roll = time.perf_counter() - t_iter
+        cpu_roll = time.process_time() - cpu0
         with torch.no_grad():
             last_values = model.value(obs)
         storage.compute_returns(last_values, ppo_cfg.gamma, ppo_cfg.lam)
@@ -455,6 +457,8 @@ def train(args: Args) -> dict[str, Any]:
             'survival': float(np.mean([e.survived for e in eps])) if eps else math.nan,
             'level_mean': float(env.levels.mean()), 'level_max': int(env.levels.max()),
             'decisions_per_s': n_dec / t_roll, 'steps_per_s': n_dec / it_time,
+            # per CPU second of this process: independent of other load (workers = 1)
+            'decisions_per_cpu_s': n_dec / max(cpu_roll, 1e-9),
             'ticks_per_s': ticks / t_roll, 'action_rate': stats['action_rate'],
             'swing_mean': stats['swing_mean'], 'swing_std': stats['swing_std'],
             'cost_logit_corr': stats['cost_logit_corr'],

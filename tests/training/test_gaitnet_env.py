@@ -170,3 +170,23 @@ def test_worker_processes_give_the_same_numbers_as_one_process() -> None:
     # Same robots, seeds and order; only last-digit float differences between processes.
     np.testing.assert_allclose(results[0][0], results[1][0], rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(results[0][1], results[1][1], rtol=1e-6, atol=1e-6)
+
+
+def test_warm_start_restores_the_simulated_warm_up() -> None:
+    from gaitnet_env import TIMING_KEYS, _raw_obs, _Robot
+
+    timing = dict.fromkeys(TIMING_KEYS, 0.0)
+    obs = []
+    for warm in (True, False):
+        cfg = EnvConfig(warm_start=warm)
+        robot = _Robot(cfg, np.random.default_rng(11), level=2)
+        robot.reset(timing)
+        first_tick = robot.sim.tick
+        robot.reset(timing)  # warm: restored; cold: simulated again
+        assert robot.ctrl.mode.value == 'WALK' and robot.sim.tick == first_tick
+        assert robot.sim.terrain_cfg.level == 2
+        assert (robot.warm is not None) == warm
+        obs.append(_raw_obs([robot.raw()]))
+    np.testing.assert_allclose(obs[0].xg, obs[1].xg, atol=1e-4)
+    np.testing.assert_array_equal(obs[0].valid, obs[1].valid)
+    np.testing.assert_array_equal(obs[0].xc[:, 15:], obs[1].xc[:, 15:])  # same command
