@@ -239,16 +239,32 @@ def plot_curves(rows: list[dict[str, float]], path: Path, title: str) -> None:
               ('level_mean', 'mean curriculum level'),
               ('swing_mean', 'swing duration (s), mean +- std'),
               ('cost_logit_corr', 'corr(candidate cost, logit) (Fig 4.14)')]
-    fig, axes = plt.subplots(2, 3, figsize=(13, 6.5))
+    fig, axes = plt.subplots(2, 4, figsize=(17, 6.5))
+    panels.append(('decisions_per_s', 'decisions per second (wall)'))
     for ax, (key, label) in zip(axes.flat, panels):
         y = np.array([r.get(key, math.nan) for r in rows])
         ax.plot(it, y, '.-')
         if key == 'swing_mean':
             s = np.array([r.get('swing_std', math.nan) for r in rows])
             ax.fill_between(it, y - s, y + s, alpha=0.3)
+        if key == 'decisions_per_s':
+            ax.plot(it, [r.get('decisions_per_cpu_s', math.nan) for r in rows], '.-',
+                    label='per CPU second')
+            ax.legend(fontsize=8)
         ax.set_title(label, fontsize=10)
         ax.set_xlabel('iteration')
         ax.grid(alpha=0.3)
+    # Where the rollout time goes (last iteration), ms per decision; MPC is part of the
+    # controller, so it is shown beside it rather than stacked.
+    ax = axes.flat[-1]
+    last = rows[-1]
+    n_dec = max(last['decisions'] - (rows[-2]['decisions'] if len(rows) > 1 else 0), 1)
+    stages = ['controller', 'mpc', 'physics', 'termination', 'heightmap', 'state',
+              'candidates', 'network', 'reward', 'reset', 'update']
+    ms = [1e3 * last.get(f't_{k}', math.nan) / n_dec for k in stages]
+    ax.barh(stages[::-1], ms[::-1])
+    ax.set_title('ms per decision by stage (last iteration)', fontsize=10)
+    ax.grid(alpha=0.3, axis='x')
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
