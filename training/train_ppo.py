@@ -238,7 +238,7 @@ def plot_curves(rows: list[dict[str, float]], path: Path, title: str) -> None:
               ('survival', 'survival of finished episodes'),
               ('level_mean', 'mean curriculum level'),
               ('swing_mean', 'swing duration (s), mean +- std'),
-              ('cost_logit_corr', 'corr(candidate cost, logit) (Fig 4.14)')]
+              ('negcost_logit_corr', 'corr(-candidate cost, logit) (Fig 4.14)')]
     fig, axes = plt.subplots(2, 4, figsize=(17, 6.5))
     panels.append(('decisions_per_s', 'decisions per second (wall)'))
     for ax, (key, label) in zip(axes.flat, panels):
@@ -333,7 +333,8 @@ def collect(env: GaitNetVecEnv, model: GaitNetActorCritic, obs: GaitNetObs, step
              'swing_mean': float(dur.mean()) if dur.size else math.nan,
              'swing_std': float(dur.std()) if dur.size else math.nan,
              'action_rate': acted / n,
-             'cost_logit_corr': pearson(np.concatenate(costs), np.concatenate(logits)),
+             # Thesis Fig 4.14: corr(-cost, logit) over every footstep candidate row.
+             'negcost_logit_corr': pearson(-np.concatenate(costs), np.concatenate(logits)),
              'xg': np.concatenate(xg), 't_net': t_net}
     return obs, stats
 
@@ -368,7 +369,7 @@ def export(args: Args, model: GaitNetActorCritic, totals: dict[str, float],
         'last5_swing_mean_s': tail_mean('swing_mean'),
         'last5_swing_std_s': tail_mean('swing_std'),
         'last5_action_rate': tail_mean('action_rate'),
-        'last5_cost_logit_corr': tail_mean('cost_logit_corr'),
+        'last5_negcost_logit_corr': tail_mean('negcost_logit_corr'),
         'final_decisions_per_s': round(last.get('decisions_per_s', math.nan), 2),
     }
     data = (f'{variant} trained with PPO by training/train_ppo.py in the in-process MuJoCo '
@@ -477,7 +478,7 @@ def train(args: Args) -> dict[str, Any]:
             'decisions_per_cpu_s': n_dec / max(cpu_roll, 1e-9),
             'ticks_per_s': ticks / t_roll, 'action_rate': stats['action_rate'],
             'swing_mean': stats['swing_mean'], 'swing_std': stats['swing_std'],
-            'cost_logit_corr': stats['cost_logit_corr'],
+            'negcost_logit_corr': stats['negcost_logit_corr'],
         }
         for reason in END_REASONS:
             row[f'end_{reason}'] = (sum(e.reason == reason for e in eps) / len(eps)
@@ -499,7 +500,7 @@ def train(args: Args) -> dict[str, Any]:
               f"r {row['mean_reward']:+.4f} len {row['ep_length']:6.1f} "
               f"surv {row['survival']:.2f} lvl {row['level_mean']:.2f} "
               f"act {row['action_rate']:.2f} swing {row['swing_mean']:.3f} "
-              f"corr {row['cost_logit_corr']:+.2f} {row['decisions_per_s']:.1f} dec/s "
+              f"corr {row['negcost_logit_corr']:+.2f} {row['decisions_per_s']:.1f} dec/s "
               f"kl {upd.get('approx_kl', math.nan):.4f}", flush=True)
     logger.close()
     env.close()
