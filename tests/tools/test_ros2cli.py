@@ -99,3 +99,39 @@ def test_subset_hands_over_to_a_real_ros2cli(tmp_path) -> None:
     out = subprocess.run(['ros2', 'topic', 'list'], capture_output=True, text=True, env=env,
                          timeout=30)
     assert out.stdout.strip() == 'real-ros2cli topic list', (out.stdout, out.stderr, sys.path)
+
+
+def test_topic_list_and_hz_with_the_sim_node_running(tmp_path) -> None:
+    from nodes import ros2_run, wait_log
+
+    log = tmp_path / 'sim.log'
+    params = {'mode': 'realtime', 'realtime_wait_for_command': False, 'terrain.kind': 'flat'}
+    with ros2_run('gaitnet_sim', 'sim', params, log):
+        wait_log(log, 'sim ready', 60)
+        listed = ros2('topic', 'list')
+        for topic in ('/clock', '/gaitnet/robot_state', '/gaitnet/heightmap', '/joint_states',
+                      '/odom', '/gaitnet/markers', '/diagnostics'):
+            assert topic in listed.stdout.splitlines(), listed.stdout
+        hz = ros2('topic', 'hz', '/gaitnet/heightmap', '--use-sim-time', '--count', '3',
+                  timeout=60)
+        rates = [float(line.split(':')[1]) for line in hz.stdout.splitlines()
+                 if line.startswith('average rate')]
+        assert rates and abs(rates[-1] - 25.0) < 2.0, hz.stdout
+
+
+def test_env_sh_without_a_build_fails_clearly(tmp_path) -> None:
+    from pathlib import Path
+    import shutil
+
+    root = Path(__file__).resolve().parents[2]
+    shutil.copy(root / 'env.sh', tmp_path / 'env.sh')
+    (tmp_path / '.venv' / 'bin').mkdir(parents=True)
+    (tmp_path / '.venv' / 'bin' / 'activate').write_text('')
+    out = subprocess.run(['bash', '-c', f'source {tmp_path}/env.sh'], capture_output=True,
+                         text=True, timeout=30)
+    assert out.returncode != 0
+    assert 'the workspace is not built' in out.stderr and 'make setup' in out.stderr
+    (tmp_path / '.venv' / 'bin' / 'activate').unlink()
+    out = subprocess.run(['bash', '-c', f'source {tmp_path}/env.sh'], capture_output=True,
+                         text=True, timeout=30)
+    assert out.returncode != 0 and 'no virtual environment' in out.stderr

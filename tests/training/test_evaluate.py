@@ -183,3 +183,16 @@ def test_partial_last_line_is_dropped_on_resume(scripted_run: Path, tmp_path: Pa
     assert len(rows) == 3
     assert (tmp_path / 'results.csv').read_text().endswith('\n')
     assert evaluate.read_rows(tmp_path / 'results.csv') == rows
+
+
+def test_wall_budget_stops_early_and_writes_outputs(tmp_path: Path) -> None:
+    args = ['--policy', 'scripted', '--void-densities', '0,0.1,0.2', '--velocities', '0.1',
+            '--duration', '0.5', '--trials', '1', '--no-progress', '--out', str(tmp_path),
+            '--max-wall-minutes', '1e-6']
+    assert evaluate.main(args) == 0
+    summary = json.loads((tmp_path / 'summary.json').read_text())
+    assert summary['episodes'] == 1 and not summary['complete']
+    assert summary['runs'][-1]['stopped'].startswith('wall budget')
+    assert (tmp_path / 'survival.png').is_file()
+    assert evaluate.main(args[:-2]) == 0  # resumes the other two
+    assert len(rows_of(tmp_path)) == 3

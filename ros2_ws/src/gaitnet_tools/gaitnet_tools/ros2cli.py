@@ -164,6 +164,27 @@ class _Graph:
     def topics(self) -> dict[str, list[str]]:
         return dict(self.node.get_topic_names_and_types())
 
+    def discover(self, minimum: float = DISCOVERY_S, maximum: float = 4 * DISCOVERY_S) -> None:
+        """Spin until the graph stops changing (0.5 s without news), within [min, max] s."""
+        start = time.monotonic()
+        seen, changed = self.graph_snapshot(), start
+        while time.monotonic() - start < maximum:
+            self.spin(0.1)
+            now = self.graph_snapshot()
+            if now != seen:
+                seen, changed = now, time.monotonic()
+            elif (time.monotonic() - start >= minimum and time.monotonic() - changed >= 0.5
+                  and any(now)):  # an empty graph may just not be discovered yet
+                return
+
+    def graph_snapshot(self) -> tuple:
+        own = {'/parameter_events', '/rosout'}
+        topics = tuple(sorted(t for t, _ in self.node.get_topic_names_and_types()
+                              if t not in own))
+        nodes = tuple(sorted(n for n in self.node.get_node_names()
+                             if n != self.node.get_name()))
+        return topics, nodes
+
     def wait_for_topic_type(self, topic: str, timeout: float) -> str | None:
         end = time.monotonic() + timeout
         while True:
@@ -201,7 +222,7 @@ def _qos_for(graph: _Graph, topic: str) -> Any:
 def cmd_topic_list(args: argparse.Namespace) -> int:
     g = _Graph('topic_list')
     try:
-        g.spin(DISCOVERY_S)
+        g.discover()
         for name, types in sorted(g.topics().items()):
             print(f'{name} [{", ".join(types)}]' if args.show_types else name)
     finally:
@@ -353,7 +374,7 @@ def cmd_topic_pub(args: argparse.Namespace) -> int:
 def cmd_node_list(args: argparse.Namespace) -> int:
     g = _Graph('node_list')
     try:
-        g.spin(DISCOVERY_S)
+        g.discover()
         own = g.node.get_name()
         names = sorted(
             (ns.rstrip('/') + '/' + n) for n, ns in g.node.get_node_names_and_namespaces()
@@ -428,8 +449,8 @@ def build_parser() -> argparse.ArgumentParser:
     tp.add_argument('-r', '--rate', type=float, default=1.0)
     tp.add_argument('-1', '--once', action='store_true')
     tp.add_argument('-t', '--times', type=int, default=None)
-    tp.add_argument('-w', '--wait-matching', type=float, default=2.0,
-                    help='seconds to wait for a matching subscription')
+    tp.add_argument('-w', '--wait-matching', type=float, default=10.0,
+                    help='at most this many seconds to wait for a matching subscription')
 
     interface = verbs.add_parser('interface', help='Show information about ROS interfaces')
     iv = interface.add_subparsers(dest='interface_verb')
