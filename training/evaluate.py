@@ -430,6 +430,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--costmap', default='', help='cost-map checkpoint (default models/)')
     p.add_argument('--gaitnet', default='', help='GaitNet checkpoint (default models/)')
     p.add_argument('--no-progress', action='store_true', help='no tqdm progress bar')
+    p.add_argument('--max-wall-minutes', type=float, default=0.0,
+                   help='stop starting episodes after this wall time and write the outputs '
+                        'for what finished (resume later); 0 = no limit')
     return p
 
 
@@ -491,15 +494,28 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
              for t in range(args.trials) for v in velocities for d in densities]
     todo = [t for t in tasks if t.key not in done]
     wall0 = time.perf_counter()
+    deadline = wall0 + 60.0 * args.max_wall_minutes if args.max_wall_minutes > 0 else math.inf
+    ran = 0
+    stopped = ''
     new_file = not csv_path.is_file() or csv_path.stat().st_size == 0
     with csv_path.open('a', newline='') as f:
         writer = csv.DictWriter(f, fieldnames=CSV_FIELDS)
         if new_file:
             writer.writeheader()
-        for row in _execute(todo, spec, args.duration, args.workers, not args.no_progress):
-            writer.writerow(row)
-            f.flush()
-            rows.append({k: str(v) for k, v in row.items()})
+        episodes = _execute(todo, spec, args.duration, args.workers, not args.no_progress)
+        try:
+            for row in episodes:
+                writer.writerow(row)
+                f.flush()
+                rows.append({k: str(v) for k, v in row.items()})
+                ran += 1
+                if time.perf_counter() > deadline and ran < len(todo):
+                    stopped = f'wall budget of {args.max_wall_minutes:g} min reached'
+                    break
+        except KeyboardInterrupt:
+            stopped = 'interrupted'
+        finally:
+            episodes.close()  # stops the workers; their unfinished episodes are not kept
     wall = time.perf_counter() - wall0
 
     summary = summarize(rows, densities, velocities, args.trials)
@@ -509,7 +525,8 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
     runs = list(previous.get('runs', []))
     runs.append({'command': 'python training/evaluate.py ' + ' '.join(
                      _quote(a) for a in (argv if argv is not None else sys.argv[1:])),
-                 'episodes_run': len(todo), 'workers': args.workers, 'wall_s': wall,
+                 'episodes_run': ran, 'stopped': stopped, 'workers': args.workers,
+                 'wall_s': wall,
                  'finished': time.strftime('%Y-%m-%d %H:%M:%S %Z'), 'commit': git_commit()})
     summary.update({
         'policy': spec.name, 'config': config, 'densities': list(densities),
@@ -540,20 +557,22 @@ def _execute(tasks: list[Task], spec: PolicySpec, duration: float, workers: int,
     from tqdm import tqdm
     bar = tqdm(total=len(tasks), disable=not progress or not tasks, unit='ep',
                desc=spec.name, file=sys.stderr)
-    if workers == 1 or len(tasks) <= 1:
-        if tasks:
-            _init_worker(spec, duration)
-        for task in tasks:
-            yield _run_task(task)
-            bar.update()
-    else:
-        ctx = mp.get_context('spawn')
-        with ctx.Pool(min(workers, len(tasks)), initializer=_init_worker,
-                      initargs=(spec, duration)) as pool:
-            for row in pool.imap_unordered(_run_task, tasks):
-                yield row
+    try:
+        if workers == 1 or len(tasks) <= 1:
+            if tasks:
+                _init_worker(spec, duration)
+            for task in tasks:
+                yield _run_task(task)
                 bar.update()
-    bar.close()
+        else:
+            ctx = mp.get_context('spawn')
+            with ctx.Pool(min(workers, len(tasks)), initializer=_init_worker,
+                          initargs=(spec, duration)) as pool:
+                for row in pool.imap_unordered(_run_task, tasks):
+                    yield row
+                    bar.update()
+    finally:
+        bar.close()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -565,6 +584,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f'{summary["policy"]}: mean survival {100 * summary["survival_mean"]:.1f}% over '
           f'{summary["cells_done"]}/{summary["cells_expected"]} cells, '
           f'{summary["episodes"]} episodes')
+    if summary['runs'][-1]['stopped']:
+        print(f'stopped early ({summary["runs"][-1]["stopped"]}): rerun the same command to '
+              f'resume', file=sys.stderr)
     return 0
 
 

@@ -85,7 +85,8 @@ def section(folder: Path, s: dict[str, Any], doc_dir: Path) -> str:
     for run in s['runs']:
         out.append(f'{run["command"]}   # {run["episodes_run"]} episodes, '
                    f'{run["workers"]} worker(s), {run["wall_s"]:.0f} s, commit {run["commit"]}, '
-                   f'{run["finished"]}')
+                   f'{run["finished"]}'
+                   + (f', stopped early: {run["stopped"]}' if run.get('stopped') else ''))
     out += ['```', '']
     for name, caption in (('survival.png', 'survival heatmap (Figs 4.10/4.11 style)'),
                           ('schedule.png', 'swing schedule of one episode (Fig 4.3 style)'),
