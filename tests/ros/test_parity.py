@@ -7,6 +7,8 @@ command: the final RobotState of the three-process graph equals the in-process s
 
 from __future__ import annotations
 
+from contextlib import ExitStack
+import subprocess
 import time
 
 from gaitnet_common import ros_io
@@ -19,6 +21,7 @@ from geometry_msgs.msg import Twist
 from loop import run_episode
 from nodes import ros2_run, wait_log
 import numpy as np
+import pytest
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosutil import spinning_node, wait_for
 
@@ -42,7 +45,10 @@ def flat(s) -> np.ndarray:
                            s.qd, s.foot_pos_base.ravel()])
 
 
-def test_lockstep_graph_equals_in_process_loop(tmp_path) -> None:
+@pytest.mark.parametrize('order', ['consumers_first', 'sim_first'])
+def test_lockstep_graph_equals_in_process_loop(tmp_path, order: str) -> None:
+    """sim_first: the sim starts alone and the others join late, so the lockstep re-sends
+    (state, height map, status, action) must carry the run through without a difference."""
     expected, steps = in_process()
     final: list[RobotState] = []
     ticks = int(round(DURATION / 0.001))
@@ -61,14 +67,25 @@ def test_lockstep_graph_equals_in_process_loop(tmp_path) -> None:
         sim = dict(common, max_duration=DURATION, **{f'terrain.{k}': v
                                                       for k, v in TERRAIN.items()})
         logs = {n: tmp_path / f'{n}.log' for n in ('sim', 'controller', 'planner')}
-        with ros2_run('gaitnet_planner', 'planner', planner, logs['planner']), \
-                ros2_run('gaitnet_control', 'controller', controller, logs['controller']):
-            wait_log(logs['planner'], 'planner ready', 60)
+        with ExitStack() as stack:
+            def start(name: str, pkg: str, exe: str, params: dict) -> subprocess.Popen:
+                return stack.enter_context(ros2_run(pkg, exe, params, logs[name]))
+
+            if order == 'sim_first':
+                proc = start('sim', 'gaitnet_sim', 'sim', sim)
+                wait_log(logs['sim'], 'sim ready', 60)
+                time.sleep(1.0)
+            start('controller', 'gaitnet_control', 'controller', controller)
             wait_log(logs['controller'], 'controller ready', 60)
-            wait_for(lambda: pub.get_subscription_count() >= 2, 20, 'cmd_vel subscribers')
-            time.sleep(0.5)  # both nodes hold the command before the first tick
-            with ros2_run('gaitnet_sim', 'sim', sim, logs['sim']) as proc:
-                assert proc.wait(timeout=600) == 0, logs['sim'].read_text()[-3000:]
+            if order == 'sim_first':
+                time.sleep(1.0)
+            start('planner', 'gaitnet_planner', 'planner', planner)
+            wait_log(logs['planner'], 'planner ready', 60)
+            if order == 'consumers_first':
+                wait_for(lambda: pub.get_subscription_count() >= 2, 20, 'cmd_vel subscribers')
+                time.sleep(0.5)  # both nodes hold the command before the first tick
+                proc = start('sim', 'gaitnet_sim', 'sim', sim)
+            assert proc.wait(timeout=600) == 0, logs['sim'].read_text()[-3000:]
             wait_for(lambda: bool(final), 10, f'the state of tick {ticks}')
     got = flat(ros_io.msg_to_state(final[-1]))
     err = np.abs(got - expected)

@@ -86,6 +86,7 @@ class SimNode(Node):
         self.last_rejection = ''
         self.termination_reason = ''
         self.last_hm: HeightMapMsg | None = None
+        self.last_hm_state: RobotStateMsg | None = None
         self.wall_start = time.monotonic()
         self.rtf = 0.0
 
@@ -160,10 +161,12 @@ class SimNode(Node):
         if k % self.every_clock == 0:
             self.pub_clock.publish(Clock(clock=ros_io.stamp(t)))
         state = sim.state()
+        state_msg = ros_io.state_to_msg(state)
         if k % self.every_state == 0:
-            self.pub_state.publish(ros_io.state_to_msg(state))
+            self.pub_state.publish(state_msg)
         if k % self.every_hm == 0:
             self.last_hm = ros_io.heightmap_to_msg(sim.heightmap(), t)
+            self.last_hm_state = state_msg
             self.pub_hm.publish(self.last_hm)
         if k % self.every_tools == 0:
             self.publish_tools(state)
@@ -254,10 +257,12 @@ class SimNode(Node):
                     return False
                 if not self.command_arrived.wait(timeout=self.cfg.lockstep_republish):
                     # A peer that matched late may have missed them: send the waiting
-                    # state and the latest height map again (receivers drop duplicates).
-                    self.pub_state.publish(ros_io.state_to_msg(self.sim.state()))
+                    # state, and the latest height map with the state of its tick (what the
+                    # planner decides on), again; receivers drop duplicates.
                     if self.last_hm is not None:
+                        self.pub_state.publish(self.last_hm_state)
                         self.pub_hm.publish(self.last_hm)
+                    self.pub_state.publish(ros_io.state_to_msg(self.sim.state()))
         return True
 
     def check_termination(self) -> None:
