@@ -125,3 +125,14 @@ def normalize_map(cost: np.ndarray) -> np.ndarray:
 def normalize_maps(costs: np.ndarray) -> np.ndarray:
     """(4, g, g) raw costs -> (4, g, g) maps, each leg normalised on its own."""
     return np.stack([normalize_map(c) for c in np.asarray(costs, dtype=float)])
+
+
+def normalize_joint(costs: np.ndarray) -> np.ndarray:
+    """(4, g, g) raw costs -> (4, g, g): the four legs' grids as one map, to [0, 1] together.
+
+    A footstep cost map is the four grids (thesis Fig 3.5); normalising them together keeps
+    the costs comparable across legs, which the single-leg baseline (lowest cost over all
+    legs) and GaitNet's candidate costs rely on. Infinite cells -> 1.0 as in normalize_map.
+    """
+    costs = np.asarray(costs, dtype=float)
+    return normalize_map(costs.reshape(-1)).reshape(costs.shape)

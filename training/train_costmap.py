@@ -40,6 +40,7 @@ from collect_costmaps import (
     parse_args,
     unpack_sample,
 )
+from costs import normalize_joint
 from gaitnet_common.constants import LEG_NAMES, NOMINAL_FOOT_XY, NUM_LEGS
 from gaitnet_planner.checkpoints import git_commit, load_costmap, save_checkpoint
 from gaitnet_planner.networks import CostMapConfig, CostMapModel
@@ -80,6 +81,10 @@ class Args:
     e.g. one command u per tree, must not blow up on validation inputs)"""
     mirror: bool = True
     """add the left-right mirror image of every training sample (validation untouched)"""
+    normalization: str = 'joint'
+    """label normalisation of each sample's raw costs: 'joint' = the four legs' grids as one
+    cost map to [0, 1] (thesis Fig 3.5; costs compare across legs, as the single-leg baseline
+    and GaitNet need), 'per_leg' = each grid on its own (the collector's stored maps)"""
     """floor of the x_c normalisation std"""
     data_notes: str = ''
     """extra text for the model card's data section (how the data set was collected)"""
@@ -315,6 +320,11 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.monotonic()
 
     ds = load_dataset(Path(args.data))
+    if args.normalization == 'joint':
+        ds.maps = np.stack([normalize_joint(c) for c in ds.costs]).astype(np.float32)
+    elif args.normalization != 'per_leg':
+        raise SystemExit(f"--normalization must be 'joint' or 'per_leg', "
+                         f'got {args.normalization!r}')
     train_idx, val_idx = split_by_group(ds.group, args.val_fraction, args.seed)
     print(f'train_costmap: {len(ds.xc)} samples ({ds.discarded} withdrawn) from {ds.shards} '
           f'shards, {len(np.unique(ds.group))} trees; train {len(train_idx)}, '
@@ -400,7 +410,8 @@ def main(argv: list[str] | None = None) -> int:
         'Labels: training/costs.py (thesis-code weights 0.8 lin_vel_z^2, 0.04 ang_vel_xy^2, '
         '4e-4 tau^2, 4e-8 qdd^2, 0.3 tracking error as time means over the 0.2 s swing + '
         '0.05 s settle; -1.5 x inscribed-circle radius, +0.7 x foot-hip distance at the end; '
-        'a failed or unfinished step = 1.0 after per-leg [0, 1] normalisation). Grid: rows = '
+        f'a failed or unfinished step = 1.0 after the {args.normalization} [0, 1] '
+        'normalisation). Grid: rows = '
         'dx, columns = dy, 0.075 m pitch around the nominal foot.\n\n'
         f'Training: MSE{", train split + its left-right mirror" if args.mirror else ""}, '
         f'AdamW lr {args.lr} wd {args.weight_decay}, batch {args.batch_size}, '

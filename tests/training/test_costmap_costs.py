@@ -90,3 +90,16 @@ def test_normalize_map_edge_cases() -> None:
                                           for k in (1, 2, 3, 4)]))
     assert maps.shape == (4, 5, 5)
     assert np.allclose(maps[0], maps[3])  # each leg on its own scale
+
+
+def test_joint_normalisation_spans_all_four_legs() -> None:
+    from costs import normalize_joint
+
+    costs = np.zeros((4, 5, 5))
+    costs[0] += 1.0  # FL is worse everywhere than the other legs
+    costs[1, 2, 2] = -1.0  # the best cell of the whole map
+    costs[3, 0, 0] = np.inf  # a failed step
+    maps = normalize_joint(costs)
+    assert maps[1, 2, 2] == 0.0 and maps[3, 0, 0] == 1.0
+    assert maps.min() == 0.0 and maps.max() == 1.0
+    assert np.all(maps[0] > maps[2])  # costs stay comparable across legs

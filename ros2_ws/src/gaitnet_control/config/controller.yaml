@@ -30,8 +30,10 @@ controller:
     position_lead_limit: 0.05
     # rad, how far the integrated yaw target may lead the body
     yaw_lead_limit: 0.2
-    # m, how far the xy target may lead the centroid of the feet (holds without steps)
-    support_lead_limit: 0.08
+    # s without any leg in swing after which the body holds over its support
+    idle_hold_time: 0.5
+    # m, how far the xy target may then lead the centroid of the feet
+    support_lead_limit: 0.05
     # m, swing apex above the higher of lift-off and target
     swing_height: 0.06
     # N/m, Cartesian, world

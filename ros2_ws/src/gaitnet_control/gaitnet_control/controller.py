@@ -88,9 +88,11 @@ class ControllerConfig:
     contact_sink: float = 0.002
     position_lead_limit: float = 0.05  # m, how far the integrated xy target may lead the body
     yaw_lead_limit: float = 0.2  # rad, how far the integrated yaw target may lead the body
-    # m, how far the xy target may lead the centroid of the feet (stance + swing targets):
-    # with no footsteps the body holds over its support instead of drifting off it.
-    support_lead_limit: float = 0.08
+    # s without any leg in swing after which the body holds over its support (no steps
+    # = no walking: the velocity command is not tracked until steps come again)
+    idle_hold_time: float = 0.5
+    # m, how far the xy target may then lead the centroid of the feet
+    support_lead_limit: float = 0.05
     swing_height: float = 0.06  # m, swing apex above the higher of lift-off and target
     swing_kp: tuple[float, float, float] = (1000.0, 1000.0, 1000.0)  # N/m, Cartesian, world
     swing_kd: tuple[float, float, float] = (20.0, 20.0, 20.0)  # N*s/m, Cartesian, world
@@ -194,6 +196,7 @@ class Controller:
         self._forces = np.zeros((NUM_LEGS, 3))
         self._p_des: np.ndarray | None = None
         self._held = False
+        self._idle = 0.0
         self._yaw_des = 0.0
         self._heightmap: HeightMap | None = None
         self.mpc_solve_ms = 0.0
@@ -425,18 +428,22 @@ class Controller:
             self._p_des = state.base_pos[:2] + np.clip(lead, -lim, lim)
         dyaw = math.remainder(self._yaw_des - yaw, 2 * math.pi)
         self._yaw_des = yaw + min(max(dyaw, -cfg.yaw_lead_limit), cfg.yaw_lead_limit)
-        # Without footsteps the body must not leave its support: the target may lead the
-        # centroid of the feet (stance feet and swing targets) by support_lead_limit only;
-        # while it is held there the MPC's velocity reference is zero (the robot stands).
-        feet = self.kin.foot_pos[:, :2].copy()
-        for leg, swing in enumerate(self.legs.swings):
-            if swing is not None:
-                feet[leg] = swing.target[:2]
-        support = self._p_des - feet.mean(axis=0)
-        dist = float(np.hypot(*support))
-        self._held = dist > cfg.support_lead_limit
-        if self._held:
-            self._p_des = feet.mean(axis=0) + support * (cfg.support_lead_limit / dist)
+        # Without footsteps the body must not walk off its support: once no leg has swung
+        # for idle_hold_time, the target may lead the centroid of the feet by
+        # support_lead_limit only and the MPC's velocity reference is zero (the robot
+        # stands) until steps come again. While stepping, the command is tracked as is.
+        if self.legs.in_swing().any():
+            self._idle = 0.0
+        else:
+            self._idle += cfg.control_dt
+        self._held = False
+        if self._idle >= cfg.idle_hold_time:
+            centroid = self.kin.foot_pos[:, :2].mean(axis=0)
+            support = self._p_des - centroid
+            dist = float(np.hypot(*support))
+            self._held = True
+            if dist > cfg.support_lead_limit:
+                self._p_des = centroid + support * (cfg.support_lead_limit / dist)
 
     def _solve_mpc(self, state: RobotState) -> None:
         cfg, kin = self.cfg, self.kin
