@@ -60,6 +60,17 @@ def protocol_line(s: dict[str, Any]) -> str:
             f'rough indication.')
 
 
+def _mixed_commits(s: dict[str, Any]) -> list[str]:
+    """A warning when the episodes of a folder were run by different commits."""
+    commits = [r['commit'] for r in s['runs'] if r['episodes_run'] > 0]
+    if len(set(commits)) <= 1:
+        return []
+    return [f'**Caution:** the episodes of this folder were run by {len(set(commits))} '
+            f'different commits ({", ".join(dict.fromkeys(commits))}); code or checkpoints '
+            f'that changed between them (controller, planner, cost-map model) make later '
+            f'trials not strictly comparable with earlier ones.', '']
+
+
 def section(folder: Path, s: dict[str, Any], doc_dir: Path) -> str:
     rel = folder.relative_to(ROOT) if folder.is_relative_to(ROOT) else folder
     cells = list(s['cells'].values())
@@ -81,6 +92,7 @@ def section(folder: Path, s: dict[str, Any], doc_dir: Path) -> str:
            '',
            f'Hardware: {hw["cpu"]}, {hw["cpus_visible"]} CPU(s) visible (shared with other '
            f'jobs while it ran), Python {hw["python"]}, {hw["platform"]}.', '',
+           *_mixed_commits(s),
            'Commands (in order; each resumes the same folder):', '', '```']
     for run in s['runs']:
         out.append(f'{run["command"]}   # {run["episodes_run"]} episodes, '
