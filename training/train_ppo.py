@@ -341,7 +341,7 @@ def collect(env: GaitNetVecEnv, model: GaitNetActorCritic, obs: GaitNetObs, step
 
 def export(args: Args, model: GaitNetActorCritic, totals: dict[str, float],
            rows: list[dict[str, float]], costmap_desc: str, env_cfg: EnvConfig,
-           ppo_cfg: PPOConfig) -> Path:
+           ppo_cfg: PPOConfig, training_args: dict[str, Any] | None = None) -> Path:
     if args.costmap == RANDOM_COSTMAP:
         raise SystemExit('refusing to export: the run used an untrained cost-map net')
     last = rows[-1] if rows else {}
@@ -372,9 +372,10 @@ def export(args: Args, model: GaitNetActorCritic, totals: dict[str, float],
         'last5_negcost_logit_corr': tail_mean('negcost_logit_corr'),
         'final_decisions_per_s': round(last.get('decisions_per_s', math.nan), 2),
     }
+    ta = training_args or asdict(args)
     data = (f'{variant} trained with PPO by training/train_ppo.py in the in-process MuJoCo '
-            f'environment (training/gaitnet_env.py): {args.num_envs} robots x '
-            f'{args.steps_per_env} decisions per iteration, {int(totals["iteration"])} '
+            f'environment (training/gaitnet_env.py): {ta["num_envs"]} robots x '
+            f'{ta["steps_per_env"]} decisions per iteration, {int(totals["iteration"])} '
             f'iterations = {int(totals["decisions"])} decisions '
             f'({totals["decisions"] / THESIS_DECISIONS:.2%} of the thesis\' ~35 M), '
             f'{totals["wall_s"] / 3600:.2f} h wall time on {platform.node()} '
@@ -386,7 +387,8 @@ def export(args: Args, model: GaitNetActorCritic, totals: dict[str, float],
              'survival on the strip grid. The budget is orders of magnitude below the '
              "thesis' (see budget_fraction_of_thesis): treat this checkpoint as an early "
              'PPO snapshot, not a reproduction of the thesis results.')
-    meta = {'args': asdict(args), 'env_config': env_cfg.to_dict(),
+    meta = {'args': asdict(args), 'training_args': training_args or asdict(args),
+            'env_config': env_cfg.to_dict(),
             'ppo_config': ppo_cfg.to_dict(), 'totals': totals}
     path = save_checkpoint(args.export, model, data=data, metrics=metrics, meta=meta,
                            notes=notes)
@@ -410,6 +412,7 @@ def train(args: Args) -> dict[str, Any]:
     env = GaitNetVecEnv(env_cfg, costmap)
     totals = {'iteration': 0, 'decisions': 0, 'norm_decisions': 0, 'ticks': 0, 'wall_s': 0.0}
     resumed = False
+    training_args: dict[str, Any] = asdict(args)  # of the last run that trained (meta)
     if args.resume and ckpt_path.exists():
         payload = torch.load(ckpt_path, map_location='cpu', weights_only=False)
         if payload['model_config'] != net_cfg.to_dict():
@@ -422,6 +425,7 @@ def train(args: Args) -> dict[str, Any]:
             g.set_state(payload['generators'][k])
         torch.set_rng_state(payload['torch_rng'])
         resumed = True
+        training_args = payload.get('args', training_args)
         print(f'resumed {ckpt_path} at iteration {totals["iteration"]}', flush=True)
     elif args.resume:
         print(f'no {ckpt_path}: starting a new run', flush=True)
@@ -440,6 +444,8 @@ def train(args: Args) -> dict[str, Any]:
                              net_cfg.state_dim, obs.candidates.shape[-1])
     title = (f'PPO {Path(args.out).name}: {args.num_envs} robots x {args.steps_per_env} '
              f'decisions / iteration')
+    if totals['iteration'] < args.iterations:
+        training_args = asdict(args)
     while totals['iteration'] < args.iterations:
         if args.max_minutes > 0 and time.perf_counter() - wall0 > 60 * args.max_minutes:
             print('--max-minutes reached: stopping (resumable)', flush=True)
@@ -515,7 +521,7 @@ def train(args: Args) -> dict[str, Any]:
             totals = dict(snap['totals'])
             rows = [r for r in rows if r['iteration'] <= args.export_iteration]
         result['export'] = str(export(args, model, totals, rows, costmap_desc, env_cfg,
-                                      ppo_cfg))
+                                      ppo_cfg, training_args))
         print(f'exported {result["export"]}', flush=True)
     return result
 

@@ -47,6 +47,14 @@ def test_smoke_resume_and_export(tmp_path: Path) -> None:
     payload = torch.load(out / 'checkpoint.pt', weights_only=False)
     assert payload['iteration'] == 3 and len(payload['env_state']['levels']) == 2
 
+    # Export only, an earlier iteration's weights (equal budgets across variants).
+    early = tmp_path / 'gaitnet_it2.pt'
+    assert train_ppo.main(base + ['--resume', '--iterations', '0', '--export-iteration', '2',
+                                  '--export', str(early)]) == 0
+    meta = checkpoint_meta(early)
+    assert meta['metrics']['iterations'] == 2 and meta['training_args']['iterations'] == 3
+    assert len(_rows(out)) == 3  # nothing trained
+
 
 def test_export_refuses_an_untrained_costmap(tmp_path: Path) -> None:
     args = train_ppo.parse_args(['--smoke', '--costmap', 'random', '--out', str(tmp_path),
