@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import csv
 from dataclasses import asdict, dataclass, field, fields
+import hashlib
 import json
 import math
 import os
@@ -161,7 +162,8 @@ def load_costmap_arg(spec: str, seed: int) -> tuple[CostMapModel, str]:
         torch.manual_seed(seed + 12345)
         return CostMapModel().eval(), 'UNTRAINED randomly initialised cost-map net (dev only)'
     path = Path(spec) if spec else default_model_path('costmap')
-    return load_costmap(path), str(path)
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()[:12] if path.is_file() else '?'
+    return load_costmap(path), f'{path} (sha256 {digest})'
 
 
 def pearson(x: np.ndarray, y: np.ndarray) -> float:
