@@ -13,6 +13,7 @@ import os
 from pathlib import Path
 import signal
 import subprocess
+import time
 
 from bagio import info, read_messages
 from gaitnet_msgs.msg import FootstepAction
@@ -86,6 +87,9 @@ def test_replayed_bag_reproduces_the_planner_decisions(demo_bag, tmp_path) -> No
         params = {'mode': 'lockstep', 'policy': 'single_leg', 'seed': 1}
         with ros2_run('gaitnet_planner', 'planner', params, log):
             wait_log(log, 'planner ready', 60)
+            wait_for(lambda: node.count_publishers('/gaitnet/footstep_action') > 0, 20,
+                     'the planner publishing actions')
+            time.sleep(1.0)  # the probe matches the planner's publisher before tick 0
             play = subprocess.run(
                 ['ros2', 'bag', 'play', str(demo_bag), '--rate', '0.25',
                  '--wait-for-subscribers', '20', '--topics', '/gaitnet/robot_state',
@@ -93,7 +97,9 @@ def test_replayed_bag_reproduces_the_planner_decisions(demo_bag, tmp_path) -> No
                 capture_output=True, text=True, timeout=600, env=dict(os.environ))
             assert play.returncode == 0, play.stderr
             wait_for(lambda: len(got) >= len(recorded), 30,
-                     f'{len(recorded)} decisions (have {len(got)})')
+                     f'{len(recorded)} decisions (have {len(got)}, missing '
+                     f'{sorted(set(recorded) - set(got))[:10]}); '
+                     f'{play.stdout[-500:]} {play.stderr[-500:]} {log.read_text()[-1000:]}')
     assert sorted(got) == sorted(recorded)
     for tick, a in recorded.items():
         b = got[tick]
