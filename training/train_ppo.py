@@ -34,6 +34,7 @@ import math
 import os
 from pathlib import Path
 import platform
+import re
 import sys
 import time
 from typing import Any
@@ -389,7 +390,9 @@ def export(args: Args, model: GaitNetActorCritic, totals: dict[str, float],
              'survival on the strip grid. The budget is orders of magnitude below the '
              "thesis' (see budget_fraction_of_thesis): treat this checkpoint as an early "
              'PPO snapshot, not a reproduction of the thesis results.')
-    meta = {'args': asdict(args), 'training_args': training_args or asdict(args),
+    digest = re.search(r'sha256 ([0-9a-f]+)', costmap_desc)
+    meta = {'costmap_sha256': digest.group(1) if digest else '',
+            'args': asdict(args), 'training_args': training_args or asdict(args),
             'env_config': env_cfg.to_dict(),
             'ppo_config': ppo_cfg.to_dict(), 'totals': totals}
     path = save_checkpoint(args.export, model, data=data, metrics=metrics, meta=meta,

@@ -17,6 +17,9 @@ training and evaluation loops; the policies themselves run numpy snapshots of th
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, replace
+import hashlib
+from pathlib import Path
+import re
 from typing import Any, Protocol
 
 from gaitnet_common.constants import NO_ACTION, XC_DIM
@@ -32,9 +35,11 @@ from gaitnet_planner.candidates import (
 )
 from gaitnet_planner.checkpoints import (
     CheckpointError,
+    checkpoint_meta,
     default_model_path,
     load_costmap,
     load_gaitnet,
+    model_dirs,
 )
 from gaitnet_planner.networks import (
     CostMapInference,
@@ -242,6 +247,31 @@ class GaitNetPolicy:
         return Decision(action, cands, maps, logits[0].astype(np.float32), shown, chosen, xc)
 
 
+def paired_costmap(gaitnet_path: Path | str) -> Path:
+    """The cost-map checkpoint a GaitNet checkpoint was trained with.
+
+    train_ppo.py records the cost-map file's sha256 (at least its first 12 hex digits) in
+    the checkpoint; the model directories are searched for the costmap*.pt with that digest.
+    A GaitNet given other candidates than it was trained on would rank garbage, so no match
+    is a CheckpointError, not a silent fallback. Checkpoints without a digest get the
+    default models/costmap.pt.
+    """
+    meta = checkpoint_meta(gaitnet_path)
+    digest = str(meta.get('costmap_sha256') or '')
+    if not digest:
+        found = re.search(r'sha256 ([0-9a-f]{12,64})', str(meta.get('data', '')))
+        digest = found.group(1) if found else ''
+    if not digest:
+        return default_model_path('costmap')
+    for directory in model_dirs():
+        for candidate in sorted(directory.glob('costmap*.pt')):
+            if hashlib.sha256(candidate.read_bytes()).hexdigest().startswith(digest):
+                return candidate
+    raise CheckpointError(f'{gaitnet_path}: trained with the cost-map net of sha256 {digest}, '
+                          f'which is in none of {[str(d) for d in model_dirs()]}; pass '
+                          'costmap_model explicitly')
+
+
 def make_policy(cfg: PlannerConfig) -> Policy:
     """Load the checkpoints named by cfg (once) and build the policy; one torch thread.
 
@@ -259,6 +289,8 @@ def make_policy(cfg: PlannerConfig) -> Policy:
         return SingleLegPolicy(costmap, cand, cfg.swing_duration)
     gaitnet_path = cfg.gaitnet_model or default_model_path(cfg.policy)
     gaitnet = load_gaitnet(gaitnet_path)
+    if not cfg.costmap_model:  # the cost-map net this GaitNet was trained on
+        costmap = load_costmap(paired_costmap(gaitnet_path))
     if cfg.policy == 'gaitnet_cost_ablated' and not gaitnet.cfg.ablate_cost:
         raise CheckpointError(f'{gaitnet_path}: policy gaitnet_cost_ablated needs a '
                               f'checkpoint trained with ablate_cost=True')

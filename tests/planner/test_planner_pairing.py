@@ -1,0 +1,26 @@
+"""A GaitNet checkpoint loads the cost-map net it was trained with (by sha256)."""
+
+from __future__ import annotations
+
+import hashlib
+
+from gaitnet_planner.checkpoints import CheckpointError, default_model_path, save_checkpoint
+from gaitnet_planner.networks import GaitNetActorCritic, GaitNetConfig
+from gaitnet_planner.policies import paired_costmap
+import pytest
+
+
+def _gaitnet(tmp_path, digest: str):
+    path = tmp_path / 'gaitnet.pt'
+    save_checkpoint(path, GaitNetActorCritic(GaitNetConfig()), data='test', metrics={},
+                    meta={'costmap_sha256': digest})
+    return path
+
+
+def test_pairs_by_digest_and_refuses_an_unknown_one(tmp_path) -> None:
+    per_leg = default_model_path('costmap').parent / 'costmap_per_leg.pt'
+    digest = hashlib.sha256(per_leg.read_bytes()).hexdigest()[:12]
+    assert paired_costmap(_gaitnet(tmp_path, digest)) == per_leg
+    with pytest.raises(CheckpointError, match='0123456789ab'):
+        paired_costmap(_gaitnet(tmp_path, '0123456789ab'))
+    assert paired_costmap(_gaitnet(tmp_path, '')) == default_model_path('costmap')
