@@ -18,7 +18,7 @@ test-fast: setup
 	@$(ENV) python -m pytest -m 'not slow' $(PYTEST_ARGS)
 
 lint: setup
-	@$(ENV) ruff check . && codespell --skip './.venv,./ros2_ws/build,./ros2_ws/install,./ros2_ws/log,*.mcap,*.pt,*.png,*.gif,*.mp4' .
+	@$(ENV) ruff check . && codespell .
 
 bench: setup
 	@$(ENV) python -m bench $(BENCH)
