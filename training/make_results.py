@@ -10,6 +10,7 @@ commands that produced it, the hardware and the wall time.
 from __future__ import annotations
 
 import argparse
+import csv
 import math
 import os
 from pathlib import Path
@@ -69,6 +70,29 @@ def _mixed_commits(s: dict[str, Any]) -> list[str]:
             f'different commits ({", ".join(dict.fromkeys(commits))}); code or checkpoints '
             f'that changed between them (controller, planner, cost-map model) make later '
             f'trials not strictly comparable with earlier ones.', '']
+
+
+PLATFORM_EXIT_M = 0.5  # the robot starts 0.5 m before the end of the 1 m solid platform
+
+
+def walking(folder: Path) -> tuple[int, int, int, float]:
+    """(episodes, survived, survived after leaving the start platform, mean distance of the
+    survivors): survival alone rewards a policy that stands still on the solid platform."""
+    with open(folder / 'results.csv', newline='') as f:
+        rows = list(csv.DictReader(f))
+    alive = [float(r['distance']) for r in rows if r['survived'] in ('True', 'true', '1')]
+    off = sum(d > PLATFORM_EXIT_M for d in alive)
+    return len(rows), len(alive), off, (sum(alive) / len(alive)) if alive else math.nan
+
+
+def walking_table(folders: list[Path], summaries: list[dict[str, Any]]) -> str:
+    out = ['| policy | episodes | survived | survived and left the start platform '
+           f'(> {PLATFORM_EXIT_M} m) | mean distance of survivors |', '|---|---|---|---|---|']
+    for folder, s in zip(folders, summaries):
+        n, alive, off, dist = walking(folder)
+        out.append(f'| {s["policy"]} | {n} | {100 * alive / max(n, 1):.1f}% | '
+                   f'{100 * off / max(n, 1):.1f}% | {dist:.2f} m |')
+    return '\n'.join(out)
 
 
 def section(folder: Path, s: dict[str, Any], doc_dir: Path) -> str:
@@ -137,7 +161,11 @@ def main(argv: list[str] | None = None) -> int:
                   'Thesis rows are the published grid means (36 cells x 50 trials x 20 s, '
                   'Isaac Lab, its own controller); they are references, not reproductions. '
                   '"scripted" is this project\'s fixed crawl with void avoidance, a '
-                  'non-learning reference the thesis does not have.', '']
+                  'non-learning reference the thesis does not have.', '',
+                  'Survival alone rewards standing still on the solid start platform. The '
+                  'share of episodes that survived *and* walked onto the void grid is the '
+                  'number to compare policies by here:', '',
+                  walking_table(folders, summaries), '']
         fig_path = root / 'comparison.png'
         figure(summaries, fig_path)
         rel = os.path.relpath(fig_path, out.parent)
