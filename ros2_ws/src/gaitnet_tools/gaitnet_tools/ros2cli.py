@@ -315,8 +315,18 @@ def cmd_topic_info(args: argparse.Namespace) -> int:
             raise CliError(f"Unknown topic '{topic}'", 1)
         g.spin(0.2)  # let the endpoints of the other participants arrive too
         types = g.topics()[topic]
-        pubs = g.node.get_publishers_info_by_topic(topic)
-        subs = g.node.get_subscriptions_info_by_topic(topic)
+
+        def endpoints() -> tuple[list, list]:
+            return (g.node.get_publishers_info_by_topic(topic),
+                    g.node.get_subscriptions_info_by_topic(topic))
+
+        pubs, subs = endpoints()
+        end = time.monotonic() + 3 * DISCOVERY_S
+        # An endpoint can be discovered before its participant's node names.
+        while any(i.node_name == '_NODE_NAME_UNKNOWN_' for i in pubs + subs) \
+                and time.monotonic() < end:
+            g.spin(0.1)
+            pubs, subs = endpoints()
         print(f'Type: {", ".join(types)}')
         for label, infos in (('Publisher', pubs), ('Subscription', subs)):
             print(f'{label} count: {len(infos)}')
