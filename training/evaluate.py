@@ -24,6 +24,10 @@ checkpoint evaluates single_leg with it, a GaitNet checkpoint evaluates GaitNet)
 Outputs in DIR: results.csv (one row per episode), summary.json, survival.png (heatmap, as
 thesis Figs 4.10/4.11), schedule.png (swing schedule of one episode of --schedule-cell, as
 Fig 4.3) and swing_durations.png (swing-duration histogram of that cell, as Fig 4.8).
+
+--via-ros runs the chosen episodes through the real ROS graph instead (training/via_ros.py:
+sim, controller and planner node processes in lockstep) and each again in-process, and
+writes DIR/via_ros.csv and via_ros.json with whether the two agree; exit 1 if any differ.
 """
 
 from __future__ import annotations
@@ -433,6 +437,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--max-wall-minutes', type=float, default=0.0,
                    help='stop starting episodes after this wall time and write the outputs '
                         'for what finished (resume later); 0 = no limit')
+    p.add_argument('--via-ros', action='store_true',
+                   help='run the episodes through the ROS graph (three node processes, '
+                        'lockstep) and in-process, and write whether they agree '
+                        '(DIR/via_ros.csv, via_ros.json); meant for a few cells')
     return p
 
 
@@ -478,6 +486,8 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     config = run_config(args, spec)
+    if args.via_ros:
+        config['via_ros'] = True
     config_path = out / 'config.json'
     if config_path.is_file():
         old = json.loads(config_path.read_text())
@@ -492,6 +502,10 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
     done = {(r['cell'], int(r['trial'])) for r in rows}
     tasks = [Task(d, v, t, episode_seed(args.seed, d, v, t))
              for t in range(args.trials) for v in velocities for d in densities]
+    if args.via_ros:
+        import via_ros
+        return via_ros.run(tasks, spec, args.duration, out, _run_task, _init_worker,
+                           not args.no_progress)
     todo = [t for t in tasks if t.key not in done]
     wall0 = time.perf_counter()
     deadline = wall0 + 60.0 * args.max_wall_minutes if args.max_wall_minutes > 0 else math.inf
@@ -581,6 +595,15 @@ def main(argv: list[str] | None = None) -> int:
     except UsageError as exc:
         print(f'evaluate.py: error: {exc}', file=sys.stderr)
         return 2
+    except RuntimeError as exc:  # --via-ros: a node failed to start or died
+        print(f'evaluate.py: error: {exc}', file=sys.stderr)
+        return 1
+    if 'agree' in summary:
+        print(f'{summary["policy"]} via ROS: {summary["agree"]}/{summary["episodes"]} episodes '
+              f'agree with the in-process loop; survival {100 * summary["ros_survival"]:.1f}% '
+              f'(graph) vs {100 * summary["inproc_survival"]:.1f}% (in-process), '
+              f'{summary["ros_wall_s"]:.0f} s of graph wall time')
+        return 0 if summary['agree'] == summary['episodes'] else 1
     print(f'{summary["policy"]}: mean survival {100 * summary["survival_mean"]:.1f}% over '
           f'{summary["cells_done"]}/{summary["cells_expected"]} cells, '
           f'{summary["episodes"]} episodes')
