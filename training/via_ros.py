@@ -224,7 +224,7 @@ def run(tasks: list[Any], spec: Any, duration: float, out: Path, run_task: Any,
         'ros_wall_s': sum(float(r['ros_wall_s']) for r in mine),
         'rule': f'agree = same survival, reason, end time (+-{TIME_TOLERANCE} s), distance '
                 f'(+-{DISTANCE_TOLERANCE} m) and accepted steps (the graph may miss the '
-                'final decision\'s acceptance: status comes one planner period later)',
+                'final acceptance: its status comes one planner period later)',
     }
     (out / 'via_ros.json').write_text(json.dumps(summary, indent=1, allow_nan=True) + '\n')
     return summary
