@@ -48,6 +48,7 @@ from gaitnet_env import REWARD_TERMS, EnvConfig, EpisodeRecord, GaitNetVecEnv  #
 from gaitnet_planner.checkpoints import (  # noqa: E402
     default_model_path,
     load_costmap,
+    load_gaitnet,
     save_checkpoint,
 )
 from gaitnet_planner.networks import (  # noqa: E402
@@ -86,6 +87,9 @@ class Args:
                 'untrained net, for development only)'})
     out: str = field(default='runs/gaitnet', metadata={'help': 'run directory'})
     resume: bool = field(default=False, metadata={'help': 'continue from OUT/checkpoint.pt'})
+    init: str = field(default='', metadata={
+        'help': 'start from this GaitNet checkpoint (e.g. pretrain_bc.py bc.pt): actor, '
+                'critic encoders and x_g normalisation; its config must match the flags'})
     smoke: bool = field(default=False, metadata={
         'help': 'tiny end-to-end run (2 robots, 2 iterations, short episodes)'})
     workers: int = field(default=1, metadata={
@@ -385,6 +389,11 @@ def export(args: Args, model: GaitNetActorCritic, totals: dict[str, float],
             f'({os.cpu_count()} CPUs, shared). Curriculum void-grid tiles, commands per '
             f'thesis A.3, rewards A.1 (x dt = {env_cfg.decision_dt} s), terminations A.2. '
             f'Cost maps: {costmap_desc}.')
+    if ta.get('init'):
+        from gaitnet_planner.checkpoints import checkpoint_meta
+        init_data = str(checkpoint_meta(ta['init']).get('data', ''))
+        data += (f' Initialised (--init) from {ta["init"]}, not from scratch: '
+                 f'{init_data}')
     notes = ('Training metrics are from the training rollouts (stochastic policy, curriculum '
              'terrain), not the thesis evaluation protocol: run training/evaluate.py for '
              'survival on the strip grid. The budget is orders of magnitude below the '
@@ -439,7 +448,14 @@ def train(args: Args) -> dict[str, Any]:
     wall0 = time.perf_counter()
     wall_base = totals['wall_s']
     obs = env.reset()
-    if not resumed:
+    if not resumed and args.init:
+        init = load_gaitnet(args.init)
+        if init.cfg.to_dict() != net_cfg.to_dict():
+            raise SystemExit(f'--init {args.init}: its config {init.cfg.to_dict()} differs '
+                             f'from the arguments {net_cfg.to_dict()} (--top-k, ablations)')
+        model.load_state_dict(init.state_dict())
+        print(f'initialised from {args.init}', flush=True)
+    elif not resumed:
         # x_g normalisation from the initial policy's observations (not trained on).
         obs, stats = collect(env, model, obs, args.norm_steps, gens['act'], None)
         model.set_normalization(*xg_normalization(stats['xg']))

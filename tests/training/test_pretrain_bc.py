@@ -1,0 +1,72 @@
+"""pretrain_bc.py: the scripted teacher's labels are GaitNet candidates of its leg, a
+--smoke run writes a loadable GaitNet checkpoint, and train_ppo.py --init starts from it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from gaitnet_planner.checkpoints import checkpoint_meta, load_gaitnet, save_checkpoint
+from gaitnet_planner.networks import CostMapModel
+import numpy as np
+import pretrain_bc
+import pytest
+import torch
+import train_ppo
+
+
+@pytest.fixture(scope='module')
+def costmap(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    torch.manual_seed(0)
+    return save_checkpoint(tmp_path_factory.mktemp('cm') / 'costmap.pt', CostMapModel(),
+                           data='untrained test net')
+
+
+@pytest.fixture(scope='module')
+def smoke(costmap: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp('bc')
+    assert pretrain_bc.main(['--smoke', '--costmap', str(costmap), '--out', str(out)]) == 0
+    return out
+
+
+def test_labels_are_candidates_of_the_teachers_leg(smoke: Path) -> None:
+    d = np.load(smoke / 'demos.npz')
+    n, k = d['noaction'].shape
+    assert n > 20 and k == 4 * 16 + 1
+    label, noaction, cand = d['label'], d['noaction'], d['cand']
+    assert np.all((label >= 0) & (label < k))
+    step = ~noaction[np.arange(n), label]
+    assert step.any(), 'the scripted crawl stepped'
+    # A step label is a leg row (one-hot set) with the teacher's duration; a no-action
+    # label is the first no-action row (the others are masked out of the distribution).
+    assert np.all(cand[np.arange(n), label, :4][step].sum(1) == 1.0)
+    assert np.all((d['duration'][step] >= 0.1) & (d['duration'][step] <= 0.3))
+    first_noaction = noaction.argmax(1)
+    assert np.all(label[~step] == first_noaction[~step])
+    assert np.all(d['duration'][~step] == 0.0)
+
+
+def test_resume_skips_recorded_episodes(smoke: Path, costmap: Path) -> None:
+    before = np.load(smoke / 'demos.npz')['label'].size
+    assert pretrain_bc.main(['--smoke', '--costmap', str(costmap), '--out', str(smoke)]) == 0
+    assert np.load(smoke / 'demos.npz')['label'].size == before
+
+
+def test_checkpoint_loads_and_ppo_starts_from_it(smoke: Path, costmap: Path,
+                                                 tmp_path: Path) -> None:
+    model = load_gaitnet(smoke / 'bc.pt')
+    assert model.cfg.top_k == 16
+    assert not torch.all(model.xg_std == 1.0)
+    meta = checkpoint_meta(smoke / 'bc.pt')
+    assert 'val_accuracy' in meta['metrics'] and meta['costmap_sha256']
+    out = tmp_path / 'ppo'
+    export = tmp_path / 'gaitnet.pt'
+    base = ['--smoke', '--costmap', str(costmap), '--out', str(out), '--no-tensorboard',
+            '--iterations', '0', '--export', str(export)]
+    assert train_ppo.main(base + ['--top-k', '16', '--init', str(smoke / 'bc.pt')]) == 0
+    # No PPO iteration ran: the export holds the warm start's weights.
+    exported = load_gaitnet(export)
+    for (name, a), b in zip(model.state_dict().items(), exported.state_dict().values()):
+        assert torch.equal(a, b), name
+    assert 'Initialised (--init)' in export.with_suffix('.md').read_text()
+    with pytest.raises(SystemExit, match='differs'):
+        train_ppo.main(base + ['--init', str(smoke / 'bc.pt')])  # top_k 8 != 16

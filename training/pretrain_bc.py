@@ -1,0 +1,319 @@
+"""Behaviour-cloning warm start for GaitNet: imitate the scripted crawl through the candidates.
+
+Not in the thesis (it trains GaitNet from scratch with PPO on ~35 M decisions, ~1000x this
+machine's budget). Here the actor first imitates this project's scripted crawl planner
+(gaitnet_planner.scripted_policy, 70 % grid survival) *through GaitNet's own candidate set*:
+
+    per planner tick: x_g, cost maps -> candidates (noise as deployed), the scripted
+    planner's footstep -> label = the candidate of that leg nearest to its (dx, dy), or
+    the no-action row when it does not step (or no candidate of its leg is left)
+    -> the teacher executes that candidate (not its own footstep), so the episodes show
+    the states GaitNet's choices lead to.
+
+Training: cross-entropy of the masked logits against the label + duration MSE (s^2,
+weight --duration-weight) on step labels; x_g normalisation from the data. The result is a
+GaitNet checkpoint (same format as train_ppo.py --export) that the planner loads and that
+`train_ppo.py --init` fine-tunes with PPO.
+
+    python training/pretrain_bc.py --episodes 120 --out runs/bc            # collect + train
+    python training/pretrain_bc.py --out runs/bc --train-only             # retrain on data
+    python training/pretrain_bc.py --smoke --out /tmp/bc_smoke             # seconds
+
+Episodes: the evaluation's strip terrain with void densities U{0..0.4} and forward commands
+U(0.05, 0.2) m/s, seeds from --seed (disjoint from evaluate.py's episode seeds, which are
+hashes of the grid point). Collection is resumable: episodes already in OUT/demos.npz are
+kept and skipped.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import asdict, dataclass
+import json
+import math
+import os
+from pathlib import Path
+import sys
+import time
+from typing import Any
+
+os.environ.setdefault('OMP_NUM_THREADS', '1')
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from loop import run_episode  # noqa: E402
+
+DENSITIES = tuple(round(0.05 * i, 2) for i in range(9))
+
+
+@dataclass
+class BCArgs:
+    out: str
+    episodes: int = 120  # demonstration episodes
+    duration: float = 20.0  # s per episode
+    seed: int = 1000
+    top_k: int = 16  # candidates per leg (thesis code 16, text 8)
+    noise_std: float = 0.05  # cost-map noise while collecting (as deployed)
+    costmap: str = ''  # '' = models/costmap.pt
+    ablate_cost: bool = False
+    fixed_duration: float | None = None
+    epochs: int = 60
+    batch: int = 512
+    lr: float = 1e-3
+    duration_weight: float = 400.0  # on (s)^2: 0.02 s error ~ 0.16 nats
+    val_fraction: float = 0.1
+    train_only: bool = False
+    smoke: bool = False
+    max_minutes: float = 0.0  # collection wall budget (0 = none)
+
+
+class Teacher:
+    """Scripted planner labels mapped onto GaitNet candidates; records every decision."""
+
+    def __init__(self, costmap: Any, cand_cfg: Any) -> None:
+        from gaitnet_planner.networks import CostMapInference
+        from gaitnet_planner.scripted_policy import ScriptedPolicy
+
+        self.costmap = CostMapInference(costmap.eval())
+        self.cfg = cand_cfg
+        self.expert = ScriptedPolicy()
+        self.records: list[tuple[np.ndarray, ...]] = []
+        self.times: list[float] = []
+        self.match_dist: list[float] = []
+        self.unmatched = 0
+        self.rng = np.random.default_rng(0)
+
+    def reset(self, seed: int | None = None) -> None:
+        self.expert.reset(seed)
+        self.rng = np.random.default_rng([int(seed or 0), 7])
+
+    def decide(self, state: Any, hm: Any, u: np.ndarray, in_swing: np.ndarray) -> Any:
+        from gaitnet_common.constants import NO_ACTION, XC_DIM
+        from gaitnet_planner.candidates import make_candidates
+        from gaitnet_planner.observations import build_xg
+        from gaitnet_planner.policies import Decision, footstep_from_choice
+
+        xg = build_xg(state, u)
+        maps = self.costmap(xg[:XC_DIM])
+        cands = make_candidates(maps, hm, in_swing, self.rng, self.cfg)
+        expert = self.expert.decide(state, hm, u, in_swing).action
+        label = int(np.flatnonzero(cands.noaction)[0])
+        duration = 0.0
+        if expert.leg != NO_ACTION:
+            rows = np.flatnonzero((cands.legs == expert.leg) & ~cands.noaction)
+            if rows.size:
+                d = np.hypot(cands.dx[rows] - expert.dx, cands.dy[rows] - expert.dy)
+                label = int(rows[np.argmin(d)])
+                duration = float(expert.duration)
+                self.match_dist.append(float(d.min()))
+            else:
+                self.unmatched += 1
+        self.times.append(float(state.time))
+        self.records.append((xg.astype(np.float32), cands.features().astype(np.float32),
+                             cands.noaction.copy(), np.int64(label), np.float32(duration)))
+        action = footstep_from_choice(cands, label, duration)
+        k = cands.legs.shape[0]
+        return Decision(action, cands, maps, np.zeros(k, np.float32),
+                        np.zeros(k, np.float32), label, xg[:XC_DIM])
+
+
+def episode_plan(args: BCArgs) -> list[tuple[int, float, float]]:
+    rng = np.random.default_rng(args.seed)
+    return [(args.seed + i, float(rng.choice(DENSITIES)), float(rng.uniform(0.05, 0.2)))
+            for i in range(args.episodes)]
+
+
+def collect(args: BCArgs, out: Path) -> dict[str, Any]:
+    from gaitnet_control.controller import Controller
+    from gaitnet_planner.candidates import CandidateConfig
+    from gaitnet_planner.checkpoints import default_model_path, load_costmap
+    from gaitnet_sim.sim import Go1Sim, SimConfig
+    from gaitnet_sim.terrain import TerrainConfig
+
+    torch.set_num_threads(1)
+    costmap = load_costmap(args.costmap or default_model_path('costmap'))
+    cfg = CandidateConfig(top_k=args.top_k, noise=True, noise_std=args.noise_std)
+    path = out / 'demos.npz'
+    data: dict[str, list[np.ndarray]] = {k: [] for k in ('xg', 'cand', 'noaction', 'label',
+                                                          'duration', 'episode')}
+    done: set[int] = set()
+    log: list[dict[str, Any]] = []
+    if path.is_file():
+        old = np.load(path)
+        for k in data:
+            data[k] = [old[k]]
+        done = set(int(e) for e in np.unique(old['episode']))
+        log = json.loads((out / 'episodes.json').read_text())
+    sim = Go1Sim(SimConfig(terrain=TerrainConfig(kind='strip'), episode_duration=args.duration))
+    t0 = time.perf_counter()
+    for seed, density, speed in episode_plan(args):
+        if seed in done:
+            continue
+        if args.max_minutes > 0 and time.perf_counter() - t0 > 60 * args.max_minutes:
+            print('collection: wall budget reached; rerun to resume', file=sys.stderr)
+            break
+        teacher = Teacher(costmap, cfg)
+        terrain = TerrainConfig(kind='strip', void_density=density, seed=seed)
+        r = run_episode(sim, Controller(), teacher, speed, seed, args.duration, terrain=terrain)
+        # Only the decisions in WALK: before it the controller rejects every footstep (the
+        # PPO environment gives no decisions there either).
+        recs = [rec for rec, t in zip(teacher.records, teacher.times)
+                if math.isfinite(r.walk_start) and t >= r.walk_start]
+        if recs:
+            cols = list(zip(*recs))
+            data['xg'].append(np.stack(cols[0]))
+            data['cand'].append(np.stack(cols[1]))
+            data['noaction'].append(np.stack(cols[2]))
+            data['label'].append(np.array(cols[3]))
+            data['duration'].append(np.array(cols[4]))
+            data['episode'].append(np.full(len(recs), seed))
+        log.append({'seed': seed, 'void_density': density, 'speed': speed,
+                    'survived': r.survived, 'reason': r.reason, 'time': r.time,
+                    'distance': r.distance, 'steps': r.steps, 'decisions': len(recs),
+                    'match_median_m': float(np.median(teacher.match_dist))
+                    if teacher.match_dist else math.nan,
+                    'unmatched': teacher.unmatched, 'wall_s': r.wall_time})
+        print(f'episode {seed}: density {density:.2f} speed {speed:.3f} -> {r.reason} at '
+              f'{r.time:.1f} s, {r.steps} steps, match {log[-1]["match_median_m"]:.3f} m',
+              flush=True)
+        np.savez_compressed(path.with_suffix('.tmp.npz'),
+                            **{k: np.concatenate(v) for k, v in data.items()})
+        path.with_suffix('.tmp.npz').replace(path)
+        (out / 'episodes.json').write_text(json.dumps(log, indent=1))
+    survived = [e['survived'] for e in log]
+    return {'episodes': len(log), 'teacher_survival': float(np.mean(survived)) if log else 0.0,
+            'decisions': int(sum(e['decisions'] for e in log)),
+            'collection_wall_s': float(sum(e['wall_s'] for e in log))}
+
+
+def train(args: BCArgs, out: Path, stats: dict[str, Any]) -> Path:
+    from gaitnet_planner.checkpoints import default_model_path, save_checkpoint
+    from gaitnet_planner.networks import GaitNetActorCritic, GaitNetConfig, GaitNetObs
+
+    torch.set_num_threads(max(1, min(2, os.cpu_count() or 1)))
+    torch.manual_seed(args.seed)
+    d = np.load(out / 'demos.npz')
+    xg, cand = torch.from_numpy(d['xg']), torch.from_numpy(d['cand'])
+    noaction, label = torch.from_numpy(d['noaction']), torch.from_numpy(d['label'])
+    dur = torch.from_numpy(d['duration'])
+    episodes = d['episode']
+    ids = np.unique(episodes)
+    rng = np.random.default_rng(args.seed)
+    val_ids = rng.choice(ids, max(1, int(round(args.val_fraction * len(ids)))), replace=False)
+    is_val = torch.from_numpy(np.isin(episodes, val_ids))
+    cfg = GaitNetConfig(top_k=args.top_k, ablate_cost=args.ablate_cost,
+                        fixed_duration=args.fixed_duration)
+    model = GaitNetActorCritic(cfg)
+    tr = ~is_val
+    model.set_normalization(xg[tr].mean(0), xg[tr].std(0), min_std=0.05)
+    opt = torch.optim.AdamW(model.actor.parameters(), lr=args.lr, weight_decay=1e-4)
+    step_rows = ~noaction.gather(1, label[:, None]).squeeze(1)
+
+    def losses(idx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        obs = GaitNetObs(xg[idx], cand[idx], noaction[idx])
+        logits, duration = model.actor_outputs(obs)
+        dist = model.make_distribution(logits, duration, obs.noaction)
+        ce = -dist.log_probs.gather(1, label[idx, None]).squeeze(1)
+        chosen = duration.gather(1, label[idx, None]).squeeze(1)
+        step = step_rows[idx]
+        mse = ((chosen - dur[idx]) ** 2 * step).sum() / step.sum().clamp_min(1)
+        acc = (dist.logits.argmax(1) == label[idx]).float()
+        return ce.mean(), mse, acc
+
+    train_idx = torch.nonzero(tr).squeeze(1)
+    val_idx = torch.nonzero(is_val).squeeze(1)
+    best = (math.inf, None, {})
+    history = []
+    for epoch in range(args.epochs):
+        model.train()
+        perm = train_idx[torch.randperm(len(train_idx))]
+        for i in range(0, len(perm), args.batch):
+            ce, mse, _ = losses(perm[i:i + args.batch])
+            loss = ce + (0.0 if args.fixed_duration else args.duration_weight) * mse
+            opt.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(model.actor.parameters(), 1.0)
+            opt.step()
+        model.eval()
+        with torch.no_grad():
+            ce, mse, acc = losses(val_idx)
+            vstep = step_rows[val_idx]
+            step_acc = float(acc[vstep].mean()) if vstep.any() else math.nan
+            noact_acc = float(acc[~vstep].mean()) if (~vstep).any() else math.nan
+        m = {'epoch': epoch + 1, 'val_ce': float(ce), 'val_duration_rmse_s': float(mse.sqrt()),
+             'val_accuracy': float(acc.mean()), 'val_step_accuracy': step_acc,
+             'val_noaction_accuracy': noact_acc}
+        history.append(m)
+        if float(ce) < best[0]:
+            best = (float(ce), {k: v.clone() for k, v in model.state_dict().items()}, m)
+        print(f'epoch {epoch + 1}: val ce {float(ce):.3f} acc {float(acc.mean()):.3f} '
+              f'(steps {step_acc:.3f}, no-action {noact_acc:.3f}) duration rmse '
+              f'{float(mse.sqrt()):.4f} s', flush=True)
+    model.load_state_dict(best[1])
+    (out / 'bc_history.json').write_text(json.dumps(history, indent=1))
+    import hashlib
+    costmap_path = Path(args.costmap or default_model_path('costmap'))
+    digest = hashlib.sha256(costmap_path.read_bytes()).hexdigest()
+    data = (f'Behaviour cloning (training/pretrain_bc.py) of the scripted crawl planner '
+            f'through GaitNet candidates (top {args.top_k} per leg, noise {args.noise_std}): '
+            f'{stats.get("episodes")} strip episodes, {len(label)} decisions '
+            f'({int(step_rows.sum())} footsteps), teacher survival '
+            f'{stats.get("teacher_survival", math.nan):.2f}, collection '
+            f'{stats.get("collection_wall_s", 0.0) / 60:.1f} min. Cost maps: {costmap_path} '
+            f'(sha256 {digest[:12]}).')
+    metrics = dict(best[2], train_decisions=int(tr.sum()), val_decisions=int(is_val.sum()))
+    path = save_checkpoint(out / 'bc.pt', model, data=data, metrics=metrics,
+                           meta={'costmap_sha256': digest, 'bc_args': asdict(args)},
+                           notes='Warm start only: fine-tune with train_ppo.py --init.')
+    return path
+
+
+def parse(argv: list[str] | None) -> BCArgs:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    defaults = BCArgs(out='')
+    p.add_argument('--out', required=True)
+    for name in ('episodes', 'epochs', 'batch', 'top_k', 'seed'):
+        p.add_argument('--' + name.replace('_', '-'), type=int, default=getattr(defaults, name))
+    for name in ('duration', 'noise_std', 'lr', 'duration_weight', 'val_fraction',
+                 'max_minutes'):
+        p.add_argument('--' + name.replace('_', '-'), type=float,
+                       default=getattr(defaults, name))
+    p.add_argument('--costmap', default='')
+    p.add_argument('--ablate-cost', action='store_true')
+    p.add_argument('--fixed-duration', type=float, default=None)
+    p.add_argument('--train-only', action='store_true')
+    p.add_argument('--smoke', action='store_true', help='2 short episodes, 2 epochs')
+    a = BCArgs(**vars(p.parse_args(argv)))
+    if a.smoke:
+        a.episodes, a.duration, a.epochs = 2, 2.5, 2
+    if a.episodes < 1 or a.epochs < 1 or a.duration <= 0 or a.top_k < 1:
+        p.error('--episodes, --epochs, --top-k must be >= 1 and --duration > 0')
+    return a
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    stats: dict[str, Any] = {}
+    if not args.train_only:
+        stats = collect(args, out)
+        print(json.dumps(stats))
+    elif (out / 'episodes.json').is_file():
+        log = json.loads((out / 'episodes.json').read_text())
+        stats = {'episodes': len(log),
+                 'teacher_survival': float(np.mean([e['survived'] for e in log])),
+                 'collection_wall_s': float(sum(e['wall_s'] for e in log))}
+    if not (out / 'demos.npz').is_file():
+        print(f'pretrain_bc.py: error: no demonstrations in {out}', file=sys.stderr)
+        return 2
+    path = train(args, out, stats)
+    print(f'wrote {path}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
