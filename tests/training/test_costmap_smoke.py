@@ -46,3 +46,23 @@ def test_train_smoke(tmp_path: Path) -> None:
     assert ckpt.with_suffix('.md').read_text().startswith('# Model card: costmap')
     assert {p.name for p in (tmp_path / 'fig').iterdir()} == {
         'costmap_examples.png', 'costmap_coverage.png', 'costmap_training.png'}
+
+
+def test_aggregate_smoke_adds_policy_states(tmp_path: Path) -> None:
+    out = tmp_path / 'cm'
+    run('collect_costmaps.py', '--out', str(out), '--smoke', '--seed', '3')
+    log = run('aggregate_costmaps.py', '--data', str(out), '--smoke', '--duration', '3')
+    assert '1 new samples' in log
+    assert (out / 'w100_s00000' / 'metadata.yaml').is_file()
+    import train_costmap as tc
+    ds = tc.load_dataset(out)
+    workers = sorted(m['worker'] for m in ds.meta)
+    assert workers == [0, 100], 'tree-search and aggregated samples in one dataset'
+    agg = next(i for i, m in enumerate(ds.meta) if m['worker'] == 100)
+    assert ds.meta[agg]['depth'] >= 1  # the planner tick of a state in WALK
+    assert ds.maps[agg].min() >= 0 and ds.maps[agg].max() <= 1
+    # A second run without --resume refuses to overwrite the worker's state.
+    bad = subprocess.run([sys.executable, str(ROOT / 'training' / 'aggregate_costmaps.py'),
+                          '--data', str(out), '--smoke'], capture_output=True, text=True,
+                         timeout=300, cwd=ROOT)
+    assert bad.returncode != 0 and 'resume' in bad.stderr
