@@ -398,8 +398,12 @@ def main(argv: list[str] | None = None) -> int:
     failed_share = float(np.isinf(ds.costs).mean())
     depth = np.array([m['depth'] for m in ds.meta])
     minutes = f'{ds.collect_seconds / 60:.1f} min' if ds.collect_seconds else 'unknown time'
-    data = (f'{len(ds.xc)} samples (one per search iteration: x_c + four 5x5 maps from '
-            f'100 rollouts) from {ds.shards} bag shards in `{args.data}`, collected by '
+    aggregated = sum(m['worker'] >= 100 for m in ds.meta)  # aggregate_costmaps.py workers
+    agg_text = (f' ({aggregated} of them from states visited by the single-leg baseline, '
+                f'training/aggregate_costmaps.py, labelled by the same rollouts)'
+                if aggregated else '')
+    data = (f'{len(ds.xc)} samples{agg_text} (one per labelled state: x_c + four 5x5 maps '
+            f'from 100 rollouts) from {ds.shards} bag shards in `{args.data}`, collected by '
             f'training/collect_costmaps.py on flat ground at 1 kHz in {minutes} of '
             f'single-core collection ({len(np.unique([m["tree"] for m in ds.meta]))} trees, '
             f'depth up to {int(depth.max())}, {ds.discarded} samples withdrawn by the '
@@ -423,9 +427,11 @@ def main(argv: list[str] | None = None) -> int:
         'mean training map for every input. regret: the true normalised cost of the '
         'predicted best cell (0 = the true best; 1 = the worst or a failed step).\n\n'
         'Reproduce: `python training/collect_costmaps.py --out data/costmaps '
-        '--budget-minutes 60 --seed 0` (optionally stopped and continued with `--resume`) '
-        'then `python training/train_costmap.py --data '
-        'data/costmaps`.\n\n'
+        '--budget-minutes 60 --seed 0` (optionally stopped and continued with `--resume`), '
+        + ('`python training/aggregate_costmaps.py --data data/costmaps --budget-minutes 45 '
+           '--label-every 20` with the previous checkpoint as models/costmap.pt, '
+           if aggregated else '')
+        + 'then `python training/train_costmap.py --data data/costmaps`.\n\n'
         'Figures: docs/figures/costmap_examples.png (typical = median validation sample MSE, '
         'hard = worst), costmap_coverage.png, costmap_training.png.')
     save_checkpoint(args.out, model, data=data, metrics=metrics,
