@@ -472,9 +472,33 @@ def check_args(args: argparse.Namespace) -> tuple[tuple[float, ...], tuple[float
     return densities, velocities, (cell[0], cell[1])
 
 
+def checkpoint_digests(spec: PolicySpec) -> dict[str, str]:
+    """sha256 (first 12 hex digits) of the checkpoint files a spec runs, by role.
+
+    Part of the run config: a resumed run must not add episodes of a retrained checkpoint
+    that was shipped under the same name.
+    """
+    import hashlib
+
+    from gaitnet_planner.checkpoints import default_model_path
+    from gaitnet_planner.policies import paired_costmap
+
+    if spec.kind == 'scripted':
+        return {}
+    files = {}
+    if spec.kind != 'single_leg':
+        files['gaitnet'] = Path(spec.gaitnet or default_model_path(spec.kind))
+        files['costmap'] = Path(spec.costmap) if spec.costmap else paired_costmap(
+            files['gaitnet'])
+    else:
+        files['costmap'] = Path(spec.costmap or default_model_path('costmap'))
+    return {k: hashlib.sha256(p.read_bytes()).hexdigest()[:12] for k, p in files.items()}
+
+
 def run_config(args: argparse.Namespace, spec: PolicySpec) -> dict[str, Any]:
     """The settings that must match for a resumed run to add to the same results."""
-    return {'policy': spec.to_dict(), 'duration': args.duration, 'seed': args.seed,
+    return {'policy': spec.to_dict(), 'checkpoints': checkpoint_digests(spec),
+            'duration': args.duration, 'seed': args.seed,
             'terrain': 'strip', 'physics_dt': 0.001, 'planner_rate_hz': 25.0}
 
 

@@ -66,6 +66,10 @@ class BCArgs:
     duration_weight: float = 400.0  # on (s)^2: 0.02 s error ~ 0.16 nats
     val_fraction: float = 0.1
     train_only: bool = False
+    name: str = ''  # checkpoint name in OUT ('' = bc, bc_cost_ablated, bc_duration_ablated)
+    export: str = ''  # also write the checkpoint + planner model card here
+    threads: int = 2  # torch threads for training
+    export_from: str = ''  # skip training: export this checkpoint (with --export)
     smoke: bool = False
     max_minutes: float = 0.0  # collection wall budget (0 = none)
 
@@ -193,7 +197,7 @@ def train(args: BCArgs, out: Path, stats: dict[str, Any]) -> Path:
     from gaitnet_planner.checkpoints import default_model_path, save_checkpoint
     from gaitnet_planner.networks import GaitNetActorCritic, GaitNetConfig, GaitNetObs
 
-    torch.set_num_threads(max(1, min(2, os.cpu_count() or 1)))
+    torch.set_num_threads(max(1, args.threads))
     torch.manual_seed(args.seed)
     d = np.load(out / 'demos.npz')
     xg, cand = torch.from_numpy(d['xg']), torch.from_numpy(d['cand'])
@@ -265,10 +269,43 @@ def train(args: BCArgs, out: Path, stats: dict[str, Any]) -> Path:
             f'{stats.get("collection_wall_s", 0.0) / 60:.1f} min. Cost maps: {costmap_path} '
             f'(sha256 {digest[:12]}).')
     metrics = dict(best[2], train_decisions=int(tr.sum()), val_decisions=int(is_val.sum()))
-    path = save_checkpoint(out / 'bc.pt', model, data=data, metrics=metrics,
-                           meta={'costmap_sha256': digest, 'bc_args': asdict(args)},
-                           notes='Warm start only: fine-tune with train_ppo.py --init.')
+    name = args.name or ('bc_cost_ablated' if args.ablate_cost else
+                         'bc_duration_ablated' if args.fixed_duration else 'bc')
+    meta = {'costmap_sha256': digest, 'bc_args': asdict(args)}
+    path = save_checkpoint(out / f'{name}.pt', model, data=data, metrics=metrics, meta=meta,
+                           notes='Warm start: fine-tune with train_ppo.py --init.')
+    if args.export:
+        export(args, model, data, metrics, meta, stats)
     return path
+
+
+def export(args: BCArgs, model: Any, data: str, metrics: dict[str, Any],
+           meta: dict[str, Any], stats: dict[str, Any]) -> Path:
+    """The planner checkpoint + model card of a BC-trained GaitNet at args.export."""
+    import re
+
+    from gaitnet_planner.checkpoints import save_checkpoint
+
+    # Machine-specific install paths -> the package-relative name.
+    data = re.sub(r'\S*/models/(costmap\w*\.pt)', r'gaitnet_planner/models/\1', data)
+
+    variant = ('Cost-Ablated (candidate cost input zeroed)' if args.ablate_cost else
+               f'Duration-Ablated (fixed {args.fixed_duration} s swings)'
+               if args.fixed_duration else 'GaitNet')
+    notes = (f'{variant}: the thesis architecture (networks.GaitNetActorCritic), trained '
+             'by behaviour cloning of the scripted crawl through its own candidate set, '
+             'not by PPO from scratch as in the thesis: the thesis used ~35 M PPO '
+             "decisions, ~1000x this machine's budget (docs/ppo_training.md). No PPO "
+             'iteration was run on top (the critic is untrained). The teacher is a '
+             'fixed one-leg-at-a-time crawl, so this policy steps one leg at a time '
+             'too; what it adds over its teacher is choosing among the cost-map '
+             'candidates on void terrain. Metrics are validation imitation metrics; '
+             'survival is in docs/RESULTS.md. Reproduce: `python training/pretrain_bc.py '
+             f'--episodes {stats.get("episodes")} --out runs/bc` (collection + '
+             'training; the ablations retrain on the same demonstrations with '
+             '--train-only --ablate-cost / --fixed-duration 0.247).')
+    return save_checkpoint(args.export, model, data=data, metrics=metrics, meta=meta,
+                           notes=notes)
 
 
 def parse(argv: list[str] | None) -> BCArgs:
@@ -282,6 +319,10 @@ def parse(argv: list[str] | None) -> BCArgs:
         p.add_argument('--' + name.replace('_', '-'), type=float,
                        default=getattr(defaults, name))
     p.add_argument('--costmap', default='')
+    p.add_argument('--name', default='')
+    p.add_argument('--export', default='')
+    p.add_argument('--export-from', default='', help='export this trained checkpoint only')
+    p.add_argument('--threads', type=int, default=2)
     p.add_argument('--ablate-cost', action='store_true')
     p.add_argument('--fixed-duration', type=float, default=None)
     p.add_argument('--train-only', action='store_true')
@@ -310,7 +351,14 @@ def main(argv: list[str] | None = None) -> int:
     if not (out / 'demos.npz').is_file():
         print(f'pretrain_bc.py: error: no demonstrations in {out}', file=sys.stderr)
         return 2
-    path = train(args, out, stats)
+    if args.export_from:  # only export an already trained checkpoint
+        from gaitnet_planner.checkpoints import checkpoint_meta, load_gaitnet
+        meta = checkpoint_meta(args.export_from)
+        path = export(args, load_gaitnet(args.export_from), str(meta['data']),
+                      dict(meta['metrics']), {k: meta[k] for k in ('costmap_sha256', 'bc_args')},
+                      stats)
+    else:
+        path = train(args, out, stats)
     print(f'wrote {path}')
     return 0
 
