@@ -95,6 +95,27 @@ def walking_table(folders: list[Path], summaries: list[dict[str, Any]]) -> str:
     return '\n'.join(out)
 
 
+def checkpoint_lines(s: dict[str, Any]) -> list[str]:
+    """What the evaluated checkpoints are: sha256 and the first sentence of each card's data."""
+    digests = (s.get('config') or {}).get('checkpoints') or {}
+    if not digests:
+        return []
+    import hashlib
+
+    from gaitnet_planner.checkpoints import checkpoint_meta, model_dirs
+
+    out = ['Checkpoints:', '']
+    for role, digest in digests.items():
+        found = [p for d in model_dirs() for p in sorted(d.glob('*.pt'))
+                 if hashlib.sha256(p.read_bytes()).hexdigest().startswith(digest)]
+        if not found:
+            out.append(f'- {role}: sha256 {digest} (no longer in models/)')
+            continue
+        data = str(checkpoint_meta(found[0]).get('data', '')).split('. ')[0]
+        out.append(f'- {role}: `models/{found[0].name}` (sha256 {digest}): {data}.')
+    return out + ['']
+
+
 def section(folder: Path, s: dict[str, Any], doc_dir: Path) -> str:
     rel = folder.relative_to(ROOT) if folder.is_relative_to(ROOT) else folder
     cells = list(s['cells'].values())
@@ -107,6 +128,7 @@ def section(folder: Path, s: dict[str, Any], doc_dir: Path) -> str:
            protocol_line(s), '',
            f'Mean survival over the cells run: **{100 * s["survival_mean"]:.1f}%**. '
            f'Success rule: {s["success_rule"]}.', '',
+           *checkpoint_lines(s),
            cell_table(s),
            f'Episode endings: {reasons}.', '',
            f'Cost: {episode_wall:.0f} s of episode wall time for {sim_time:.0f} s of sim '
