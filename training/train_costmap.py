@@ -396,19 +396,23 @@ def main(argv: list[str] | None = None) -> int:
     print('train_costmap: ' + json.dumps(metrics), flush=True)
 
     failed_share = float(np.isinf(ds.costs).mean())
-    depth = np.array([m['depth'] for m in ds.meta])
     minutes = f'{ds.collect_seconds / 60:.1f} min' if ds.collect_seconds else 'unknown time'
-    aggregated = sum(m['worker'] >= 100 for m in ds.meta)  # aggregate_costmaps.py workers
-    agg_text = (f' ({aggregated} of them from states visited by the single-leg baseline, '
-                f'training/aggregate_costmaps.py, labelled by the same rollouts)'
-                if aggregated else '')
-    data = (f'{len(ds.xc)} samples{agg_text} (one per labelled state: x_c + four 5x5 maps '
-            f'from 100 rollouts) from {ds.shards} bag shards in `{args.data}`, collected by '
-            f'training/collect_costmaps.py on flat ground at 1 kHz in {minutes} of '
-            f'single-core collection ({len(np.unique([m["tree"] for m in ds.meta]))} trees, '
-            f'depth up to {int(depth.max())}, {ds.discarded} samples withdrawn by the '
-            f'fall rule, {failed_share:.1%} of the rollouts failed). Split by tree: '
-            f'{len(train_idx)} train / {len(val_idx)} validation samples.'
+    tree_meta = [m for m in ds.meta if m['worker'] < 100]  # collect_costmaps.py workers
+    agg_meta = [m for m in ds.meta if m['worker'] >= 100]  # aggregate_costmaps.py workers
+    agg_text = (f' {len(agg_meta)} of them come from '
+                f'{len({(m["worker"], m["tree"]) for m in agg_meta})} episodes of the '
+                'single-leg baseline on flat ground (training/aggregate_costmaps.py: the '
+                'states the policy visits, labelled by the same rollouts).'
+                if agg_meta else '')
+    trees = len({(m['worker'], m['tree']) for m in tree_meta})
+    depth = max((m['depth'] for m in tree_meta), default=0)
+    data = (f'{len(ds.xc)} samples (one per labelled state: x_c + four 5x5 maps from 100 '
+            f'rollouts) from {ds.shards} bag shards in `{args.data}`, collected on flat '
+            f'ground at 1 kHz in {minutes} of single-core collection.{agg_text} '
+            f'{len(tree_meta)} from the tree search of training/collect_costmaps.py '
+            f'({trees} trees, depth up to {int(depth)}, {ds.discarded} samples withdrawn by '
+            f'the fall rule). {failed_share:.1%} of all rollouts failed. Split by tree or '
+            f'episode: {len(train_idx)} train / {len(val_idx)} validation samples.'
             + (f' {args.data_notes}' if args.data_notes else ''))
     notes = (
         'Labels: training/costs.py (thesis-code weights 0.8 lin_vel_z^2, 0.04 ang_vel_xy^2, '
@@ -430,7 +434,7 @@ def main(argv: list[str] | None = None) -> int:
         '--budget-minutes 60 --seed 0` (optionally stopped and continued with `--resume`), '
         + ('`python training/aggregate_costmaps.py --data data/costmaps --budget-minutes 45 '
            '--label-every 20` with the previous checkpoint as models/costmap.pt, '
-           if aggregated else '')
+           if agg_meta else '')
         + 'then `python training/train_costmap.py --data data/costmaps`.\n\n'
         'Figures: docs/figures/costmap_examples.png (typical = median validation sample MSE, '
         'hard = worst), costmap_coverage.png, costmap_training.png.')
