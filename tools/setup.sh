@@ -62,8 +62,18 @@ if [ "$(cat ros2_ws/.build-sha 2>/dev/null)" != "$src_sha" ] || [ ! -f ros2_ws/i
     . "$venv/bin/activate"
     export AMENT_PREFIX_PATH="$venv" CMAKE_PREFIX_PATH="$venv"
     cd ros2_ws
-    colcon build --symlink-install --event-handlers console_cohesion- summary+ 2>&1 \
-      | grep -v "doesn't contain any 'local_setup" || true
+    build() {
+      colcon build --symlink-install --event-handlers console_cohesion- summary+ 2>&1 \
+        | grep -v "doesn't contain any 'local_setup"
+      return "${PIPESTATUS[0]}"
+    }
+    if ! build; then
+      # An incremental symlink build trips over files removed from the sources (stale
+      # links in build/): build once more from scratch before giving up.
+      echo "setup: colcon build failed; retrying from a clean build/ and install/" >&2
+      rm -rf build install
+      build || { echo "setup: colcon build failed" >&2; exit 1; }
+    fi
     test -f install/setup.bash
   )
   echo "$src_sha" > ros2_ws/.build-sha

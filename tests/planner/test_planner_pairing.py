@@ -18,9 +18,15 @@ def _gaitnet(tmp_path, digest: str):
 
 
 def test_pairs_by_digest_and_refuses_an_unknown_one(tmp_path) -> None:
-    per_leg = default_model_path('costmap').parent / 'costmap_per_leg.pt'
-    digest = hashlib.sha256(per_leg.read_bytes()).hexdigest()[:12]
-    assert paired_costmap(_gaitnet(tmp_path, digest)) == per_leg
+    older = default_model_path('costmap').parent / 'costmap_tree240.pt'
+    digest = hashlib.sha256(older.read_bytes()).hexdigest()[:12]
+    assert paired_costmap(_gaitnet(tmp_path, digest)) == older
     with pytest.raises(CheckpointError, match='0123456789ab'):
         paired_costmap(_gaitnet(tmp_path, '0123456789ab'))
     assert paired_costmap(_gaitnet(tmp_path, '')) == default_model_path('costmap')
+
+
+def test_shipped_gaitnets_pair_with_the_net_they_were_trained_on() -> None:
+    older = default_model_path('costmap').parent / 'costmap_tree240.pt'
+    for name in ('gaitnet', 'gaitnet_cost_ablated', 'gaitnet_duration_ablated'):
+        assert paired_costmap(default_model_path(name)) == older, name

@@ -265,6 +265,8 @@ def paired_costmap(gaitnet_path: Path | str) -> Path:
         return default_model_path('costmap')
     for directory in model_dirs():
         for candidate in sorted(directory.glob('costmap*.pt')):
+            if not candidate.is_file():  # e.g. a stale install link to a removed model
+                continue
             if hashlib.sha256(candidate.read_bytes()).hexdigest().startswith(digest):
                 return candidate
     raise CheckpointError(f'{gaitnet_path}: trained with the cost-map net of sha256 {digest}, '
