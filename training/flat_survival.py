@@ -67,7 +67,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f'seed {seed}: {r.reason} at {r.time:.2f} s, {r.steps} steps, '
               f'{r.distance:.2f} m', flush=True)
     survival = sum(r['survived'] for r in rows) / len(rows)
-    summary = {'policy': a.policy, 'speed': a.speed, 'duration': a.duration,
+    import hashlib
+
+    from gaitnet_planner.checkpoints import default_model_path
+
+    costmap_file = Path(a.costmap or default_model_path('costmap'))
+    summary = {'policy': a.policy, 'costmap': str(a.costmap or 'models/costmap.pt'),
+               'costmap_sha256': hashlib.sha256(costmap_file.read_bytes()).hexdigest()[:12],
+               'gaitnet': a.gaitnet, 'speed': a.speed, 'duration': a.duration,
                'init_yaw': a.init_yaw, 'episodes': len(rows), 'survival': survival,
                'wall_s': round(time.perf_counter() - t0, 1), 'episodes_detail': rows}
     print(f'{a.policy}: survived {sum(r["survived"] for r in rows)}/{len(rows)} '
