@@ -72,7 +72,10 @@ def main(argv: list[str] | None = None) -> int:
     from gaitnet_planner.checkpoints import default_model_path
 
     costmap_file = Path(a.costmap or default_model_path('costmap'))
-    summary = {'policy': a.policy, 'costmap': str(a.costmap or 'models/costmap.pt'),
+    if a.policy.startswith('gaitnet') and not a.costmap:
+        from gaitnet_planner.policies import paired_costmap
+        costmap_file = paired_costmap(a.gaitnet or default_model_path(a.policy))
+    summary = {'policy': a.policy, 'costmap': costmap_file.name,
                'costmap_sha256': hashlib.sha256(costmap_file.read_bytes()).hexdigest()[:12],
                'gaitnet': a.gaitnet, 'speed': a.speed, 'duration': a.duration,
                'init_yaw': a.init_yaw, 'episodes': len(rows), 'survival': survival,
