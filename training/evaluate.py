@@ -36,6 +36,7 @@ import argparse
 from collections import Counter
 import csv
 from dataclasses import dataclass
+import fcntl
 import json
 import math
 import multiprocessing as mp
@@ -244,16 +245,24 @@ def episode_row(task: Task, r: EpisodeResult) -> dict[str, Any]:
 def read_rows(path: Path) -> list[dict[str, str]]:
     """The complete episode rows of a results.csv.
 
-    A run killed while writing can leave a partial last line: the file is then rewritten
-    with the complete rows only, so that the resumed run appends cleanly.
+    A run killed while writing can leave a partial last line, and two runs on one folder
+    (before the folder lock existed) could write an episode twice: the file is then
+    rewritten with the complete rows only, each episode once (the first; episodes are
+    deterministic), so that the resumed run appends cleanly.
     """
     if not path.is_file():
         return []
     text = path.read_text()
     with path.open(newline='') as f:
         rows = list(csv.DictReader(f))
-    good = [r for r in rows if r.get('cell') and None not in r.values()
-            and all(r.get(k) not in (None, '') for k in ('ticks', 'survived', 'trial'))]
+    good, seen = [], set()
+    for r in rows:
+        if not (r.get('cell') and None not in r.values()
+                and all(r.get(k) not in (None, '') for k in ('ticks', 'survived', 'trial'))):
+            continue
+        if (r['cell'], r['trial']) not in seen:
+            seen.add((r['cell'], r['trial']))
+            good.append(r)
     if len(good) != len(rows) or (text and not text.endswith('\n')):
         with path.open('w', newline='') as f:
             writer = csv.DictWriter(f, fieldnames=CSV_FIELDS)
@@ -509,6 +518,11 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
     spec = resolve_policy(args.policy, args.costmap, args.gaitnet)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    lock = (out / '.lock').open('w')
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as exc:
+        raise UsageError(f'--out {out} is in use by another evaluate.py run') from exc
     config = run_config(args, spec)
     if args.via_ros:
         config['via_ros'] = True

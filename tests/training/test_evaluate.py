@@ -196,3 +196,26 @@ def test_wall_budget_stops_early_and_writes_outputs(tmp_path: Path) -> None:
     assert (tmp_path / 'survival.png').is_file()
     assert evaluate.main(args[:-2]) == 0  # resumes the other two
     assert len(rows_of(tmp_path)) == 3
+
+
+def test_folder_in_use_is_refused(tmp_path: Path, capsys) -> None:
+    import fcntl
+    out = tmp_path / 'busy'
+    out.mkdir()
+    with (out / '.lock').open('w') as held:
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        args = ['--policy', 'scripted', *GRID, '--trials', '1', '--out', str(out)]
+        assert evaluate.main(args) == 2
+    assert 'in use by another evaluate.py run' in capsys.readouterr().err
+
+
+def test_an_episode_written_twice_counts_once(scripted_run: Path, tmp_path: Path) -> None:
+    out = tmp_path / 'dup'
+    out.mkdir()
+    text = (scripted_run / 'results.csv').read_text()
+    lines = text.splitlines()
+    (out / 'results.csv').write_text('\n'.join(lines + [lines[1]]) + '\n')
+    rows = evaluate.read_rows(out / 'results.csv')
+    assert len(rows) == len(lines) - 1
+    assert len({(r['cell'], r['trial']) for r in rows}) == len(rows)
+    assert len(rows_of(out)) == len(rows)  # the file was rewritten without the duplicate
