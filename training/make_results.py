@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import math
 import os
 from pathlib import Path
@@ -116,6 +117,32 @@ def checkpoint_lines(s: dict[str, Any]) -> list[str]:
     return out + ['']
 
 
+def via_ros_lines(root: Path) -> list[str]:
+    """The `evaluate.py --via-ros` checks: graph episodes vs the same in-process episodes."""
+    found = sorted(root.glob('*/via_ros.json'))
+    if not found:
+        return []
+    out = ['## The ROS graph gives the same episodes', '',
+           'Episodes run through the three-node lockstep graph (sim, controller and planner '
+           'processes over Fast DDS; `evaluate.py --via-ros`) and again in-process with the '
+           'same seeds:', '',
+           '| folder | policy | cell | trial | graph: survived, reason, distance, steps | '
+           'in-process | agree | graph real-time factor |', '|---|---|---|---|---|---|---|---|']
+    for path in found:
+        s = json.loads(path.read_text())
+        with (path.parent / 'via_ros.csv').open(newline='') as f:
+            for r in csv.DictReader(f):
+                out.append(
+                    f'| `{path.parent.name}` | {s["policy"]} | {r["cell"]} | {r["trial"]} | '
+                    f'{r["ros_survived"]}, {r["ros_reason"]}, {float(r["ros_distance"]):.3f} m,'
+                    f' {r["ros_steps"]} | {r["inproc_survived"]}, {r["inproc_reason"]}, '
+                    f'{float(r["inproc_distance"]):.3f} m, {r["inproc_steps"]} | '
+                    f'{"yes" if r["agree"] == "1" else "NO"} | {r["ros_real_time_factor"]} |')
+        out += ['', f'`{path.parent.name}`: {s["agree"]}/{s["episodes"]} agree ({s["rule"]}); '
+                f'{s["ros_wall_s"]:.0f} s of graph wall time.', '']
+    return out
+
+
 def section(folder: Path, s: dict[str, Any], doc_dir: Path) -> str:
     rel = folder.relative_to(ROOT) if folder.is_relative_to(ROOT) else folder
     cells = list(s['cells'].values())
@@ -178,6 +205,7 @@ def main(argv: list[str] | None = None) -> int:
              f'Generated {time.strftime("%Y-%m-%d %H:%M %Z")}.', '']
     if not summaries:
         lines += ['No evaluation results yet: run `python training/evaluate.py`.', '']
+        lines += via_ros_lines(root)
     else:
         lines += ['## Comparison', '', table(summaries), '',
                   'Thesis rows are the published grid means (36 cells x 50 trials x 20 s, '
@@ -192,6 +220,7 @@ def main(argv: list[str] | None = None) -> int:
         figure(summaries, fig_path)
         rel = os.path.relpath(fig_path, out.parent)
         lines += [f'![comparison]({rel})', '']
+        lines += via_ros_lines(root)
         for folder, s in zip(folders, summaries):
             lines.append(section(folder, s, out.parent))
     out.write_text('\n'.join(lines).rstrip() + '\n')

@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 import evaluate
+import make_results
 
 
 def test_via_ros_agrees_with_in_process(tmp_path: Path) -> None:
@@ -30,3 +31,8 @@ def test_via_ros_agrees_with_in_process(tmp_path: Path) -> None:
     assert evaluate.main(args) == 0
     with (out / 'via_ros.csv').open(newline='') as f:
         assert len(list(csv.DictReader(f))) == 1
+    # docs/RESULTS.md shows the check.
+    page = tmp_path / 'RESULTS.md'
+    assert make_results.main(['--results', str(tmp_path), '--out', str(page)]) == 0
+    assert 'The ROS graph gives the same episodes' in page.read_text()
+    assert '1/1 agree' in page.read_text()
