@@ -60,7 +60,7 @@ class BCArgs:
     costmap: str = ''  # '' = models/costmap.pt
     ablate_cost: bool = False
     fixed_duration: float | None = None
-    epochs: int = 60
+    epochs: int = 20
     batch: int = 512
     lr: float = 1e-3
     duration_weight: float = 400.0  # on (s)^2: 0.02 s error ~ 0.16 nats
