@@ -20,9 +20,10 @@ import json
 import math
 from pathlib import Path
 import re
-import threading
 import time
 from typing import Any
+
+from gaitnet_tools.command_node import CommandNode
 
 ROS_FIELDS = ('cell', 'void_density', 'velocity', 'trial', 'seed',
               'ros_survived', 'ros_reason', 'ros_time', 'ros_distance', 'ros_steps',
@@ -34,24 +35,14 @@ TERMINATION_RE = re.compile(r'termination at t = ([0-9.]+) s: (\w+)')
 STOPPED_RE = re.compile(r'sim stopped at t = ([0-9.]+) s')
 
 
-class _Probe:
+class _Probe(CommandNode):
     """A node in the evaluating process: sends the command, watches state and status."""
 
     def __init__(self, speed: float) -> None:
         from gaitnet_msgs.msg import ControllerStatus, RobotState
-        from geometry_msgs.msg import Twist
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-        self.rclpy = rclpy
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node('evaluate_via_ros', context=self.context)
-        twist = Twist()
-        twist.linear.x = float(speed)
-        self.pub = self.node.create_publisher(Twist, 'cmd_vel', 10)
-        self.node.create_timer(0.02, lambda: self.pub.publish(twist))
+        super().__init__('evaluate_via_ros', speed, 0.02)
         self.last_x = math.nan
         self.last_tick = -1
         self.accepted = 0
@@ -59,10 +50,7 @@ class _Probe:
         self.node.create_subscription(RobotState, 'gaitnet/robot_state', self._state, reliable)
         self.node.create_subscription(ControllerStatus, 'gaitnet/controller_status',
                                       self._status, reliable)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
+        self.spin()
 
     def _state(self, m: Any) -> None:
         if int(m.tick) >= self.last_tick:
@@ -71,15 +59,6 @@ class _Probe:
 
     def _status(self, m: Any) -> None:
         self.accepted = max(self.accepted, int(m.accepted_actions))
-
-    def subscribers(self) -> int:
-        return self.pub.get_subscription_count()
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.thread.join(timeout=5)
-        self.node.destroy_node()
-        self.rclpy.shutdown(context=self.context)
 
 
 @dataclass

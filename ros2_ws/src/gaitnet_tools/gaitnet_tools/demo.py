@@ -15,12 +15,12 @@ import os
 from pathlib import Path
 import subprocess
 import sys
-import threading
 import time
 
 import numpy as np
 
 from gaitnet_tools.bringup import Graph, GraphConfig
+from gaitnet_tools.command_node import CommandNode
 
 
 @dataclass
@@ -60,24 +60,14 @@ def parse_args(argv: list[str]) -> DemoArgs:
                     not a.no_render)
 
 
-class Monitor:
+class Monitor(CommandNode):
     """A node in the demo process: publishes /cmd_vel, collects what the summary needs."""
 
     def __init__(self, speed: float) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
         from gaitnet_msgs.msg import ControllerStatus, RobotState
-        from geometry_msgs.msg import Twist
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
 
-        self.rclpy = rclpy
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node('demo_monitor', context=self.context)
-        self.twist = Twist()
-        self.twist.linear.x = float(speed)
-        self.pub = self.node.create_publisher(Twist, 'cmd_vel', 10)
-        self.node.create_timer(0.05, lambda: self.pub.publish(self.twist))
+        super().__init__('demo_monitor', speed, 0.05)
         self.samples: list[np.ndarray] = []  # qpos every 40 ticks
         self.first_walk_x: float | None = None
         self.first_walk_t: float | None = None
@@ -89,10 +79,7 @@ class Monitor:
         self.node.create_subscription(ControllerStatus, 'gaitnet/controller_status',
                                       self.on_status, 10)
         self.node.create_subscription(DiagnosticArray, 'diagnostics', self.on_diag, 10)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
+        self.spin()
 
     def on_state(self, m) -> None:
         if m.tick % 40:
@@ -112,12 +99,6 @@ class Monitor:
     def on_diag(self, m) -> None:
         for s in m.status:
             self.diag[s.name] = {kv.key: kv.value for kv in s.values}
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.thread.join(timeout=5)
-        self.node.destroy_node()
-        self.rclpy.shutdown(context=self.context)
 
 
 def summarise(args: DemoArgs, mon: Monitor, wall: float, sim_exit: int) -> dict:
