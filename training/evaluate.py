@@ -487,9 +487,7 @@ def checkpoint_digests(spec: PolicySpec) -> dict[str, str]:
     Part of the run config: a resumed run must not add episodes of a retrained checkpoint
     that was shipped under the same name.
     """
-    import hashlib
-
-    from gaitnet_planner.checkpoints import default_model_path
+    from gaitnet_planner.checkpoints import default_model_path, file_digest
     from gaitnet_planner.policies import paired_costmap
 
     if spec.kind == 'scripted':
@@ -501,7 +499,7 @@ def checkpoint_digests(spec: PolicySpec) -> dict[str, str]:
             files['gaitnet'])
     else:
         files['costmap'] = Path(spec.costmap or default_model_path('costmap'))
-    return {k: hashlib.sha256(p.read_bytes()).hexdigest()[:12] for k, p in files.items()}
+    return {k: file_digest(p)[:12] for k, p in files.items()}
 
 
 def run_config(args: argparse.Namespace, spec: PolicySpec) -> dict[str, Any]:

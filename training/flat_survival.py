@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
         p.error('--seeds >= 1, --duration > 0, --init-yaw >= 0')
 
     from gaitnet_control.controller import Controller
-    from gaitnet_planner.checkpoints import CheckpointError
+    from gaitnet_planner.checkpoints import CheckpointError, default_model_path, file_digest
     from gaitnet_planner.policies import PlannerConfig, make_policy
     from gaitnet_sim.sim import Go1Sim, SimConfig
     from gaitnet_sim.terrain import TerrainConfig
@@ -67,16 +67,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f'seed {seed}: {r.reason} at {r.time:.2f} s, {r.steps} steps, '
               f'{r.distance:.2f} m', flush=True)
     survival = sum(r['survived'] for r in rows) / len(rows)
-    import hashlib
-
-    from gaitnet_planner.checkpoints import default_model_path
-
     costmap_file = Path(a.costmap or default_model_path('costmap'))
     if a.policy.startswith('gaitnet') and not a.costmap:
         from gaitnet_planner.policies import paired_costmap
         costmap_file = paired_costmap(a.gaitnet or default_model_path(a.policy))
     summary = {'policy': a.policy, 'costmap': costmap_file.name,
-               'costmap_sha256': hashlib.sha256(costmap_file.read_bytes()).hexdigest()[:12],
+               'costmap_sha256': file_digest(costmap_file)[:12],
                'gaitnet': a.gaitnet, 'speed': a.speed, 'duration': a.duration,
                'init_yaw': a.init_yaw, 'episodes': len(rows), 'survival': survival,
                'wall_s': round(time.perf_counter() - t0, 1), 'episodes_detail': rows}

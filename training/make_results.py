@@ -101,19 +101,16 @@ def checkpoint_lines(s: dict[str, Any]) -> list[str]:
     digests = (s.get('config') or {}).get('checkpoints') or {}
     if not digests:
         return []
-    import hashlib
-
-    from gaitnet_planner.checkpoints import checkpoint_meta, model_dirs
+    from gaitnet_planner.checkpoints import checkpoint_meta, find_model
 
     out = ['Checkpoints:', '']
     for role, digest in digests.items():
-        found = [p for d in model_dirs() for p in sorted(d.glob('*.pt'))
-                 if hashlib.sha256(p.read_bytes()).hexdigest().startswith(digest)]
-        if not found:
+        found = find_model(digest)
+        if found is None:
             out.append(f'- {role}: sha256 {digest} (no longer in models/)')
             continue
-        data = str(checkpoint_meta(found[0]).get('data', '')).split('. ')[0]
-        out.append(f'- {role}: `models/{found[0].name}` (sha256 {digest}): {data}.')
+        data = str(checkpoint_meta(found).get('data', '')).split('. ')[0]
+        out.append(f'- {role}: `models/{found.name}` (sha256 {digest}): {data}.')
     return out + ['']
 
 

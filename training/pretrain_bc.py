@@ -194,7 +194,7 @@ def collect(args: BCArgs, out: Path) -> dict[str, Any]:
 
 
 def train(args: BCArgs, out: Path, stats: dict[str, Any]) -> Path:
-    from gaitnet_planner.checkpoints import default_model_path, save_checkpoint
+    from gaitnet_planner.checkpoints import default_model_path, file_digest, save_checkpoint
     from gaitnet_planner.networks import GaitNetActorCritic, GaitNetConfig, GaitNetObs
 
     torch.set_num_threads(max(1, args.threads))
@@ -258,9 +258,8 @@ def train(args: BCArgs, out: Path, stats: dict[str, Any]) -> Path:
               f'{float(mse.sqrt()):.4f} s', flush=True)
     model.load_state_dict(best[1])
     (out / 'bc_history.json').write_text(json.dumps(history, indent=1))
-    import hashlib
     costmap_path = Path(args.costmap or default_model_path('costmap'))
-    digest = hashlib.sha256(costmap_path.read_bytes()).hexdigest()
+    digest = file_digest(costmap_path)
     data = (f'Behaviour cloning (training/pretrain_bc.py) of the scripted crawl planner '
             f'through GaitNet candidates (top {args.top_k} per leg, noise {args.noise_std}): '
             f'{stats.get("episodes")} strip episodes, {len(label)} decisions '

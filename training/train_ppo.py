@@ -28,7 +28,6 @@ from __future__ import annotations
 import argparse
 import csv
 from dataclasses import asdict, dataclass, field, fields
-import hashlib
 import json
 import math
 import os
@@ -47,6 +46,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from gaitnet_env import REWARD_TERMS, EnvConfig, EpisodeRecord, GaitNetVecEnv  # noqa: E402
 from gaitnet_planner.checkpoints import (  # noqa: E402
     default_model_path,
+    file_digest,
     load_costmap,
     load_gaitnet,
     save_checkpoint,
@@ -167,7 +167,7 @@ def load_costmap_arg(spec: str, seed: int) -> tuple[CostMapModel, str]:
         torch.manual_seed(seed + 12345)
         return CostMapModel().eval(), 'UNTRAINED randomly initialised cost-map net (dev only)'
     path = Path(spec) if spec else default_model_path('costmap')
-    digest = hashlib.sha256(path.read_bytes()).hexdigest()[:12] if path.is_file() else '?'
+    digest = file_digest(path)[:12] if path.is_file() else '?'
     return load_costmap(path), f'{path} (sha256 {digest})'
 
 

@@ -12,6 +12,7 @@ wrong format or kind, bad config, missing/unexpected keys, mismatched tensor sha
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 import subprocess
@@ -54,6 +55,24 @@ def model_dirs() -> list[Path]:
         pass
     dirs.append(Path(__file__).resolve().parent.parent / 'models')
     return dirs
+
+
+def file_digest(path: Path | str) -> str:
+    """sha256 hex digest of a file: checkpoints name the cost-map net they were trained with
+    by (a prefix of) it, and evaluation runs record the checkpoints they ran."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def find_model(digest: str, pattern: str = '*.pt') -> Path | None:
+    """The first file of model_dirs() matching `pattern` whose sha256 starts with `digest`.
+
+    Entries that are not files (e.g. a stale install link to a removed model) are skipped.
+    """
+    for directory in model_dirs():
+        for candidate in sorted(directory.glob(pattern)):
+            if candidate.is_file() and file_digest(candidate).startswith(digest):
+                return candidate
+    return None
 
 
 def default_model_path(name: str) -> Path:

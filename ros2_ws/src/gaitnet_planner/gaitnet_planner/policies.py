@@ -17,7 +17,6 @@ training and evaluation loops; the policies themselves run numpy snapshots of th
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, replace
-import hashlib
 from pathlib import Path
 import re
 from typing import Any, Protocol
@@ -37,6 +36,7 @@ from gaitnet_planner.checkpoints import (
     CheckpointError,
     checkpoint_meta,
     default_model_path,
+    find_model,
     load_costmap,
     load_gaitnet,
     model_dirs,
@@ -263,12 +263,9 @@ def paired_costmap(gaitnet_path: Path | str) -> Path:
         digest = found.group(1) if found else ''
     if not digest:
         return default_model_path('costmap')
-    for directory in model_dirs():
-        for candidate in sorted(directory.glob('costmap*.pt')):
-            if not candidate.is_file():  # e.g. a stale install link to a removed model
-                continue
-            if hashlib.sha256(candidate.read_bytes()).hexdigest().startswith(digest):
-                return candidate
+    found = find_model(digest, 'costmap*.pt')
+    if found is not None:
+        return found
     raise CheckpointError(f'{gaitnet_path}: trained with the cost-map net of sha256 {digest}, '
                           f'which is in none of {[str(d) for d in model_dirs()]}; pass '
                           'costmap_model explicitly')
