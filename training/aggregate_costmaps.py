@@ -32,12 +32,14 @@ from pathlib import Path
 import signal
 import sys
 import time
+from typing import Any
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import collect_costmaps as cc  # noqa: E402
+from loop import PLANNER_RATE_HZ, run_episode  # noqa: E402
 
 
 def parse(argv: list[str] | None) -> argparse.Namespace:
@@ -63,7 +65,6 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from gaitnet_common.ros_io import as_float32
     from gaitnet_control.controller import Controller, ControllerConfig
     from gaitnet_planner.policies import PlannerConfig, make_policy
     from gaitnet_sim.sim import Go1Sim, SimConfig
@@ -87,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGINT, lambda *_: stop.update(flag=True))
     t0 = time.monotonic()
     new = 0
-    period = int(round(1.0 / (25.0 * sim.cfg.physics_dt)))
+    period = int(round(1.0 / (PLANNER_RATE_HZ * sim.cfg.physics_dt)))
 
     def done() -> bool:
         return (stop['flag'] or time.monotonic() - t0 > 60 * a.budget_minutes
@@ -100,52 +101,42 @@ def main(argv: list[str] | None = None) -> int:
         u = (np.array([rng.uniform(0.05, 0.2), 0.0, 0.0]) if episode % 2 == 0
              else cc.random_u(rng))
         ctrl = Controller(ControllerConfig())
-        sim.reset(episode, terrain=TerrainConfig(kind='flat', seed=episode))
-        ctrl.reset()
-        ctrl.set_command(u)
-        if hasattr(policy, 'reset'):
-            policy.reset(episode)
-        k = 0
         last_label = -10**9
-        while k < int(round(a.duration / sim.cfg.physics_dt)) and not done():
-            state = sim.state()
-            cmd = ctrl.step(state)
-            if k % period == 0:
-                hm = sim.heightmap()
-                ctrl.update_heightmap(hm)
-                status = ctrl.status()
-                tick = k // period
-                if (ctrl.mode.value == 'WALK' and not np.any(status.in_swing)
-                        and tick - last_label >= a.label_every):
-                    last_label = tick
-                    t_it = time.monotonic()
-                    snap = cc.snapshot(sim, ctrl)
-                    node = cc.Node(st.next_node, episode, -1, tick, -1, u.copy(), snap)
-                    st.next_node += 1
-                    sample, _ = cc.run_iteration(sim, ctrl, st, node, rollout_args)
-                    cc.restore(sim, ctrl, snap)
-                    st.iterations += 1
-                    if sample is None:
-                        st.dropped += 1
-                    else:
-                        meta = [a.worker, episode, node.id, -1, tick, sample['fallen'], -1]
-                        writer.write(cc.SAMPLE_TOPIC, cc.pack_sample(
-                            sample['xc'], sample['maps'], sample['raw'], sample['factors'],
-                            meta))
-                        st.samples += 1
-                        new += 1
-                    st.collect_seconds += time.monotonic() - t_it
-                    if new and new % rollout_args.shard_iterations == 0 and sample is not None:
-                        writer.close()
-                        cc.save_state(out, st)
-                decision = policy.decide(state, hm, u, status.in_swing)
-                ctrl.submit_action(as_float32(decision.action))
-            sim.step(cmd)
-            k += 1
-            if sim.termination().done:
-                break
-        print(f'episode {episode}: u {np.round(u, 3)}, {sim.termination().reason or "time_out"}'
-              f' at {sim.time:.1f} s; {st.samples} samples in total', flush=True)
+
+        def label(k: int, state: Any, hm: Any, status: Any) -> bool:
+            """Label the policy's state at this planner tick when it is due (WALK, all feet
+            down): the tree's rollouts from a snapshot, then back to the snapshot."""
+            nonlocal last_label, new
+            tick = k // period
+            if (ctrl.mode.value == 'WALK' and not np.any(status.in_swing)
+                    and tick - last_label >= a.label_every):
+                last_label = tick
+                t_it = time.monotonic()
+                snap = cc.snapshot(sim, ctrl)
+                node = cc.Node(st.next_node, episode, -1, tick, -1, u.copy(), snap)
+                st.next_node += 1
+                sample, _ = cc.run_iteration(sim, ctrl, st, node, rollout_args)
+                cc.restore(sim, ctrl, snap)
+                st.iterations += 1
+                if sample is None:
+                    st.dropped += 1
+                else:
+                    meta = [a.worker, episode, node.id, -1, tick, sample['fallen'], -1]
+                    writer.write(cc.SAMPLE_TOPIC, cc.pack_sample(
+                        sample['xc'], sample['maps'], sample['raw'], sample['factors'], meta))
+                    st.samples += 1
+                    new += 1
+                st.collect_seconds += time.monotonic() - t_it
+                if new and new % rollout_args.shard_iterations == 0 and sample is not None:
+                    writer.close()
+                    cc.save_state(out, st)
+            return done()
+
+        result = run_episode(sim, ctrl, policy, u, episode, a.duration,
+                             planner_rate_hz=PLANNER_RATE_HZ,
+                             terrain=TerrainConfig(kind='flat', seed=episode), on_plan=label)
+        print(f'episode {episode}: u {np.round(u, 3)}, {result.reason} at {result.time:.1f} s;'
+              f' {st.samples} samples in total', flush=True)
     writer.close()
     cc.save_state(out, st)
     rate = st.samples / max(st.collect_seconds, 1e-9) * 60.0

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 from collections import Counter
+import contextlib
 import csv
 from dataclasses import dataclass
 import fcntl
@@ -43,8 +44,10 @@ import multiprocessing as mp
 import os
 from pathlib import Path
 import platform
+import signal
 import subprocess
 import sys
+import threading
 import time
 from typing import Any
 
@@ -52,6 +55,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from gait_pattern import parse_swings  # noqa: E402
 from loop import EpisodeResult, run_episode  # noqa: E402
 
 THESIS_DENSITIES = tuple(round(0.05 * i, 2) for i in range(9))
@@ -370,14 +374,6 @@ def plot_survival(summary: dict[str, Any], densities: tuple[float, ...],
     plt.close(fig)
 
 
-def parse_swings(text: str) -> list[tuple[int, float, float]]:
-    out = []
-    for item in text.split():
-        leg, start, dur = item.split(':')
-        out.append((int(leg), float(start), float(dur)))
-    return out
-
-
 def plot_schedule(row: dict[str, str], title: str, path: Path) -> None:
     import matplotlib
     matplotlib.use('Agg')
@@ -548,7 +544,7 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
     ran = 0
     stopped = ''
     new_file = not csv_path.is_file() or csv_path.stat().st_size == 0
-    with csv_path.open('a', newline='') as f:
+    with csv_path.open('a', newline='') as f, _stop_on_signals():
         writer = csv.DictWriter(f, fieldnames=CSV_FIELDS)
         if new_file:
             writer.writeheader()
@@ -564,6 +560,8 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
                     break
         except KeyboardInterrupt:
             stopped = 'interrupted'
+        except _Terminated:
+            stopped = 'terminated (SIGTERM)'
         finally:
             episodes.close()  # stops the workers; their unfinished episodes are not kept
     wall = time.perf_counter() - wall0
@@ -596,6 +594,35 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
             durations = [float(x) for r in mine for x in r['swing_durations'].split()]
             plot_durations(durations, f'{spec.name}, {name}', out / 'swing_durations.png')
     return summary
+
+
+class _Terminated(Exception):
+    """SIGTERM arrived: stop like Ctrl-C, keeping the finished episodes."""
+
+
+def _raise_terminated(signum: int, frame: Any) -> None:
+    raise _Terminated()
+
+
+@contextlib.contextmanager
+def _stop_on_signals() -> Any:
+    """Ctrl-C and SIGTERM end a run cleanly (finished episodes kept, summary written).
+
+    A shell starts a background job (`nohup ... &`) with SIGINT ignored, and Python then
+    leaves it ignored: SIGINT is re-armed here, and SIGTERM (what `kill` sends) does the
+    same, so a long background grid can be stopped without losing its summary. The previous
+    handlers come back afterwards.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield  # handlers can only be set from the main thread
+        return
+    old = {signal.SIGINT: signal.signal(signal.SIGINT, signal.default_int_handler),
+           signal.SIGTERM: signal.signal(signal.SIGTERM, _raise_terminated)}
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
 
 
 def _quote(arg: str) -> str:

@@ -34,6 +34,7 @@ results that do not depend on what ran before (training/evaluate.py does).
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 import math
 import time
@@ -49,6 +50,7 @@ import numpy as np
 
 PLANNER_RATE_HZ = 25.0
 NOT_WALKING = 'controller is not in WALK mode'
+PlanHook = Callable[[int, RobotState, HeightMap, Any], bool]
 
 
 class EpisodePolicy(Protocol):
@@ -132,13 +134,17 @@ class _SwingTracker:
 def run_episode(sim: Go1Sim, controller: Controller, policy: EpisodePolicy, u: Any,
                 seed: int, duration: float | None = None, record: bool = False,
                 record_every: int = 20, planner_rate_hz: float = PLANNER_RATE_HZ,
-                terrain: TerrainConfig | None = None) -> EpisodeResult:
+                terrain: TerrainConfig | None = None,
+                on_plan: PlanHook | None = None) -> EpisodeResult:
     """Run one episode with terrain seed `seed` (terrain: a new terrain config, else the
     sim's current one).
 
     u: [vx, vy, wz] velocity command (a scalar is vx). duration: s, default the sim's
     episode_duration (the sim's own time_out also ends it). record: keep qpos every
     `record_every` ticks for rendering. The policy is reset with `seed` when it has reset().
+    on_plan(k, state, heightmap, status): called at every planner tick before the policy
+    decides (training/aggregate_costmaps.py labels states there); returning True ends the
+    episode with reason 'stopped', which is not a failure.
     """
     u = np.array([float(u), 0.0, 0.0]) if np.ndim(u) == 0 else np.asarray(u, dtype=float)
     if u.shape != (3,):
@@ -180,6 +186,9 @@ def run_episode(sim: Go1Sim, controller: Controller, policy: EpisodePolicy, u: A
             hm = sim.heightmap()
             controller.update_heightmap(hm)
             status = controller.status()
+            if on_plan is not None and on_plan(k, state, hm, status):
+                reason = 'stopped'
+                break
             decision = policy.decide(state, hm, u, status.in_swing)
             action = as_float32(decision.action)
             decisions += 1
@@ -218,4 +227,5 @@ def run_episode(sim: Go1Sim, controller: Controller, policy: EpisodePolicy, u: A
     return result
 
 
-__all__ = ['EpisodePolicy', 'EpisodeResult', 'PLANNER_RATE_HZ', 'SwingRecord', 'run_episode']
+__all__ = ['EpisodePolicy', 'EpisodeResult', 'PLANNER_RATE_HZ', 'PlanHook', 'SwingRecord',
+           'run_episode']

@@ -22,6 +22,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from compare import THESIS_GRID, figure, is_reduced, load_summary, table  # noqa: E402
+import gait_pattern  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -140,6 +141,29 @@ def via_ros_lines(root: Path) -> list[str]:
     return out
 
 
+def gait_lines(folders: list[Path], summaries: list[dict[str, Any]],
+               doc_dir: Path) -> list[str]:
+    """How acyclic each policy steps (training/gait_pattern.py), with the schedule around
+    the first moment of two legs in swing."""
+    named, figures = [], []
+    for folder, s in zip(folders, summaries):
+        pattern, fig = gait_pattern.analyse(folder, s['policy'])
+        named.append((s['policy'], pattern))
+        if fig is not None:
+            figures.append((s['policy'], os.path.relpath(fig, doc_dir)))
+    out = ['## Gait pattern', '',
+           "The thesis' GaitNet steps non-periodically, with two legs in swing at times "
+           '(its Figure 4.3). Over every episode of each folder (`python '
+           'training/gait_pattern.py results/*`): swings that lift off while another leg '
+           'is still in swing, the share of walking time with two legs in swing, and how '
+           "often the next leg is the episode's usual successor of the last one (1.0 = a "
+           'fixed cycle such as a crawl):', '', gait_pattern.table(named), '']
+    for policy, rel in figures:
+        out += [f'![{policy}: swing schedule around the first two-legs-in-swing moment]({rel})',
+                '']
+    return out
+
+
 def section(folder: Path, s: dict[str, Any], doc_dir: Path) -> str:
     rel = folder.relative_to(ROOT) if folder.is_relative_to(ROOT) else folder
     cells = list(s['cells'].values())
@@ -217,6 +241,7 @@ def main(argv: list[str] | None = None) -> int:
         figure(summaries, fig_path)
         rel = os.path.relpath(fig_path, out.parent)
         lines += [f'![comparison]({rel})', '']
+        lines += gait_lines(folders, summaries, out.parent)
         lines += via_ros_lines(root)
         for folder, s in zip(folders, summaries):
             lines.append(section(folder, s, out.parent))
