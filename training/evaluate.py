@@ -559,9 +559,9 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
                     stopped = f'wall budget of {args.max_wall_minutes:g} min reached'
                     break
         except KeyboardInterrupt:
-            stopped = 'interrupted'
+            stopped = STOPPED_SIGINT
         except _Terminated:
-            stopped = 'terminated (SIGTERM)'
+            stopped = STOPPED_SIGTERM
         finally:
             episodes.close()  # stops the workers; their unfinished episodes are not kept
     wall = time.perf_counter() - wall0
@@ -594,6 +594,10 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
             durations = [float(x) for r in mine for x in r['swing_durations'].split()]
             plot_durations(durations, f'{spec.name}, {name}', out / 'swing_durations.png')
     return summary
+
+
+STOPPED_SIGINT = 'interrupted (SIGINT)'
+STOPPED_SIGTERM = 'terminated (SIGTERM)'
 
 
 class _Terminated(Exception):
@@ -673,6 +677,11 @@ def main(argv: list[str] | None = None) -> int:
     if summary['runs'][-1]['stopped']:
         print(f'stopped early ({summary["runs"][-1]["stopped"]}): rerun the same command to '
               f'resume', file=sys.stderr)
+        # The shell's convention for a run ended by a signal: 128 + the signal number.
+        if summary['runs'][-1]['stopped'] == STOPPED_SIGINT:
+            return 128 + signal.SIGINT
+        if summary['runs'][-1]['stopped'] == STOPPED_SIGTERM:
+            return 128 + signal.SIGTERM
     return 0
 
 
