@@ -164,6 +164,57 @@ def gait_lines(folders: list[Path], summaries: list[dict[str, Any]],
     return out
 
 
+KEY_CELLS = ((0.1, 0.1), (0.1, 0.15), (0.2, 0.1), (0.2, 0.15))  # issue: GaitNet vs baseline
+KEY_PREFIX = 'key_cells_'  # result folders with more trials on KEY_CELLS only
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The 95% Wilson score interval of k successes in n trials."""
+    if n == 0:
+        return math.nan, math.nan
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def key_cell_lines(root: Path) -> list[str]:
+    """GaitNet vs the single-leg baseline on the cells the thesis compares them on, with
+    every trial run (a key_cells_<policy> folder, where there is one, holds more trials
+    than the full grid's)."""
+    pols = []
+    for s_path in sorted(root.glob('*/summary.json')):
+        folder = s_path.parent
+        name = folder.name
+        if name.startswith(KEY_PREFIX):
+            continue
+        key = root / f'{KEY_PREFIX}{name}'
+        pols.append((name, key if (key / 'results.csv').is_file() else folder))
+    if not pols:
+        return []
+    head = ['void density, v (m/s)'] + [name for name, _ in pols]
+    out = ['## The cells GaitNet and the baseline are compared on', '',
+           "Survival with every trial run so far (the full grid's 20 per cell, and more "
+           f'in `results/{KEY_PREFIX}<policy>/` where that folder exists: same seeds, its '
+           "first 20 trials the full grid's episodes), with the 95% Wilson interval:", '',
+           '| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    rows = {}
+    for name, folder in pols:
+        with (folder / 'results.csv').open(newline='') as f:
+            rows[name] = list(csv.DictReader(f))
+    for d, v in KEY_CELLS:
+        cell = f'd{d:.2f}_v{v:.2f}'
+        line = [f'{100 * d:.0f}%, {v:.2f}']
+        for name, _ in pols:
+            mine = [r for r in rows[name] if r['cell'] == cell]
+            k, n = sum(r['survived'] == '1' for r in mine), len(mine)
+            lo, hi = wilson(k, n)
+            line.append('n/a' if n == 0 else
+                        f'{k}/{n} = {100 * k / n:.0f}% [{100 * lo:.0f}, {100 * hi:.0f}]')
+        out.append('| ' + ' | '.join(line) + ' |')
+    return out + ['']
+
+
 def section(folder: Path, s: dict[str, Any], doc_dir: Path) -> str:
     rel = folder.relative_to(ROOT) if folder.is_relative_to(ROOT) else folder
     cells = list(s['cells'].values())
@@ -210,7 +261,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--out', default=str(ROOT / 'docs' / 'RESULTS.md'))
     args = p.parse_args(argv)
     root = Path(args.results)
-    folders = sorted(f.parent for f in root.glob('*/summary.json'))
+    folders = sorted(f.parent for f in root.glob('*/summary.json')
+                     if not f.parent.name.startswith(KEY_PREFIX))
     summaries = [load_summary(f) for f in folders]
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -241,6 +293,7 @@ def main(argv: list[str] | None = None) -> int:
         figure(summaries, fig_path)
         rel = os.path.relpath(fig_path, out.parent)
         lines += [f'![comparison]({rel})', '']
+        lines += key_cell_lines(root)
         lines += gait_lines(folders, summaries, out.parent)
         lines += via_ros_lines(root)
         for folder, s in zip(folders, summaries):

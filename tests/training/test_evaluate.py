@@ -171,6 +171,15 @@ def test_compare_and_results_page(scripted_run: Path, tmp_path: Path) -> None:
     assert 'Reduced protocol' in body and 'python training/evaluate.py --policy scripted' in body
     assert '](../results/scripted/survival.png)' in body
     assert (root / 'comparison.png').is_file()
+    assert '## Gait pattern' in body and '| scripted | 4 |' in body
+    assert '## The cells GaitNet and the baseline are compared on' in body
+
+
+def test_wilson_interval() -> None:
+    import make_results
+    lo, hi = make_results.wilson(19, 20)  # hand-computed: 0.764 .. 0.991
+    assert lo == pytest.approx(0.7639, abs=1e-4) and hi == pytest.approx(0.9911, abs=1e-4)
+    assert make_results.wilson(0, 5)[0] == 0.0 and make_results.wilson(20, 20)[1] == 1.0
 
 
 def test_partial_last_line_is_dropped_on_resume(scripted_run: Path, tmp_path: Path) -> None:
