@@ -107,6 +107,8 @@ def main(argv: list[str] | None = None) -> int:
             """Label the policy's state at this planner tick when it is due (WALK, all feet
             down): the tree's rollouts from a snapshot, then back to the snapshot."""
             nonlocal last_label, new
+            if done():  # a signal or the budget since the last planner tick: no more labels
+                return True
             tick = k // period
             if (ctrl.mode.value == 'WALK' and not np.any(status.in_swing)
                     and tick - last_label >= a.label_every):

@@ -215,6 +215,13 @@ def _init_worker(spec: PolicySpec, duration: float) -> None:
     _WORKER['duration'] = duration
 
 
+def _init_pool_worker(spec: PolicySpec, duration: float) -> None:
+    # Ctrl-C reaches the whole process group: the main process stops the pool, so the
+    # workers ignore it (instead of each printing a traceback).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _init_worker(spec, duration)
+
+
 def _run_task(task: Task) -> dict[str, Any]:
     from gaitnet_sim.terrain import TerrainConfig
     terrain = TerrainConfig(kind='strip', void_density=task.void_density, seed=task.seed)
@@ -544,26 +551,31 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
     ran = 0
     stopped = ''
     new_file = not csv_path.is_file() or csv_path.stat().st_size == 0
-    with csv_path.open('a', newline='') as f, _stop_on_signals():
+    before = len(rows)
+    with csv_path.open('a', newline='') as f:
         writer = csv.DictWriter(f, fieldnames=CSV_FIELDS)
         if new_file:
             writer.writeheader()
-        episodes = _execute(todo, spec, args.duration, args.workers, not args.no_progress)
-        try:
-            for row in episodes:
-                writer.writerow(row)
-                f.flush()
-                rows.append({k: str(v) for k, v in row.items()})
-                ran += 1
-                if time.perf_counter() > deadline and ran < len(todo):
-                    stopped = f'wall budget of {args.max_wall_minutes:g} min reached'
-                    break
-        except KeyboardInterrupt:
-            stopped = STOPPED_SIGINT
-        except _Terminated:
-            stopped = STOPPED_SIGTERM
-        finally:
-            episodes.close()  # stops the workers; their unfinished episodes are not kept
+            f.flush()
+        with _stop_on_signals():
+            episodes = _execute(todo, spec, args.duration, args.workers, not args.no_progress)
+            try:
+                for row in episodes:
+                    writer.writerow(row)
+                    f.flush()
+                    ran += 1
+                    if time.perf_counter() > deadline and ran < len(todo):
+                        stopped = f'wall budget of {args.max_wall_minutes:g} min reached'
+                        break
+            except KeyboardInterrupt:
+                stopped = STOPPED_SIGINT
+            except _Terminated:
+                stopped = STOPPED_SIGTERM
+            finally:
+                episodes.close()  # stops the workers; their unfinished episodes are lost
+    # What is on disk is what counts (a signal can land between a write and the counting).
+    rows = read_rows(csv_path)
+    ran = len(rows) - before
     wall = time.perf_counter() - wall0
 
     summary = summarize(rows, densities, velocities, args.trials)
@@ -600,12 +612,19 @@ STOPPED_SIGINT = 'interrupted (SIGINT)'
 STOPPED_SIGTERM = 'terminated (SIGTERM)'
 
 
-class _Terminated(Exception):
-    """SIGTERM arrived: stop like Ctrl-C, keeping the finished episodes."""
+class _Terminated(BaseException):
+    """SIGTERM arrived: stop like Ctrl-C, keeping the finished episodes (a BaseException,
+    like KeyboardInterrupt, so that no `except Exception` on the way swallows it)."""
 
 
-def _raise_terminated(signum: int, frame: Any) -> None:
-    raise _Terminated()
+def _on_signal(signum: int, frame: Any) -> None:
+    # The first signal stops the run; any further one during the clean-up is ignored, so
+    # that the pool is terminated and the summary written whatever else is pressed.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    if signum == signal.SIGTERM:
+        raise _Terminated()
+    raise KeyboardInterrupt()
 
 
 @contextlib.contextmanager
@@ -620,8 +639,8 @@ def _stop_on_signals() -> Any:
     if threading.current_thread() is not threading.main_thread():
         yield  # handlers can only be set from the main thread
         return
-    old = {signal.SIGINT: signal.signal(signal.SIGINT, signal.default_int_handler),
-           signal.SIGTERM: signal.signal(signal.SIGTERM, _raise_terminated)}
+    old = {signal.SIGINT: signal.signal(signal.SIGINT, _on_signal),
+           signal.SIGTERM: signal.signal(signal.SIGTERM, _on_signal)}
     try:
         yield
     finally:
@@ -647,7 +666,7 @@ def _execute(tasks: list[Task], spec: PolicySpec, duration: float, workers: int,
                 bar.update()
         else:
             ctx = mp.get_context('spawn')
-            with ctx.Pool(min(workers, len(tasks)), initializer=_init_worker,
+            with ctx.Pool(min(workers, len(tasks)), initializer=_init_pool_worker,
                           initargs=(spec, duration)) as pool:
                 for row in pool.imap_unordered(_run_task, tasks):
                     yield row

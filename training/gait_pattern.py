@@ -7,6 +7,8 @@ order, with two legs in swing at times (its Figure 4.3). Three figures per episo
 `swings` column of an evaluate.py results.csv (leg:lift-off:duration of each finished swing):
 
 - overlap share: the share of swings that lift off while another leg is still in swing;
+  swings still in the air when an episode ends are not recorded, so neither is an overlap
+  just before a fall;
 - two-in-swing time: the share of the walking time (first lift-off to the end) with two or
   more legs in swing;
 - leg-order regularity: the share of consecutive swings whose leg is the episode's most
@@ -47,6 +49,13 @@ def parse_swings(text: str) -> list[tuple[int, float, float]]:
     return sorted(out, key=lambda s: (s[1], s[0]))
 
 
+def lifts_off_mid_swing(swings: list[tuple[int, float, float]], i: int) -> bool:
+    """Whether swing i (of swings sorted by lift-off) lifts off while an earlier-listed
+    swing is still in the air (two legs lifting off at one tick count too)."""
+    start = swings[i][1]
+    return any(start < s0 + d0 - OVERLAP_EPS for _, s0, d0 in swings[:i])
+
+
 @dataclass
 class GaitPattern:
     """The acyclicity figures of one or more episodes (counts add up over episodes)."""
@@ -82,11 +91,7 @@ def episode_pattern(swings: list[tuple[int, float, float]], end_time: float) -> 
     `end_time` s."""
     if not swings:
         return GaitPattern(episodes=1)
-    overlapping = 0
-    for i, (_, start, _) in enumerate(swings):
-        if any(s0 < start - OVERLAP_EPS and start < s0 + d0 - OVERLAP_EPS
-               for _, s0, d0 in swings[:i]):
-            overlapping += 1
+    overlapping = sum(lifts_off_mid_swing(swings, i) for i in range(len(swings)))
     # Time with >= 2 legs in swing: sweep the lift-off (+1) and touchdown (-1) events.
     events = sorted([(s, 1) for _, s, _ in swings] + [(s + d, -1) for _, s, d in swings],
                     key=lambda e: (e[0], e[1]))
@@ -121,18 +126,27 @@ def first_overlap(rows: list[dict[str, str]]) -> tuple[dict[str, str], float] | 
     for r in rows:
         swings = parse_swings(r['swings'])
         for i, (_, start, _) in enumerate(swings):
-            if any(s0 < start - OVERLAP_EPS and start < s0 + d0 - OVERLAP_EPS
-                   for _, s0, d0 in swings[:i]):
+            if lifts_off_mid_swing(swings, i):
                 return r, start
     return None
 
 
 def read_rows(folder: Path) -> list[dict[str, str]]:
+    """The complete rows of a folder's results.csv, each (cell, trial) once, without
+    changing the file (a running evaluate.py may be appending to it)."""
     path = Path(folder) / 'results.csv'
     if not path.is_file():
         raise FileNotFoundError(f'{path}: no results.csv (run training/evaluate.py first)')
     with path.open(newline='') as f:
-        return list(csv.DictReader(f))
+        rows = list(csv.DictReader(f))
+    out, seen = [], set()
+    for r in rows:
+        key = (r.get('cell'), r.get('trial'))
+        if None in r or None in r.values() or key in seen:  # a partial or repeated row
+            continue
+        seen.add(key)
+        out.append(r)
+    return out
 
 
 def table(named: list[tuple[str, GaitPattern]]) -> str:

@@ -182,37 +182,48 @@ def key_cell_lines(root: Path) -> list[str]:
     """GaitNet vs the single-leg baseline on the cells the thesis compares them on, with
     every trial run (a key_cells_<policy> folder, where there is one, holds more trials
     than the full grid's)."""
-    pols = []
+    pols: list[tuple[str, list[dict[str, str]]]] = []
+    notes = []
     for s_path in sorted(root.glob('*/summary.json')):
         folder = s_path.parent
-        name = folder.name
-        if name.startswith(KEY_PREFIX):
+        if folder.name.startswith(KEY_PREFIX):
             continue
-        key = root / f'{KEY_PREFIX}{name}'
-        pols.append((name, key if (key / 'results.csv').is_file() else folder))
+        rows = gait_pattern.read_rows(folder)
+        key = root / f'{KEY_PREFIX}{folder.name}'
+        if (key / 'results.csv').is_file():
+            same = ((key / 'config.json').is_file() and json.loads(
+                (key / 'config.json').read_text()) == json.loads(
+                (folder / 'config.json').read_text()))
+            if same:  # one run, more trials: the union by (cell, trial)
+                seen = {(r['cell'], r['trial']) for r in rows}
+                rows += [r for r in gait_pattern.read_rows(key)
+                         if (r['cell'], r['trial']) not in seen]
+            else:
+                notes.append(f'`{key.name}/` is left out: its config.json differs from '
+                             f"`{folder.name}/`'s (another policy, checkpoint or seed).")
+        pols.append((folder.name, rows))
     if not pols:
         return []
     head = ['void density, v (m/s)'] + [name for name, _ in pols]
     out = ['## The cells GaitNet and the baseline are compared on', '',
            "Survival with every trial run so far (the full grid's 20 per cell, and more "
-           f'in `results/{KEY_PREFIX}<policy>/` where that folder exists: same seeds, its '
-           "first 20 trials the full grid's episodes), with the 95% Wilson interval:", '',
+           f'in `results/{KEY_PREFIX}<policy>/` where that folder exists: same seeds and '
+           'config, the trials it adds), with the 95% Wilson interval:', '',
            '| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
-    rows = {}
-    for name, folder in pols:
-        with (folder / 'results.csv').open(newline='') as f:
-            rows[name] = list(csv.DictReader(f))
     for d, v in KEY_CELLS:
         cell = f'd{d:.2f}_v{v:.2f}'
         line = [f'{100 * d:.0f}%, {v:.2f}']
-        for name, _ in pols:
-            mine = [r for r in rows[name] if r['cell'] == cell]
+        for _, rows in pols:
+            mine = [r for r in rows if r['cell'] == cell]
             k, n = sum(r['survived'] == '1' for r in mine), len(mine)
             lo, hi = wilson(k, n)
             line.append('n/a' if n == 0 else
                         f'{k}/{n} = {100 * k / n:.0f}% [{100 * lo:.0f}, {100 * hi:.0f}]')
         out.append('| ' + ' | '.join(line) + ' |')
-    return out + ['']
+    out.append('')
+    if notes:
+        out += [*notes, '']
+    return out
 
 
 def section(folder: Path, s: dict[str, Any], doc_dir: Path) -> str:

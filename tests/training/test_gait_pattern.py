@@ -86,3 +86,20 @@ def test_cli_errors_on_a_folder_without_results(tmp_path: Path,
                                                 capsys: pytest.CaptureFixture[str]) -> None:
     assert gp.main([str(tmp_path)]) == 2
     assert 'no results.csv' in capsys.readouterr().err
+
+
+def test_simultaneous_lift_offs_overlap() -> None:
+    g = gp.episode_pattern(gp.parse_swings('0:1.000:0.300 1:1.000:0.300'), end_time=2.0)
+    assert g.overlapping == 1 and g.two_in_swing_s == pytest.approx(0.3)
+
+
+def test_read_rows_skips_partial_and_repeated_rows(tmp_path: Path) -> None:
+    write_results(tmp_path, ['0:0.000:0.200', '1:0.000:0.200'])
+    path = tmp_path / 'results.csv'
+    lines = path.read_text().splitlines()
+    # the first episode again, then a row cut off while it was being written
+    path.write_text('\n'.join([*lines, lines[1], lines[2][:12]]) + '\n')
+    before = path.read_text()
+    rows = gp.read_rows(tmp_path)
+    assert [r['trial'] for r in rows] == ['0', '1']
+    assert path.read_text() == before  # read-only: a running evaluation may append
