@@ -15,6 +15,9 @@ Episode seeds come from (--seed, void density, velocity, trial), so a run is det
 and a larger grid or more trials keep the seeds of the episodes already run. Episodes are
 appended to DIR/results.csv as they finish: a rerun with the same DIR skips them (resume).
 Parallel over processes (--workers), one sim + controller + policy per process.
+Ctrl-C or SIGTERM (`kill PID`, also for a `nohup ... &` background job) stops a run
+cleanly: finished episodes are kept, the summary and plots are written, and the exit status
+is 130 / 143; --max-wall-minutes stops it the same way with status 0.
 
 Policies: scripted (the controller's scripted crawl, a non-learning reference), single_leg,
 gaitnet, gaitnet_cost_ablated, gaitnet_duration_ablated (checkpoints from the planner's
