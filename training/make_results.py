@@ -221,9 +221,39 @@ def key_cell_lines(root: Path) -> list[str]:
                         f'{k}/{n} = {100 * k / n:.0f}% [{100 * lo:.0f}, {100 * hi:.0f}]')
         out.append('| ' + ' | '.join(line) + ' |')
     out.append('')
+    by_name = dict(pols)
+    if 'gaitnet' in by_name and 'single_leg' in by_name:
+        out += paired_lines(by_name['gaitnet'], by_name['single_leg'])
     if notes:
         out += [*notes, '']
     return out
+
+
+def mcnemar_p(b: int, c: int) -> float:
+    """Exact two-sided McNemar p-value of b vs c discordant pairs (binomial, p = 1/2)."""
+    n = b + c
+    if n == 0:
+        return 1.0
+    tail = sum(math.comb(n, i) for i in range(min(b, c) + 1))
+    return min(1.0, 2.0 * tail / 2.0 ** n)
+
+
+def paired_lines(gaitnet: list[dict[str, str]], baseline: list[dict[str, str]]) -> list[str]:
+    """The two policies on the same seeds: the episodes only one of them survived."""
+    base = {(r['cell'], r['trial']): r['survived'] == '1' for r in baseline}
+    out = ['Paired by seed (both policies ran the same terrains): the episodes only one of '
+           'them survived, and the exact McNemar p-value of that split:', '',
+           '| void density, v (m/s) | paired episodes | only GaitNet survived | only the '
+           'baseline survived | p |', '|---|---|---|---|---|']
+    for d, v in KEY_CELLS:
+        cell = f'd{d:.2f}_v{v:.2f}'
+        pairs = [(r['survived'] == '1', base[(cell, r['trial'])]) for r in gaitnet
+                 if r['cell'] == cell and (cell, r['trial']) in base]
+        b = sum(g and not s for g, s in pairs)
+        c = sum(s and not g for g, s in pairs)
+        out.append(f'| {100 * d:.0f}%, {v:.2f} | {len(pairs)} | {b} | {c} | '
+                   f'{mcnemar_p(b, c):.3g} |')
+    return out + ['']
 
 
 def section(folder: Path, s: dict[str, Any], doc_dir: Path) -> str:

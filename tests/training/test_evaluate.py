@@ -182,6 +182,13 @@ def test_wilson_interval() -> None:
     assert make_results.wilson(0, 5)[0] == 0.0 and make_results.wilson(20, 20)[1] == 1.0
 
 
+def test_mcnemar_exact() -> None:
+    import make_results
+    # 11 vs 1 discordant pairs: 2 * (1 + 12) / 2**12 (hand-computed binomial tail)
+    assert make_results.mcnemar_p(11, 1) == pytest.approx(26 / 4096)
+    assert make_results.mcnemar_p(2, 2) == 1.0 and make_results.mcnemar_p(0, 0) == 1.0
+
+
 def test_partial_last_line_is_dropped_on_resume(scripted_run: Path, tmp_path: Path) -> None:
     for name in ('results.csv', 'config.json'):
         (tmp_path / name).write_bytes((scripted_run / name).read_bytes())
