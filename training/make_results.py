@@ -208,7 +208,11 @@ def key_cell_lines(root: Path) -> list[str]:
     out = ['## The cells GaitNet and the baseline are compared on', '',
            "Survival with every trial run so far (the full grid's 20 per cell, and more "
            f'in `results/{KEY_PREFIX}<policy>/` where that folder exists: same seeds and '
-           'config, the trials it adds), with the 95% Wilson interval:', '',
+           'config, the trials it adds), with the 95% Wilson interval. Such a folder starts '
+           "as a copy of the grid folder's config.json and its rows of these cells (the "
+           'episodes are deterministic), then `python training/evaluate.py --policy P '
+           '--void-densities 0.1,0.2 --velocities 0.1,0.15 --trials 50 --out '
+           f'results/{KEY_PREFIX}P` runs the rest:', '',
            '| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
     for d, v in KEY_CELLS:
         cell = f'd{d:.2f}_v{v:.2f}'
