@@ -58,8 +58,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from gait_pattern import parse_swings  # noqa: E402
 from loop import EpisodeResult, run_episode  # noqa: E402
+from results_io import cell_name, complete_rows, parse_swings  # noqa: E402
 
 THESIS_DENSITIES = tuple(round(0.05 * i, 2) for i in range(9))
 THESIS_VELOCITIES = (0.05, 0.1, 0.15, 0.2)
@@ -109,10 +109,6 @@ class Task:
     @property
     def key(self) -> tuple[str, int]:
         return self.cell, self.trial
-
-
-def cell_name(void_density: float, velocity: float) -> str:
-    return f'd{void_density:.2f}_v{velocity:.2f}'
 
 
 def episode_seed(seed: int, void_density: float, velocity: float, trial: int) -> int:
@@ -269,14 +265,7 @@ def read_rows(path: Path) -> list[dict[str, str]]:
     text = path.read_text()
     with path.open(newline='') as f:
         rows = list(csv.DictReader(f))
-    good, seen = [], set()
-    for r in rows:
-        if not (r.get('cell') and None not in r.values()
-                and all(r.get(k) not in (None, '') for k in ('ticks', 'survived', 'trial'))):
-            continue
-        if (r['cell'], r['trial']) not in seen:
-            seen.add((r['cell'], r['trial']))
-            good.append(r)
+    good = complete_rows(rows)
     if len(good) != len(rows) or (text and not text.endswith('\n')):
         with path.open('w', newline='') as f:
             writer = csv.DictWriter(f, fieldnames=CSV_FIELDS)
@@ -613,6 +602,8 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
 
 STOPPED_SIGINT = 'interrupted (SIGINT)'
 STOPPED_SIGTERM = 'terminated (SIGTERM)'
+# The shell's convention for a run ended by a signal: 128 + the signal number.
+STOP_EXIT_STATUS = {STOPPED_SIGINT: 128 + signal.SIGINT, STOPPED_SIGTERM: 128 + signal.SIGTERM}
 
 
 class _Terminated(BaseException):
@@ -699,11 +690,7 @@ def main(argv: list[str] | None = None) -> int:
     if summary['runs'][-1]['stopped']:
         print(f'stopped early ({summary["runs"][-1]["stopped"]}): rerun the same command to '
               f'resume', file=sys.stderr)
-        # The shell's convention for a run ended by a signal: 128 + the signal number.
-        if summary['runs'][-1]['stopped'] == STOPPED_SIGINT:
-            return 128 + signal.SIGINT
-        if summary['runs'][-1]['stopped'] == STOPPED_SIGTERM:
-            return 128 + signal.SIGTERM
+        return STOP_EXIT_STATUS.get(summary['runs'][-1]['stopped'], 0)
     return 0
 
 

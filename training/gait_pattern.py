@@ -23,37 +23,26 @@ from __future__ import annotations
 
 import argparse
 from collections import Counter
-import csv
 from dataclasses import dataclass
 import math
 from pathlib import Path
 import sys
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from results_io import parse_swings, read_complete_rows  # noqa: E402
+
 OVERLAP_EPS = 1e-6  # s: a lift-off at the very tick of the other leg's touchdown is no overlap
 
 
-def parse_swings(text: str) -> list[tuple[int, float, float]]:
-    """'leg:start:duration ...' -> [(leg, start s, duration s), ...] sorted by start."""
-    out = []
-    for item in text.split():
-        parts = item.split(':')
-        if len(parts) != 3:
-            raise ValueError(f'bad swing record {item!r}: want leg:start:duration')
-        try:
-            leg, start, dur = int(parts[0]), float(parts[1]), float(parts[2])
-        except ValueError:
-            raise ValueError(f'bad swing record {item!r}: not numbers') from None
-        if not (math.isfinite(start) and math.isfinite(dur)) or dur < 0.0:
-            raise ValueError(f'bad swing record {item!r}: non-finite or negative time')
-        out.append((leg, start, dur))
-    return sorted(out, key=lambda s: (s[1], s[0]))
-
-
-def lifts_off_mid_swing(swings: list[tuple[int, float, float]], i: int) -> bool:
-    """Whether swing i (of swings sorted by lift-off) lifts off while an earlier-listed
+def mid_swing_lift_offs(swings: list[tuple[int, float, float]]) -> list[bool]:
+    """For each swing (sorted by lift-off): whether it lifts off while an earlier-listed
     swing is still in the air (two legs lifting off at one tick count too)."""
-    start = swings[i][1]
-    return any(start < s0 + d0 - OVERLAP_EPS for _, s0, d0 in swings[:i])
+    out, air_until = [], -math.inf
+    for _, start, dur in swings:
+        out.append(start < air_until - OVERLAP_EPS)
+        air_until = max(air_until, start + dur)
+    return out
 
 
 @dataclass
@@ -91,7 +80,7 @@ def episode_pattern(swings: list[tuple[int, float, float]], end_time: float) -> 
     `end_time` s."""
     if not swings:
         return GaitPattern(episodes=1)
-    overlapping = sum(lifts_off_mid_swing(swings, i) for i in range(len(swings)))
+    overlapping = sum(mid_swing_lift_offs(swings))
     # Time with >= 2 legs in swing: sweep the lift-off (+1) and touchdown (-1) events.
     events = sorted([(s, 1) for _, s, _ in swings] + [(s + d, -1) for _, s, d in swings],
                     key=lambda e: (e[0], e[1]))
@@ -125,8 +114,8 @@ def first_overlap(rows: list[dict[str, str]]) -> tuple[dict[str, str], float] | 
     """(row, time) of the first episode (grid order) with two legs in swing, or None."""
     for r in rows:
         swings = parse_swings(r['swings'])
-        for i, (_, start, _) in enumerate(swings):
-            if lifts_off_mid_swing(swings, i):
+        for (_, start, _), mid in zip(swings, mid_swing_lift_offs(swings)):
+            if mid:
                 return r, start
     return None
 
@@ -137,16 +126,7 @@ def read_rows(folder: Path) -> list[dict[str, str]]:
     path = Path(folder) / 'results.csv'
     if not path.is_file():
         raise FileNotFoundError(f'{path}: no results.csv (run training/evaluate.py first)')
-    with path.open(newline='') as f:
-        rows = list(csv.DictReader(f))
-    out, seen = [], set()
-    for r in rows:
-        key = (r.get('cell'), r.get('trial'))
-        if None in r or None in r.values() or key in seen:  # a partial or repeated row
-            continue
-        seen.add(key)
-        out.append(r)
-    return out
+    return read_complete_rows(path)
 
 
 def table(named: list[tuple[str, GaitPattern]]) -> str:
@@ -195,11 +175,12 @@ def plot_overlap(row: dict[str, str], at: float, title: str, path: Path,
     plt.close(fig)
 
 
-def analyse(folder: Path, name: str | None = None) -> tuple[GaitPattern, Path | None]:
-    """Pooled figures of a result folder, and its two_in_swing.png when it has an overlap
-    (a stale figure is removed when it has none)."""
+def analyse(folder: Path, name: str | None = None,
+            rows: list[dict[str, str]] | None = None) -> tuple[GaitPattern, Path | None]:
+    """Pooled figures of a result folder (rows: its read_rows(), when already read), and its
+    two_in_swing.png when it has an overlap (a stale figure is removed when it has none)."""
     folder = Path(folder)
-    rows = read_rows(folder)
+    rows = read_rows(folder) if rows is None else rows
     pattern = folder_pattern(rows)
     fig = folder / 'two_in_swing.png'
     found = first_overlap(rows)

@@ -23,6 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from compare import THESIS_GRID, figure, is_reduced, load_summary, table  # noqa: E402
 import gait_pattern  # noqa: E402
+from results_io import cell_name  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -35,7 +36,7 @@ def cell_table(s: dict[str, Any]) -> str:
     for v in velocities:
         cells = []
         for d in densities:
-            c = s['cells'].get(f'd{d:.2f}_v{v:.2f}')
+            c = s['cells'].get(cell_name(d, v))
             cells.append('n/a' if c is None else
                          f'{100 * c["survival"]:.0f}% ({c["episodes"]})')
         lines.append(f'| {v:.2f} | ' + ' | '.join(cells) + ' |')
@@ -77,21 +78,19 @@ def _mixed_commits(s: dict[str, Any]) -> list[str]:
 PLATFORM_EXIT_M = 0.5  # the robot starts 0.5 m before the end of the 1 m solid platform
 
 
-def walking(folder: Path) -> tuple[int, int, int, float]:
+def walking(rows: list[dict[str, str]]) -> tuple[int, int, int, float]:
     """(episodes, survived, survived after leaving the start platform, mean distance of the
     survivors): survival alone rewards a policy that stands still on the solid platform."""
-    with open(folder / 'results.csv', newline='') as f:
-        rows = list(csv.DictReader(f))
     alive = [float(r['distance']) for r in rows if r['survived'] in ('True', 'true', '1')]
     off = sum(d > PLATFORM_EXIT_M for d in alive)
     return len(rows), len(alive), off, (sum(alive) / len(alive)) if alive else math.nan
 
 
-def walking_table(folders: list[Path], summaries: list[dict[str, Any]]) -> str:
+def walking_table(rows: list[list[dict[str, str]]], summaries: list[dict[str, Any]]) -> str:
     out = ['| policy | episodes | survived | survived and left the start platform '
            f'(> {PLATFORM_EXIT_M} m) | mean distance of survivors |', '|---|---|---|---|---|']
-    for folder, s in zip(folders, summaries):
-        n, alive, off, dist = walking(folder)
+    for mine, s in zip(rows, summaries):
+        n, alive, off, dist = walking(mine)
         out.append(f'| {s["policy"]} | {n} | {100 * alive / max(n, 1):.1f}% | '
                    f'{100 * off / max(n, 1):.1f}% | {dist:.2f} m |')
     return '\n'.join(out)
@@ -141,13 +140,13 @@ def via_ros_lines(root: Path) -> list[str]:
     return out
 
 
-def gait_lines(folders: list[Path], summaries: list[dict[str, Any]],
-               doc_dir: Path) -> list[str]:
+def gait_lines(folders: list[Path], rows: list[list[dict[str, str]]],
+               summaries: list[dict[str, Any]], doc_dir: Path) -> list[str]:
     """How acyclic each policy steps (training/gait_pattern.py), with the schedule around
     the first moment of two legs in swing."""
     named, figures = [], []
-    for folder, s in zip(folders, summaries):
-        pattern, fig = gait_pattern.analyse(folder, s['policy'])
+    for folder, mine, s in zip(folders, rows, summaries):
+        pattern, fig = gait_pattern.analyse(folder, s['policy'], mine)
         named.append((s['policy'], pattern))
         if fig is not None:
             figures.append((s['policy'], os.path.relpath(fig, doc_dir)))
@@ -178,30 +177,28 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
-def key_cell_lines(root: Path) -> list[str]:
+def key_cell_lines(root: Path, folders: list[Path],
+                   rows: list[list[dict[str, str]]]) -> list[str]:
     """GaitNet vs the single-leg baseline on the cells the thesis compares them on, with
     every trial run (a key_cells_<policy> folder, where there is one, holds more trials
     than the full grid's)."""
     pols: list[tuple[str, list[dict[str, str]]]] = []
     notes = []
-    for s_path in sorted(root.glob('*/summary.json')):
-        folder = s_path.parent
-        if folder.name.startswith(KEY_PREFIX):
-            continue
-        rows = gait_pattern.read_rows(folder)
+    for folder, grid_rows in zip(folders, rows):
+        mine = list(grid_rows)
         key = root / f'{KEY_PREFIX}{folder.name}'
         if (key / 'results.csv').is_file():
             same = ((key / 'config.json').is_file() and json.loads(
                 (key / 'config.json').read_text()) == json.loads(
                 (folder / 'config.json').read_text()))
             if same:  # one run, more trials: the union by (cell, trial)
-                seen = {(r['cell'], r['trial']) for r in rows}
-                rows += [r for r in gait_pattern.read_rows(key)
+                seen = {(r['cell'], r['trial']) for r in mine}
+                mine += [r for r in gait_pattern.read_rows(key)
                          if (r['cell'], r['trial']) not in seen]
             else:
                 notes.append(f'`{key.name}/` is left out: its config.json differs from '
                              f"`{folder.name}/`'s (another policy, checkpoint or seed).")
-        pols.append((folder.name, rows))
+        pols.append((folder.name, mine))
     if not pols:
         return []
     head = ['void density, v (m/s)'] + [name for name, _ in pols]
@@ -215,11 +212,11 @@ def key_cell_lines(root: Path) -> list[str]:
            f'results/{KEY_PREFIX}P` runs the rest:', '',
            '| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
     for d, v in KEY_CELLS:
-        cell = f'd{d:.2f}_v{v:.2f}'
+        cell = cell_name(d, v)
         line = [f'{100 * d:.0f}%, {v:.2f}']
-        for _, rows in pols:
-            mine = [r for r in rows if r['cell'] == cell]
-            k, n = sum(r['survived'] == '1' for r in mine), len(mine)
+        for _, policy_rows in pols:
+            here = [r for r in policy_rows if r['cell'] == cell]
+            k, n = sum(r['survived'] == '1' for r in here), len(here)
             lo, hi = wilson(k, n)
             line.append('n/a' if n == 0 else
                         f'{k}/{n} = {100 * k / n:.0f}% [{100 * lo:.0f}, {100 * hi:.0f}]')
@@ -250,7 +247,7 @@ def paired_lines(gaitnet: list[dict[str, str]], baseline: list[dict[str, str]]) 
            '| void density, v (m/s) | paired episodes | only GaitNet survived | only the '
            'baseline survived | p |', '|---|---|---|---|---|']
     for d, v in KEY_CELLS:
-        cell = f'd{d:.2f}_v{v:.2f}'
+        cell = cell_name(d, v)
         pairs = [(r['survived'] == '1', base[(cell, r['trial'])]) for r in gaitnet
                  if r['cell'] == cell and (cell, r['trial']) in base]
         b = sum(g and not s for g, s in pairs)
@@ -309,6 +306,7 @@ def main(argv: list[str] | None = None) -> int:
     folders = sorted(f.parent for f in root.glob('*/summary.json')
                      if not f.parent.name.startswith(KEY_PREFIX))
     summaries = [load_summary(f) for f in folders]
+    rows = [gait_pattern.read_rows(f) for f in folders]  # read once, for every table
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     lines = ['# Evaluation results', '',
@@ -333,13 +331,13 @@ def main(argv: list[str] | None = None) -> int:
                   'Survival alone rewards standing still on the solid start platform. The '
                   'share of episodes that survived *and* walked onto the void grid is the '
                   'number to compare policies by here:', '',
-                  walking_table(folders, summaries), '']
+                  walking_table(rows, summaries), '']
         fig_path = root / 'comparison.png'
         figure(summaries, fig_path)
         rel = os.path.relpath(fig_path, out.parent)
         lines += [f'![comparison]({rel})', '']
-        lines += key_cell_lines(root)
-        lines += gait_lines(folders, summaries, out.parent)
+        lines += key_cell_lines(root, folders, rows)
+        lines += gait_lines(folders, rows, summaries, out.parent)
         lines += via_ros_lines(root)
         for folder, s in zip(folders, summaries):
             lines.append(section(folder, s, out.parent))

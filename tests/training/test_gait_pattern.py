@@ -62,14 +62,15 @@ def test_bad_swing_records_are_refused(text: str) -> None:
 
 def write_results(folder: Path, swings: list[str]) -> None:
     folder.mkdir(parents=True, exist_ok=True)
-    fields = ['cell', 'void_density', 'velocity', 'trial', 'seed', 'reason', 'time', 'swings']
+    fields = ['cell', 'void_density', 'velocity', 'trial', 'seed', 'survived', 'reason', 'time',
+              'ticks', 'swings']
     with (folder / 'results.csv').open('w', newline='') as f:
         w = csv.DictWriter(f, fieldnames=fields)
         w.writeheader()
         for i, text in enumerate(swings):
             w.writerow({'cell': 'd0.10_v0.10', 'void_density': '0.10', 'velocity': '0.10',
-                        'trial': i, 'seed': 100 + i, 'reason': 'time_out', 'time': '2.000',
-                        'swings': text})
+                        'trial': i, 'seed': 100 + i, 'survived': 1, 'reason': 'time_out',
+                        'time': '2.000', 'ticks': 2000, 'swings': text})
 
 
 def test_analyse_draws_the_overlap_and_removes_a_stale_figure(tmp_path: Path) -> None:
