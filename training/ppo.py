@@ -34,6 +34,12 @@ class PPOConfig:
     gamma: float = 0.99  # discount per decision (25 Hz)
     lam: float = 0.95  # GAE lambda
     normalize_advantages: bool = True  # standardise advantages over the rollout
+    # > 0: rsl_rl's adaptive schedule (not in Table A.3): after each mini-batch the step
+    # size is divided by 1.5 when its approx. KL exceeds 2 x desired_kl and multiplied by
+    # 1.5 below desired_kl / 2, within [lr_min, lr_max]. 0: the fixed learning_rate.
+    desired_kl: float = 0.0
+    lr_min: float = 1e-5
+    lr_max: float = 1e-2
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -136,8 +142,12 @@ class LossTerms:
 
 
 def ppo_loss(model: GaitNetActorCritic, batch: dict[str, torch.Tensor],
-             cfg: PPOConfig) -> LossTerms:
-    """PPO loss of a mini-batch (fields as RolloutStorage.flat, advantages normalised)."""
+             cfg: PPOConfig, value_only: bool = False) -> LossTerms:
+    """PPO loss of a mini-batch (fields as RolloutStorage.flat, advantages normalised).
+
+    value_only: the loss is the value term alone (critic warm-up); the policy terms are
+    still reported but get no gradient, so the actor is left as it is.
+    """
     obs = GaitNetObs(batch['xg'], batch['candidates'], batch['noaction'])
     log_prob, entropy, value = model.evaluate(obs, batch['actions'])
     log_ratio = log_prob - batch['log_probs']
@@ -154,7 +164,11 @@ def ppo_loss(model: GaitNetActorCritic, batch: dict[str, torch.Tensor],
     else:
         value_loss = (value - ret).pow(2).mean()
     ent = entropy.mean()
-    loss = surrogate + cfg.value_loss_coef * value_loss - cfg.entropy_coef * ent
+    if value_only:
+        loss = cfg.value_loss_coef * value_loss
+        surrogate, ent = surrogate.detach(), ent.detach()
+    else:
+        loss = surrogate + cfg.value_loss_coef * value_loss - cfg.entropy_coef * ent
     with torch.no_grad():
         approx_kl = ((ratio - 1.0) - log_ratio).mean()
         clip_fraction = ((ratio - 1.0).abs() > cfg.clip_param).float().mean()
@@ -171,8 +185,13 @@ class PPO:
         self.optimizer = torch.optim.Adam(model.parameters(), lr=cfg.learning_rate)
         self.generator = generator
 
-    def update(self, storage: RolloutStorage) -> dict[str, float]:
-        """Run the PPO epochs on a filled storage (returns computed); mean statistics."""
+    def update(self, storage: RolloutStorage, value_only: bool = False) -> dict[str, float]:
+        """Run the PPO epochs on a filled storage (returns computed); mean statistics.
+
+        value_only: train the critic alone (warm-up of a critic on a pretrained actor);
+        the actor's parameters get no gradient, so Adam leaves them (and their moments)
+        untouched.
+        """
         cfg = self.cfg
         data = storage.flat()
         if cfg.normalize_advantages:
@@ -190,19 +209,38 @@ class PPO:
                     else perm[j * mb:]
                 if idx.numel() == 0:
                     continue
-                terms = ppo_loss(self.model, {k: v[idx] for k, v in data.items()}, cfg)
+                terms = ppo_loss(self.model, {k: v[idx] for k, v in data.items()}, cfg,
+                                 value_only)
                 self.optimizer.zero_grad()
                 terms.loss.backward()
                 grad_norm = nn.utils.clip_grad_norm_(self.model.parameters(),
                                                      cfg.max_grad_norm)
                 self.optimizer.step()
+                if cfg.desired_kl > 0.0 and not value_only:
+                    self._adapt_lr(float(terms.approx_kl))
                 for k in ('loss', 'surrogate', 'value', 'entropy', 'approx_kl',
                           'clip_fraction'):
                     sums[k] = sums.get(k, 0.0) + float(getattr(terms, k).detach())
                 sums['grad_norm'] = sums.get('grad_norm', 0.0) + float(grad_norm)
                 count += 1
         self.model.eval()
-        return {k: v / max(count, 1) for k, v in sums.items()}
+        out = {k: v / max(count, 1) for k, v in sums.items()}
+        out['learning_rate'] = self.learning_rate
+        return out
+
+    @property
+    def learning_rate(self) -> float:
+        return float(self.optimizer.param_groups[0]['lr'])
+
+    def _adapt_lr(self, kl: float) -> None:
+        """rsl_rl's adaptive rule on one mini-batch's approximate KL."""
+        cfg, lr = self.cfg, self.learning_rate
+        if kl > 2.0 * cfg.desired_kl:
+            lr = max(cfg.lr_min, lr / 1.5)
+        elif kl < 0.5 * cfg.desired_kl:
+            lr = min(cfg.lr_max, lr * 1.5)
+        for group in self.optimizer.param_groups:
+            group['lr'] = lr
 
 
 __all__ = ['LossTerms', 'PPO', 'PPOConfig', 'RolloutStorage', 'compute_gae', 'ppo_loss']

@@ -43,7 +43,13 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from gaitnet_env import REWARD_TERMS, EnvConfig, EpisodeRecord, GaitNetVecEnv  # noqa: E402
+from gaitnet_env import (  # noqa: E402
+    REWARD_TERMS,
+    CommandConfig,
+    EnvConfig,
+    EpisodeRecord,
+    GaitNetVecEnv,
+)
 from gaitnet_planner.checkpoints import (  # noqa: E402
     default_model_path,
     file_digest,
@@ -65,6 +71,12 @@ RANDOM_COSTMAP = 'random'  # --costmap value: a freshly initialised (untrained) 
 END_REASONS = ('time_out', 'terrain_out_of_bounds', 'bad_orientation',
                'root_height_below_minimum', 'foot_in_void', 'controller_damping',
                'physics_unstable')  # episode ends counted in metrics.csv (end_<reason>)
+# --commands: the thesis' A.3 ranges, or the strip evaluation's forward walking only.
+COMMAND_PRESETS = {'thesis': CommandConfig(),
+                   'forward': CommandConfig(vx_range=(0.05, 0.2), vy_range=(0.0, 0.0),
+                                            wz_range=(0.0, 0.0))}
+COMMAND_DESCRIPTIONS = {'thesis': 'per thesis A.3',
+                        'forward': 'forward only (v_x in (0.05, 0.2) m/s; not A.3)'}
 THESIS_DECISIONS = 700 * 100 * 500  # the thesis' budget: iterations x agents x decisions
 
 
@@ -102,16 +114,26 @@ class Args:
         'help': 'stop at the first iteration boundary after this wall time (0 = no limit)'})
     norm_steps: int = field(default=25, metadata={
         'help': 'decisions per robot used for the x_g normalisation before iteration 1'})
+    commands: str = field(default='thesis', metadata={
+        'help': "command sampling: 'thesis' (A.3: v_x, v_y in (-0.2, 0.2) m/s, w_z in "
+                "(-0.4, 0.4) rad/s) or 'forward' (the evaluation's task: v_x in (0.05, 0.2) "
+                'm/s, no lateral or yaw command); both resample every 2.5-10 s, 5 %% zero'})
     start_level: int = field(default=0, metadata={'help': 'initial curriculum level (0-9)'})
     episode_duration: float = field(default=20.0, metadata={'help': 'episode length, s'})
     top_k: int = field(default=8, metadata={'help': 'candidates per leg'})
     noise_std: float = field(default=0.05, metadata={'help': 'cost-map exploration noise'})
     learning_rate: float = field(default=3e-4, metadata={'help': 'Adam learning rate'})
+    desired_kl: float = field(default=0.0, metadata={
+        'help': "> 0: rsl_rl's adaptive learning rate towards this KL per mini-batch "
+                '(0 = the fixed --learning-rate, as Table A.3)'})
     entropy_coef: float = field(default=0.02, metadata={'help': 'entropy bonus weight'})
     gamma: float = field(default=0.99, metadata={'help': 'discount per decision'})
     lam: float = field(default=0.95, metadata={'help': 'GAE lambda'})
     epochs: int = field(default=8, metadata={'help': 'PPO epochs per iteration'})
     mini_batches: int = field(default=4, metadata={'help': 'PPO mini-batches per epoch'})
+    critic_warmup: int = field(default=0, metadata={
+        'help': 'first iterations that train only the critic (actor frozen); meant for '
+                '--init, whose critic is untrained'})
     no_tensorboard: bool = field(default=False, metadata={'help': 'skip TensorBoard logs'})
 
 
@@ -142,6 +164,10 @@ def parse_args(argv: list[str] | None = None) -> Args:
                 setattr(args, name, value)
     if args.num_envs < 1 or args.steps_per_env < 1 or args.iterations < 0:
         parser.error('--num-envs and --steps-per-env must be >= 1, --iterations >= 0')
+    if args.commands not in COMMAND_PRESETS:
+        parser.error(f'--commands must be one of {sorted(COMMAND_PRESETS)}')
+    if args.critic_warmup < 0:
+        parser.error('--critic-warmup must be >= 0')
     return args
 
 
@@ -153,11 +179,12 @@ def make_configs(args: Args) -> tuple[EnvConfig, GaitNetConfig, PPOConfig]:
                         episode_duration=args.episode_duration, top_k=args.top_k,
                         noise_std=args.noise_std, workers=args.workers)
     env_cfg.curriculum.start_level = args.start_level
+    env_cfg.commands = COMMAND_PRESETS[args.commands]
     net_cfg = GaitNetConfig(top_k=args.top_k, ablate_cost=args.ablate_cost,
                             fixed_duration=args.fixed_duration)
     ppo_cfg = PPOConfig(learning_rate=args.learning_rate, entropy_coef=args.entropy_coef,
                         gamma=args.gamma, lam=args.lam, num_learning_epochs=args.epochs,
-                        num_mini_batches=args.mini_batches)
+                        num_mini_batches=args.mini_batches, desired_kl=args.desired_kl)
     return env_cfg, net_cfg, ppo_cfg
 
 
@@ -386,8 +413,9 @@ def export(args: Args, model: GaitNetActorCritic, totals: dict[str, float],
             f'iterations = {int(totals["decisions"])} decisions '
             f'({totals["decisions"] / THESIS_DECISIONS:.2%} of the thesis\' ~35 M), '
             f'{totals["wall_s"] / 3600:.2f} h wall time on {platform.node()} '
-            f'({os.cpu_count()} CPUs, shared). Curriculum void-grid tiles, commands per '
-            f'thesis A.3, rewards A.1 (x dt = {env_cfg.decision_dt} s), terminations A.2. '
+            f'({os.cpu_count()} CPUs, shared). Curriculum void-grid tiles, commands '
+            f'{COMMAND_DESCRIPTIONS[ta.get("commands", "thesis")]}, rewards A.1 '
+            f'(x dt = {env_cfg.decision_dt} s), terminations A.2. '
             f'Cost maps: {costmap_desc}.')
     if ta.get('init'):
         from gaitnet_planner.checkpoints import checkpoint_meta
@@ -481,7 +509,8 @@ def train(args: Args) -> dict[str, Any]:
             last_values = model.value(obs)
         storage.compute_returns(last_values, ppo_cfg.gamma, ppo_cfg.lam)
         t0 = time.perf_counter()
-        upd = ppo.update(storage)
+        warmup = totals['iteration'] < args.critic_warmup
+        upd = ppo.update(storage, value_only=warmup)
         t_update = time.perf_counter() - t0
         timing, ticks = env.take_timing()
         n_dec = args.steps_per_env * args.num_envs
@@ -506,6 +535,7 @@ def train(args: Args) -> dict[str, Any]:
             'ticks_per_s': ticks / t_roll, 'action_rate': stats['action_rate'],
             'swing_mean': stats['swing_mean'], 'swing_std': stats['swing_std'],
             'negcost_logit_corr': stats['negcost_logit_corr'],
+            'critic_warmup': int(warmup),
         }
         for reason in END_REASONS:
             row[f'end_{reason}'] = (sum(e.reason == reason for e in eps) / len(eps)

@@ -102,3 +102,62 @@ def test_update_moves_the_policy_towards_positive_advantages() -> None:
             storage.add(GaitNetObs(obs.xg[:8], obs.candidates[:8], obs.noaction[:8]),
                         res.action[:8], res.log_prob[:8], res.value[:8], reward[:8],
                         torch.zeros(8, dtype=torch.bool), torch.zeros(8))
+
+
+def _filled_storage(model: GaitNetActorCritic, cfg: GaitNetConfig) -> RolloutStorage:
+    obs = _obs(16, cfg, seed=3)
+    storage = RolloutStorage(2, 8, cfg.num_candidates, XG_DIM, CANDIDATE_DIM)
+    with torch.no_grad():
+        res = model.act(obs, generator=torch.Generator().manual_seed(4))
+    reward = torch.where(res.log_prob > res.log_prob.median(), 1.0, -1.0)
+    for t in range(2):
+        sl = slice(8 * t, 8 * (t + 1))
+        storage.add(GaitNetObs(obs.xg[sl], obs.candidates[sl], obs.noaction[sl]),
+                    res.action[sl], res.log_prob[sl], res.value[sl], reward[sl],
+                    torch.ones(8, dtype=torch.bool), torch.zeros(8))
+    storage.compute_returns(torch.zeros(8), 0.99, 0.95)
+    return storage
+
+
+def test_value_only_update_trains_the_critic_and_leaves_the_actor() -> None:
+    cfg = GaitNetConfig(top_k=2)
+    torch.manual_seed(0)
+    model = GaitNetActorCritic(cfg)
+    storage = _filled_storage(model, cfg)
+    actor0 = {k: v.clone() for k, v in model.actor.state_dict().items()}
+    critic0 = {k: v.clone() for k, v in model.value_mlp.state_dict().items()}
+    data = storage.flat()
+    obs = GaitNetObs(data['xg'], data['candidates'], data['noaction'])
+    with torch.no_grad():
+        err0 = float((model.value(obs) - data['returns']).pow(2).mean())
+    ppo = PPO(model, PPOConfig(learning_rate=1e-3), torch.Generator().manual_seed(5))
+    ppo.update(storage, value_only=True)
+    for k, v in model.actor.state_dict().items():
+        assert torch.equal(v, actor0[k]), k
+    assert any(not torch.equal(v, critic0[k]) for k, v in model.value_mlp.state_dict().items())
+    with torch.no_grad():
+        err1 = float((model.value(obs) - data['returns']).pow(2).mean())
+    assert err1 < err0
+    # The actor's Adam moments were never created, so a later full update starts clean.
+    assert all(id(p) not in {id(q) for q in ppo.optimizer.state}
+               for p in model.actor.parameters())
+
+
+def test_adaptive_learning_rate_follows_the_kl() -> None:
+    cfg = GaitNetConfig(top_k=2)
+    torch.manual_seed(0)
+    model = GaitNetActorCritic(cfg)
+    ppo = PPO(model, PPOConfig(learning_rate=1e-3, desired_kl=0.01))
+    ppo._adapt_lr(0.05)  # > 2 x desired: smaller
+    assert ppo.learning_rate == pytest.approx(1e-3 / 1.5)
+    ppo._adapt_lr(0.01)  # within the band: unchanged
+    assert ppo.learning_rate == pytest.approx(1e-3 / 1.5)
+    ppo._adapt_lr(0.001)  # < desired / 2: larger
+    assert ppo.learning_rate == pytest.approx(1e-3)
+    for _ in range(100):
+        ppo._adapt_lr(1.0)
+    assert ppo.learning_rate == pytest.approx(PPOConfig().lr_min)
+    # A real update reports the step size it ended with.
+    stats = PPO(model, PPOConfig(learning_rate=1e-3, desired_kl=1e-9)).update(
+        _filled_storage(model, cfg))
+    assert stats['learning_rate'] < 1e-3

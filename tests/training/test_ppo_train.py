@@ -71,3 +71,35 @@ def test_help_lists_the_flags(capsys: pytest.CaptureFixture[str]) -> None:
                  '--fixed-duration', '--costmap', '--resume', '--smoke', '--workers',
                  '--export'):
         assert flag in text
+
+
+def test_fine_tune_from_init_warms_up_the_critic_first(tmp_path: Path) -> None:
+    torch.manual_seed(0)
+    costmap = save_checkpoint(tmp_path / 'costmap.pt', CostMapModel(),
+                              data='untrained test net')
+    first = tmp_path / 'first'
+    init = tmp_path / 'init.pt'
+    assert train_ppo.main(['--smoke', '--costmap', str(costmap), '--out', str(first),
+                           '--no-tensorboard', '--iterations', '1',
+                           '--export', str(init)]) == 0
+    out = tmp_path / 'fine'
+    assert train_ppo.main(['--smoke', '--costmap', str(costmap), '--out', str(out),
+                           '--no-tensorboard', '--init', str(init), '--critic-warmup', '1',
+                           '--desired-kl', '0.01', '--commands', 'forward']) == 0
+    rows = _rows(out)
+    assert [int(r['critic_warmup']) for r in rows] == [1, 0]
+    assert float(rows[0]['ppo_learning_rate']) == pytest.approx(3e-4)  # not adapted
+    start = load_gaitnet(init).state_dict()
+    snaps = [torch.load(out / 'snapshots' / f'it_{i:05d}.pt', weights_only=True)['model']
+             for i in (1, 2)]
+    actor = [k for k in start if k.startswith('actor.')]
+    critic = [k for k in start if k.startswith(('critic.', 'value_mlp.'))]
+    assert actor and critic
+    assert all(torch.equal(snaps[0][k], start[k]) for k in actor)  # warm-up: actor frozen
+    assert any(not torch.equal(snaps[0][k], start[k]) for k in critic)
+    assert any(not torch.equal(snaps[1][k], start[k]) for k in actor)  # then PPO proper
+    args = train_ppo.parse_args(['--commands', 'forward'])
+    env_cfg = train_ppo.make_configs(args)[0]
+    assert env_cfg.commands.vy_range == (0.0, 0.0) and env_cfg.commands.vx_range[0] > 0.0
+    with pytest.raises(SystemExit):
+        train_ppo.parse_args(['--commands', 'sideways'])

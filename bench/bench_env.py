@@ -1,0 +1,72 @@
+"""PPO environment throughput: decisions per second of training/gaitnet_env.py.
+
+One decision = 40 ticks of the 1 kHz sim + controller for every robot, then the heightmap
+scan, cost maps, candidates and the reward. The policy is the shipped GaitNet (sampling, as
+in a PPO rollout) on forward commands at curriculum level 3 (13 % voids), the setting of
+the PPO fine-tune in docs/ppo_training.md. One process (`workers = 1`), 8 robots, so the
+figure is per core; `--workers W` scales it by up to W on a free machine.
+
+Reported: wall time per decision step of all robots (percentiles), decisions per second
+and the per-stage share of the rollout time (the env's own timers; the MPC's share is
+part of the controller's).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+import sys
+import time
+
+from gaitnet_planner.checkpoints import default_model_path, load_costmap, load_gaitnet
+import numpy as np
+import torch
+
+from bench.harness import Results, summarize
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'training'))
+
+from gaitnet_env import CommandConfig, EnvConfig, GaitNetVecEnv  # noqa: E402
+
+NUM_ENVS = 8  # robots in the one process
+WARMUP_STEPS = 10  # decision steps before timing (first planner ticks, caches)
+STEPS = 100  # timed decision steps (x NUM_ENVS decisions)
+
+
+def run(results: Results) -> None:
+    torch.set_num_threads(1)
+    model = load_gaitnet(default_model_path('gaitnet'))
+    cfg = EnvConfig(num_envs=NUM_ENVS, seed=0, top_k=model.cfg.top_k, workers=1,
+                    commands=CommandConfig(vx_range=(0.05, 0.2), vy_range=(0.0, 0.0),
+                                           wz_range=(0.0, 0.0)))
+    cfg.curriculum.start_level = 3
+    env = GaitNetVecEnv(cfg, load_costmap(default_model_path('costmap')))
+    gen = torch.Generator().manual_seed(0)
+    obs = env.reset()
+    samples = np.empty(STEPS)
+    t_net = 0.0
+    for i in range(WARMUP_STEPS + STEPS):
+        if i == WARMUP_STEPS:
+            env.take_timing()
+            t_net = 0.0
+        t0 = time.perf_counter()
+        with torch.no_grad():
+            res = model.act(obs, generator=gen)
+        t1 = time.perf_counter()
+        obs = env.step(res.action.numpy()).obs
+        t2 = time.perf_counter()
+        if i >= WARMUP_STEPS:
+            samples[i - WARMUP_STEPS] = (t2 - t0) * 1e3
+            t_net += t1 - t0
+    timing, ticks = env.take_timing()
+    env.close()
+    total = samples.sum() / 1e3
+    shares = {k: f'{v / total:.0%}' for k, v in sorted(timing.items(), key=lambda kv: -kv[1])
+              if v / total >= 0.01}
+    if 'mpc' in shares:  # the env times the MPC inside the controller's step
+        shares['controller_of_which_mpc'] = shares.pop('mpc')
+    shares['network'] = f'{t_net / total:.0%}'
+    results.add(summarize(f'ppo env: {NUM_ENVS} robots, one decision step', samples, 'ms',
+                          **shares))
+    rate = NUM_ENVS * STEPS / total
+    results.add(summarize('ppo env: decisions per second (1 process)', np.array([rate]),
+                          '1/s', ticks_per_s=round(ticks / total), target=1000))
