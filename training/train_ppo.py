@@ -51,6 +51,7 @@ from gaitnet_env import (  # noqa: E402
     GaitNetVecEnv,
 )
 from gaitnet_planner.checkpoints import (  # noqa: E402
+    checkpoint_meta,
     default_model_path,
     file_digest,
     load_costmap,
@@ -65,6 +66,7 @@ from gaitnet_planner.networks import (  # noqa: E402
     GaitNetObs,
 )
 from gaitnet_planner.observations import XG_CONTACT  # noqa: E402
+from gaitnet_planner.policies import paired_costmap  # noqa: E402
 from ppo import PPO, PPOConfig, RolloutStorage  # noqa: E402
 
 RANDOM_COSTMAP = 'random'  # --costmap value: a freshly initialised (untrained) cost-map net
@@ -101,7 +103,8 @@ class Args:
     resume: bool = field(default=False, metadata={'help': 'continue from OUT/checkpoint.pt'})
     init: str = field(default='', metadata={
         'help': 'start from this GaitNet checkpoint (e.g. pretrain_bc.py bc.pt): actor, '
-                'critic encoders and x_g normalisation; its config must match the flags'})
+                'critic encoders and x_g normalisation; its config must match the flags; '
+                'without --costmap its own cost-map net is used'})
     smoke: bool = field(default=False, metadata={
         'help': 'tiny end-to-end run (2 robots, 2 iterations, short episodes)'})
     workers: int = field(default=1, metadata={
@@ -196,6 +199,22 @@ def load_costmap_arg(spec: str, seed: int) -> tuple[CostMapModel, str]:
     path = Path(spec) if spec else default_model_path('costmap')
     digest = file_digest(path)[:12] if path.is_file() else '?'
     return load_costmap(path), f'{path} (sha256 {digest})'
+
+
+def costmap_for(args: Args) -> str:
+    """--costmap, or with --init and no --costmap the cost-map net the init was trained
+    with (a GaitNet ranks the candidates of its own cost maps; another net's are out of
+    distribution). An explicit --costmap other than the init's recorded one is refused."""
+    if not args.init or args.costmap == RANDOM_COSTMAP:
+        return args.costmap
+    if not args.costmap:
+        return str(paired_costmap(args.init))
+    digest = str(checkpoint_meta(args.init).get('costmap_sha256') or '')
+    if digest and not file_digest(args.costmap).startswith(digest):
+        raise SystemExit(f'--costmap {args.costmap} is not the cost-map net --init '
+                         f'{args.init} was trained with (sha256 {digest}); leave --costmap '
+                         'out to use that one')
+    return args.costmap
 
 
 def pearson(x: np.ndarray, y: np.ndarray) -> float:
@@ -418,7 +437,6 @@ def export(args: Args, model: GaitNetActorCritic, totals: dict[str, float],
             f'(x dt = {env_cfg.decision_dt} s), terminations A.2. '
             f'Cost maps: {costmap_desc}.')
     if ta.get('init'):
-        from gaitnet_planner.checkpoints import checkpoint_meta
         init_data = str(checkpoint_meta(ta['init']).get('data', ''))
         data += (f' Initialised (--init) from {ta["init"]}, not from scratch: '
                  f'{init_data}')
@@ -443,7 +461,7 @@ def train(args: Args) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     ckpt_path = out / 'checkpoint.pt'
     env_cfg, net_cfg, ppo_cfg = make_configs(args)
-    costmap, costmap_desc = load_costmap_arg(args.costmap, args.seed)
+    costmap, costmap_desc = load_costmap_arg(costmap_for(args), args.seed)
     print(f'cost maps: {costmap_desc}', flush=True)
 
     torch.manual_seed(args.seed)
