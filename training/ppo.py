@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Any
 
-from gaitnet_planner.networks import GaitNetActorCritic, GaitNetObs
+from gaitnet_planner.networks import FootstepDistribution, GaitNetActorCritic, GaitNetObs
 import torch
 from torch import nn
 
@@ -40,6 +40,9 @@ class PPOConfig:
     desired_kl: float = 0.0
     lr_min: float = 1e-5
     lr_max: float = 1e-2
+    # Weight of KL(reference || policy) in the loss when PPO is given a reference policy
+    # (fine-tuning a warm start; not in the thesis, which trains from scratch).
+    anchor_coef: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -139,17 +142,40 @@ class LossTerms:
     entropy: torch.Tensor  # mean entropy
     approx_kl: torch.Tensor  # mean of (ratio - 1) - log ratio
     clip_fraction: torch.Tensor  # share of samples with |ratio - 1| > clip
+    anchor_kl: torch.Tensor  # mean KL(reference || policy), 0 without a reference
+
+
+def footstep_kl(ref: FootstepDistribution, new: FootstepDistribution) -> torch.Tensor:
+    """(B,) KL(ref || new) of the joint (candidate, duration) distribution, exactly.
+
+    The duration is a normal of the same fixed std given the candidate, so
+    KL = KL(categorical) + sum_k p_ref(k) (mu_ref_k - mu_k)^2 / (2 std^2) over footstep rows
+    (no-action rows have no duration; with a fixed duration the second term is 0).
+    """
+    masked = torch.isneginf(ref.log_probs)  # the same rows are masked in both (same obs)
+    lp_ref = ref.log_probs.masked_fill(masked, 0.0)
+    lp_new = new.log_probs.masked_fill(masked, 0.0)
+    p_ref = lp_ref.exp().masked_fill(masked, 0.0)
+    kl = (p_ref * (lp_ref - lp_new)).sum(-1)
+    if new.fixed_duration is None:
+        gap = (ref.duration_mean - new.duration_mean).pow(2) / (2.0 * new.duration_std ** 2)
+        kl = kl + (p_ref * gap.masked_fill(new.noaction, 0.0)).sum(-1)
+    return kl
 
 
 def ppo_loss(model: GaitNetActorCritic, batch: dict[str, torch.Tensor],
-             cfg: PPOConfig, value_only: bool = False) -> LossTerms:
+             cfg: PPOConfig, value_only: bool = False,
+             reference: GaitNetActorCritic | None = None) -> LossTerms:
     """PPO loss of a mini-batch (fields as RolloutStorage.flat, advantages normalised).
 
     value_only: the loss is the value term alone (critic warm-up); the policy terms are
     still reported but get no gradient, so the actor is left as it is.
+    reference: a frozen policy (the warm start); cfg.anchor_coef x KL(reference || policy)
+    on the mini-batch's observations is added to the loss (a behaviour-cloning anchor).
     """
     obs = GaitNetObs(batch['xg'], batch['candidates'], batch['noaction'])
-    log_prob, entropy, value = model.evaluate(obs, batch['actions'])
+    dist = model.distribution(obs)
+    log_prob, entropy, value = dist.log_prob(batch['actions']), dist.entropy(), model.value(obs)
     log_ratio = log_prob - batch['log_probs']
     ratio = torch.exp(log_ratio)
     adv = batch['advantages']
@@ -164,23 +190,32 @@ def ppo_loss(model: GaitNetActorCritic, batch: dict[str, torch.Tensor],
     else:
         value_loss = (value - ret).pow(2).mean()
     ent = entropy.mean()
+    anchor = torch.zeros(())
+    if reference is not None:
+        with torch.no_grad():
+            ref = reference.distribution(obs)
+        anchor = footstep_kl(ref, dist).mean()
     if value_only:
         loss = cfg.value_loss_coef * value_loss
-        surrogate, ent = surrogate.detach(), ent.detach()
+        surrogate, ent, anchor = surrogate.detach(), ent.detach(), anchor.detach()
     else:
-        loss = surrogate + cfg.value_loss_coef * value_loss - cfg.entropy_coef * ent
+        loss = (surrogate + cfg.value_loss_coef * value_loss - cfg.entropy_coef * ent
+                + cfg.anchor_coef * anchor)
     with torch.no_grad():
         approx_kl = ((ratio - 1.0) - log_ratio).mean()
         clip_fraction = ((ratio - 1.0).abs() > cfg.clip_param).float().mean()
-    return LossTerms(loss, surrogate, -surr1.mean(), value_loss, ent, approx_kl, clip_fraction)
+    return LossTerms(loss, surrogate, -surr1.mean(), value_loss, ent, approx_kl, clip_fraction,
+                     anchor)
 
 
 class PPO:
     """The update: epochs x shuffled mini-batches of the rollout, Adam, grad clipping."""
 
     def __init__(self, model: GaitNetActorCritic, cfg: PPOConfig,
-                 generator: torch.Generator | None = None) -> None:
+                 generator: torch.Generator | None = None,
+                 reference: GaitNetActorCritic | None = None) -> None:
         self.model = model
+        self.reference = reference.eval().requires_grad_(False) if reference else None
         self.cfg = cfg
         self.optimizer = torch.optim.Adam(model.parameters(), lr=cfg.learning_rate)
         self.generator = generator
@@ -210,7 +245,7 @@ class PPO:
                 if idx.numel() == 0:
                     continue
                 terms = ppo_loss(self.model, {k: v[idx] for k, v in data.items()}, cfg,
-                                 value_only)
+                                 value_only, self.reference)
                 self.optimizer.zero_grad()
                 terms.loss.backward()
                 grad_norm = nn.utils.clip_grad_norm_(self.model.parameters(),
@@ -219,7 +254,7 @@ class PPO:
                 if cfg.desired_kl > 0.0 and not value_only:
                     self._adapt_lr(float(terms.approx_kl))
                 for k in ('loss', 'surrogate', 'value', 'entropy', 'approx_kl',
-                          'clip_fraction'):
+                          'clip_fraction', 'anchor_kl'):
                     sums[k] = sums.get(k, 0.0) + float(getattr(terms, k).detach())
                 sums['grad_norm'] = sums.get('grad_norm', 0.0) + float(grad_norm)
                 count += 1
@@ -243,4 +278,5 @@ class PPO:
             group['lr'] = lr
 
 
-__all__ = ['LossTerms', 'PPO', 'PPOConfig', 'RolloutStorage', 'compute_gae', 'ppo_loss']
+__all__ = ['LossTerms', 'PPO', 'PPOConfig', 'RolloutStorage', 'compute_gae', 'footstep_kl',
+           'ppo_loss']

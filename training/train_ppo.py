@@ -134,6 +134,9 @@ class Args:
     lam: float = field(default=0.95, metadata={'help': 'GAE lambda'})
     epochs: int = field(default=8, metadata={'help': 'PPO epochs per iteration'})
     mini_batches: int = field(default=4, metadata={'help': 'PPO mini-batches per epoch'})
+    anchor_coef: float = field(default=0.0, metadata={
+        'help': 'with --init: weight of KL(init policy || policy) in the loss, which keeps a '
+                'fine-tuned warm start near it (0 = off; not in the thesis)'})
     critic_warmup: int = field(default=0, metadata={
         'help': 'first iterations that train only the critic (actor frozen); meant for '
                 '--init, whose critic is untrained'})
@@ -169,6 +172,8 @@ def parse_args(argv: list[str] | None = None) -> Args:
         parser.error('--num-envs and --steps-per-env must be >= 1, --iterations >= 0')
     if args.commands not in COMMAND_PRESETS:
         parser.error(f'--commands must be one of {sorted(COMMAND_PRESETS)}')
+    if args.anchor_coef < 0 or (args.anchor_coef > 0 and not args.init):
+        parser.error('--anchor-coef needs --init (the policy to stay near) and must be >= 0')
     if args.critic_warmup < 0:
         parser.error('--critic-warmup must be >= 0')
     return args
@@ -187,7 +192,8 @@ def make_configs(args: Args) -> tuple[EnvConfig, GaitNetConfig, PPOConfig]:
                             fixed_duration=args.fixed_duration)
     ppo_cfg = PPOConfig(learning_rate=args.learning_rate, entropy_coef=args.entropy_coef,
                         gamma=args.gamma, lam=args.lam, num_learning_epochs=args.epochs,
-                        num_mini_batches=args.mini_batches, desired_kl=args.desired_kl)
+                        num_mini_batches=args.mini_batches, desired_kl=args.desired_kl,
+                        anchor_coef=args.anchor_coef)
     return env_cfg, net_cfg, ppo_cfg
 
 
@@ -468,7 +474,9 @@ def train(args: Args) -> dict[str, Any]:
     model = GaitNetActorCritic(net_cfg)
     gens = {'act': torch.Generator().manual_seed(args.seed + 1),
             'ppo': torch.Generator().manual_seed(args.seed + 2)}
-    ppo = PPO(model, ppo_cfg, generator=gens['ppo'])
+    # The anchor's reference: the --init policy, frozen (loaded again on --resume).
+    reference = load_gaitnet(args.init) if args.anchor_coef > 0 else None
+    ppo = PPO(model, ppo_cfg, generator=gens['ppo'], reference=reference)
     env = GaitNetVecEnv(env_cfg, costmap)
     totals = {'iteration': 0, 'decisions': 0, 'norm_decisions': 0, 'ticks': 0, 'wall_s': 0.0}
     resumed = False

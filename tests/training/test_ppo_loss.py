@@ -161,3 +161,55 @@ def test_adaptive_learning_rate_follows_the_kl() -> None:
     stats = PPO(model, PPOConfig(learning_rate=1e-3, desired_kl=1e-9)).update(
         _filled_storage(model, cfg))
     assert stats['learning_rate'] < 1e-3
+
+
+def test_footstep_kl_is_zero_for_itself_and_matches_a_hand_computation() -> None:
+    from gaitnet_planner.networks import FootstepDistribution
+    from ppo import footstep_kl
+
+    noaction = torch.tensor([[False, False, True, True]])  # 2 footsteps, 1 no-action, 1 pad
+    ref = FootstepDistribution(torch.tensor([[1.0, 0.0, -1.0, 5.0]]),
+                               torch.tensor([[0.20, 0.25, 0.2, 0.2]]), noaction, 0.01, None)
+    new = FootstepDistribution(torch.tensor([[0.0, 0.0, 0.0, -3.0]]),
+                               torch.tensor([[0.21, 0.25, 0.1, 0.3]]), noaction, 0.01, None)
+    assert float(footstep_kl(ref, ref)[0]) == pytest.approx(0.0, abs=1e-7)
+    # Row 3 is an extra no-action row: masked. p_ref over rows 0-2 = softmax(1, 0, -1).
+    e = torch.exp(torch.tensor([1.0, 0.0, -1.0]))
+    p = e / e.sum()
+    q = torch.full((3,), 1.0 / 3.0)
+    categorical = float((p * (p / q).log()).sum())
+    duration = float(p[0]) * 0.01 ** 2 / (2 * 0.01 ** 2)  # only row 0's mean moved
+    assert float(footstep_kl(ref, new)[0]) == pytest.approx(categorical + duration, rel=1e-5)
+    fixed = FootstepDistribution(new.logits.clone(), new.duration_mean, noaction, 0.01, 0.247)
+    fixed_ref = FootstepDistribution(ref.logits.clone(), ref.duration_mean, noaction, 0.01,
+                                     0.247)
+    assert float(footstep_kl(fixed_ref, fixed)[0]) == pytest.approx(categorical, rel=1e-5)
+
+
+def test_the_anchor_pulls_the_policy_back_to_its_reference() -> None:
+    import copy
+
+    cfg = GaitNetConfig(top_k=2)
+    torch.manual_seed(0)
+    reference = GaitNetActorCritic(cfg)
+    model = copy.deepcopy(reference)
+    with torch.no_grad():  # move the policy away from the reference
+        for p in model.actor.parameters():
+            p.add_(0.3 * torch.randn_like(p))
+    storage = _filled_storage(model, cfg)
+    data = storage.flat()
+    obs = GaitNetObs(data['xg'], data['candidates'], data['noaction'])
+    from ppo import footstep_kl
+
+    def kl() -> float:
+        with torch.no_grad():
+            return float(footstep_kl(reference.distribution(obs), model.distribution(obs)).mean())
+
+    before = kl()
+    storage.advantages.zero_()  # no policy signal: only the anchor acts on the actor
+    ppo = PPO(model, PPOConfig(learning_rate=1e-3, entropy_coef=0.0, anchor_coef=1.0,
+                               normalize_advantages=False),
+              torch.Generator().manual_seed(5), reference=reference)
+    stats = ppo.update(storage)
+    assert stats['anchor_kl'] > 0.0
+    assert kl() < before
