@@ -223,8 +223,9 @@ def key_cell_lines(root: Path, folders: list[Path],
         out.append('| ' + ' | '.join(line) + ' |')
     out.append('')
     by_name = dict(pols)
-    if 'gaitnet' in by_name and 'single_leg' in by_name:
-        out += paired_lines(by_name['gaitnet'], by_name['single_leg'])
+    for a, b in PAIRS:
+        if a in by_name and b in by_name:
+            out += paired_lines(by_name[a], by_name[b], a, b)
     if notes:
         out += [*notes, '']
     return out
@@ -239,21 +240,26 @@ def mcnemar_p(b: int, c: int) -> float:
     return min(1.0, 2.0 * tail / 2.0 ** n)
 
 
-def paired_lines(gaitnet: list[dict[str, str]], baseline: list[dict[str, str]]) -> list[str]:
-    """The two policies on the same seeds: the episodes only one of them survived."""
-    base = {(r['cell'], r['trial']): r['survived'] == '1' for r in baseline}
-    out = ['Paired by seed (both policies ran the same terrains): the episodes only one of '
-           'them survived, and the exact McNemar p-value of that split:', '',
-           '| void density, v (m/s) | paired episodes | only GaitNet survived | only the '
-           'baseline survived | p |', '|---|---|---|---|---|']
+PAIRS = (('gaitnet', 'single_leg'), ('gaitnet_ppo', 'single_leg'),
+         ('gaitnet_ppo', 'gaitnet'))  # (policy, reference) compared episode by episode
+
+
+def paired_lines(a: list[dict[str, str]], b: list[dict[str, str]], name_a: str = 'GaitNet',
+                 name_b: str = 'the baseline') -> list[str]:
+    """Two policies on the same seeds: the episodes only one of them survived."""
+    base = {(r['cell'], r['trial']): r['survived'] == '1' for r in b}
+    out = [f'Paired by seed, {name_a} vs {name_b} (both ran the same terrains): the episodes '
+           'only one of them survived, and the exact McNemar p-value of that split:', '',
+           f'| void density, v (m/s) | paired episodes | only {name_a} survived | only '
+           f'{name_b} survived | p |', '|---|---|---|---|---|']
     for d, v in KEY_CELLS:
         cell = cell_name(d, v)
-        pairs = [(r['survived'] == '1', base[(cell, r['trial'])]) for r in gaitnet
+        pairs = [(r['survived'] == '1', base[(cell, r['trial'])]) for r in a
                  if r['cell'] == cell and (cell, r['trial']) in base]
-        b = sum(g and not s for g, s in pairs)
-        c = sum(s and not g for g, s in pairs)
-        out.append(f'| {100 * d:.0f}%, {v:.2f} | {len(pairs)} | {b} | {c} | '
-                   f'{mcnemar_p(b, c):.3g} |')
+        only_a = sum(x and not y for x, y in pairs)
+        only_b = sum(y and not x for x, y in pairs)
+        out.append(f'| {100 * d:.0f}%, {v:.2f} | {len(pairs)} | {only_a} | {only_b} | '
+                   f'{mcnemar_p(only_a, only_b):.3g} |')
     return out + ['']
 
 

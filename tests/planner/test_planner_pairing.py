@@ -28,5 +28,5 @@ def test_pairs_by_digest_and_refuses_an_unknown_one(tmp_path) -> None:
 
 def test_shipped_gaitnets_pair_with_the_net_they_were_trained_on() -> None:
     older = default_model_path('costmap').parent / 'costmap_tree240.pt'
-    for name in ('gaitnet', 'gaitnet_cost_ablated', 'gaitnet_duration_ablated'):
+    for name in ('gaitnet', 'gaitnet_ppo', 'gaitnet_cost_ablated', 'gaitnet_duration_ablated'):
         assert paired_costmap(default_model_path(name)) == older, name

@@ -235,3 +235,16 @@ def test_an_episode_written_twice_counts_once(scripted_run: Path, tmp_path: Path
     assert len(rows) == len(lines) - 1
     assert len({(r['cell'], r['trial']) for r in rows}) == len(rows)
     assert len(rows_of(out)) == len(rows)  # the file was rewritten without the duplicate
+
+
+def test_paired_lines_count_the_discordant_episodes() -> None:
+    import make_results
+
+    cell = 'd0.10_v0.10'
+    a = [{'cell': cell, 'trial': str(t), 'survived': '1'} for t in range(4)]
+    b = [{'cell': cell, 'trial': str(t), 'survived': '1' if t < 1 else '0'} for t in range(4)]
+    b.append({'cell': cell, 'trial': '9', 'survived': '1'})  # no partner: not paired
+    lines = make_results.paired_lines(a, b, 'gaitnet_ppo', 'gaitnet')
+    assert 'only gaitnet_ppo survived' in lines[2]
+    row = next(line for line in lines if line.startswith('| 10%, 0.10'))
+    assert row == f'| 10%, 0.10 | 4 | 3 | 0 | {make_results.mcnemar_p(3, 0):.3g} |'

@@ -2,7 +2,8 @@
 # mirror gaitnet_planner.policies.PlannerConfig; units are SI.
 planner:
   ros__parameters:
-    # gaitnet | gaitnet_cost_ablated | gaitnet_duration_ablated | single_leg
+    # gaitnet | gaitnet_ppo | gaitnet_cost_ablated | gaitnet_duration_ablated | single_leg |
+    # scripted
     policy: single_leg   # the best shipped policy (GaitNet checkpoints: see models/)
     # Checkpoint paths; '' = the package's models/costmap.pt and models/<policy>.pt.
     costmap_model: ''
