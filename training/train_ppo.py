@@ -204,7 +204,9 @@ def load_costmap_arg(spec: str, seed: int) -> tuple[CostMapModel, str]:
         return CostMapModel().eval(), 'UNTRAINED randomly initialised cost-map net (dev only)'
     path = Path(spec) if spec else default_model_path('costmap')
     digest = file_digest(path)[:12] if path.is_file() else '?'
-    return load_costmap(path), f'{path} (sha256 {digest})'
+    # A shipped net is named as the package's file, not by this machine's absolute path.
+    shown = f'gaitnet_planner/models/{path.name}' if path.parent.name == 'models' else path
+    return load_costmap(path), f'{shown} (sha256 {digest})'
 
 
 def costmap_for(args: Args) -> str:
@@ -444,7 +446,12 @@ def export(args: Args, model: GaitNetActorCritic, totals: dict[str, float],
             f'Cost maps: {costmap_desc}.')
     if ta.get('init'):
         init_data = str(checkpoint_meta(ta['init']).get('data', ''))
-        data += (f' Initialised (--init) from {ta["init"]}, not from scratch: '
+        data += (f' Fine-tuned from --init {ta["init"]}: {ta.get("critic_warmup", 0)} '
+                 'critic-only iterations first, then PPO with learning rate '
+                 f'{ta["learning_rate"]:g} (adaptive to KL {ta.get("desired_kl", 0):g}; 0 = '
+                 f'fixed), entropy coefficient {ta["entropy_coef"]:g}, anchor '
+                 f'{ta.get("anchor_coef", 0):g} x KL(init || policy), curriculum start level '
+                 f'{ta["start_level"]}, top {ta["top_k"]} candidates per leg. The init: '
                  f'{init_data}')
     notes = ('Training metrics are from the training rollouts (stochastic policy, curriculum '
              'terrain), not the thesis evaluation protocol: run training/evaluate.py for '

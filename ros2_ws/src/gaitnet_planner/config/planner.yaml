@@ -4,7 +4,7 @@ planner:
   ros__parameters:
     # gaitnet | gaitnet_ppo | gaitnet_cost_ablated | gaitnet_duration_ablated | single_leg |
     # scripted
-    policy: single_leg   # the best shipped policy (GaitNet checkpoints: see models/)
+    policy: gaitnet   # the best-surviving shipped policy (docs/RESULTS.md; see models/)
     # Checkpoint paths; '' = the package's models/costmap.pt and models/<policy>.pt.
     costmap_model: ''
     gaitnet_model: ''
