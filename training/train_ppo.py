@@ -563,8 +563,10 @@ def train(args: Args) -> dict[str, Any]:
             'survival': float(np.mean([e.survived for e in eps])) if eps else math.nan,
             'level_mean': float(env.levels.mean()), 'level_max': int(env.levels.max()),
             'decisions_per_s': n_dec / t_roll, 'steps_per_s': n_dec / it_time,
-            # per CPU second of this process: independent of other load (workers = 1)
-            'decisions_per_cpu_s': n_dec / max(cpu_roll, 1e-9),
+            # per CPU second of this process: independent of other load. Only with
+            # workers = 1: the worker processes' CPU time is not visible here.
+            'decisions_per_cpu_s': (n_dec / max(cpu_roll, 1e-9) if args.workers == 1
+                                    else math.nan),
             'ticks_per_s': ticks / t_roll, 'action_rate': stats['action_rate'],
             'swing_mean': stats['swing_mean'], 'swing_std': stats['swing_std'],
             'negcost_logit_corr': stats['negcost_logit_corr'],
