@@ -225,6 +225,11 @@ def costmap_for(args: Args) -> str:
     return args.costmap
 
 
+def update_threads(workers: int) -> int:
+    """torch threads for the PPO update: one per rollout worker, at most the CPUs."""
+    return max(1, min(workers, os.cpu_count() or 1))
+
+
 def pearson(x: np.ndarray, y: np.ndarray) -> float:
     if x.size < 3 or np.std(x) < 1e-12 or np.std(y) < 1e-12:
         return math.nan
@@ -543,7 +548,11 @@ def train(args: Args) -> dict[str, Any]:
         storage.compute_returns(last_values, ppo_cfg.gamma, ppo_cfg.lam)
         t0 = time.perf_counter()
         warmup = totals['iteration'] < args.critic_warmup
+        # The rollout workers wait during the update: it may use their cores (bench_env:
+        # 5.5 s on 1 thread, 3.0 s on 2 for 1024 decisions).
+        torch.set_num_threads(update_threads(args.workers))
         upd = ppo.update(storage, value_only=warmup)
+        torch.set_num_threads(1)
         t_update = time.perf_counter() - t0
         timing, ticks = env.take_timing()
         n_dec = args.steps_per_env * args.num_envs

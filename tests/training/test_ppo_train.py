@@ -6,6 +6,7 @@ plumbing is tested, not the cost maps)."""
 from __future__ import annotations
 
 import csv
+import os
 from pathlib import Path
 
 from gaitnet_planner.checkpoints import checkpoint_meta, load_gaitnet, save_checkpoint
@@ -110,3 +111,9 @@ def test_fine_tune_from_init_warms_up_the_critic_first(tmp_path: Path) -> None:
     with pytest.raises(SystemExit, match='not the cost-map net'):
         train_ppo.costmap_for(train_ppo.parse_args(['--init', str(init), '--costmap',
                                                     str(other)]))
+
+
+def test_update_threads_follow_the_workers() -> None:
+    assert train_ppo.update_threads(1) == 1
+    assert train_ppo.update_threads(0) == 1
+    assert 1 <= train_ppo.update_threads(10_000) <= (os.cpu_count() or 1)
