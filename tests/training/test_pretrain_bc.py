@@ -67,6 +67,6 @@ def test_checkpoint_loads_and_ppo_starts_from_it(smoke: Path, costmap: Path,
     exported = load_gaitnet(export)
     for (name, a), b in zip(model.state_dict().items(), exported.state_dict().values()):
         assert torch.equal(a, b), name
-    assert 'Initialised (--init)' in export.with_suffix('.md').read_text()
+    assert 'Fine-tuned from --init' in export.with_suffix('.md').read_text()
     with pytest.raises(SystemExit, match='differs'):
         train_ppo.main(base + ['--init', str(smoke / 'bc.pt')])  # top_k 8 != 16
