@@ -18,6 +18,7 @@ from typing import Any
 from gaitnet_tools.bag_format import BagError, BagReader, playback_qos
 
 IDLE_SLICE_S = 0.05  # longest sleep between checks of the stop flag
+MATCH_SETTLE_S = 0.5  # s after --wait-for-subscribers saw every subscriber, before playing
 ACK_TIMEOUT_S = 2.0
 
 
@@ -112,6 +113,11 @@ def play(path: str, rate: float = 1.0, loop: bool = False, topics: Sequence[str]
         while any(p.get_subscription_count() == 0 for p in pubs.values()) \
                 and time.monotonic() < end and not stop.is_set():
             time.sleep(0.05)
+        if wait_for_subscribers > 0:
+            # DDS matches the two ends of a topic separately: the publisher can see the
+            # subscription before the subscription has matched the publisher, and the first
+            # messages would then be lost (seen in tests/ros/test_e2e.py under load).
+            stop.wait(MATCH_SETTLE_S)
         if delay > 0:
             stop.wait(delay)
         log.info(f"Playing '{path}': {sum(reader.topics[t].message_count for t in selected)} "
