@@ -27,7 +27,7 @@ from bench.harness import Results, summarize
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'training'))
 
-from gaitnet_env import CommandConfig, EnvConfig, GaitNetVecEnv  # noqa: E402
+from gaitnet_env import FORWARD_COMMANDS, EnvConfig, GaitNetVecEnv  # noqa: E402
 from ppo import PPO, PPOConfig, RolloutStorage  # noqa: E402
 
 NUM_ENVS = 8  # robots in the one process
@@ -41,8 +41,7 @@ def run(results: Results) -> None:
     torch.set_num_threads(1)
     model = load_gaitnet(default_model_path('gaitnet'))
     cfg = EnvConfig(num_envs=NUM_ENVS, seed=0, top_k=model.cfg.top_k, workers=1,
-                    commands=CommandConfig(vx_range=(0.05, 0.2), vy_range=(0.0, 0.0),
-                                           wz_range=(0.0, 0.0)))
+                    commands=FORWARD_COMMANDS)
     cfg.curriculum.start_level = 3
     env = GaitNetVecEnv(cfg, load_costmap(default_model_path('costmap')))
     gen = torch.Generator().manual_seed(0)

@@ -129,6 +129,10 @@ class CommandConfig:
     zero_probability: float = 0.05  # probability that a sample is the zero command
 
 
+# The strip evaluation's task: forward walking only (train_ppo --commands forward, bench_env).
+FORWARD_COMMANDS = CommandConfig(vx_range=(0.05, 0.2), vy_range=(0.0, 0.0), wz_range=(0.0, 0.0))
+
+
 @dataclass
 class CurriculumConfig:
     """Terrain level curriculum (void density per level from TerrainConfig)."""

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import argparse
 import csv
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 import json
 import math
 import os
@@ -44,6 +44,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from gaitnet_env import (  # noqa: E402
+    FORWARD_COMMANDS,
     REWARD_TERMS,
     CommandConfig,
     EnvConfig,
@@ -74,9 +75,7 @@ END_REASONS = ('time_out', 'terrain_out_of_bounds', 'bad_orientation',
                'root_height_below_minimum', 'foot_in_void', 'controller_damping',
                'physics_unstable')  # episode ends counted in metrics.csv (end_<reason>)
 # --commands: the thesis' A.3 ranges, or the strip evaluation's forward walking only.
-COMMAND_PRESETS = {'thesis': CommandConfig(),
-                   'forward': CommandConfig(vx_range=(0.05, 0.2), vy_range=(0.0, 0.0),
-                                            wz_range=(0.0, 0.0))}
+COMMAND_PRESETS = {'thesis': CommandConfig(), 'forward': FORWARD_COMMANDS}
 COMMAND_DESCRIPTIONS = {'thesis': 'per thesis A.3',
                         'forward': 'forward only (v_x in (0.05, 0.2) m/s; not A.3)'}
 THESIS_DECISIONS = 700 * 100 * 500  # the thesis' budget: iterations x agents x decisions
@@ -187,7 +186,7 @@ def make_configs(args: Args) -> tuple[EnvConfig, GaitNetConfig, PPOConfig]:
                         episode_duration=args.episode_duration, top_k=args.top_k,
                         noise_std=args.noise_std, workers=args.workers)
     env_cfg.curriculum.start_level = args.start_level
-    env_cfg.commands = COMMAND_PRESETS[args.commands]
+    env_cfg.commands = replace(COMMAND_PRESETS[args.commands])  # a copy per run
     net_cfg = GaitNetConfig(top_k=args.top_k, ablate_cost=args.ablate_cost,
                             fixed_duration=args.fixed_duration)
     ppo_cfg = PPOConfig(learning_rate=args.learning_rate, entropy_coef=args.entropy_coef,

@@ -73,37 +73,6 @@ def test_ratio_one_at_start_makes_the_clipped_objective_the_plain_one() -> None:
     assert float(terms.loss) == pytest.approx(expected, rel=1e-5)
 
 
-def test_update_moves_the_policy_towards_positive_advantages() -> None:
-    cfg = GaitNetConfig(top_k=2)
-    torch.manual_seed(0)
-    model = GaitNetActorCritic(cfg)
-    obs = _obs(16, cfg, seed=3)
-    storage = RolloutStorage(2, 8, cfg.num_candidates, XG_DIM, CANDIDATE_DIM)
-    with torch.no_grad():
-        res = model.act(obs, generator=torch.Generator().manual_seed(4))
-    reward = torch.where(res.log_prob > res.log_prob.median(), 1.0, -1.0)
-    for t in range(2):
-        sl = slice(8 * t, 8 * (t + 1))
-        storage.add(GaitNetObs(obs.xg[sl], obs.candidates[sl], obs.noaction[sl]),
-                    res.action[sl], res.log_prob[sl], res.value[sl], reward[sl],
-                    torch.ones(8, dtype=torch.bool), torch.zeros(8))
-    storage.compute_returns(torch.zeros(8), 0.99, 0.95)
-    before = storage.flat()
-    ppo = PPO(model, PPOConfig(learning_rate=1e-3), torch.Generator().manual_seed(5))
-    stats = ppo.update(storage)
-    assert {'loss', 'value', 'entropy', 'approx_kl', 'clip_fraction', 'grad_norm'} <= set(stats)
-    with torch.no_grad():
-        logp, _, _ = model.evaluate(GaitNetObs(before['xg'], before['candidates'],
-                                               before['noaction']), before['actions'])
-    gain = (logp - before['log_probs']) * before['advantages'].sign()
-    assert float(gain.mean()) > 0.0
-    with pytest.raises(RuntimeError):
-        for _ in range(3):
-            storage.add(GaitNetObs(obs.xg[:8], obs.candidates[:8], obs.noaction[:8]),
-                        res.action[:8], res.log_prob[:8], res.value[:8], reward[:8],
-                        torch.zeros(8, dtype=torch.bool), torch.zeros(8))
-
-
 def _filled_storage(model: GaitNetActorCritic, cfg: GaitNetConfig) -> RolloutStorage:
     obs = _obs(16, cfg, seed=3)
     storage = RolloutStorage(2, 8, cfg.num_candidates, XG_DIM, CANDIDATE_DIM)
@@ -118,6 +87,27 @@ def _filled_storage(model: GaitNetActorCritic, cfg: GaitNetConfig) -> RolloutSto
     storage.compute_returns(torch.zeros(8), 0.99, 0.95)
     return storage
 
+
+def test_update_moves_the_policy_towards_positive_advantages() -> None:
+    cfg = GaitNetConfig(top_k=2)
+    torch.manual_seed(0)
+    model = GaitNetActorCritic(cfg)
+    storage = _filled_storage(model, cfg)
+    before = storage.flat()
+    ppo = PPO(model, PPOConfig(learning_rate=1e-3), torch.Generator().manual_seed(5))
+    stats = ppo.update(storage)
+    assert {'loss', 'value', 'entropy', 'approx_kl', 'clip_fraction', 'grad_norm'} <= set(stats)
+    with torch.no_grad():
+        logp, _, _ = model.evaluate(GaitNetObs(before['xg'], before['candidates'],
+                                               before['noaction']), before['actions'])
+    gain = (logp - before['log_probs']) * before['advantages'].sign()
+    assert float(gain.mean()) > 0.0
+    with pytest.raises(RuntimeError):
+        for _ in range(3):
+            storage.add(GaitNetObs(before['xg'][:8], before['candidates'][:8],
+                                   before['noaction'][:8]),
+                        before['actions'][:8], before['log_probs'][:8], before['values'][:8],
+                        torch.ones(8), torch.zeros(8, dtype=torch.bool), torch.zeros(8))
 
 def test_value_only_update_trains_the_critic_and_leaves_the_actor() -> None:
     cfg = GaitNetConfig(top_k=2)

@@ -21,10 +21,14 @@ def _rows(out: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
-def test_smoke_resume_and_export(tmp_path: Path) -> None:
+def _untrained_costmap(tmp_path: Path) -> Path:
+    """A freshly initialised cost-map checkpoint (seed 0) in tmp_path."""
     torch.manual_seed(0)
-    costmap = save_checkpoint(tmp_path / 'costmap.pt', CostMapModel(),
-                              data='untrained test net')
+    return save_checkpoint(tmp_path / 'costmap.pt', CostMapModel(), data='untrained test net')
+
+
+def test_smoke_resume_and_export(tmp_path: Path) -> None:
+    costmap = _untrained_costmap(tmp_path)
     out = tmp_path / 'run'
     export = tmp_path / 'gaitnet.pt'
     base = ['--smoke', '--costmap', str(costmap), '--out', str(out), '--no-tensorboard']
@@ -75,9 +79,7 @@ def test_help_lists_the_flags(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_fine_tune_from_init_warms_up_the_critic_first(tmp_path: Path) -> None:
-    torch.manual_seed(0)
-    costmap = save_checkpoint(tmp_path / 'costmap.pt', CostMapModel(),
-                              data='untrained test net')
+    costmap = _untrained_costmap(tmp_path)
     first = tmp_path / 'first'
     init = tmp_path / 'init.pt'
     assert train_ppo.main(['--smoke', '--costmap', str(costmap), '--out', str(first),
