@@ -25,7 +25,6 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosutil import spinning_node, wait_for
 
 DURATION = 6.0
-START_GRACE_TICKS = 100  # ms of the bag at whose start a replay may miss decisions (DDS match)
 GRAPH_TOPICS = ('/clock', '/cmd_vel', '/joint_states', '/odom', '/diagnostics',
                 '/gaitnet/robot_state', '/gaitnet/heightmap', '/gaitnet/joint_command',
                 '/gaitnet/footstep_action', '/gaitnet/footstep_candidates',
@@ -97,23 +96,16 @@ def test_replayed_bag_reproduces_the_planner_decisions(demo_bag, tmp_path) -> No
                  '/gaitnet/heightmap', '/gaitnet/controller_status', '/cmd_vel'],
                 capture_output=True, text=True, timeout=600, env=dict(os.environ))
             assert play.returncode == 0, play.stderr
-            # The first decisions of a replay can be lost the same way on the replay side
-            # (seen twice in fresh clones: ticks 0 and 40 missing, every later one equal):
-            # decisions in the bag's first START_GRACE_TICKS may be missing, none later.
-            expected = {t for t in recorded if t >= START_GRACE_TICKS}
-            wait_for(lambda: expected <= set(got), 30,
-                     f'the {len(expected)} of {len(recorded)} recorded decisions (have '
-                     f'{len(got)}, missing {sorted(set(recorded) - set(got))[:10]}); '
+            wait_for(lambda: set(recorded) <= set(got), 30,
+                     f'the {len(recorded)} recorded decisions (have {len(got)}, missing '
+                     f'{sorted(set(recorded) - set(got))[:10]}); '
                      f'{play.stdout[-500:]} {play.stderr[-500:]} {log.read_text()[-1000:]}')
     # The recorder may have subscribed to the actions a moment after the first decisions
     # (topic discovery under load); every decision it did record must be reproduced.
     heightmaps = sum(1 for _ in read_messages(demo_bag, ['/gaitnet/heightmap']))
     assert len(recorded) >= 0.9 * heightmaps, (len(recorded), heightmaps)
-    assert expected <= set(got), sorted(expected - set(got))[:10]
-    assert len(set(recorded) & set(got)) >= 0.95 * len(recorded)
+    assert set(recorded) <= set(got), sorted(set(recorded) - set(got))[:10]
     for tick, a in recorded.items():
-        if tick not in got:
-            continue  # only within the start grace (asserted above)
         b = got[tick]
         assert (b.leg, b.dx, b.dy, b.swing_duration) == (a.leg, a.dx, a.dy, a.swing_duration), \
             f'tick {tick}: replay {b} vs recorded {a}'
