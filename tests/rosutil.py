@@ -8,8 +8,10 @@ import threading
 import time
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 
 
 @contextmanager
@@ -37,3 +39,16 @@ def wait_for(condition: Callable[[], bool], timeout: float, what: str) -> None:
         if time.monotonic() > end:
             raise AssertionError(f'timed out after {timeout} s waiting for {what}')
         time.sleep(0.02)
+
+
+def publish_acked(pub: Publisher, msg: object, timeout: float, what: str) -> None:
+    """Publish on a reliable publisher and wait until every matched subscription has it.
+
+    DDS matches the two ends of a topic separately: this publisher can count a subscription
+    (get_subscription_count) before that subscription has matched it, and a message sent in
+    between arrives only after the next discovery heartbeat (seconds under load). The
+    acknowledgement comes from the subscription's side, so it closes that gap.
+    """
+    pub.publish(msg)
+    if not pub.wait_for_all_acked(Duration(seconds=timeout)):
+        raise AssertionError(f'timed out after {timeout} s waiting for {what}')

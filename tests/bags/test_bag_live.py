@@ -199,8 +199,9 @@ def test_play_into_subscriber_in_order_scaled_by_rate(ros: Ros, ros_env: dict[st
     assert run.returncode == 0, run.stderr
     assert [tick for _, tick in arrivals] == list(range(1, 51)), run.stderr
     assert twists == [], '--topics must filter /cmd_vel out'
-    span = arrivals[-1][0] - arrivals[0][0]
-    assert 0.25 < span < 1.5, f'0.98 s of bag at rate 2 took {span:.3f} s'
+    # after the first message, playback may pause until the subscriber acknowledged it
+    span = arrivals[-1][0] - arrivals[1][0]
+    assert 0.2 < span < 1.5, f'0.96 s of bag at rate 2 took {span:.3f} s'
     assert clocks, 'no /clock published with --clock'
     assert clocks == sorted(clocks)
     assert bag.start_ns <= clocks[0] and clocks[-1] <= bag.end_ns + 100_000_000

@@ -12,7 +12,7 @@ from gaitnet_msgs.srv import ResetSim
 from nodes import ros2_run, wait_log
 import numpy as np
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rosutil import spinning_node, wait_for
+from rosutil import publish_acked, spinning_node, wait_for
 
 
 def stamp(m) -> float:
@@ -69,10 +69,14 @@ def test_malformed_commands_rejected_previous_stays_and_reset_works(tmp_path) ->
         with ros2_run('gaitnet_sim', 'sim', params, log):
             wait_log(log, 'sim ready', 60)
             wait_for(lambda: pub.get_subscription_count() > 0, 10, 'the sim subscribing')
-            for _ in range(5):  # a stiff stand command holds the robot up
-                pub.publish(_command(80.0))
-            wait_for(lambda: bool(states) and states[-1].header.stamp.sec >= 3, 30, '3 s')
+            # A stiff stand command holds the robot up (or stands it up again, if the sim
+            # ran without a command for a while before it arrived).
+            publish_acked(pub, _command(80.0), 30, 'the sim acknowledging the stand command')
+            wait_for(lambda: bool(states), 30, 'a robot state')
+            t_stand = stamp(states[-1]) + 2.0
+            wait_for(lambda: stamp(states[-1]) > t_stand, 30, '2 s of standing')
             z_before = states[-1].base_pose.position.z
+            assert z_before > 0.2, z_before
             pub.publish(_command(80.0, n=11))
             pub.publish(_command(80.0, nan=True))
 

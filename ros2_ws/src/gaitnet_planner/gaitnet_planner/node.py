@@ -6,9 +6,11 @@ planner tick) triggers one decision from the RobotState of the same tick, the la
 no-action too), the FootstepCandidates it considered and markers for Foxglove/RViz.
 
 lockstep: a decision waits until the state and the ControllerStatus of the heightmap's tick
-have arrived, so it uses exactly what the in-process loop uses. realtime: the latest state
-and status are used; inputs older than `stale_timeout_s` (steady clock) give a no-action
-and a diagnostic.
+have arrived, so it uses exactly what the in-process loop uses. It does not wait behind a
+later tick whose inputs are all in: each input topic arrives in order, so the earlier tick's
+missing input is lost, and that tick is skipped (counted, with a warning). realtime: the
+latest state and status are used; inputs older than `stale_timeout_s` (steady clock) give a
+no-action and a diagnostic.
 """
 
 from __future__ import annotations
@@ -143,13 +145,22 @@ class PlannerNode(Node):
                 state = self.states.get(tick)
                 status = self.statuses.get(tick)
                 if state is None or status is None:
-                    return
+                    later = [int(h.tick) for h in self.pending_hm if self.inputs_in(int(h.tick))]
+                    if not later:
+                        return
+                    self.pending_hm.popleft()
+                    self.skip(f'tick {tick}: its {"robot_state" if state is None else "status"}'
+                              f' never came before tick {later[0]} was complete: no decision')
+                    continue
             else:
                 state, status = self.latest_state, self.latest_status
             self.pending_hm.popleft()
             self.states = {t: s for t, s in self.states.items() if t > tick}
             self.last_decided = tick
             self.decide(hm_msg, state, status)
+
+    def inputs_in(self, tick: int) -> bool:
+        return tick in self.states and tick in self.statuses
 
     def decide(self, hm_msg: HeightMapMsg, state_entry: tuple[RobotStateMsg, float] | None,
                status: ControllerStatusMsg | None) -> None:

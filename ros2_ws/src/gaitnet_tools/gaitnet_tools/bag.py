@@ -100,7 +100,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help='Sleep S seconds before playing')
     play.add_argument('--wait-for-subscribers', type=float, default=0.0, metavar='S',
                       help='(extension) wait up to S seconds for every played topic to have '
-                           'a subscriber, then 0.5 s for both ends to match, before starting')
+                           'a subscriber before starting, and pause after the first message '
+                           'of each reliable topic until every subscriber acknowledged it')
     play.add_argument('--disable-keyboard-controls', action='store_true',
                       help='Accepted for compatibility (there are no keyboard controls)')
 

@@ -5,6 +5,15 @@ start + (log_time_i - first_log_time) / rate. With `--clock HZ`, /clock
 (rosgraph_msgs/Clock) carries the bag time of that schedule at HZ, so sim-time nodes
 (the planner) run on the recorded time base. Publishers offer the recorded QoS
 (`playback_qos`: reliable and transient local only where every recorded publisher was).
+
+`--wait-for-subscribers S` waits (up to S s) until every played topic has a subscription,
+then makes sure each reliable topic's subscriptions have matched the player from their own
+side: DDS matches the two ends of a topic separately, so a publisher can count a subscription
+that does not yet accept its messages, and what it sends meanwhile comes late or, past its
+history depth, never. Before the second message of each reliable topic, playback pauses
+until every subscription has acknowledged the first (up to S s; Fast DDS acknowledges on its
+writer heartbeat, so this can take up to ~3 s), then resumes on the same schedule (/clock
+stands still meanwhile). The pauses of topics that start together overlap.
 """
 
 from __future__ import annotations
@@ -18,8 +27,7 @@ from typing import Any
 from gaitnet_tools.bag_format import BagError, BagReader, playback_qos
 
 IDLE_SLICE_S = 0.05  # longest sleep between checks of the stop flag
-MATCH_SETTLE_S = 0.5  # s after --wait-for-subscribers saw every subscriber, before playing
-ACK_TIMEOUT_S = 2.0
+ACK_TIMEOUT_S = 5.0  # s for the last messages' acks (Fast DDS heartbeats: 3 s)
 
 
 class _Schedule:
@@ -34,6 +42,11 @@ class _Schedule:
         self.stop = stop
         self.wall_start = time.monotonic()
         self.next_clock = self.wall_start
+
+    def pause(self, seconds: float) -> None:
+        """Shift the rest of the schedule (and /clock) by a pause of `seconds`."""
+        self.wall_start += seconds
+        self.next_clock += seconds
 
     def bag_now_ns(self) -> int:
         return self.bag_start_ns + int((time.monotonic() - self.wall_start) * self.rate * 1e9)
@@ -113,11 +126,11 @@ def play(path: str, rate: float = 1.0, loop: bool = False, topics: Sequence[str]
         while any(p.get_subscription_count() == 0 for p in pubs.values()) \
                 and time.monotonic() < end and not stop.is_set():
             time.sleep(0.05)
-        if wait_for_subscribers > 0:
-            # DDS matches the two ends of a topic separately: the publisher can see the
-            # subscription before the subscription has matched the publisher, and the first
-            # messages would then be lost (seen in tests/ros/test_e2e.py under load).
-            stop.wait(MATCH_SETTLE_S)
+        # Reliable topics whose first message waits for every subscription's acknowledgement.
+        unconfirmed = {t for t, p in pubs.items()
+                       if p.qos_profile.reliability == ReliabilityPolicy.RELIABLE} \
+            if wait_for_subscribers > 0 else set()
+        awaiting_ack: set[str] = set()
         if delay > 0:
             stop.wait(delay)
         log.info(f"Playing '{path}': {sum(reader.topics[t].message_count for t in selected)} "
@@ -130,8 +143,24 @@ def play(path: str, rate: float = 1.0, loop: bool = False, topics: Sequence[str]
             for msg in reader.messages(selected, start_ns=start_ns):
                 if not schedule.wait_for(msg.log_time):
                     break
+                if msg.topic in awaiting_ack:  # a second message: the first ones acknowledged?
+                    t0 = time.monotonic()
+                    for topic in sorted(awaiting_ack):  # their acknowledgements come together
+                        left = max(0.0, t0 + wait_for_subscribers - time.monotonic())
+                        if not pubs[topic].wait_for_all_acked(Duration(seconds=left)):
+                            log.warn(f"'{topic}': not every subscription acknowledged the first "
+                                     f'message within {wait_for_subscribers:g} s')
+                    awaiting_ack.clear()
+                    paused = time.monotonic() - t0
+                    schedule.pause(paused)
+                    if paused > 0.1:
+                        log.info(f'paused {paused:.2f} s until every subscription acknowledged '
+                                 'the first message of its topic')
                 pubs[msg.topic].publish(msg.data)
                 this_pass += 1
+                if msg.topic in unconfirmed:
+                    unconfirmed.discard(msg.topic)
+                    awaiting_ack.add(msg.topic)
             published += this_pass
             if not loop or this_pass == 0:
                 break

@@ -22,6 +22,7 @@ import yaml
 
 SUPPORTED = ('run', 'topic', 'interface', 'node', 'bag')
 DISCOVERY_S = 1.0  # how long graph queries wait for discovery
+ACK_TIMEOUT_S = 5.0  # s `topic pub` waits for its subscribers to acknowledge (heartbeat: 3 s)
 
 
 class CliError(Exception):
@@ -347,6 +348,7 @@ def cmd_topic_info(args: argparse.Namespace) -> int:
 
 
 def cmd_topic_pub(args: argparse.Namespace) -> int:
+    from rclpy.duration import Duration
     from rclpy.qos import QoSProfile
 
     topic = _abs(args.topic)
@@ -375,7 +377,10 @@ def cmd_topic_pub(args: argparse.Namespace) -> int:
             if times is not None and count >= times:
                 break
             g.spin(period)
-        g.spin(0.5)  # let reliable delivery complete before the node goes away
+        # Before the node goes away, every subscriber must have the messages: one that matched
+        # this publisher late (DDS matches the two ends separately) gets them on the next
+        # writer heartbeat (Fast DDS: up to 3 s).
+        pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
     finally:
         g.close()
     return 0
