@@ -14,15 +14,19 @@ episode's end (reason and time), which matches the results.csv row.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
+from dataclasses import dataclass
 import math
 from pathlib import Path
 import sys
+from typing import Any
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from evaluate import UsageError, build_policy, episode_seed, resolve_policy  # noqa: E402
+from gaitnet_common.types import FootstepAction  # noqa: E402
 from loop import run_episode  # noqa: E402
 
 EDGE_SEARCH_M = 0.1  # feet farther than this from any void print as '>0.10'
@@ -64,13 +68,69 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return args
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = parse_args(argv)
-    from gaitnet_common.constants import LEG_NAMES
+@dataclass
+class Tick:
+    """The robot at one planner tick (or at the episode's end), as traced."""
+
+    t: float  # s, sim time
+    z: float  # m, base height
+    roll: float  # deg
+    pitch: float  # deg
+    vx: float  # m/s, base frame
+    contact: np.ndarray  # (4,) bool, measured foot contacts
+    in_swing: np.ndarray  # (4,) bool, the controller's swing flags
+    feet: np.ndarray  # (4, 3) world foot positions, m
+    void_dist: list[float]  # per foot, m to the nearest void (inf past EDGE_SEARCH_M)
+    action: FootstepAction | None  # the decision of this tick (None at the end)
+
+
+def make_tick(state, in_swing: np.ndarray, terrain, action: FootstepAction | None) -> Tick:
+    import mujoco
+
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, state.base_quat)
+    feet = state.base_pos + state.foot_pos_base @ rot.reshape(3, 3).T
+    roll, pitch = roll_pitch_deg(state.base_quat)
+    return Tick(float(state.time), float(state.base_pos[2]), roll, pitch,
+                float(state.base_lin_vel[0]), np.asarray(state.foot_contact, dtype=bool).copy(),
+                np.asarray(in_swing, dtype=bool).copy(), feet,
+                [void_distance(terrain, f[0], f[1]) for f in feet], action)
+
+
+def run_traced(spec, void_density: float, velocity: float, trial: int, seed: int = 0,
+               duration: float = 20.0, since: float = 0.0,
+               on_tick: Callable[[Tick], None] | None = None) -> tuple[Any, Tick, int]:
+    """Run evaluate.py's episode for (void density, velocity, trial) with `spec`'s policy.
+
+    on_tick(tick) is called at every planner tick from `since` on. Returns the EpisodeResult,
+    the Tick of the final state (the end of the episode) and the episode seed.
+    """
     from gaitnet_control.controller import Controller
     from gaitnet_sim.sim import Go1Sim, SimConfig
     from gaitnet_sim.terrain import TerrainConfig
-    import mujoco
+
+    policy = build_policy(spec)
+    ep_seed = episode_seed(seed, void_density, velocity, trial)
+    sim = Go1Sim(SimConfig(terrain=TerrainConfig(kind='strip'), episode_duration=duration))
+    controller = Controller()
+    decide = policy.decide
+
+    def traced(state, hm, u, in_swing):
+        d = decide(state, hm, u, in_swing)
+        if on_tick is not None and state.time + 1e-9 >= since:
+            on_tick(make_tick(state, in_swing, sim.terrain, d.action))
+        return d
+
+    policy.decide = traced
+    terrain = TerrainConfig(kind='strip', void_density=void_density, seed=ep_seed)
+    result = run_episode(sim, controller, policy, velocity, ep_seed, duration, terrain=terrain)
+    end = make_tick(sim.state(), controller.legs.in_swing(), sim.terrain, None)
+    return result, end, ep_seed
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    from gaitnet_common.constants import LEG_NAMES
     import torch
 
     torch.set_num_threads(1)
@@ -79,39 +139,24 @@ def main(argv: list[str] | None = None) -> int:
     except UsageError as exc:
         print(f'trace_episode.py: {exc}', file=sys.stderr)
         return 2
-    policy = build_policy(spec)
     seed = episode_seed(args.seed, args.void_density, args.velocity, args.trial)
-    sim = Go1Sim(SimConfig(terrain=TerrainConfig(kind='strip'),
-                           episode_duration=args.duration))
     print(f'{spec.name}: void density {args.void_density:g}, {args.velocity:g} m/s, trial '
           f'{args.trial} (episode seed {seed})')
     print('   t      z  roll pitch    vx  contact swing  void distance ' +
           ' '.join(f'{n:>5}' for n in LEG_NAMES) + '  -> decision')
-    decide = policy.decide
-    rot = np.zeros(9)
 
-    def traced(state, hm, u, in_swing):
-        d = decide(state, hm, u, in_swing)
-        if state.time + 1e-9 >= args.since:
-            roll, pitch = roll_pitch_deg(state.base_quat)
-            mujoco.mju_quat2Mat(rot, state.base_quat)
-            feet = state.base_pos + state.foot_pos_base @ rot.reshape(3, 3).T
-            dist = [void_distance(sim.terrain, f[0], f[1]) for f in feet]
-            a = d.action
-            step = 'none' if a.leg < 0 else \
-                f'{LEG_NAMES[a.leg]} ({a.dx:+.3f}, {a.dy:+.3f}) m in {a.duration:.3f} s'
-            contact = ''.join(str(int(c)) for c in state.foot_contact)
-            swing = ''.join(str(int(s)) for s in in_swing)
-            edges = ' '.join('>0.10' if math.isinf(x) else f'{x:.3f}' for x in dist)
-            print(f'{state.time:6.2f} {state.base_pos[2]:.3f} {roll:+5.1f} {pitch:+5.1f} '
-                  f'{state.base_lin_vel[0]:+.2f}  {contact}    {swing}{" " * 17}{edges}'
-                  f'  -> {step}', flush=True)
-        return d
+    def show(k: Tick) -> None:
+        a = k.action
+        step = 'none' if a.leg < 0 else \
+            f'{LEG_NAMES[a.leg]} ({a.dx:+.3f}, {a.dy:+.3f}) m in {a.duration:.3f} s'
+        contact = ''.join(str(int(c)) for c in k.contact)
+        swing = ''.join(str(int(s)) for s in k.in_swing)
+        edges = ' '.join('>0.10' if math.isinf(x) else f'{x:.3f}' for x in k.void_dist)
+        print(f'{k.t:6.2f} {k.z:.3f} {k.roll:+5.1f} {k.pitch:+5.1f} {k.vx:+.2f}  {contact}    '
+              f'{swing}{" " * 17}{edges}  -> {step}', flush=True)
 
-    policy.decide = traced
-    terrain = TerrainConfig(kind='strip', void_density=args.void_density, seed=seed)
-    r = run_episode(sim, Controller(), policy, args.velocity, seed, args.duration,
-                    terrain=terrain)
+    r, _, _ = run_traced(spec, args.void_density, args.velocity, args.trial, args.seed,
+                         args.duration, args.since, show)
     print(f'end: {r.reason} at {r.time:.3f} s, {r.distance:.3f} m')
     return 0
 
