@@ -39,6 +39,7 @@ import argparse
 from collections import Counter
 import contextlib
 import csv
+import dataclasses
 from dataclasses import dataclass
 import fcntl
 import json
@@ -87,10 +88,23 @@ class PolicySpec:
     costmap: str  # cost-map checkpoint path ('' = default)
     gaitnet: str  # GaitNet checkpoint path ('' = default)
     name: str  # label for the outputs
+    support_margin: float | None = None  # m: the planner's support filter on (None: off)
 
-    def to_dict(self) -> dict[str, str]:
-        return {'kind': self.kind, 'costmap': self.costmap, 'gaitnet': self.gaitnet,
-                'name': self.name}
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {'kind': self.kind, 'costmap': self.costmap,
+                             'gaitnet': self.gaitnet, 'name': self.name}
+        if self.support_margin is not None:  # absent when off: older folders still resume
+            d['support_margin'] = self.support_margin
+        return d
+
+    def planner_config(self) -> Any:
+        from gaitnet_planner.policies import PlannerConfig
+
+        return PlannerConfig(policy=self.kind, costmap_model=self.costmap,
+                             gaitnet_model=self.gaitnet,
+                             support_filter=self.support_margin is not None,
+                             min_support_margin=-0.03 if self.support_margin is None
+                             else self.support_margin)
 
 
 @dataclass(frozen=True)
@@ -190,9 +204,8 @@ def build_policy(spec: PolicySpec) -> Any:
     if spec.kind == 'scripted':
         from gaitnet_planner.scripted_policy import ScriptedPolicy
         return ScriptedPolicy()
-    from gaitnet_planner.policies import PlannerConfig, make_policy
-    return make_policy(PlannerConfig(policy=spec.kind, costmap_model=spec.costmap,
-                                     gaitnet_model=spec.gaitnet))
+    from gaitnet_planner.policies import make_policy
+    return make_policy(spec.planner_config())
 
 
 # ---------------------------------------------------------------------------- workers
@@ -437,6 +450,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help='void density,velocity of the schedule/histogram plots (0.1,0.15)')
     p.add_argument('--costmap', default='', help='cost-map checkpoint (default models/)')
     p.add_argument('--gaitnet', default='', help='GaitNet checkpoint (default models/)')
+    p.add_argument('--support-margin', type=float, default=None, metavar='M',
+                   help="the planner's support filter: no step for a leg whose liftoff "
+                        'leaves the base more than -M m outside the other feet (e.g. -0.03); '
+                        'default off')
     p.add_argument('--no-progress', action='store_true', help='no tqdm progress bar')
     p.add_argument('--max-wall-minutes', type=float, default=0.0,
                    help='stop starting episodes after this wall time and write the outputs '
@@ -509,6 +526,11 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
     args = build_parser().parse_args(argv)
     densities, velocities, sched = check_args(args)
     spec = resolve_policy(args.policy, args.costmap, args.gaitnet)
+    if args.support_margin is not None:
+        if spec.kind == 'scripted' or not math.isfinite(args.support_margin):
+            raise UsageError('--support-margin needs a cost-map policy and a finite margin')
+        spec = dataclasses.replace(spec, support_margin=args.support_margin,
+                                   name=f'{spec.name}+support{args.support_margin * 100:+g}cm')
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     lock = (out / '.lock').open('w')

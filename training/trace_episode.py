@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 from pathlib import Path
 import sys
@@ -60,6 +60,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument('--since', type=float, default=0.0, help='first traced sim time, s')
     p.add_argument('--costmap', default='', help='cost-map checkpoint (default models/)')
     p.add_argument('--gaitnet', default='', help='GaitNet checkpoint (default models/)')
+    p.add_argument('--support-margin', type=float, default=None, metavar='M',
+                   help="the planner's support filter, as in evaluate.py (default off)")
     args = p.parse_args(argv)
     if not 0.0 <= args.void_density <= 0.4:
         p.error(f'--void-density {args.void_density}: must be in [0, 0.4]')
@@ -139,6 +141,8 @@ def main(argv: list[str] | None = None) -> int:
     except UsageError as exc:
         print(f'trace_episode.py: {exc}', file=sys.stderr)
         return 2
+    if args.support_margin is not None:
+        spec = replace(spec, support_margin=args.support_margin)
     seed = episode_seed(args.seed, args.void_density, args.velocity, args.trial)
     print(f'{spec.name}: void density {args.void_density:g}, {args.velocity:g} m/s, trial '
           f'{args.trial} (episode seed {seed})')

@@ -91,6 +91,8 @@ def planner_params(spec: Any, seed: int) -> list[str]:
         params.append(f'costmap_model:={spec.costmap}')
     if spec.gaitnet:
         params.append(f'gaitnet_model:={spec.gaitnet}')
+    if spec.support_margin is not None:
+        params += ['support_filter:=true', f'min_support_margin:={spec.support_margin}']
     return params
 
 

@@ -9,6 +9,7 @@ from gaitnet_planner.candidates import (
     foothold_mask,
     make_candidates,
     make_candidates_batch,
+    support_margins,
     upsample,
 )
 import numpy as np
@@ -124,6 +125,28 @@ def test_two_legs_in_swing_leave_only_noaction() -> None:
     assert cands.noaction.all()
     assert not cands.mask.any()
     assert np.all(cands.dx == 0) and np.all(cands.cost == 0) and np.all(cands.rows == -1)
+
+
+def test_a_blocked_leg_gets_no_candidates_but_does_not_count_as_swinging() -> None:
+    in_swing = np.array([True, False, False, False])
+    blocked = np.array([False, False, True, False])
+    cands = make_candidates(ramp_maps(), heightmap(), in_swing, None, NO_NOISE, blocked)
+    assert set(cands.legs[~cands.noaction].tolist()) == {1, 3}  # not two legs "in swing"
+    assert not cands.mask[2].any()
+
+
+def test_support_margins_of_a_square_stance() -> None:
+    # feet at the corners of a 0.4 x 0.3 m rectangle (FL, FR, RL, RR), base at the centre:
+    # lifting any leg leaves the centre on the diagonal of the other three (margin 0)
+    feet = np.array([[0.2, 0.15], [0.2, -0.15], [-0.2, 0.15], [-0.2, -0.15]])
+    np.testing.assert_allclose(support_margins(np.zeros(2), feet), 0.0, atol=1e-12)
+    # base 5 cm forward: lifting a front leg puts it 5 * 0.6 = 3 cm outside the diagonal
+    # (the diagonal's normal is (0.6, 0.8) for a 0.4 x 0.3 rectangle), a rear leg inside
+    m = support_margins(np.array([0.05, 0.0]), feet)
+    np.testing.assert_allclose(m, [-0.03, -0.03, 0.03, 0.03], atol=1e-12)
+    # the order of the feet does not matter (the triangle's winding is normalised)
+    np.testing.assert_allclose(support_margins(np.array([0.05, 0.0]), feet[[1, 0, 3, 2]]),
+                               m[[1, 0, 3, 2]], atol=1e-12)
 
 
 def test_padding_when_a_leg_has_few_valid_cells() -> None:

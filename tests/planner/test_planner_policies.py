@@ -135,6 +135,32 @@ def test_gaitnet_sampled_is_seeded() -> None:
     assert all(0.0 < x.probability <= 1.0 for x in a)
 
 
+def forward_leaning_state() -> RobotState:
+    """Feet on a 0.4 x 0.3 m rectangle with the base 5 cm ahead of its centre: lifting a
+    front leg leaves the base 3 cm outside the other feet's triangle, a rear leg 3 cm inside."""
+    s = state()
+    s.foot_pos_base[:, :2] = [[0.15, 0.15], [0.15, -0.15], [-0.25, 0.15], [-0.25, -0.15]]
+    s.foot_pos_base[:, 2] = -0.3
+    return s
+
+
+def test_the_support_filter_blocks_legs_whose_liftoff_leaves_the_base_unsupported() -> None:
+    maps = baseline_maps()
+    maps[0, 2, 2] = 0.05  # FL's nominal foothold is now the cheapest step
+    free = SingleLegPolicy(constant_costmap(maps))
+    assert free.decide(forward_leaning_state(), flat_heightmap(), U, NO_SWING).action.leg == 0
+    filtered = SingleLegPolicy(constant_costmap(maps), min_support_margin=-0.02)
+    d = filtered.decide(forward_leaning_state(), flat_heightmap(), U, NO_SWING)
+    assert d.action.leg == 2  # the cheapest of the supported legs
+    assert not np.any(np.isin(d.candidates.legs, [0, 1]))
+    gn = GaitNetPolicy(constant_costmap(maps), gaitnet(), sample=True, min_support_margin=-0.02)
+    for _ in range(5):
+        d = gn.decide(forward_leaning_state(), flat_heightmap(), U, NO_SWING)
+        assert d.action.leg in (-1, 2, 3)
+    cfg = PlannerConfig(policy='single_leg', support_filter=True, min_support_margin=-0.02)
+    assert cfg.to_dict()['support_filter'] is True
+
+
 def test_gaitnet_two_swinging_legs_means_no_action() -> None:
     policy = GaitNetPolicy(constant_costmap(baseline_maps()), gaitnet(), sample=True)
     for _ in range(5):

@@ -121,7 +121,15 @@ def test_untrained_network_policies(checkpoints: Path, tmp_path: Path) -> None:
     assert evaluate.main(['--policy', str(checkpoints / 'gaitnet.pt'), '--costmap',
                           str(checkpoints / 'costmap.pt'), *small,
                           '--out', str(tmp_path / 'gaitnet')]) == 0
-    for name, label in (('single', 'single_leg'), ('gaitnet', 'gaitnet[gaitnet]')):
+    assert evaluate.main(['--policy', 'single_leg', '--costmap',
+                          str(checkpoints / 'costmap.pt'), '--support-margin', '-0.03', *small,
+                          '--out', str(tmp_path / 'support')]) == 0
+    config = json.loads((tmp_path / 'support' / 'config.json').read_text())
+    assert config['policy']['support_margin'] == -0.03
+    assert 'support_margin' not in json.loads(
+        (tmp_path / 'single' / 'config.json').read_text())['policy']
+    for name, label in (('single', 'single_leg'), ('gaitnet', 'gaitnet[gaitnet]'),
+                        ('support', 'single_leg+support-3cm')):
         rows = rows_of(tmp_path / name)
         assert len(rows) == 1 and int(rows[0]['steps']) > 0  # the network stepped
         summary = json.loads((tmp_path / name / 'summary.json').read_text())
@@ -137,6 +145,7 @@ def test_untrained_network_policies(checkpoints: Path, tmp_path: Path) -> None:
     ['--policy', 'scripted', '--schedule-cell', '0.3,0.15', '--void-densities', '0'],
     ['--policy', 'single_leg', '--costmap', '/nonexistent/costmap.pt'],
     ['--policy', '/nonexistent/model.pt'],
+    ['--policy', 'scripted', '--support-margin', '-0.03'],
 ])
 def test_bad_arguments_exit_2(bad: list[str], tmp_path: Path,
                               capsys: pytest.CaptureFixture[str]) -> None:

@@ -17,6 +17,10 @@ planner:
     top_k: 0
     # m, extra clearance from voids and patch borders beyond the foot radius (0.023 m).
     extra_margin: 0.0
+    # Support filter (not in the thesis): no step for a leg whose liftoff leaves the base's
+    # ground projection more than -min_support_margin m outside the other three feet.
+    support_filter: false
+    min_support_margin: -0.03
     # Seed of the cost-map noise and of the action sampling.
     seed: 0
     # s, the single_leg baseline's fixed swing duration.

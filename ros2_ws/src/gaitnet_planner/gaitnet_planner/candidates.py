@@ -151,9 +151,13 @@ def foothold_mask(valid: np.ndarray, resolution: float, cfg: CandidateConfig) ->
 
 def make_candidates_batch(cost_maps: np.ndarray, valid: np.ndarray, resolution: float,
                           in_swing: np.ndarray, rng: np.random.Generator | None,
-                          cfg: CandidateConfig = CandidateConfig()) -> Candidates:
+                          cfg: CandidateConfig = CandidateConfig(),
+                          blocked: np.ndarray | None = None) -> Candidates:
     """Candidates for N robots: cost_maps (N, 4, g, g), valid (N, 4, rows, cols),
-    in_swing (N, 4). rng is required when cfg.noise is on. Arrays come back (N, K)."""
+    in_swing (N, 4). rng is required when cfg.noise is on. Arrays come back (N, K).
+
+    blocked (N, 4), optional: legs in stance that must not step now (support_margins); they
+    get no candidates but, unlike legs in swing, do not count towards max_swing_legs."""
     cost_maps = np.asarray(cost_maps, dtype=np.float32)
     valid = np.asarray(valid, dtype=bool)
     in_swing = np.asarray(in_swing, dtype=bool)
@@ -170,6 +174,8 @@ def make_candidates_batch(cost_maps: np.ndarray, valid: np.ndarray, resolution: 
         up += np.float32(cfg.noise_std) * rng.standard_normal(up.shape, dtype=np.float32)
     mask = foothold_mask(valid, resolution, cfg)
     leg_ok = ~in_swing & (in_swing.sum(axis=1, keepdims=True) < cfg.max_swing_legs)
+    if blocked is not None:
+        leg_ok &= ~np.asarray(blocked, dtype=bool).reshape(n, NUM_LEGS)
     mask &= leg_ok[:, :, None, None]
 
     k = cfg.top_k
@@ -199,11 +205,45 @@ def make_candidates_batch(cost_maps: np.ndarray, valid: np.ndarray, resolution: 
 
 def make_candidates(cost_maps: np.ndarray, heightmap: HeightMap, in_swing: np.ndarray,
                     rng: np.random.Generator | None,
-                    cfg: CandidateConfig = CandidateConfig()) -> Candidates:
-    """Candidates for one robot: cost_maps (4, g, g), in_swing (4,). Arrays come back (K,).
+                    cfg: CandidateConfig = CandidateConfig(),
+                    blocked: np.ndarray | None = None) -> Candidates:
+    """Candidates for one robot: cost_maps (4, g, g), in_swing (4,), blocked (4,) or None.
+    Arrays come back (K,).
 
     Cells with a non-finite height count as voids.
     """
     valid = np.asarray(heightmap.valid, dtype=bool) & np.isfinite(heightmap.heights)
-    return make_candidates_batch(np.asarray(cost_maps)[None], valid[None], heightmap.resolution,
-                                 np.asarray(in_swing)[None], rng, cfg).select(0)
+    return make_candidates_batch(
+        np.asarray(cost_maps)[None], valid[None], heightmap.resolution,
+        np.asarray(in_swing)[None], rng, cfg,
+        None if blocked is None else np.asarray(blocked)[None]).select(0)
+
+
+def support_margins(base_xy: np.ndarray, feet_xy: np.ndarray) -> np.ndarray:
+    """Static stability of lifting each leg: (4,) signed distances, m.
+
+    Entry l is the distance from base_xy (the base origin's ground projection, a stand-in for
+    the centre of mass) to the nearest edge of the triangle of the other three feet
+    (feet_xy (4, 2), world): > 0 inside, < 0 outside. The crawl is dynamic (the MPC balances
+    with the COM a little outside: median +0.6 cm, 5th percentile -1.3 to -3 cm over the
+    liftoffs of surviving episodes here), but the balance losses that end most failed
+    episodes start with a liftoff far outside (docs/RESULTS.md, failure census).
+    """
+    p = np.asarray(base_xy, dtype=float)
+    feet = np.asarray(feet_xy, dtype=float)
+    out = np.empty(NUM_LEGS)
+    for leg in range(NUM_LEGS):
+        tri = feet[[i for i in range(NUM_LEGS) if i != leg]]
+        a, b, c = tri
+        if (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]) < 0:
+            b, c = c, b  # counter-clockwise, so the inward normal is the left one
+        dist = math.inf
+        for u, v in ((a, b), (b, c), (c, a)):
+            e = v - u
+            length = math.hypot(e[0], e[1])
+            if length < 1e-9:  # two feet on one spot: no triangle
+                dist = -math.inf
+                break
+            dist = min(dist, (-(p[0] - u[0]) * e[1] + (p[1] - u[1]) * e[0]) / length)
+        out[leg] = dist
+    return out

@@ -31,6 +31,7 @@ from gaitnet_planner.candidates import (
     Candidates,
     make_candidates,
     make_candidates_batch,
+    support_margins,
 )
 from gaitnet_planner.checkpoints import (
     CheckpointError,
@@ -67,6 +68,10 @@ class PlannerConfig:
     noise_std: float = 0.05  # std of the cost-map noise (costs span [0, 1])
     top_k: int = 0  # candidates per leg; 0 = the GaitNet checkpoint's (8 for single_leg)
     extra_margin: float = 0.0  # m, extra clearance from voids beyond the foot radius
+    # Support filter (not in the thesis): no step for a leg whose liftoff leaves the base's
+    # ground projection more than -min_support_margin m outside the other feet's triangle.
+    support_filter: bool = False
+    min_support_margin: float = -0.03  # m, signed (candidates.support_margins)
     seed: int = 0  # seed of the noise and the sampling
     swing_duration: float = 0.2  # s, single_leg's fixed swing duration
     decision_rate_hz: float = 25.0  # planner decisions per second
@@ -167,6 +172,16 @@ def footsteps_from_actions(candidates: Candidates, action: np.ndarray,
                                  float(prob[i]), duration_range) for i in range(len(action))]
 
 
+def unsupported_legs(state: RobotState, min_margin: float | None) -> np.ndarray | None:
+    """(4,) legs whose liftoff now fails the support filter; None when it is off."""
+    if min_margin is None:
+        return None
+    from gaitnet_control.kinematics import quat_to_mat
+
+    feet = state.foot_pos_base @ quat_to_mat(state.base_quat).T  # world offsets from base
+    return support_margins(np.zeros(2), feet[:, :2]) < min_margin
+
+
 def _first_noaction(candidates: Candidates) -> int:
     return int(np.flatnonzero(candidates.noaction)[0])
 
@@ -177,10 +192,11 @@ class SingleLegPolicy:
     name = 'single_leg'
 
     def __init__(self, costmap: CostMapModel, cfg: CandidateConfig = CandidateConfig(),
-                 swing_duration: float = 0.2) -> None:
+                 swing_duration: float = 0.2, min_support_margin: float | None = None) -> None:
         self.costmap = CostMapInference(costmap.eval())
         self.cfg = replace(cfg, noise=False)
         self.swing_duration = swing_duration
+        self.min_support_margin = min_support_margin  # None: no support filter
 
     def reset(self, seed: int | None = None) -> None:
         """Deterministic policy: nothing to reset."""
@@ -191,7 +207,8 @@ class SingleLegPolicy:
         if not np.all(np.isfinite(xc)):
             raise ValueError('non-finite robot state or command')
         maps = self.costmap(xc)
-        cands = make_candidates(maps, heightmap, in_swing, None, self.cfg)
+        cands = make_candidates(maps, heightmap, in_swing, None, self.cfg,
+                                unsupported_legs(state, self.min_support_margin))
         k = cands.legs.shape[0]
         durations = np.where(cands.noaction, 0.0, self.swing_duration).astype(np.float32)
         chosen = _first_noaction(cands)
@@ -212,7 +229,7 @@ class GaitNetPolicy:
 
     def __init__(self, costmap: CostMapModel, gaitnet: GaitNetActorCritic,
                  cfg: CandidateConfig | None = None, sample: bool = False, seed: int = 0,
-                 name: str = 'gaitnet') -> None:
+                 name: str = 'gaitnet', min_support_margin: float | None = None) -> None:
         self.costmap = CostMapInference(costmap.eval())
         self.actor = GaitNetActorInference(gaitnet.eval())
         self.cfg = cfg or candidate_config(gaitnet.cfg)
@@ -220,6 +237,7 @@ class GaitNetPolicy:
         self.seed = seed
         self.name = name
         self.duration_range = (gaitnet.cfg.duration_min, gaitnet.cfg.duration_max)
+        self.min_support_margin = min_support_margin  # None: no support filter
         self.reset(seed)
 
     def reset(self, seed: int | None = None) -> None:
@@ -234,7 +252,8 @@ class GaitNetPolicy:
         if not np.all(np.isfinite(xg)):
             raise ValueError('non-finite robot state or command')
         maps = self.costmap(xc)
-        cands = make_candidates(maps, heightmap, in_swing, self.noise_rng, self.cfg)
+        cands = make_candidates(maps, heightmap, in_swing, self.noise_rng, self.cfg,
+                                unsupported_legs(state, self.min_support_margin))
         noaction = cands.noaction[None]
         logits, durations = self.actor.outputs(xg[None], cands.features()[None], noaction)
         index, duration, prob = self.actor.choose(
@@ -282,10 +301,11 @@ def make_policy(cfg: PlannerConfig) -> Policy:
 
         return ScriptedPolicy()
     costmap = load_costmap(cfg.costmap_model or default_model_path('costmap'))
+    margin = cfg.min_support_margin if cfg.support_filter else None
     if cfg.policy == 'single_leg':
         cand = CandidateConfig(top_k=cfg.top_k if cfg.top_k > 0 else 8, noise=False,
                                extra_margin=cfg.extra_margin)
-        return SingleLegPolicy(costmap, cand, cfg.swing_duration)
+        return SingleLegPolicy(costmap, cand, cfg.swing_duration, margin)
     gaitnet_path = cfg.gaitnet_model or default_model_path(cfg.policy)
     gaitnet = load_gaitnet(gaitnet_path)
     if not cfg.costmap_model:  # the cost-map net this GaitNet was trained on
@@ -300,7 +320,7 @@ def make_policy(cfg: PlannerConfig) -> Policy:
     cand = candidate_config(gaitnet.cfg, top_k=top_k, noise=cfg.noise,
                             noise_std=cfg.noise_std, extra_margin=cfg.extra_margin)
     return GaitNetPolicy(costmap, gaitnet, cand, sample=cfg.sample, seed=cfg.seed,
-                         name=cfg.policy)
+                         name=cfg.policy, min_support_margin=margin)
 
 
 __all__ = ['Decision', 'GaitNetPolicy', 'POLICY_KINDS', 'PlannerConfig', 'Policy',
