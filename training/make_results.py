@@ -303,6 +303,100 @@ def section(folder: Path, s: dict[str, Any], doc_dir: Path) -> str:
     return '\n'.join(out)
 
 
+def _key_rows(root: Path, kind: str) -> list[dict[str, str]]:
+    """The key-cell episodes of policy `kind` without the support filter (grid + key folder)."""
+    rows: list[dict[str, str]] = []
+    for folder in (root / kind, root / f'{KEY_PREFIX}{kind}'):
+        if (folder / 'results.csv').is_file():
+            seen = {(r['cell'], r['trial']) for r in rows}
+            rows += [r for r in gait_pattern.read_rows(folder)
+                     if (r['cell'], r['trial']) not in seen and r['cell'] in
+                     {cell_name(d, v) for d, v in KEY_CELLS}]
+    return rows
+
+
+def support_lines(root: Path) -> list[str]:
+    """Key-cell runs with the planner's support filter on, against the same policy without
+    it and against the single-leg baseline, paired by seed."""
+    runs = []
+    for cfg_path in sorted(root.glob(f'{KEY_PREFIX}*/config.json')):
+        policy = json.loads(cfg_path.read_text())['policy']
+        if policy.get('support_margin') is not None and \
+                (cfg_path.parent / 'results.csv').is_file():
+            runs.append((cfg_path.parent, policy))
+    if not runs:
+        return []
+    out = ['## The support filter', '',
+           "Not in the thesis. The planner's `support_filter` gives no candidates to a leg "
+           "whose liftoff would leave the base's ground projection more than "
+           '-`min_support_margin` outside the triangle of the other three feet '
+           '(`gaitnet_planner.candidates.support_margins`). Why: the failure census above '
+           'finds every failure of the key cells to be a loss of balance, not a foothold '
+           'in or at a void. Same seeds as the runs without it; '
+           '`python training/evaluate.py --policy P --support-margin M --void-densities '
+           '0.1,0.2 --velocities 0.1,0.15 --trials 50 --out results/key_cells_P_support`.',
+           '']
+    head = ['void density, v (m/s)']
+    cols = []
+    for folder, policy in runs:
+        cols.append((f'{policy["name"]}', gait_pattern.read_rows(folder)))
+    kinds = sorted({policy['kind'] for _, policy in runs} | {'single_leg'})
+    for kind in kinds:
+        cols.append((kind, _key_rows(root, kind)))
+    head += [name for name, _ in cols]
+    out += ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    for d, v in KEY_CELLS:
+        cell = cell_name(d, v)
+        line = [f'{100 * d:.0f}%, {v:.2f}']
+        for _, rows in cols:
+            here = [r for r in rows if r['cell'] == cell]
+            k, n = sum(r['survived'] == '1' for r in here), len(here)
+            line.append('n/a' if n == 0 else f'{k}/{n} = {100 * k / n:.0f}%')
+        out.append('| ' + ' | '.join(line) + ' |')
+    out.append('')
+    by_name = dict(cols)
+    for folder, policy in runs:
+        mine = by_name[policy['name']]
+        out += paired_lines(mine, by_name[policy['kind']], policy['name'], policy['kind'])
+        if policy['kind'] != 'single_leg':
+            out += paired_lines(mine, by_name['single_leg'], policy['name'], 'single_leg')
+    return out
+
+
+def _median(sorted_values: list[float]) -> str:
+    return f'{sorted_values[len(sorted_values) // 2]:.3f}' if sorted_values else 'n/a'
+
+
+def census_lines(root: Path) -> list[str]:
+    """What ended the failed episodes (training/failure_census.py), per result folder."""
+    found = sorted(root.glob('*/failure_census.csv'))
+    if not found:
+        return []
+    out = ['## Failure census', '',
+           'Each failed episode re-run traced (`python training/failure_census.py '
+           'results/FOLDER`, same seeds, checked to end the same way) and put in one class: '
+           'a foot in swing went into a void; a foot touched down within 1 cm of a void and '
+           'slid in; a foot touched down farther away and slid in (the body tipping or the '
+           'foot slipping); a tip-over with no foot in a void. "touchdown" is the distance '
+           'from the foot that ended in the void to the nearest void at its touchdown, '
+           '"slide" how far it then moved.', '',
+           '| folder | failures | swing into void | landed at edge | slid into void | '
+           'tipped over | touchdown (m): median, min | slide (m): median |',
+           '|---|---|---|---|---|---|---|---|']
+    for path in found:
+        with path.open() as f:
+            rows = list(csv.DictReader(f))
+        count = {c: sum(r['class'] == c for r in rows) for c in
+                 ('swing_into_void', 'landed_at_edge', 'slid_into_void', 'tipped_over')}
+        td = sorted(float(r['touchdown_void_dist']) for r in rows
+                    if r['touchdown_void_dist'] not in ('', 'inf'))
+        sl = sorted(float(r['slide']) for r in rows if r['slide'])
+        out.append(f'| `{path.parent.name}/` | {len(rows)} | ' +
+                   ' | '.join(str(count[c]) for c in count) +
+                   f' | {_median(td)}, {td[0] if td else math.nan:.3f} | {_median(sl)} |')
+    return out + ['']
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     p.add_argument('--results', default=str(ROOT / 'results'), help='result folders root')
@@ -343,6 +437,8 @@ def main(argv: list[str] | None = None) -> int:
         rel = os.path.relpath(fig_path, out.parent)
         lines += [f'![comparison]({rel})', '']
         lines += key_cell_lines(root, folders, rows)
+        lines += census_lines(root)
+        lines += support_lines(root)
         lines += gait_lines(folders, rows, summaries, out.parent)
         lines += via_ros_lines(root)
         for folder, s in zip(folders, summaries):

@@ -30,3 +30,5 @@ def test_shipped_gaitnets_pair_with_the_net_they_were_trained_on() -> None:
     older = default_model_path('costmap').parent / 'costmap_tree240.pt'
     for name in ('gaitnet', 'gaitnet_ppo', 'gaitnet_cost_ablated', 'gaitnet_duration_ablated'):
         assert paired_costmap(default_model_path(name)) == older, name
+    second_stage = older.parent / 'gaitnet_ppo_s2.pt'  # not a named policy: load it by path
+    assert paired_costmap(second_stage) == older
