@@ -13,9 +13,9 @@ import os
 from pathlib import Path
 import signal
 import subprocess
-import time
 
 from bagio import info, read_messages
+from diagnostic_msgs.msg import DiagnosticArray
 from gaitnet_msgs.msg import FootstepAction
 from gaitnet_tools.bringup import Graph, GraphConfig
 from geometry_msgs.msg import Twist
@@ -77,19 +77,36 @@ def test_graph_walks_with_the_shipped_baseline_and_records_every_topic(demo_bag)
 
 
 def test_replayed_bag_reproduces_the_planner_decisions(demo_bag, tmp_path) -> None:
-    recorded = {m.msg.tick: m.msg for m in read_messages(demo_bag, ['/gaitnet/footstep_action'])}
+    # `record -a` subscribes to each topic as it discovers it, so under load the bag can
+    # miss the first messages of one topic but not of another (seen: heightmap 0 missing,
+    # action 0 recorded). A replay can only reproduce a decision whose inputs are in the bag.
+    actions = {m.msg.tick: m.msg for m in read_messages(demo_bag, ['/gaitnet/footstep_action'])}
+    inputs = [{m.msg.tick for m in read_messages(demo_bag, [topic])} for topic in
+              ('/gaitnet/heightmap', '/gaitnet/robot_state', '/gaitnet/controller_status')]
+    recorded = {t: a for t, a in actions.items() if all(t in ticks for ticks in inputs)}
+    heightmaps = len(inputs[0])
+    assert len(recorded) >= 0.9 * heightmaps, (len(recorded), len(actions), heightmaps)
     got: dict[int, FootstepAction] = {}
     reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
     log = tmp_path / 'planner.log'
+    planner_diags: list[DiagnosticArray] = []
     with spinning_node('replay_probe') as node:
         node.create_subscription(FootstepAction, 'gaitnet/footstep_action',
                                  lambda m: got.setdefault(m.tick, m), reliable)
+        # Created after the action subscription, so the planner learns of it later (DDS
+        # announces a participant's endpoints in order): once the planner's 1 Hz
+        # diagnostics arrive here, its action publisher has matched the probe too, and no
+        # decision is published before the probe can receive it (volatile: none would be
+        # re-sent to a subscription matched later). This replaces a fixed 1 s sleep.
+        node.create_subscription(
+            DiagnosticArray, 'diagnostics',
+            lambda m: planner_diags.append(m) if any(
+                st.name == 'gaitnet_planner' for st in m.status) else None, 10)
         params = {'mode': 'lockstep', 'policy': 'single_leg', 'seed': 1}
         with ros2_run('gaitnet_planner', 'planner', params, log):
             wait_log(log, 'planner ready', 60)
-            wait_for(lambda: node.count_publishers('/gaitnet/footstep_action') > 0, 20,
-                     'the planner publishing actions')
-            time.sleep(1.0)  # the probe matches the planner's publisher before tick 0
+            wait_for(lambda: bool(planner_diags), 30,
+                     'the planner matching the probe (its diagnostics arriving)')
             play = subprocess.run(
                 ['ros2', 'bag', 'play', str(demo_bag), '--rate', '0.25',
                  '--wait-for-subscribers', '20', '--topics', '/gaitnet/robot_state',
@@ -100,10 +117,6 @@ def test_replayed_bag_reproduces_the_planner_decisions(demo_bag, tmp_path) -> No
                      f'the {len(recorded)} recorded decisions (have {len(got)}, missing '
                      f'{sorted(set(recorded) - set(got))[:10]}); '
                      f'{play.stdout[-500:]} {play.stderr[-500:]} {log.read_text()[-1000:]}')
-    # The recorder may have subscribed to the actions a moment after the first decisions
-    # (topic discovery under load); every decision it did record must be reproduced.
-    heightmaps = sum(1 for _ in read_messages(demo_bag, ['/gaitnet/heightmap']))
-    assert len(recorded) >= 0.9 * heightmaps, (len(recorded), heightmaps)
     assert set(recorded) <= set(got), sorted(set(recorded) - set(got))[:10]
     for tick, a in recorded.items():
         b = got[tick]
