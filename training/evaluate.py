@@ -100,11 +100,10 @@ class PolicySpec:
     def planner_config(self) -> Any:
         from gaitnet_planner.policies import PlannerConfig
 
+        support = {} if self.support_margin is None else {
+            'support_filter': True, 'min_support_margin': self.support_margin}
         return PlannerConfig(policy=self.kind, costmap_model=self.costmap,
-                             gaitnet_model=self.gaitnet,
-                             support_filter=self.support_margin is not None,
-                             min_support_margin=-0.03 if self.support_margin is None
-                             else self.support_margin)
+                             gaitnet_model=self.gaitnet, **support)
 
 
 @dataclass(frozen=True)
@@ -210,38 +209,46 @@ def build_policy(spec: PolicySpec) -> Any:
 
 # ---------------------------------------------------------------------------- workers
 
-_WORKER: dict[str, Any] = {}
+WORKER: dict[str, Any] = {}
 
 
-def _init_worker(spec: PolicySpec, duration: float) -> None:
+def init_worker(spec: PolicySpec, duration: float) -> None:
+    """Build this process's sim, controller factory and policy (WORKER) for episodes of
+    `duration` s; trace_episode.py uses the same ones."""
     os.environ.setdefault('OMP_NUM_THREADS', '1')
     import torch
     torch.set_num_threads(1)
     from gaitnet_control.controller import Controller
     from gaitnet_sim.sim import Go1Sim, SimConfig
     from gaitnet_sim.terrain import TerrainConfig
-    _WORKER['sim'] = Go1Sim(SimConfig(terrain=TerrainConfig(kind='strip'),
-                                      episode_duration=duration))
-    _WORKER['make_controller'] = Controller
-    _WORKER['policy'] = build_policy(spec)
-    _WORKER['duration'] = duration
+    WORKER['sim'] = Go1Sim(SimConfig(terrain=TerrainConfig(kind='strip'),
+                                     episode_duration=duration))
+    WORKER['make_controller'] = Controller
+    WORKER['policy'] = build_policy(spec)
+    WORKER['duration'] = duration
 
 
 def _init_pool_worker(spec: PolicySpec, duration: float) -> None:
     # Ctrl-C reaches the whole process group: the main process stops the pool, so the
     # workers ignore it (instead of each printing a traceback).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _init_worker(spec, duration)
+    init_worker(spec, duration)
+
+
+def run_task_episode(task: Task, controller: Any = None) -> EpisodeResult:
+    """One episode of the grid in this (initialised) worker; training/trace_episode.py runs
+    the same one. controller: a fresh one per episode when None (a reused one carries its MPC
+    solvers' warm start over, see loop.py, and an episode would depend on the worker's
+    history)."""
+    from gaitnet_sim.terrain import TerrainConfig
+    terrain = TerrainConfig(kind='strip', void_density=task.void_density, seed=task.seed)
+    return run_episode(WORKER['sim'], controller or WORKER['make_controller'](),
+                       WORKER['policy'], task.velocity, task.seed, WORKER['duration'],
+                       terrain=terrain)
 
 
 def _run_task(task: Task) -> dict[str, Any]:
-    from gaitnet_sim.terrain import TerrainConfig
-    terrain = TerrainConfig(kind='strip', void_density=task.void_density, seed=task.seed)
-    # A fresh controller per episode: a reused one carries its MPC solvers' warm start over
-    # (see loop.py), and then an episode's result would depend on the worker's history.
-    result = run_episode(_WORKER['sim'], _WORKER['make_controller'](), _WORKER['policy'],
-                         task.velocity, task.seed, _WORKER['duration'], terrain=terrain)
-    return episode_row(task, result)
+    return episode_row(task, run_task_episode(task))
 
 
 def episode_row(task: Task, r: EpisodeResult) -> dict[str, Any]:
@@ -557,7 +564,7 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
              for t in range(args.trials) for v in velocities for d in densities]
     if args.via_ros:
         import via_ros
-        return via_ros.run(tasks, spec, args.duration, out, _run_task, _init_worker,
+        return via_ros.run(tasks, spec, args.duration, out, _run_task, init_worker,
                            not args.no_progress)
     todo = [t for t in tasks if t.key not in done]
     wall0 = time.perf_counter()
@@ -676,7 +683,7 @@ def _execute(tasks: list[Task], spec: PolicySpec, duration: float, workers: int,
     try:
         if workers == 1 or len(tasks) <= 1:
             if tasks:
-                _init_worker(spec, duration)
+                init_worker(spec, duration)
             for task in tasks:
                 yield _run_task(task)
                 bar.update()

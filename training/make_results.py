@@ -22,6 +22,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from compare import THESIS_GRID, figure, is_reduced, load_summary, table  # noqa: E402
+from failure_census import CLASSES as CENSUS_CLASSES  # noqa: E402
 import gait_pattern  # noqa: E402
 from results_io import cell_name  # noqa: E402
 
@@ -177,6 +178,45 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
+def with_key_trials(root: Path, folder: Path, grid_rows: list[dict[str, str]]
+                    ) -> tuple[list[dict[str, str]], str]:
+    """A grid folder's episodes plus the trials its key_cells_<name> folder adds (the union
+    by (cell, trial)), and a note instead when that folder is another run."""
+    mine = list(grid_rows)
+    key = root / f'{KEY_PREFIX}{folder.name}'
+    if not (key / 'results.csv').is_file():
+        return mine, ''
+    same = ((key / 'config.json').is_file() and json.loads(
+        (key / 'config.json').read_text()) == json.loads((folder / 'config.json').read_text()))
+    if not same:
+        return mine, (f'`{key.name}/` is left out: its config.json differs from '
+                      f"`{folder.name}/`'s (another policy, checkpoint or seed).")
+    seen = {(r['cell'], r['trial']) for r in mine}
+    return mine + [r for r in gait_pattern.read_rows(key)
+                   if (r['cell'], r['trial']) not in seen], ''
+
+
+def key_cell_table(cols: list[tuple[str, list[dict[str, str]]]],
+                   interval: bool = True) -> list[str]:
+    """Survival per key cell (rows) and policy (columns), optionally with the Wilson
+    interval."""
+    head = ['void density, v (m/s)'] + [name for name, _ in cols]
+    out = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    for d, v in KEY_CELLS:
+        cell = cell_name(d, v)
+        line = [f'{100 * d:.0f}%, {v:.2f}']
+        for _, policy_rows in cols:
+            here = [r for r in policy_rows if r['cell'] == cell]
+            k, n = sum(r['survived'] == '1' for r in here), len(here)
+            text = 'n/a' if n == 0 else f'{k}/{n} = {100 * k / n:.0f}%'
+            if n and interval:
+                lo, hi = wilson(k, n)
+                text += f' [{100 * lo:.0f}, {100 * hi:.0f}]'
+            line.append(text)
+        out.append('| ' + ' | '.join(line) + ' |')
+    return out + ['']
+
+
 def key_cell_lines(root: Path, folders: list[Path],
                    rows: list[list[dict[str, str]]]) -> list[str]:
     """GaitNet vs the single-leg baseline on the cells the thesis compares them on, with
@@ -185,23 +225,11 @@ def key_cell_lines(root: Path, folders: list[Path],
     pols: list[tuple[str, list[dict[str, str]]]] = []
     notes = []
     for folder, grid_rows in zip(folders, rows):
-        mine = list(grid_rows)
-        key = root / f'{KEY_PREFIX}{folder.name}'
-        if (key / 'results.csv').is_file():
-            same = ((key / 'config.json').is_file() and json.loads(
-                (key / 'config.json').read_text()) == json.loads(
-                (folder / 'config.json').read_text()))
-            if same:  # one run, more trials: the union by (cell, trial)
-                seen = {(r['cell'], r['trial']) for r in mine}
-                mine += [r for r in gait_pattern.read_rows(key)
-                         if (r['cell'], r['trial']) not in seen]
-            else:
-                notes.append(f'`{key.name}/` is left out: its config.json differs from '
-                             f"`{folder.name}/`'s (another policy, checkpoint or seed).")
+        mine, note = with_key_trials(root, folder, grid_rows)
+        notes += [note] if note else []
         pols.append((folder.name, mine))
     if not pols:
         return []
-    head = ['void density, v (m/s)'] + [name for name, _ in pols]
     out = ['## The cells GaitNet and the baseline are compared on', '',
            "Survival with every trial run so far (the full grid's 20 per cell, and more "
            f'in `results/{KEY_PREFIX}<policy>/` where that folder exists: same seeds and '
@@ -209,19 +237,7 @@ def key_cell_lines(root: Path, folders: list[Path],
            "as a copy of the grid folder's config.json and its rows of these cells (the "
            'episodes are deterministic), then `python training/evaluate.py --policy P '
            '--void-densities 0.1,0.2 --velocities 0.1,0.15 --trials 50 --out '
-           f'results/{KEY_PREFIX}P` runs the rest:', '',
-           '| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
-    for d, v in KEY_CELLS:
-        cell = cell_name(d, v)
-        line = [f'{100 * d:.0f}%, {v:.2f}']
-        for _, policy_rows in pols:
-            here = [r for r in policy_rows if r['cell'] == cell]
-            k, n = sum(r['survived'] == '1' for r in here), len(here)
-            lo, hi = wilson(k, n)
-            line.append('n/a' if n == 0 else
-                        f'{k}/{n} = {100 * k / n:.0f}% [{100 * lo:.0f}, {100 * hi:.0f}]')
-        out.append('| ' + ' | '.join(line) + ' |')
-    out.append('')
+           f'results/{KEY_PREFIX}P` runs the rest:', '', *key_cell_table(pols)]
     by_name = dict(pols)
     for a, b in PAIRS:
         if a in by_name and b in by_name:
@@ -303,18 +319,6 @@ def section(folder: Path, s: dict[str, Any], doc_dir: Path) -> str:
     return '\n'.join(out)
 
 
-def _key_rows(root: Path, kind: str) -> list[dict[str, str]]:
-    """The key-cell episodes of policy `kind` without the support filter (grid + key folder)."""
-    rows: list[dict[str, str]] = []
-    for folder in (root / kind, root / f'{KEY_PREFIX}{kind}'):
-        if (folder / 'results.csv').is_file():
-            seen = {(r['cell'], r['trial']) for r in rows}
-            rows += [r for r in gait_pattern.read_rows(folder)
-                     if (r['cell'], r['trial']) not in seen and r['cell'] in
-                     {cell_name(d, v) for d, v in KEY_CELLS}]
-    return rows
-
-
 def support_lines(root: Path) -> list[str]:
     """Key-cell runs with the planner's support filter on, against the same policy without
     it and against the single-leg baseline, paired by seed."""
@@ -336,24 +340,12 @@ def support_lines(root: Path) -> list[str]:
            '`python training/evaluate.py --policy P --support-margin M --void-densities '
            '0.1,0.2 --velocities 0.1,0.15 --trials 50 --out results/key_cells_P_support`.',
            '']
-    head = ['void density, v (m/s)']
-    cols = []
-    for folder, policy in runs:
-        cols.append((f'{policy["name"]}', gait_pattern.read_rows(folder)))
-    kinds = sorted({policy['kind'] for _, policy in runs} | {'single_leg'})
-    for kind in kinds:
-        cols.append((kind, _key_rows(root, kind)))
-    head += [name for name, _ in cols]
-    out += ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
-    for d, v in KEY_CELLS:
-        cell = cell_name(d, v)
-        line = [f'{100 * d:.0f}%, {v:.2f}']
-        for _, rows in cols:
-            here = [r for r in rows if r['cell'] == cell]
-            k, n = sum(r['survived'] == '1' for r in here), len(here)
-            line.append('n/a' if n == 0 else f'{k}/{n} = {100 * k / n:.0f}%')
-        out.append('| ' + ' | '.join(line) + ' |')
-    out.append('')
+    cols = [(policy['name'], gait_pattern.read_rows(folder)) for folder, policy in runs]
+    for kind in sorted({policy['kind'] for _, policy in runs} | {'single_leg'}):
+        grid = root / kind  # the same policy without the filter: grid + key-cell trials
+        grid_rows = gait_pattern.read_rows(grid) if (grid / 'results.csv').is_file() else []
+        cols.append((kind, with_key_trials(root, grid, grid_rows)[0]))
+    out += key_cell_table(cols, interval=False)
     by_name = dict(cols)
     for folder, policy in runs:
         mine = by_name[policy['name']]
@@ -386,8 +378,7 @@ def census_lines(root: Path) -> list[str]:
     for path in found:
         with path.open() as f:
             rows = list(csv.DictReader(f))
-        count = {c: sum(r['class'] == c for r in rows) for c in
-                 ('swing_into_void', 'landed_at_edge', 'slid_into_void', 'tipped_over')}
+        count = {c: sum(r['class'] == c for r in rows) for c in CENSUS_CLASSES}
         td = sorted(float(r['touchdown_void_dist']) for r in rows
                     if r['touchdown_void_dist'] not in ('', 'inf'))
         sl = sorted(float(r['slide']) for r in rows if r['slide'])

@@ -25,19 +25,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from evaluate import UsageError, build_policy, episode_seed, resolve_policy  # noqa: E402
+import evaluate  # noqa: E402
+from evaluate import UsageError, episode_seed, resolve_policy  # noqa: E402
 from gaitnet_common.types import FootstepAction  # noqa: E402
-from loop import run_episode  # noqa: E402
 
 EDGE_SEARCH_M = 0.1  # feet farther than this from any void print as '>0.10'
 EDGE_STEP_M = 0.0025  # radius step of the search, m
-
-
-def roll_pitch_deg(q: np.ndarray) -> tuple[float, float]:
-    w, x, y, z = q
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    return math.degrees(roll), math.degrees(pitch)
 
 
 def void_distance(terrain, x: float, y: float) -> float:
@@ -87,13 +80,12 @@ class Tick:
 
 
 def make_tick(state, in_swing: np.ndarray, terrain, action: FootstepAction | None) -> Tick:
-    import mujoco
+    from gaitnet_control.kinematics import mat_to_rpy, quat_to_mat
 
-    rot = np.zeros(9)
-    mujoco.mju_quat2Mat(rot, state.base_quat)
-    feet = state.base_pos + state.foot_pos_base @ rot.reshape(3, 3).T
-    roll, pitch = roll_pitch_deg(state.base_quat)
-    return Tick(float(state.time), float(state.base_pos[2]), roll, pitch,
+    rot = quat_to_mat(state.base_quat)
+    feet = state.base_pos + state.foot_pos_base @ rot.T
+    roll, pitch = np.degrees(mat_to_rpy(rot)[:2])
+    return Tick(float(state.time), float(state.base_pos[2]), float(roll), float(pitch),
                 float(state.base_lin_vel[0]), np.asarray(state.foot_contact, dtype=bool).copy(),
                 np.asarray(in_swing, dtype=bool).copy(), feet,
                 [void_distance(terrain, f[0], f[1]) for f in feet], action)
@@ -107,14 +99,10 @@ def run_traced(spec, void_density: float, velocity: float, trial: int, seed: int
     on_tick(tick) is called at every planner tick from `since` on. Returns the EpisodeResult,
     the Tick of the final state (the end of the episode) and the episode seed.
     """
-    from gaitnet_control.controller import Controller
-    from gaitnet_sim.sim import Go1Sim, SimConfig
-    from gaitnet_sim.terrain import TerrainConfig
-
-    policy = build_policy(spec)
+    evaluate.init_worker(spec, duration)  # evaluate.py's sim, policy and episode code
+    sim, policy = evaluate.WORKER['sim'], evaluate.WORKER['policy']
+    controller = evaluate.WORKER['make_controller']()
     ep_seed = episode_seed(seed, void_density, velocity, trial)
-    sim = Go1Sim(SimConfig(terrain=TerrainConfig(kind='strip'), episode_duration=duration))
-    controller = Controller()
     decide = policy.decide
 
     def traced(state, hm, u, in_swing):
@@ -124,8 +112,8 @@ def run_traced(spec, void_density: float, velocity: float, trial: int, seed: int
         return d
 
     policy.decide = traced
-    terrain = TerrainConfig(kind='strip', void_density=void_density, seed=ep_seed)
-    result = run_episode(sim, controller, policy, velocity, ep_seed, duration, terrain=terrain)
+    result = evaluate.run_task_episode(
+        evaluate.Task(void_density, velocity, trial, ep_seed), controller)
     end = make_tick(sim.state(), controller.legs.in_swing(), sim.terrain, None)
     return result, end, ep_seed
 

@@ -145,12 +145,13 @@ class PlannerNode(Node):
                 state = self.states.get(tick)
                 status = self.statuses.get(tick)
                 if state is None or status is None:
-                    later = [int(h.tick) for h in self.pending_hm if self.inputs_in(int(h.tick))]
-                    if not later:
+                    complete = next((int(h.tick) for h in self.pending_hm
+                                     if self.inputs_in(int(h.tick))), None)
+                    if complete is None:
                         return
                     self.pending_hm.popleft()
                     self.skip(f'tick {tick}: its {"robot_state" if state is None else "status"}'
-                              f' never came before tick {later[0]} was complete: no decision')
+                              f' never came before tick {complete} was complete: no decision')
                     continue
             else:
                 state, status = self.latest_state, self.latest_status
