@@ -69,6 +69,8 @@ class BCArgs:
     name: str = ''  # checkpoint name in OUT ('' = bc, bc_cost_ablated, bc_duration_ablated)
     export: str = ''  # also write the checkpoint + planner model card here
     threads: int = 2  # torch threads for training
+    teacher: str = 'crawl'  # scripted pattern imitated: 'crawl' or 'free' (acyclic)
+    workers: int = 1  # collection processes
     export_from: str = ''  # skip training: export this checkpoint (with --export)
     smoke: bool = False
     max_minutes: float = 0.0  # collection wall budget (0 = none)
@@ -77,13 +79,14 @@ class BCArgs:
 class Teacher:
     """Scripted planner labels mapped onto GaitNet candidates; records every decision."""
 
-    def __init__(self, costmap: Any, cand_cfg: Any) -> None:
+    def __init__(self, costmap: Any, cand_cfg: Any, pattern: str = 'crawl') -> None:
+        from gaitnet_control.scripted import ScriptedConfig
         from gaitnet_planner.networks import CostMapInference
         from gaitnet_planner.scripted_policy import ScriptedPolicy
 
         self.costmap = CostMapInference(costmap.eval())
         self.cfg = cand_cfg
-        self.expert = ScriptedPolicy()
+        self.expert = ScriptedPolicy(ScriptedConfig(pattern=pattern))
         self.records: list[tuple[np.ndarray, ...]] = []
         self.times: list[float] = []
         self.match_dist: list[float] = []
@@ -130,16 +133,58 @@ def episode_plan(args: BCArgs) -> list[tuple[int, float, float]]:
             for i in range(args.episodes)]
 
 
-def collect(args: BCArgs, out: Path) -> dict[str, Any]:
-    from gaitnet_control.controller import Controller
+COLLECT: dict[str, Any] = {}
+
+
+def _init_collector(args: BCArgs) -> None:
+    """This process's sim, cost-map net and candidate settings for collect_episode."""
     from gaitnet_planner.candidates import CandidateConfig
     from gaitnet_planner.checkpoints import default_model_path, load_costmap
     from gaitnet_sim.sim import Go1Sim, SimConfig
     from gaitnet_sim.terrain import TerrainConfig
 
     torch.set_num_threads(1)
-    costmap = load_costmap(args.costmap or default_model_path('costmap'))
-    cfg = CandidateConfig(top_k=args.top_k, noise=True, noise_std=args.noise_std)
+    COLLECT['args'] = args
+    COLLECT['costmap'] = load_costmap(args.costmap or default_model_path('costmap'))
+    COLLECT['cfg'] = CandidateConfig(top_k=args.top_k, noise=True, noise_std=args.noise_std)
+    COLLECT['sim'] = Go1Sim(SimConfig(terrain=TerrainConfig(kind='strip'),
+                                      episode_duration=args.duration))
+
+
+def collect_episode(plan: tuple[int, float, float]) -> tuple[dict[str, np.ndarray] | None,
+                                                             dict[str, Any]]:
+    """One demonstration episode (in an initialised process): its WALK decisions, its log."""
+    from gaitnet_control.controller import Controller
+    from gaitnet_sim.terrain import TerrainConfig
+
+    seed, density, speed = plan
+    args = COLLECT['args']
+    teacher = Teacher(COLLECT['costmap'], COLLECT['cfg'], args.teacher)
+    terrain = TerrainConfig(kind='strip', void_density=density, seed=seed)
+    r = run_episode(COLLECT['sim'], Controller(), teacher, speed, seed, args.duration,
+                    terrain=terrain)
+    # Only the decisions in WALK: before it the controller rejects every footstep (the
+    # PPO environment gives no decisions there either).
+    recs = [rec for rec, t in zip(teacher.records, teacher.times)
+            if math.isfinite(r.walk_start) and t >= r.walk_start]
+    arrays = None
+    if recs:
+        cols = list(zip(*recs))
+        arrays = {'xg': np.stack(cols[0]), 'cand': np.stack(cols[1]),
+                  'noaction': np.stack(cols[2]), 'label': np.array(cols[3]),
+                  'duration': np.array(cols[4]), 'episode': np.full(len(recs), seed)}
+    entry = {'seed': seed, 'void_density': density, 'speed': speed,
+             'survived': r.survived, 'reason': r.reason, 'time': r.time,
+             'distance': r.distance, 'steps': r.steps, 'decisions': len(recs),
+             'match_median_m': float(np.median(teacher.match_dist))
+             if teacher.match_dist else math.nan,
+             'unmatched': teacher.unmatched, 'wall_s': r.wall_time}
+    return arrays, entry
+
+
+def collect(args: BCArgs, out: Path) -> dict[str, Any]:
+    import multiprocessing as mp
+
     path = out / 'demos.npz'
     data: dict[str, list[np.ndarray]] = {k: [] for k in ('xg', 'cand', 'noaction', 'label',
                                                           'duration', 'episode')}
@@ -149,44 +194,40 @@ def collect(args: BCArgs, out: Path) -> dict[str, Any]:
         old = np.load(path)
         for k in data:
             data[k] = [old[k]]
-        done = set(int(e) for e in np.unique(old['episode']))
         log = json.loads((out / 'episodes.json').read_text())
-    sim = Go1Sim(SimConfig(terrain=TerrainConfig(kind='strip'), episode_duration=args.duration))
+        done = set(int(e['seed']) for e in log)
+        if log and log[0].get('teacher', 'crawl') != args.teacher:
+            raise SystemExit(f'pretrain_bc.py: error: {out} holds {log[0].get("teacher")!r} '
+                             f'demonstrations, not --teacher {args.teacher!r}')
+    todo = [p for p in episode_plan(args) if p[0] not in done]
     t0 = time.perf_counter()
-    for seed, density, speed in episode_plan(args):
-        if seed in done:
-            continue
-        if args.max_minutes > 0 and time.perf_counter() - t0 > 60 * args.max_minutes:
-            print('collection: wall budget reached; rerun to resume', file=sys.stderr)
-            break
-        teacher = Teacher(costmap, cfg)
-        terrain = TerrainConfig(kind='strip', void_density=density, seed=seed)
-        r = run_episode(sim, Controller(), teacher, speed, seed, args.duration, terrain=terrain)
-        # Only the decisions in WALK: before it the controller rejects every footstep (the
-        # PPO environment gives no decisions there either).
-        recs = [rec for rec, t in zip(teacher.records, teacher.times)
-                if math.isfinite(r.walk_start) and t >= r.walk_start]
-        if recs:
-            cols = list(zip(*recs))
-            data['xg'].append(np.stack(cols[0]))
-            data['cand'].append(np.stack(cols[1]))
-            data['noaction'].append(np.stack(cols[2]))
-            data['label'].append(np.array(cols[3]))
-            data['duration'].append(np.array(cols[4]))
-            data['episode'].append(np.full(len(recs), seed))
-        log.append({'seed': seed, 'void_density': density, 'speed': speed,
-                    'survived': r.survived, 'reason': r.reason, 'time': r.time,
-                    'distance': r.distance, 'steps': r.steps, 'decisions': len(recs),
-                    'match_median_m': float(np.median(teacher.match_dist))
-                    if teacher.match_dist else math.nan,
-                    'unmatched': teacher.unmatched, 'wall_s': r.wall_time})
-        print(f'episode {seed}: density {density:.2f} speed {speed:.3f} -> {r.reason} at '
-              f'{r.time:.1f} s, {r.steps} steps, match {log[-1]["match_median_m"]:.3f} m',
-              flush=True)
-        np.savez_compressed(path.with_suffix('.tmp.npz'),
-                            **{k: np.concatenate(v) for k, v in data.items()})
-        path.with_suffix('.tmp.npz').replace(path)
-        (out / 'episodes.json').write_text(json.dumps(log, indent=1))
+    if args.workers > 1:
+        pool = mp.get_context('spawn').Pool(args.workers, _init_collector, (args,))
+        results = pool.imap(collect_episode, todo)
+    else:
+        pool = None
+        _init_collector(args)
+        results = map(collect_episode, todo)
+    try:
+        for arrays, entry in results:
+            entry['teacher'] = args.teacher
+            if arrays is not None:
+                for k, v in arrays.items():
+                    data[k].append(v)
+            log.append(entry)
+            print(f'episode {entry["seed"]}: density {entry["void_density"]:.2f} speed '
+                  f'{entry["speed"]:.3f} -> {entry["reason"]} at {entry["time"]:.1f} s, '
+                  f'{entry["steps"]} steps, match {entry["match_median_m"]:.3f} m', flush=True)
+            np.savez_compressed(path.with_suffix('.tmp.npz'),
+                                **{k: np.concatenate(v) for k, v in data.items()})
+            path.with_suffix('.tmp.npz').replace(path)
+            (out / 'episodes.json').write_text(json.dumps(log, indent=1))
+            if args.max_minutes > 0 and time.perf_counter() - t0 > 60 * args.max_minutes:
+                print('collection: wall budget reached; rerun to resume', file=sys.stderr)
+                break
+    finally:
+        if pool is not None:
+            pool.terminate()
     survived = [e['survived'] for e in log]
     return {'episodes': len(log), 'teacher_survival': float(np.mean(survived)) if log else 0.0,
             'decisions': int(sum(e['decisions'] for e in log)),
@@ -260,8 +301,9 @@ def train(args: BCArgs, out: Path, stats: dict[str, Any]) -> Path:
     (out / 'bc_history.json').write_text(json.dumps(history, indent=1))
     costmap_path = Path(args.costmap or default_model_path('costmap'))
     digest = file_digest(costmap_path)
-    data = (f'Behaviour cloning (training/pretrain_bc.py) of the scripted crawl planner '
-            f'through GaitNet candidates (top {args.top_k} per leg, noise {args.noise_std}): '
+    data = (f'Behaviour cloning (training/pretrain_bc.py) of the scripted {args.teacher} '
+            f'planner through GaitNet candidates (top {args.top_k} per leg, noise '
+            f'{args.noise_std}): '
             f'{stats.get("episodes")} strip episodes, {len(label)} decisions '
             f'({int(step_rows.sum())} footsteps), teacher survival '
             f'{stats.get("teacher_survival", math.nan):.2f}, collection '
@@ -291,18 +333,22 @@ def export(args: BCArgs, model: Any, data: str, metrics: dict[str, Any],
     variant = ('Cost-Ablated (candidate cost input zeroed)' if args.ablate_cost else
                f'Duration-Ablated (fixed {args.fixed_duration} s swings)'
                if args.fixed_duration else 'GaitNet')
+    teacher = ('the scripted acyclic planner (pattern free: the leg that lags its foothold '
+               'most steps next, its diagonal partner may lift off late in a swing, so two '
+               'legs are in swing at times)' if args.teacher == 'free' else
+               'the scripted one-leg-at-a-time crawl, so this policy steps one leg at a time '
+               'too')
     notes = (f'{variant}: the thesis architecture (networks.GaitNetActorCritic), trained '
-             'by behaviour cloning of the scripted crawl through its own candidate set, '
+             f'by behaviour cloning of {teacher}, through its own candidate set, '
              'not by PPO from scratch as in the thesis: the thesis used ~35 M PPO '
              "decisions, ~1000x this machine's budget (docs/ppo_training.md). No PPO "
-             'iteration was run on top (the critic is untrained). The teacher is a '
-             'fixed one-leg-at-a-time crawl, so this policy steps one leg at a time '
-             'too; what it adds over its teacher is choosing among the cost-map '
-             'candidates on void terrain. Metrics are validation imitation metrics; '
-             'survival is in docs/RESULTS.md. Reproduce: `python training/pretrain_bc.py '
-             f'--episodes {stats.get("episodes")} --out runs/bc` (collection + '
-             'training; the ablations retrain on the same demonstrations with '
-             '--train-only --ablate-cost / --fixed-duration 0.247).')
+             'iteration was run on top (the critic is untrained). What it adds over its '
+             'teacher is choosing among the cost-map candidates on void terrain. Metrics '
+             'are validation imitation metrics; survival is in docs/RESULTS.md. Reproduce: '
+             f'`python training/pretrain_bc.py --teacher {args.teacher} --episodes '
+             f'{stats.get("episodes")} --out OUT` (collection + training; an ablation '
+             'retrains on the same demonstrations with --train-only --ablate-cost / '
+             '--fixed-duration 0.247).')
     return save_checkpoint(args.export, model, data=data, metrics=metrics, meta=meta,
                            notes=notes)
 
@@ -322,6 +368,10 @@ def parse(argv: list[str] | None) -> BCArgs:
     p.add_argument('--export', default='')
     p.add_argument('--export-from', default='', help='export this trained checkpoint only')
     p.add_argument('--threads', type=int, default=2)
+    p.add_argument('--workers', type=int, default=1, help='collection processes')
+    p.add_argument('--teacher', choices=('crawl', 'free'), default='crawl',
+                   help="scripted pattern to imitate: 'crawl' or 'free' (acyclic, two legs "
+                        'in swing at times; gaitnet_control.scripted)')
     p.add_argument('--ablate-cost', action='store_true')
     p.add_argument('--fixed-duration', type=float, default=None)
     p.add_argument('--train-only', action='store_true')
@@ -329,8 +379,8 @@ def parse(argv: list[str] | None) -> BCArgs:
     a = BCArgs(**vars(p.parse_args(argv)))
     if a.smoke:
         a.episodes, a.duration, a.epochs = 2, 2.5, 2
-    if a.episodes < 1 or a.epochs < 1 or a.duration <= 0 or a.top_k < 1:
-        p.error('--episodes, --epochs, --top-k must be >= 1 and --duration > 0')
+    if a.episodes < 1 or a.epochs < 1 or a.duration <= 0 or a.top_k < 1 or a.workers < 1:
+        p.error('--episodes, --epochs, --top-k, --workers must be >= 1 and --duration > 0')
     return a
 
 

@@ -72,3 +72,56 @@ def test_heightmap_void_query() -> None:
     hm = HeightMap(np.zeros((4, 5, 5), np.float32), valid, centers, 0.0, 0.05)
     q = heightmap_void_query(hm)
     assert list(q(np.array([0.0, 0.0, 5.0]), np.array([0.0, 0.05, 5.0]))) == [False, True, True]
+
+
+def _standing(shift: dict[int, float] | None = None, body_back: float = 0.0,
+              time: float = 0.0) -> RobotState:
+    """Feet at their nominal spots (base frame), foot l moved by shift[l] in x; the whole
+    stance moved forward by body_back (the body behind its feet)."""
+    s = _state()
+    s.time = time
+    for leg in range(4):
+        s.foot_pos_base[leg] = [NOMINAL_FOOT_XY[leg][0] + body_back + (shift or {}).get(leg, 0.0),
+                                NOMINAL_FOOT_XY[leg][1], -0.28]
+    return s
+
+
+def test_free_steps_the_leg_that_lags_most() -> None:
+    p = ScriptedPlanner(ScriptedConfig(pattern='free', raibert_gain=0.0))
+    u = np.array([0.1, 0.0, 0.0])
+    assert p(_standing({FR: -0.08}), u, _status()).leg == FR
+    p.reset()
+    assert p(_standing({RL: -0.08}), u, _status()).leg == RL
+    # Faster commands, shorter swings.
+    p.reset()
+    slow = p(_standing(), np.array([0.05, 0.0, 0.0]), _status()).duration
+    p.reset()
+    fast = p(_standing(), np.array([0.2, 0.0, 0.0]), _status()).duration
+    assert fast < slow <= 0.24
+
+
+def test_free_waits_with_a_leg_whose_lift_off_would_tip_the_body() -> None:
+    # The body 8 cm behind its feet: lifting a hind leg leaves the base ~4.5 cm outside
+    # the other three feet's triangle, so the lagging RL leg gives way to a front leg.
+    p = ScriptedPlanner(ScriptedConfig(pattern='free', raibert_gain=0.0))
+    u = np.array([0.1, 0.0, 0.0])
+    action = p(_standing({RL: -0.08}, body_back=0.08), u, _status())
+    assert action.leg in (FL, FR)
+
+
+def test_free_lifts_the_diagonal_partner_late_in_a_swing() -> None:
+    cfg = ScriptedConfig(pattern='free', raibert_gain=0.0)
+    u = np.array([0.1, 0.0, 0.0])
+    p = ScriptedPlanner(cfg)
+    first = p(_standing({FL: -0.1, RR: -0.06}), u, _status())
+    assert first.leg == FL
+    swing_fl = (True, False, False, False)
+    # Early in FL's swing: wait; past free_overlap_phase: RR (its partner, lagging most).
+    assert p(_standing({RR: -0.06}, time=0.04), u, _status(swing_fl)).is_noop
+    late = cfg.free_overlap_phase * first.duration + 0.01
+    assert p(_standing({RR: -0.06}, time=late), u, _status(swing_fl)).leg == RR
+    # Not when another leg lags more than the partner, and never a third leg.
+    p = ScriptedPlanner(cfg)
+    p(_standing({FL: -0.1}), u, _status())
+    assert p(_standing({FR: -0.08, RR: -0.03}, time=late), u, _status(swing_fl)).is_noop
+    assert p(_standing(time=late), u, _status((True, False, False, True))).is_noop

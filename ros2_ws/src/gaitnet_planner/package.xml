@@ -10,6 +10,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>gaitnet_msgs</exec_depend>
   <exec_depend>gaitnet_common</exec_depend>
+  <exec_depend>gaitnet_control</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>

@@ -8,6 +8,12 @@ FootstepAction per call (or a no-action) like the learned planner does. Patterns
 - 'diagonal': diagonal pairs (FL + RR, then FR + RL); the second leg of a pair starts one
   planner tick after the first, so two legs swing at once; the next pair starts when both
   are down.
+- 'free': no fixed sequence (acyclic). When no leg is in swing, the stance leg whose foot
+  lags its next foothold the most steps (legs whose lift-off would leave the base more than
+  `free_min_margin` outside the triangle of the other three feet wait, unless every leg
+  would); while one leg is in swing past `free_overlap_phase` of its swing, its diagonal
+  partner may lift off too when it is the leg that lags most, so two legs are in swing at
+  times. Swing durations shorten with the commanded speed (`free_duration_slope`).
 
 Footholds: the foot is placed where its nominal position will be at mid-stance, given the
 commanded linear and yaw velocity (so turning in place rotates footholds about the body
@@ -25,11 +31,12 @@ from gaitnet_common.constants import FL, FOOT_RADIUS, FR, NOMINAL_FOOT_XY, RL, R
 from gaitnet_common.types import FootstepAction, HeightMap, RobotState
 import numpy as np
 
-from gaitnet_control.kinematics import mat_to_rpy, quat_to_mat
+from gaitnet_control.kinematics import mat_to_rpy, quat_to_mat, support_margins
 
 PATTERNS: dict[str, tuple[tuple[int, ...], ...]] = {
     'crawl': ((RL,), (FL,), (RR,), (FR,)),
     'diagonal': ((FL, RR), (FR, RL)),
+    'free': ((FL,), (FR,), (RL,), (RR,)),  # no sequence: only its cycle time (4 swings) is used
 }
 
 VoidQuery = Callable[[np.ndarray, np.ndarray], np.ndarray]  # (x, y) world -> bool arrays
@@ -47,6 +54,12 @@ class ScriptedConfig:
     foot_margin: float = 0.01  # m, clearance from a void edge beyond the foot radius
     search_radius: float = 0.12  # m, how far a foothold may move off a void
     search_step: float = 0.01  # m, grid pitch of that search
+    # 'free' pattern only:
+    free_min_margin: float = -0.03  # m, static support margin a lift-off needs (see above)
+    free_overlap_phase: float = 0.5  # share of a swing after which its diagonal partner may lift
+    free_overlap_lag: float = 0.02  # m, lag the partner needs to lift off early
+    free_duration_slope: float = 0.2  # s per m/s: duration = swing_duration - slope * |v_cmd|
+    free_min_duration: float = 0.18  # s
 
 
 def heightmap_void_query(hm: HeightMap) -> VoidQuery:
@@ -82,6 +95,8 @@ class ScriptedPlanner:
         self.is_void = is_void
         self._group = 0
         self._member = 0
+        self._lift = np.full(4, math.nan)  # 'free': planner time of each leg's lift-off
+        self._duration = np.zeros(4)  # 'free': commanded duration of that swing
         # Search offsets sorted by distance, nearest first.
         n = int(round(self.cfg.search_radius / self.cfg.search_step))
         g = np.arange(-n, n + 1) * self.cfg.search_step
@@ -96,6 +111,8 @@ class ScriptedPlanner:
     def reset(self) -> None:
         self._group = 0
         self._member = 0
+        self._lift[:] = math.nan
+        self._duration[:] = 0.0
 
     def cycle_time(self) -> float:
         """Time of one full pattern cycle, s (swings rounded up to planner ticks)."""
@@ -108,6 +125,8 @@ class ScriptedPlanner:
             self.reset()
             return FootstepAction()
         in_swing = np.asarray(status.in_swing, dtype=bool)
+        if self.cfg.pattern == 'free':
+            return self._free_step(state, np.asarray(u, dtype=float), in_swing)
         group = self.groups[self._group]
         if self._member == 0 and in_swing.any():
             return FootstepAction()
@@ -120,6 +139,44 @@ class ScriptedPlanner:
             self._group = (self._group + 1) % len(self.groups)
         dx, dy = self.foothold(state, np.asarray(u, dtype=float), leg)
         return FootstepAction(leg=leg, dx=dx, dy=dy, duration=self.cfg.swing_duration)
+
+    def _free_step(self, state: RobotState, u: np.ndarray,
+                   in_swing: np.ndarray) -> FootstepAction:
+        """The 'free' pattern: the leg that lags its foothold most, see the module docstring."""
+        cfg = self.cfg
+        now = float(state.time)
+        self._lift[~in_swing] = math.nan
+        swinging = np.flatnonzero(in_swing)
+        if swinging.size >= 2:
+            return FootstepAction()
+        targets = {leg: self.foothold(state, u, leg) for leg in range(4) if not in_swing[leg]}
+        feet = np.asarray(state.foot_pos_base, dtype=float)[:, :2]
+        lag = {leg: float(np.hypot(*(np.array(NOMINAL_FOOT_XY[leg]) + t - feet[leg])))
+               for leg, t in targets.items()}
+        duration = max(cfg.free_min_duration,
+                       cfg.swing_duration - cfg.free_duration_slope * float(np.hypot(*u[:2])))
+        if swinging.size == 1:
+            s = int(swinging[0])
+            partner = 3 - s  # FL <-> RR, FR <-> RL
+            lifted = self._lift[s]
+            phase = (now - lifted) / self._duration[s] if math.isfinite(lifted) else 0.0
+            if (phase < cfg.free_overlap_phase or max(lag, key=lag.get) != partner
+                    or lag[partner] < cfg.free_overlap_lag):
+                return FootstepAction()
+            leg = partner
+        else:
+            rot = quat_to_mat(state.base_quat)
+            world = state.base_pos[:2] + (rot[:2, :2] @ feet.T).T
+            margins = support_margins(state.base_pos[:2], world)
+            ok = [leg for leg in lag if margins[leg] >= cfg.free_min_margin]
+            if ok:
+                leg = max(ok, key=lag.get)
+            else:
+                leg = int(np.argmax(margins))
+        self._lift[leg] = now
+        self._duration[leg] = duration
+        dx, dy = targets[leg]
+        return FootstepAction(leg=leg, dx=dx, dy=dy, duration=duration)
 
     def foothold(self, state: RobotState, u: np.ndarray, leg: int) -> tuple[float, float]:
         """(dx, dy) from the nominal foot, yaw-aligned base frame."""
@@ -155,3 +212,4 @@ class ScriptedPlanner:
         void = np.asarray(self.is_void(px, py), dtype=bool).any(axis=1)
         free = np.flatnonzero(~void)
         return cand[free[0]] if free.size else xy
+

@@ -25,6 +25,8 @@ planner:
     seed: 0
     # s, the single_leg baseline's fixed swing duration.
     swing_duration: 0.2
+    # The scripted policy's pattern: crawl | diagonal | free (acyclic; gaitnet_control.scripted).
+    scripted_pattern: crawl
     # Decisions per second (the thesis' 25 Hz observation rate).
     decision_rate_hz: 25.0
     # s, RobotState/HeightMap older than this -> no decision (thesis code: 0.5 s).

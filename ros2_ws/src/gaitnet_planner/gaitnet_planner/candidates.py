@@ -1,4 +1,4 @@
-"""Cost maps -> footstep candidates (thesis 3.3.3), pure numpy.
+"""Cost maps -> footstep candidates (thesis 3.3.3), numpy only.
 
 Per leg: upsample the 5x5 cost map (pitch 0.075 m around the nominal foot) bilinearly onto
 the leg's heightmap grid (clamped to the edge values beyond the cost-map span) -> add
@@ -26,7 +26,11 @@ from typing import Any
 
 from gaitnet_common.constants import FOOT_RADIUS, NO_ACTION, NUM_LEGS
 from gaitnet_common.types import HeightMap
+from gaitnet_control.kinematics import support_margins
 import numpy as np
+
+__all__ = ['CandidateConfig', 'Candidates', 'dilate', 'foothold_mask', 'make_candidates',
+           'make_candidates_batch', 'support_margins', 'upsample']
 
 
 @dataclass(frozen=True)
@@ -217,33 +221,3 @@ def make_candidates(cost_maps: np.ndarray, heightmap: HeightMap, in_swing: np.nd
         np.asarray(cost_maps)[None], valid[None], heightmap.resolution,
         np.asarray(in_swing)[None], rng, cfg,
         None if blocked is None else np.asarray(blocked)[None]).select(0)
-
-
-def support_margins(base_xy: np.ndarray, feet_xy: np.ndarray) -> np.ndarray:
-    """Static stability of lifting each leg: (4,) signed distances, m.
-
-    Entry l is the distance from base_xy (the base origin's ground projection, a stand-in for
-    the centre of mass) to the nearest edge of the triangle of the other three feet
-    (feet_xy (4, 2), world): > 0 inside, < 0 outside. The crawl is dynamic (the MPC balances
-    with the COM a little outside: median +0.6 cm, 5th percentile -1.3 to -3 cm over the
-    liftoffs of surviving episodes here), but the balance losses that end most failed
-    episodes start with a liftoff far outside (docs/RESULTS.md, failure census).
-    """
-    p = np.asarray(base_xy, dtype=float)
-    feet = np.asarray(feet_xy, dtype=float)
-    out = np.empty(NUM_LEGS)
-    for leg in range(NUM_LEGS):
-        tri = feet[[i for i in range(NUM_LEGS) if i != leg]]
-        a, b, c = tri
-        if (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]) < 0:
-            b, c = c, b  # counter-clockwise, so the inward normal is the left one
-        dist = math.inf
-        for u, v in ((a, b), (b, c), (c, a)):
-            e = v - u
-            length = math.hypot(e[0], e[1])
-            if length < 1e-9:  # two feet on one spot: no triangle
-                dist = -math.inf
-                break
-            dist = min(dist, (-(p[0] - u[0]) * e[1] + (p[1] - u[1]) * e[0]) / length)
-        out[leg] = dist
-    return out

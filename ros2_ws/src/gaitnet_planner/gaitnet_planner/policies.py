@@ -74,12 +74,17 @@ class PlannerConfig:
     min_support_margin: float = -0.03  # m, signed (candidates.support_margins)
     seed: int = 0  # seed of the noise and the sampling
     swing_duration: float = 0.2  # s, single_leg's fixed swing duration
+    scripted_pattern: str = 'crawl'  # scripted: crawl | diagonal | free (gaitnet_control.scripted)
     decision_rate_hz: float = 25.0  # planner decisions per second
     stale_timeout_s: float = 0.5  # s, older state/heightmap inputs -> no decision
 
     def __post_init__(self) -> None:
         if self.policy not in POLICY_KINDS:
             raise ValueError(f'policy {self.policy!r} not one of {POLICY_KINDS}')
+        from gaitnet_control.scripted import PATTERNS
+        if self.scripted_pattern not in PATTERNS:
+            raise ValueError(f'scripted_pattern {self.scripted_pattern!r} not one of '
+                             f'{tuple(PATTERNS)}')
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -297,9 +302,11 @@ def make_policy(cfg: PlannerConfig) -> Policy:
     """
     torch.set_num_threads(1)
     if cfg.policy == 'scripted':
+        from gaitnet_control.scripted import ScriptedConfig
+
         from gaitnet_planner.scripted_policy import ScriptedPolicy
 
-        return ScriptedPolicy()
+        return ScriptedPolicy(ScriptedConfig(pattern=cfg.scripted_pattern))
     costmap = load_costmap(cfg.costmap_model or default_model_path('costmap'))
     margin = cfg.min_support_margin if cfg.support_filter else None
     if cfg.policy == 'single_leg':
