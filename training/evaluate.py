@@ -20,9 +20,10 @@ cleanly: finished episodes are kept, the summary and plots are written, and the 
 is 130 / 143; --max-wall-minutes stops it the same way with status 0.
 
 Policies: scripted (the controller's scripted crawl, a non-learning reference), single_leg,
-gaitnet, gaitnet_acyclic, gaitnet_ppo, gaitnet_cost_ablated, gaitnet_duration_ablated (checkpoints from the
-planner's models/ directory, or --costmap/--gaitnet paths), or a checkpoint path (.pt: a
-cost-map checkpoint evaluates single_leg with it, a GaitNet checkpoint evaluates GaitNet).
+gaitnet, gaitnet_acyclic, gaitnet_ppo, gaitnet_cost_ablated, gaitnet_duration_ablated
+(checkpoints from the planner's models/ directory, or --costmap/--gaitnet paths), or a
+checkpoint path (.pt: a cost-map checkpoint evaluates single_leg with it, a GaitNet
+checkpoint evaluates GaitNet).
 
 Outputs in DIR: results.csv (one row per episode), summary.json, survival.png (heatmap, as
 thesis Figs 4.10/4.11), schedule.png (swing schedule of one episode of --schedule-cell, as

@@ -10,7 +10,10 @@ it ends the same way, and puts it in one class:
 - landed_at_edge: the foot in the void had touched down within EDGE_M of a void, then slid in;
 - slid_into_void: the foot touched down farther than EDGE_M from any void, then slid in
   (the body tipping or the foot slipping);
-- tipped_over: bad orientation or a low base, no foot in the void.
+- tipped_over: bad orientation or a low base, no foot in the void;
+- void_unlocated: the sim ended it with foot_in_void, but no foot centre is over a void cell
+  in the traced end state (a foot sphere at an edge, below the surface but not over the
+  hole): neither a swing nor a slide can be told apart.
 
 It also flags `unloaded`: in the last UNLOAD_WINDOW_S before the end, a leg that was not in
 swing lost contact for >= 2 planner ticks (a stance foot left the ground: the support polygon
@@ -37,7 +40,8 @@ from trace_episode import Tick, run_traced  # noqa: E402
 
 EDGE_M = 0.01  # a touchdown closer than this to a void counts as an edge landing
 UNLOAD_WINDOW_S = 1.5  # s before the end searched for an unloaded stance foot
-CLASSES = ('swing_into_void', 'landed_at_edge', 'slid_into_void', 'tipped_over')
+CLASSES = ('swing_into_void', 'landed_at_edge', 'slid_into_void', 'tipped_over',
+           'void_unlocated')
 FIELDS = ('cell', 'void_density', 'velocity', 'trial', 'seed', 'reason', 'time', 'class',
           'leg', 'touchdown_void_dist', 'slide', 'unloaded')
 
@@ -52,8 +56,11 @@ def classify(ticks: list[Tick], end: Tick, reason: str) -> dict[str, object]:
         if any(a and b for a, b in zip(lost, lost[1:])):
             out['unloaded'] = True
     in_void = [leg for leg in range(4) if end.void_dist[leg] == 0.0]
-    if reason != 'foot_in_void' or not in_void:
-        out['class'] = 'tipped_over' if reason != 'foot_in_void' else 'swing_into_void'
+    if reason != 'foot_in_void':
+        out['class'] = 'tipped_over'
+        return out
+    if not in_void:
+        out['class'] = 'void_unlocated'
         return out
     leg = in_void[0]
     for candidate in in_void:  # a stance foot in the void explains more than a swinging one

@@ -256,7 +256,8 @@ def mcnemar_p(b: int, c: int) -> float:
     return min(1.0, 2.0 * tail / 2.0 ** n)
 
 
-PAIRS = (('gaitnet', 'single_leg'), ('gaitnet_ppo', 'single_leg'),
+PAIRS = (('gaitnet_acyclic', 'single_leg'), ('gaitnet_acyclic', 'gaitnet'),
+         ('gaitnet', 'single_leg'), ('gaitnet_ppo', 'single_leg'),
          ('gaitnet_ppo', 'gaitnet'))  # (policy, reference) compared episode by episode
 
 
@@ -369,12 +370,13 @@ def census_lines(root: Path) -> list[str]:
            'results/FOLDER`, same seeds, checked to end the same way) and put in one class: '
            'a foot in swing went into a void; a foot touched down within 1 cm of a void and '
            'slid in; a foot touched down farther away and slid in (the body tipping or the '
-           'foot slipping); a tip-over with no foot in a void. "touchdown" is the distance '
+           'foot slipping); a tip-over with no foot in a void; a foot_in_void end with no foot '
+           'centre over a void (unlocated). "touchdown" is the distance '
            'from the foot that ended in the void to the nearest void at its touchdown, '
            '"slide" how far it then moved.', '',
            '| folder | failures | swing into void | landed at edge | slid into void | '
-           'tipped over | touchdown (m): median, min | slide (m): median |',
-           '|---|---|---|---|---|---|---|---|']
+           'tipped over | unlocated | touchdown (m): median, min | slide (m): median |',
+           '|---|---|---|---|---|---|---|---|---|']
     for path in found:
         with path.open() as f:
             rows = list(csv.DictReader(f))

@@ -44,6 +44,8 @@ def test_an_edge_landing_a_swing_into_a_void_and_a_tip_over() -> None:
     ticks = [tick(0.0), tick(0.04, contact=(0, 1, 1, 1)), tick(0.08, contact=(0, 1, 1, 1))]
     out = fc.classify(ticks, tick(0.1), 'bad_orientation')
     assert out['class'] == 'tipped_over' and out['unloaded'] is True
+    # The sim saw a foot in a void that the trace puts over no void cell.
+    assert fc.classify(ticks, tick(0.1), 'foot_in_void')['class'] == 'void_unlocated'
 
 
 def test_not_an_evaluation_folder_exits_2(tmp_path, capsys) -> None:
