@@ -90,13 +90,24 @@ class PolicySpec:
     gaitnet: str  # GaitNet checkpoint path ('' = default)
     name: str  # label for the outputs
     support_margin: float | None = None  # m: the planner's support filter on (None: off)
+    # (kp N/m, kd N*s/m) of the controller's stance hold (None: the ControllerConfig default)
+    stance_hold: tuple[float, float] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {'kind': self.kind, 'costmap': self.costmap,
                              'gaitnet': self.gaitnet, 'name': self.name}
         if self.support_margin is not None:  # absent when off: older folders still resume
             d['support_margin'] = self.support_margin
+        if self.stance_hold is not None:
+            d['stance_hold'] = list(self.stance_hold)
         return d
+
+    def controller_overrides(self) -> dict[str, float]:
+        """ControllerConfig fields this spec sets."""
+        if self.stance_hold is None:
+            return {}
+        return {'stance_hold_kp': float(self.stance_hold[0]),
+                'stance_hold_kd': float(self.stance_hold[1])}
 
     def planner_config(self) -> Any:
         from gaitnet_planner.policies import PlannerConfig
@@ -219,12 +230,14 @@ def init_worker(spec: PolicySpec, duration: float) -> None:
     os.environ.setdefault('OMP_NUM_THREADS', '1')
     import torch
     torch.set_num_threads(1)
-    from gaitnet_control.controller import Controller
+    from gaitnet_control.controller import Controller, ControllerConfig
     from gaitnet_sim.sim import Go1Sim, SimConfig
     from gaitnet_sim.terrain import TerrainConfig
     WORKER['sim'] = Go1Sim(SimConfig(terrain=TerrainConfig(kind='strip'),
                                      episode_duration=duration))
-    WORKER['make_controller'] = Controller
+    overrides = spec.controller_overrides()
+    WORKER['make_controller'] = (
+        (lambda: Controller(ControllerConfig(**overrides))) if overrides else Controller)
     WORKER['policy'] = build_policy(spec)
     WORKER['duration'] = duration
 
@@ -462,6 +475,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the planner's support filter: no step for a leg whose liftoff "
                         'leaves the base more than -M m outside the other feet (e.g. -0.03); '
                         'default off')
+    p.add_argument('--stance-hold', default=None, metavar='KP,KD',
+                   help="the controller's stance hold, N/m and N*s/m (default: the "
+                        'ControllerConfig default, off); recorded in config.json')
     p.add_argument('--no-progress', action='store_true', help='no tqdm progress bar')
     p.add_argument('--max-wall-minutes', type=float, default=0.0,
                    help='stop starting episodes after this wall time and write the outputs '
@@ -539,6 +555,12 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
             raise UsageError('--support-margin needs a cost-map policy and a finite margin')
         spec = dataclasses.replace(spec, support_margin=args.support_margin,
                                    name=f'{spec.name}+support{args.support_margin * 100:+g}cm')
+    if args.stance_hold is not None:
+        hold = parse_floats(args.stance_hold, '--stance-hold')
+        if len(hold) != 2 or min(hold) < 0:
+            raise UsageError('--stance-hold needs KP,KD: two numbers >= 0')
+        spec = dataclasses.replace(spec, stance_hold=(hold[0], hold[1]),
+                                   name=f'{spec.name}+hold{hold[0]:g},{hold[1]:g}')
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     lock = (out / '.lock').open('w')

@@ -20,7 +20,7 @@ for _var in ('OMP_NUM_THREADS', 'OPENBLAS_NUM_THREADS'):
 
 from control_harness import make_sim, run_closed_loop, stiffen_feet, void_query  # noqa: E402
 from gaitnet_common.types import FootstepAction  # noqa: E402
-from gaitnet_control.controller import Controller, Mode  # noqa: E402
+from gaitnet_control.controller import Controller, ControllerConfig, Mode  # noqa: E402
 from gaitnet_control.scripted import ScriptedConfig, ScriptedPlanner  # noqa: E402
 import numpy as np  # noqa: E402
 
@@ -32,10 +32,11 @@ SCENARIOS = (  # name, pattern, swing s, u
     ('c turn 0.4 rad/s', 'crawl', 0.24, (0.0, 0.0, 0.4)),
 )
 SETTLE = 1.5  # s: stand-up + settle before the WALK measurements start
+CONFIG = ControllerConfig()  # --stance-hold changes it
 
 
 def standing(seconds: float) -> None:
-    sim, ctrl = make_sim(), Controller()
+    sim, ctrl = make_sim(), Controller(CONFIG)
     log = run_closed_loop(sim, ctrl, seconds + SETTLE)
     t = np.array(log.times)
     w = t >= SETTLE
@@ -61,7 +62,7 @@ def walking(seconds: float, terrains: list[tuple[str, int]], stiff: bool) -> np.
     for name, pattern, swing, u in SCENARIOS:
         for terrain, seed in terrains:
             sim = make_sim(terrain, 0.1 if terrain == 'strip' else 0.0, seed)
-            ctrl = Controller()
+            ctrl = Controller(CONFIG)
             planner = ScriptedPlanner(ScriptedConfig(pattern=pattern, swing_duration=swing),
                                       void_query(sim))
             log = run_closed_loop(sim, ctrl, seconds, u=np.array(u), planner=planner,
@@ -87,7 +88,7 @@ def walking(seconds: float, terrains: list[tuple[str, int]], stiff: bool) -> np.
 
 
 def faults() -> None:
-    sim, ctrl = make_sim(), Controller()
+    sim, ctrl = make_sim(), Controller(CONFIG)
     state = sim.reset(0)
 
     def run(n: int, age: float = 0.0) -> None:
@@ -136,7 +137,13 @@ def main() -> None:
     parser.add_argument('--stiff-feet', action='store_true',
                         help='diagnostic: stiff foot contact (see control_harness)')
     parser.add_argument('--skip-flat', action='store_true')
+    parser.add_argument('--stance-hold', default='', metavar='KP,KD',
+                        help="the controller's stance hold gains (default off)")
     args = parser.parse_args()
+    global CONFIG
+    if args.stance_hold:
+        kp, kd = (float(v) for v in args.stance_hold.split(','))
+        CONFIG = ControllerConfig(stance_hold_kp=kp, stance_hold_kd=kd)
     standing(10.0)
     terrains = [] if args.skip_flat else [('flat', 0)]
     terrains += [('strip', int(s)) for s in args.seeds.split(',') if s]

@@ -154,3 +154,41 @@ def test_instances_are_independent() -> None:
     a.set_command(np.array([0.2, 0.0, 0.0]))
     a.submit_action(FootstepAction(leg=0))
     assert np.all(b._u == 0.0) and b.status().rejected == 0
+
+
+def test_stance_hold_pulls_a_stance_foot_back_to_its_touchdown_spot() -> None:
+    kp, kd = 400.0, 0.0
+    sim = make_sim()
+    ctrl = Controller(ControllerConfig(stance_hold_kp=kp, stance_hold_kd=kd))
+    state = sim.reset(0)
+    for _ in range(1200):
+        sim.step(ctrl.step(state))
+        state = sim.state()
+    assert ctrl.mode is Mode.WALK
+    # Standing still: every foot is at its hold spot, so the hold adds (almost) nothing.
+    assert np.allclose(ctrl._hold[:, :2], ctrl.kin.foot_pos[:, :2], atol=2e-3)
+    solves = ctrl.mpc_solves
+    while ctrl.mpc_solves == solves:  # right after a solve: the next two ticks reuse it
+        sim.step(ctrl.step(state))
+        state = sim.state()
+    solves = ctrl.mpc_solves
+    before = ctrl.step(state).tau.copy()
+    ctrl._hold[0, 0] += 0.05  # FL's spot 5 cm ahead of the foot
+    after = ctrl.step(state).tau
+    assert ctrl.mpc_solves == solves, 'the same MPC forces in both ticks'
+    expected = ctrl.kin.leg_jac[0].T @ np.array([kp * 0.05, 0.0, 0.0])
+    assert after[:3] - before[:3] == pytest.approx(expected, abs=1e-6)
+    assert after[3:] == pytest.approx(before[3:], abs=1e-9)
+
+
+def test_crawl_with_the_stance_hold_walks_as_without() -> None:
+    sim = make_sim()
+    ctrl = Controller(ControllerConfig(stance_hold_kp=400.0, stance_hold_kd=20.0))
+    planner = ScriptedPlanner(ScriptedConfig(pattern='crawl', swing_duration=0.24))
+    log = run_closed_loop(sim, ctrl, 4.0, u=np.array([0.1, 0.0, 0.0]), planner=planner)
+    assert not log.terminated
+    t, pos = np.array(log.times), np.array(log.base_pos)
+    walk = t > 2.0
+    assert np.polyfit(t[walk], pos[walk, 0], 1)[0] == pytest.approx(0.1, rel=0.2)
+    status = ctrl.status()
+    assert status.touchdowns >= 8 and status.landing_error_median < 0.01

@@ -98,6 +98,12 @@ class ControllerConfig:
     swing_kd: tuple[float, float, float] = (20.0, 20.0, 20.0)  # N*s/m, Cartesian, world
     swing_damping_compensation: float = 1.0  # share of the MJCF joint damping fed forward
     stance_joint_kd: float = 0.0  # N*m*s/rad, extra joint damping on stance legs
+    # Stance hold (off at 0): a horizontal Cartesian spring-damper pulling each stance foot
+    # back to where it touched down, added to -J^T f. A loaded foot does not move, so it
+    # adds ~nothing; an unloaded one (the MPC gives it no force) is no longer dragged along
+    # by the body, which is how most evaluation failures end (docs/RESULTS.md, census).
+    stance_hold_kp: float = 0.0  # N/m
+    stance_hold_kd: float = 0.0  # N*s/m
     standup_duration: float = 0.5  # s, joint interpolation to the stand pose
     standup_kp: float = 100.0  # N*m/rad, joint PD during STANDUP
     standup_kd: float = 3.0  # N*m*s/rad, joint PD during STANDUP
@@ -194,6 +200,7 @@ class Controller:
         self._pending: list[FootstepAction] = []
         self.legs.reset()
         self._forces = np.zeros((NUM_LEGS, 3))
+        self._hold = np.full((NUM_LEGS, 3), np.nan)  # world touchdown spot of each stance foot
         self._p_des: np.ndarray | None = None
         self._held = False
         self._idle = 0.0
@@ -309,6 +316,7 @@ class Controller:
         if mode in (Mode.DAMPING, Mode.STANDUP):
             self._pending.clear()
             self.legs.reset()
+            self._hold[:] = np.nan
             self._p_des = None
         if mode is Mode.STAND:
             self._mpc_countdown = 0
@@ -382,6 +390,8 @@ class Controller:
         contact = np.asarray(state.foot_contact, dtype=bool)
         ended = self.legs.advance(cfg.control_dt, contact, kin.foot_pos, state.time)
         schedule_changed = bool(schedule_changed or ended)
+        for td in ended:
+            self._hold[td.leg] = kin.foot_pos[td.leg]
         self._advance_targets(state, walking)
         self._mpc_countdown -= 1
         if self._mpc_countdown <= 0 or schedule_changed:
@@ -396,7 +406,15 @@ class Controller:
             if swing is None:
                 tau[sl] = -jac.T @ self._forces[leg]
                 cmd.kd[sl] = cfg.stance_joint_kd
+                if cfg.stance_hold_kp > 0.0 or cfg.stance_hold_kd > 0.0:
+                    if not np.isfinite(self._hold[leg, 0]):
+                        self._hold[leg] = kin.foot_pos[leg]
+                    pull = np.zeros(3)
+                    pull[:2] = (cfg.stance_hold_kp * (self._hold[leg, :2] - kin.foot_pos[leg, :2])
+                                - cfg.stance_hold_kd * kin.foot_vel[leg, :2])
+                    tau[sl] += jac.T @ pull
             else:
+                self._hold[leg] = np.nan
                 pos, vel, _ = swing_reference(swing.start_pos, swing.target, cfg.swing_height,
                                               swing.phase, swing.duration)
                 force = swing_force(self.swing_gains, pos, vel, kin.foot_pos[leg],
