@@ -356,6 +356,49 @@ def support_lines(root: Path) -> list[str]:
     return out
 
 
+def hold_lines(root: Path) -> list[str]:
+    """Key-cell runs with the controller's stance hold on, against the same policies without
+    it and against each other (the same controller), paired by seed."""
+    runs = []
+    for cfg_path in sorted(root.glob(f'{KEY_PREFIX}*/config.json')):
+        policy = json.loads(cfg_path.read_text())['policy']
+        if policy.get('stance_hold') is not None and policy.get('support_margin') is None \
+                and (cfg_path.parent / 'results.csv').is_file():
+            runs.append((cfg_path.parent, policy))
+    if not runs:
+        return []
+    gains = sorted({tuple(policy['stance_hold']) for _, policy in runs})
+    out = ['## The stance hold', '',
+           "Not in the thesis. The controller's stance hold (`stance_hold_kp`, "
+           '`stance_hold_kd`, off by default) adds a horizontal spring-damper pulling each '
+           'stance foot back to the spot where it touched down. A loaded foot does not move, '
+           'so it adds almost nothing there; an unloaded one (the MPC gave it no force) is no '
+           'longer dragged along by the body. Why: the failure census above finds most '
+           'failures to end with a stance foot that touched down clear of the voids and then '
+           'slid in. Gains ' + ', '.join(f'{kp:g} N/m, {kd:g} N s/m' for kp, kd in gains) +
+           ' (not tuned); same seeds as the runs without it; `python training/evaluate.py '
+           '--policy P --stance-hold KP,KD --void-densities 0.1,0.2 --velocities 0.1,0.15 '
+           '--trials 50 --out results/key_cells_P_hold`.', '']
+    cols = [(policy['name'], gait_pattern.read_rows(folder)) for folder, policy in runs]
+    kinds = sorted({policy['kind'] for _, policy in runs})
+    for kind in kinds:
+        grid = root / kind  # the same policy without the hold: grid + key-cell trials
+        grid_rows = gait_pattern.read_rows(grid) if (grid / 'results.csv').is_file() else []
+        cols.append((kind, with_key_trials(root, grid, grid_rows)[0]))
+    out += key_cell_table(cols, interval=True)
+    by_name = dict(cols)
+    for _, policy in runs:
+        out += paired_lines(by_name[policy['name']], by_name[policy['kind']], policy['name'],
+                            policy['kind'])
+    baselines = [p for _, p in runs if p['kind'] == 'single_leg']
+    for _, policy in runs:
+        for base in baselines:
+            if policy['kind'] != 'single_leg' and policy['stance_hold'] == base['stance_hold']:
+                out += paired_lines(by_name[policy['name']], by_name[base['name']],
+                                    policy['name'], base['name'])
+    return out
+
+
 def _median(sorted_values: list[float]) -> str:
     return f'{sorted_values[len(sorted_values) // 2]:.3f}' if sorted_values else 'n/a'
 
@@ -432,6 +475,7 @@ def main(argv: list[str] | None = None) -> int:
         lines += key_cell_lines(root, folders, rows)
         lines += census_lines(root)
         lines += support_lines(root)
+        lines += hold_lines(root)
         lines += gait_lines(folders, rows, summaries, out.parent)
         lines += via_ros_lines(root)
         for folder, s in zip(folders, summaries):

@@ -59,8 +59,8 @@ class PlannerNode(Node):
         if self.cfg.mode not in ('realtime', 'lockstep'):
             raise ValueError(f"mode must be 'realtime' or 'lockstep', got {self.cfg.mode!r}")
         # The policy's PlannerConfig fields are parameters too (policy, sample, top_k, ...).
-        # Default policy: the best shipped one (single_leg until GaitNet checkpoints ship).
-        self.planner_cfg = declare_config(self, PlannerConfig(policy='single_leg'))
+        # Default policy: PlannerConfig's (the shipped acyclic GaitNet, as config/planner.yaml).
+        self.planner_cfg = declare_config(self, PlannerConfig())
         self.policy = make_policy(self.planner_cfg)  # loads the checkpoints once
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.states: dict[int, tuple[RobotStateMsg, float]] = {}

@@ -61,7 +61,7 @@ POLICY_KINDS = ('gaitnet', 'gaitnet_acyclic', 'gaitnet_ppo', 'gaitnet_cost_ablat
 class PlannerConfig:
     """Planner node parameters (config/planner.yaml mirrors these defaults)."""
 
-    policy: str = 'gaitnet'  # one of POLICY_KINDS
+    policy: str = 'gaitnet_acyclic'  # one of POLICY_KINDS
     costmap_model: str = ''  # checkpoint path; '' = models/costmap.pt
     gaitnet_model: str = ''  # checkpoint path; '' = models/<policy>.pt
     sample: bool = False  # GaitNet: sample the action instead of argmax + mean duration
