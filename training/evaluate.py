@@ -90,7 +90,8 @@ class PolicySpec:
     gaitnet: str  # GaitNet checkpoint path ('' = default)
     name: str  # label for the outputs
     support_margin: float | None = None  # m: the planner's support filter on (None: off)
-    # (kp N/m, kd N*s/m) of the controller's stance hold (None: the ControllerConfig default)
+    # (kp N/m, kd N*s/m) of the controller's stance hold; None: off (folders from before the
+    # hold existed have no entry, and ran without it). with_stance_hold() sets it.
     stance_hold: tuple[float, float] | None = None
 
     def to_dict(self) -> dict[str, Any]:
@@ -103,11 +104,30 @@ class PolicySpec:
         return d
 
     def controller_overrides(self) -> dict[str, float]:
-        """ControllerConfig fields this spec sets."""
-        if self.stance_hold is None:
-            return {}
-        return {'stance_hold_kp': float(self.stance_hold[0]),
-                'stance_hold_kd': float(self.stance_hold[1])}
+        """The ControllerConfig fields this spec sets (always the hold: on or off)."""
+        kp, kd = self.stance_hold if self.stance_hold is not None else (0.0, 0.0)
+        return {'stance_hold_kp': float(kp), 'stance_hold_kd': float(kd)}
+
+    def with_stance_hold(self, text: str | None) -> PolicySpec:
+        """This spec with the stance hold of --stance-hold KP,KD (None: the ControllerConfig
+        default); its name gets '+hold' when the hold is on ('+holdKP,KD' off the default)."""
+        from gaitnet_control.controller import ControllerConfig
+
+        default = ControllerConfig()
+        gains = (default.stance_hold_kp, default.stance_hold_kd)
+        if text is not None:
+            try:
+                hold = tuple(float(v) for v in text.split(','))
+            except ValueError:
+                hold = ()
+            if len(hold) != 2 or not all(math.isfinite(v) and v >= 0 for v in hold):
+                raise UsageError(f'--stance-hold {text!r}: needs KP,KD, two numbers >= 0')
+            gains = (hold[0], hold[1])
+        if max(gains) <= 0.0:
+            return dataclasses.replace(self, stance_hold=None)
+        suffix = '+hold' if gains == (default.stance_hold_kp, default.stance_hold_kd) \
+            else f'+hold{gains[0]:g},{gains[1]:g}'
+        return dataclasses.replace(self, stance_hold=gains, name=self.name + suffix)
 
     def planner_config(self) -> Any:
         from gaitnet_planner.policies import PlannerConfig
@@ -236,8 +256,7 @@ def init_worker(spec: PolicySpec, duration: float) -> None:
     WORKER['sim'] = Go1Sim(SimConfig(terrain=TerrainConfig(kind='strip'),
                                      episode_duration=duration))
     overrides = spec.controller_overrides()
-    WORKER['make_controller'] = (
-        (lambda: Controller(ControllerConfig(**overrides))) if overrides else Controller)
+    WORKER['make_controller'] = lambda: Controller(ControllerConfig(**overrides))
     WORKER['policy'] = build_policy(spec)
     WORKER['duration'] = duration
 
@@ -477,7 +496,7 @@ def build_parser() -> argparse.ArgumentParser:
                         'default off')
     p.add_argument('--stance-hold', default=None, metavar='KP,KD',
                    help="the controller's stance hold, N/m and N*s/m (default: the "
-                        'ControllerConfig default, off); recorded in config.json')
+                        'ControllerConfig default, 400,20; 0,0 = off); recorded in config.json')
     p.add_argument('--no-progress', action='store_true', help='no tqdm progress bar')
     p.add_argument('--max-wall-minutes', type=float, default=0.0,
                    help='stop starting episodes after this wall time and write the outputs '
@@ -555,12 +574,7 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
             raise UsageError('--support-margin needs a cost-map policy and a finite margin')
         spec = dataclasses.replace(spec, support_margin=args.support_margin,
                                    name=f'{spec.name}+support{args.support_margin * 100:+g}cm')
-    if args.stance_hold is not None:
-        hold = parse_floats(args.stance_hold, '--stance-hold')
-        if len(hold) != 2 or min(hold) < 0:
-            raise UsageError('--stance-hold needs KP,KD: two numbers >= 0')
-        spec = dataclasses.replace(spec, stance_hold=(hold[0], hold[1]),
-                                   name=f'{spec.name}+hold{hold[0]:g},{hold[1]:g}')
+    spec = spec.with_stance_hold(args.stance_hold)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     lock = (out / '.lock').open('w')

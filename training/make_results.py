@@ -256,7 +256,8 @@ def mcnemar_p(b: int, c: int) -> float:
     return min(1.0, 2.0 * tail / 2.0 ** n)
 
 
-PAIRS = (('gaitnet_acyclic', 'single_leg'), ('gaitnet_acyclic', 'gaitnet'),
+PAIRS = (('gaitnet_acyclic_hold', 'single_leg_hold'),
+         ('gaitnet_acyclic', 'single_leg'), ('gaitnet_acyclic', 'gaitnet'),
          ('gaitnet', 'single_leg'), ('gaitnet_ppo', 'single_leg'),
          ('gaitnet_ppo', 'gaitnet'))  # (policy, reference) compared episode by episode
 
@@ -370,7 +371,9 @@ def hold_lines(root: Path) -> list[str]:
     gains = sorted({tuple(policy['stance_hold']) for _, policy in runs})
     out = ['## The stance hold', '',
            "Not in the thesis. The controller's stance hold (`stance_hold_kp`, "
-           '`stance_hold_kd`, off by default) adds a horizontal spring-damper pulling each '
+           '`stance_hold_kd`; on by default since the key-cell runs below, so every result '
+           'folder without a `stance_hold` entry in its config.json ran without it) adds a '
+           'horizontal spring-damper pulling each '
            'stance foot back to the spot where it touched down. A loaded foot does not move, '
            'so it adds almost nothing there; an unloaded one (the MPC gave it no force) is no '
            'longer dragged along by the body. Why: the failure census above finds most '
@@ -439,10 +442,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--out', default=str(ROOT / 'docs' / 'RESULTS.md'))
     args = p.parse_args(argv)
     root = Path(args.results)
-    folders = sorted(f.parent for f in root.glob('*/summary.json')
-                     if not f.parent.name.startswith(KEY_PREFIX))
-    summaries = [load_summary(f) for f in folders]
-    rows = [gait_pattern.read_rows(f) for f in folders]  # read once, for every table
+    every = sorted(f.parent for f in root.glob('*/summary.json')
+                   if not f.parent.name.startswith(KEY_PREFIX))
+    every_summary = [load_summary(f) for f in every]
+    every_rows = [gait_pattern.read_rows(f) for f in every]  # read once, for every table
+    # An unfinished grid (a run stopped before its last episode) is left out of the grid
+    # tables; its key-cell episodes still count in the key-cell tables.
+    done = [i for i, s in enumerate(every_summary) if s['complete']]
+    folders = [every[i] for i in done]
+    summaries = [every_summary[i] for i in done]
+    rows = [every_rows[i] for i in done]
+    unfinished = [(f, s) for f, s in zip(every, every_summary) if not s['complete']]
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     lines = ['# Evaluation results', '',
@@ -472,7 +482,14 @@ def main(argv: list[str] | None = None) -> int:
         figure(summaries, fig_path)
         rel = os.path.relpath(fig_path, out.parent)
         lines += [f'![comparison]({rel})', '']
-        lines += key_cell_lines(root, folders, rows)
+        if unfinished:
+            lines += ['Unfinished grids, left out of the grid tables (their key-cell episodes '
+                      'are in the key-cell tables): ' + '; '.join(
+                          f'`{f.name}/` ({s["episodes"]} of {s["cells_expected"] * s["trials"]} '
+                          'episodes)' for f, s in unfinished) + '. Rerunning its command '
+                      'resumes one (add `--stance-hold 0,0` where its config.json has no '
+                      '`stance_hold`: it ran before the controller had the hold).', '']
+        lines += key_cell_lines(root, every, every_rows)
         lines += census_lines(root)
         lines += support_lines(root)
         lines += hold_lines(root)

@@ -56,14 +56,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument('--support-margin', type=float, default=None, metavar='M',
                    help="the planner's support filter, as in evaluate.py (default off)")
     p.add_argument('--stance-hold', default=None, metavar='KP,KD',
-                   help="the controller's stance hold, as in evaluate.py (default off)")
+                   help="the controller's stance hold, as in evaluate.py")
     args = p.parse_args(argv)
-    if args.stance_hold is not None:
-        try:
-            kp, kd = (float(v) for v in args.stance_hold.split(','))
-        except ValueError:
-            p.error(f'--stance-hold {args.stance_hold}: must be KP,KD (two numbers)')
-        args.stance_hold = (kp, kd)
     if not 0.0 <= args.void_density <= 0.4:
         p.error(f'--void-density {args.void_density}: must be in [0, 0.4]')
     if args.trial < 0 or args.duration <= 0:
@@ -139,8 +133,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.support_margin is not None:
         spec = replace(spec, support_margin=args.support_margin)
-    if args.stance_hold is not None:
-        spec = replace(spec, stance_hold=args.stance_hold)
+    try:
+        spec = spec.with_stance_hold(args.stance_hold)
+    except UsageError as exc:
+        print(f'trace_episode.py: {exc}', file=sys.stderr)
+        return 2
     seed = episode_seed(args.seed, args.void_density, args.velocity, args.trial)
     print(f'{spec.name}: void density {args.void_density:g}, {args.velocity:g} m/s, trial '
           f'{args.trial} (episode seed {seed})')

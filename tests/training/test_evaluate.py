@@ -128,8 +128,8 @@ def test_untrained_network_policies(checkpoints: Path, tmp_path: Path) -> None:
     assert config['policy']['support_margin'] == -0.03
     assert 'support_margin' not in json.loads(
         (tmp_path / 'single' / 'config.json').read_text())['policy']
-    for name, label in (('single', 'single_leg'), ('gaitnet', 'gaitnet[gaitnet]'),
-                        ('support', 'single_leg+support-3cm')):
+    for name, label in (('single', 'single_leg+hold'), ('gaitnet', 'gaitnet[gaitnet]+hold'),
+                        ('support', 'single_leg+support-3cm+hold')):
         rows = rows_of(tmp_path / name)
         assert len(rows) == 1 and int(rows[0]['steps']) > 0  # the network stepped
         summary = json.loads((tmp_path / name / 'summary.json').read_text())
@@ -172,7 +172,7 @@ def test_compare_and_results_page(scripted_run: Path, tmp_path: Path) -> None:
     assert compare.main([str(root / 'scripted'), '--markdown', str(md),
                          '--figure', str(tmp_path / 'cmp.png')]) == 0
     text = md.read_text()
-    assert '| scripted | this repo (reduced protocol) | 2/2 | 2 |' in text
+    assert '| scripted+hold | this repo (reduced protocol) | 2/2 | 2 |' in text
     assert '69.4%' in text and '25.6%' in text and '77.7%' in text and '67.2%' in text
     page = tmp_path / 'docs' / 'RESULTS.md'
     assert make_results.main(['--results', str(root), '--out', str(page)]) == 0
@@ -180,7 +180,7 @@ def test_compare_and_results_page(scripted_run: Path, tmp_path: Path) -> None:
     assert 'Reduced protocol' in body and 'python training/evaluate.py --policy scripted' in body
     assert '](../results/scripted/survival.png)' in body
     assert (root / 'comparison.png').is_file()
-    assert '## Gait pattern' in body and '| scripted | 4 |' in body
+    assert '## Gait pattern' in body and '| scripted+hold | 4 |' in body
     assert '## The cells GaitNet and the baseline are compared on' in body
 
 
@@ -257,3 +257,25 @@ def test_paired_lines_count_the_discordant_episodes() -> None:
     assert 'only gaitnet_ppo survived' in lines[2]
     row = next(line for line in lines if line.startswith('| 10%, 0.10'))
     assert row == f'| 10%, 0.10 | 4 | 3 | 0 | {make_results.mcnemar_p(3, 0):.3g} |'
+
+
+def test_stance_hold_in_the_spec_and_the_run_config() -> None:
+    from gaitnet_control.controller import ControllerConfig
+
+    base = evaluate.PolicySpec('single_leg', '', '', 'single_leg')
+    cfg = ControllerConfig()
+    on = base.with_stance_hold(None)  # the controller's default: on
+    assert on.stance_hold == (cfg.stance_hold_kp, cfg.stance_hold_kd)
+    assert on.name == 'single_leg+hold'
+    assert on.to_dict()['stance_hold'] == [cfg.stance_hold_kp, cfg.stance_hold_kd]
+    assert on.controller_overrides() == {'stance_hold_kp': cfg.stance_hold_kp,
+                                         'stance_hold_kd': cfg.stance_hold_kd}
+    off = base.with_stance_hold('0,0')
+    # Off: no entry, as in the folders from before the hold existed, and those ran without it.
+    assert off.stance_hold is None and off.name == 'single_leg'
+    assert 'stance_hold' not in off.to_dict()
+    assert off.controller_overrides() == {'stance_hold_kp': 0.0, 'stance_hold_kd': 0.0}
+    assert base.with_stance_hold('100,5').name == 'single_leg+hold100,5'
+    for bad in ('1', '1,2,3', '-1,0', 'a,b'):
+        with pytest.raises(evaluate.UsageError):
+            base.with_stance_hold(bad)

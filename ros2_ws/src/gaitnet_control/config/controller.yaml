@@ -44,10 +44,10 @@ controller:
     swing_damping_compensation: 1.0
     # N*m*s/rad, extra joint damping on stance legs
     stance_joint_kd: 0.0
-    # Stance hold (0 = off): N/m and N*s/m of a horizontal spring-damper pulling each stance
-    # foot back to its touchdown spot (docs/RESULTS.md, "Stance hold")
-    stance_hold_kp: 0.0
-    stance_hold_kd: 0.0
+    # Stance hold (0, 0 = off): N/m and N*s/m of a horizontal spring-damper pulling each
+    # stance foot back to its touchdown spot (docs/RESULTS.md, "The stance hold")
+    stance_hold_kp: 400.0
+    stance_hold_kd: 20.0
     # s, joint interpolation to the stand pose
     standup_duration: 0.5
     # N*m/rad, joint PD during STANDUP

@@ -98,12 +98,13 @@ class ControllerConfig:
     swing_kd: tuple[float, float, float] = (20.0, 20.0, 20.0)  # N*s/m, Cartesian, world
     swing_damping_compensation: float = 1.0  # share of the MJCF joint damping fed forward
     stance_joint_kd: float = 0.0  # N*m*s/rad, extra joint damping on stance legs
-    # Stance hold (off at 0): a horizontal Cartesian spring-damper pulling each stance foot
+    # Stance hold (0, 0 = off): a horizontal Cartesian spring-damper pulling each stance foot
     # back to where it touched down, added to -J^T f. A loaded foot does not move, so it
     # adds ~nothing; an unloaded one (the MPC gives it no force) is no longer dragged along
-    # by the body, which is how most evaluation failures end (docs/RESULTS.md, census).
-    stance_hold_kp: float = 0.0  # N/m
-    stance_hold_kd: float = 0.0  # N*s/m
+    # by the body, which is how most evaluation failures ended without it (docs/RESULTS.md,
+    # "The stance hold": key-cell survival 157 -> 196 of 200 for single_leg). Not tuned.
+    stance_hold_kp: float = 400.0  # N/m
+    stance_hold_kd: float = 20.0  # N*s/m
     standup_duration: float = 0.5  # s, joint interpolation to the stand pose
     standup_kp: float = 100.0  # N*m/rad, joint PD during STANDUP
     standup_kd: float = 3.0  # N*m*s/rad, joint PD during STANDUP
