@@ -22,7 +22,8 @@ passes 0. Modes:
   tilt damping is latched until `reset()` (the robot has fallen).
 
 Stance legs: tau = -J^T f with the MPC's world force (held between solves, Jacobian of the
-current tick). Swing legs: Cartesian PD on the swing trajectory plus the leg's gravity
+current tick), plus the stance hold: J^T of a horizontal spring-damper force towards the
+foot's touchdown spot. Swing legs: Cartesian PD on the swing trajectory plus the leg's gravity
 torque. Every output is clamped to the actuator limits and is never NaN.
 """
 
