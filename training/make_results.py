@@ -473,7 +473,9 @@ def main(argv: list[str] | None = None) -> int:
                   'Thesis rows are the published grid means (36 cells x 50 trials x 20 s, '
                   'Isaac Lab, its own controller); they are references, not reproductions. '
                   '"scripted" is this project\'s fixed crawl with void avoidance, a '
-                  'non-learning reference the thesis does not have.', '',
+                  'non-learning reference the thesis does not have. Rows named "+hold" ran '
+                  "with the controller's stance hold (its default since the sixth session; "
+                  '"The stance hold" below), the others without it.', '',
                   'Survival alone rewards standing still on the solid start platform. The '
                   'share of episodes that survived *and* walked onto the void grid is the '
                   'number to compare policies by here:', '',
