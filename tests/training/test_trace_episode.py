@@ -11,7 +11,7 @@ def test_trace_prints_every_planner_tick_and_the_episode_end(capsys) -> None:
                                '0.1', '--trial', '3', '--duration', '1.5', '--since', '1.0'])
     assert code == 0
     out = capsys.readouterr().out.splitlines()
-    assert out[0].startswith('scripted: void density 0.2, 0.1 m/s, trial 3 (episode seed ')
+    assert out[0].startswith('scripted+hold: void density 0.2, 0.1 m/s, trial 3 (episode seed ')
     ticks = [float(line.split()[0]) for line in out[2:-1]]
     assert ticks == pytest.approx([1.0 + 0.04 * k for k in range(len(ticks))])
     assert ticks[-1] == pytest.approx(1.48)  # 25 Hz from --since to the end
