@@ -114,7 +114,7 @@ class PolicySpec:
         from gaitnet_control.controller import ControllerConfig
 
         default = ControllerConfig()
-        gains = (default.stance_hold_kp, default.stance_hold_kd)
+        gains = default_gains = (default.stance_hold_kp, default.stance_hold_kd)
         if text is not None:
             try:
                 hold = tuple(float(v) for v in text.split(','))
@@ -125,8 +125,7 @@ class PolicySpec:
             gains = (hold[0], hold[1])
         if max(gains) <= 0.0:
             return dataclasses.replace(self, stance_hold=None)
-        suffix = '+hold' if gains == (default.stance_hold_kp, default.stance_hold_kd) \
-            else f'+hold{gains[0]:g},{gains[1]:g}'
+        suffix = '+hold' if gains == default_gains else f'+hold{gains[0]:g},{gains[1]:g}'
         return dataclasses.replace(self, stance_hold=gains, name=self.name + suffix)
 
     def planner_config(self) -> Any:

@@ -321,15 +321,32 @@ def section(folder: Path, s: dict[str, Any], doc_dir: Path) -> str:
     return '\n'.join(out)
 
 
-def support_lines(root: Path) -> list[str]:
-    """Key-cell runs with the planner's support filter on, against the same policy without
-    it and against the single-leg baseline, paired by seed."""
+def key_runs(root: Path, keep: Any) -> list[tuple[Path, dict[str, Any]]]:
+    """The key_cells_* folders with results whose config.json policy entry passes keep()."""
     runs = []
     for cfg_path in sorted(root.glob(f'{KEY_PREFIX}*/config.json')):
         policy = json.loads(cfg_path.read_text())['policy']
-        if policy.get('support_margin') is not None and \
-                (cfg_path.parent / 'results.csv').is_file():
+        if keep(policy) and (cfg_path.parent / 'results.csv').is_file():
             runs.append((cfg_path.parent, policy))
+    return runs
+
+
+def run_columns(root: Path, runs: list[tuple[Path, dict[str, Any]]],
+                kinds: set[str]) -> list[tuple[str, list[dict[str, str]]]]:
+    """Key-cell table columns: each run's episodes, then each policy kind's grid folder
+    with the trials its key-cell folder adds (the same policy as it ran before)."""
+    cols = [(policy['name'], gait_pattern.read_rows(folder)) for folder, policy in runs]
+    for kind in sorted(kinds):
+        grid = root / kind
+        grid_rows = gait_pattern.read_rows(grid) if (grid / 'results.csv').is_file() else []
+        cols.append((kind, with_key_trials(root, grid, grid_rows)[0]))
+    return cols
+
+
+def support_lines(root: Path) -> list[str]:
+    """Key-cell runs with the planner's support filter on, against the same policy without
+    it and against the single-leg baseline, paired by seed."""
+    runs = key_runs(root, lambda policy: policy.get('support_margin') is not None)
     if not runs:
         return []
     out = ['## The support filter', '',
@@ -342,11 +359,7 @@ def support_lines(root: Path) -> list[str]:
            '`python training/evaluate.py --policy P --support-margin M --void-densities '
            '0.1,0.2 --velocities 0.1,0.15 --trials 50 --out results/key_cells_P_support`.',
            '']
-    cols = [(policy['name'], gait_pattern.read_rows(folder)) for folder, policy in runs]
-    for kind in sorted({policy['kind'] for _, policy in runs} | {'single_leg'}):
-        grid = root / kind  # the same policy without the filter: grid + key-cell trials
-        grid_rows = gait_pattern.read_rows(grid) if (grid / 'results.csv').is_file() else []
-        cols.append((kind, with_key_trials(root, grid, grid_rows)[0]))
+    cols = run_columns(root, runs, {policy['kind'] for _, policy in runs} | {'single_leg'})
     out += key_cell_table(cols, interval=False)
     by_name = dict(cols)
     for folder, policy in runs:
@@ -360,12 +373,8 @@ def support_lines(root: Path) -> list[str]:
 def hold_lines(root: Path) -> list[str]:
     """Key-cell runs with the controller's stance hold on, against the same policies without
     it and against each other (the same controller), paired by seed."""
-    runs = []
-    for cfg_path in sorted(root.glob(f'{KEY_PREFIX}*/config.json')):
-        policy = json.loads(cfg_path.read_text())['policy']
-        if policy.get('stance_hold') is not None and policy.get('support_margin') is None \
-                and (cfg_path.parent / 'results.csv').is_file():
-            runs.append((cfg_path.parent, policy))
+    runs = key_runs(root, lambda policy: policy.get('stance_hold') is not None
+                    and policy.get('support_margin') is None)
     if not runs:
         return []
     gains = sorted({tuple(policy['stance_hold']) for _, policy in runs})
@@ -382,12 +391,7 @@ def hold_lines(root: Path) -> list[str]:
            ' (not tuned); same seeds as the runs without it; `python training/evaluate.py '
            '--policy P --stance-hold KP,KD --void-densities 0.1,0.2 --velocities 0.1,0.15 '
            '--trials 50 --out results/key_cells_P_hold`.', '']
-    cols = [(policy['name'], gait_pattern.read_rows(folder)) for folder, policy in runs]
-    kinds = sorted({policy['kind'] for _, policy in runs})
-    for kind in kinds:
-        grid = root / kind  # the same policy without the hold: grid + key-cell trials
-        grid_rows = gait_pattern.read_rows(grid) if (grid / 'results.csv').is_file() else []
-        cols.append((kind, with_key_trials(root, grid, grid_rows)[0]))
+    cols = run_columns(root, runs, {policy['kind'] for _, policy in runs})
     out += key_cell_table(cols, interval=True)
     by_name = dict(cols)
     for _, policy in runs:
@@ -448,10 +452,8 @@ def main(argv: list[str] | None = None) -> int:
     every_rows = [gait_pattern.read_rows(f) for f in every]  # read once, for every table
     # An unfinished grid (a run stopped before its last episode) is left out of the grid
     # tables; its key-cell episodes still count in the key-cell tables.
-    done = [i for i, s in enumerate(every_summary) if s['complete']]
-    folders = [every[i] for i in done]
-    summaries = [every_summary[i] for i in done]
-    rows = [every_rows[i] for i in done]
+    done = [(f, s, r) for f, s, r in zip(every, every_summary, every_rows) if s['complete']]
+    folders, summaries, rows = ([x[i] for x in done] for i in range(3))
     unfinished = [(f, s) for f, s in zip(every, every_summary) if not s['complete']]
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -202,7 +202,9 @@ class Controller:
         self._pending: list[FootstepAction] = []
         self.legs.reset()
         self._forces = np.zeros((NUM_LEGS, 3))
-        self._hold = np.full((NUM_LEGS, 3), np.nan)  # world touchdown spot of each stance foot
+        # World spot each stance foot is held to: taken at its first stance tick (touchdown or
+        # stand), cleared while it swings.
+        self._hold = np.full((NUM_LEGS, 3), np.nan)
         self._p_des: np.ndarray | None = None
         self._held = False
         self._idle = 0.0
@@ -392,8 +394,6 @@ class Controller:
         contact = np.asarray(state.foot_contact, dtype=bool)
         ended = self.legs.advance(cfg.control_dt, contact, kin.foot_pos, state.time)
         schedule_changed = bool(schedule_changed or ended)
-        for td in ended:
-            self._hold[td.leg] = kin.foot_pos[td.leg]
         self._advance_targets(state, walking)
         self._mpc_countdown -= 1
         if self._mpc_countdown <= 0 or schedule_changed:
