@@ -93,6 +93,9 @@ class PolicySpec:
     # (kp N/m, kd N*s/m) of the controller's stance hold; None: off (folders from before the
     # hold existed have no entry, and ran without it). with_stance_hold() sets it.
     stance_hold: tuple[float, float] | None = None
+    # s of the controller's contact-loss rule (ControllerConfig.contact_loss_time); None: off
+    # (folders from before the rule existed have no entry, and ran without it).
+    contact_loss: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {'kind': self.kind, 'costmap': self.costmap,
@@ -101,12 +104,40 @@ class PolicySpec:
             d['support_margin'] = self.support_margin
         if self.stance_hold is not None:
             d['stance_hold'] = list(self.stance_hold)
+        if self.contact_loss is not None:
+            d['contact_loss'] = self.contact_loss
         return d
 
     def controller_overrides(self) -> dict[str, float]:
-        """The ControllerConfig fields this spec sets (always the hold: on or off)."""
+        """The ControllerConfig fields this spec sets (always the hold and the contact-loss
+        rule: on or off)."""
         kp, kd = self.stance_hold if self.stance_hold is not None else (0.0, 0.0)
-        return {'stance_hold_kp': float(kp), 'stance_hold_kd': float(kd)}
+        return {'stance_hold_kp': float(kp), 'stance_hold_kd': float(kd),
+                'contact_loss_time': float(self.contact_loss or 0.0)}
+
+    def with_controller(self, stance_hold: str | None, contact_loss: str | None) -> PolicySpec:
+        """with_stance_hold() and with_contact_loss() of the two command-line options."""
+        return self.with_stance_hold(stance_hold).with_contact_loss(contact_loss)
+
+    def with_contact_loss(self, text: str | None) -> PolicySpec:
+        """This spec with the contact-loss time of --contact-loss S (None: the
+        ControllerConfig default, 0: off); its name gets '+cl' when on ('+clS' off the
+        default)."""
+        from gaitnet_control.controller import ControllerConfig
+
+        default = ControllerConfig().contact_loss_time
+        value = default
+        if text is not None:
+            try:
+                value = float(text)
+            except ValueError:
+                value = math.nan
+            if not (math.isfinite(value) and value >= 0.0):
+                raise UsageError(f'--contact-loss {text!r}: needs seconds >= 0 (0 = off)')
+        if value <= 0.0:
+            return dataclasses.replace(self, contact_loss=None)
+        suffix = '+cl' if value == default else f'+cl{value:g}'
+        return dataclasses.replace(self, contact_loss=value, name=self.name + suffix)
 
     def with_stance_hold(self, text: str | None) -> PolicySpec:
         """This spec with the stance hold of --stance-hold KP,KD (None: the ControllerConfig
@@ -496,6 +527,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--stance-hold', default=None, metavar='KP,KD',
                    help="the controller's stance hold, N/m and N*s/m (default: the "
                         'ControllerConfig default, 400,20; 0,0 = off); recorded in config.json')
+    p.add_argument('--contact-loss', default=None, metavar='S',
+                   help="the controller's contact-loss time, s (default: the ControllerConfig "
+                        'default, 0.02; 0 = off); recorded in config.json')
     p.add_argument('--no-progress', action='store_true', help='no tqdm progress bar')
     p.add_argument('--max-wall-minutes', type=float, default=0.0,
                    help='stop starting episodes after this wall time and write the outputs '
@@ -573,7 +607,7 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
             raise UsageError('--support-margin needs a cost-map policy and a finite margin')
         spec = dataclasses.replace(spec, support_margin=args.support_margin,
                                    name=f'{spec.name}+support{args.support_margin * 100:+g}cm')
-    spec = spec.with_stance_hold(args.stance_hold)
+    spec = spec.with_controller(args.stance_hold, args.contact_loss)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     lock = (out / '.lock').open('w')

@@ -374,7 +374,8 @@ def hold_lines(root: Path) -> list[str]:
     """Key-cell runs with the controller's stance hold on, against the same policies without
     it and against each other (the same controller), paired by seed."""
     runs = key_runs(root, lambda policy: policy.get('stance_hold') is not None
-                    and policy.get('support_margin') is None)
+                    and policy.get('support_margin') is None
+                    and policy.get('contact_loss') is None)
     if not runs:
         return []
     gains = sorted({tuple(policy['stance_hold']) for _, policy in runs})
@@ -401,6 +402,53 @@ def hold_lines(root: Path) -> list[str]:
     for _, policy in runs:
         for base in baselines:
             if policy['kind'] != 'single_leg' and policy['stance_hold'] == base['stance_hold']:
+                out += paired_lines(by_name[policy['name']], by_name[base['name']],
+                                    policy['name'], base['name'])
+    return out
+
+
+def contact_loss_lines(root: Path) -> list[str]:
+    """Key-cell runs with the controller's contact-loss rule on, against the same policy and
+    hold without it and against the single-leg baseline on the same controller."""
+    def controller(policy: dict[str, Any]) -> tuple[Any, Any]:
+        return (tuple(policy.get('stance_hold') or ()), policy.get('contact_loss'))
+
+    plain = [r for r in key_runs(root, lambda p: p.get('support_margin') is None)]
+    runs = [(f, p) for f, p in plain if p.get('contact_loss') is not None]
+    if not runs:
+        return []
+    times = sorted({p['contact_loss'] for _, p in runs})
+    out = ['## Contact loss', '',
+           "Not in the thesis. The controller's contact-loss rule (`contact_loss_time`, "
+           'on by default since the runs below; every folder without a `contact_loss` entry '
+           'in its config.json ran without it): a stance foot whose contact sensor has read '
+           'nothing for ' + ', '.join(f'{t * 1000:g} ms' for t in times) + ' gets no MPC '
+           'force (the other feet carry the body) and the swing gains hold it at its stance '
+           'spot, 1 cm below the ground there unless that is a void (`contact_reach`), '
+           'until it touches again or is stepped. Why: every tip-over in the key cells '
+           'with the stance hold (the failure census above) had a stance foot without '
+           'contact in its last 1.5 s; in the traced ones a foot at a void edge, or a foot '
+           'whose swing ended above the ground, while the MPC kept planning its share of '
+           'the weight on it. Same seeds as the runs without '
+           'it; `python training/evaluate.py --policy P --void-densities 0.1,0.2 '
+           '--velocities 0.1,0.15 --trials 50 --out results/key_cells_P_hold_cl`.', '']
+    names = {p['name'] for _, p in runs}
+    before = [(f, p) for f, p in plain if p.get('contact_loss') is None
+              and p.get('stance_hold') is not None
+              and any(p['kind'] == q['kind'] and p['stance_hold'] == q.get('stance_hold')
+                      for _, q in runs)]
+    cols = run_columns(root, runs + before, set())
+    out += key_cell_table(cols, interval=True)
+    by_name = dict(cols)
+    for _, policy in runs:
+        for _, old in before:
+            if old['kind'] == policy['kind'] and old['stance_hold'] == policy['stance_hold']:
+                out += paired_lines(by_name[policy['name']], by_name[old['name']],
+                                    policy['name'], old['name'])
+    for _, policy in runs:
+        for _, base in runs:
+            if (policy['kind'] != 'single_leg' and base['kind'] == 'single_leg'
+                    and controller(policy) == controller(base) and base['name'] in names):
                 out += paired_lines(by_name[policy['name']], by_name[base['name']],
                                     policy['name'], base['name'])
     return out
@@ -477,7 +525,9 @@ def main(argv: list[str] | None = None) -> int:
                   '"scripted" is this project\'s fixed crawl with void avoidance, a '
                   'non-learning reference the thesis does not have. Rows named "+hold" ran '
                   "with the controller's stance hold (its default since the sixth session; "
-                  '"The stance hold" below), the others without it.', '',
+                  '"The stance hold" below), the others without it; "+cl" adds its '
+                  'contact-loss rule (its default since the seventh session; "Contact loss" '
+                  'below).', '',
                   'Survival alone rewards standing still on the solid start platform. The '
                   'share of episodes that survived *and* walked onto the void grid is the '
                   'number to compare policies by here:', '',
@@ -492,11 +542,13 @@ def main(argv: list[str] | None = None) -> int:
                           f'`{f.name}/` ({s["episodes"]} of {s["cells_expected"] * s["trials"]} '
                           'episodes)' for f, s in unfinished) + '. Rerunning its command '
                       'resumes one (add `--stance-hold 0,0` where its config.json has no '
-                      '`stance_hold`: it ran before the controller had the hold).', '']
+                      '`stance_hold`, and `--contact-loss 0` where it has no `contact_loss`: '
+                      'it ran before the controller had them).', '']
         lines += key_cell_lines(root, every, every_rows)
         lines += census_lines(root)
         lines += support_lines(root)
         lines += hold_lines(root)
+        lines += contact_loss_lines(root)
         lines += gait_lines(folders, rows, summaries, out.parent)
         lines += via_ros_lines(root)
         for folder, s in zip(folders, summaries):

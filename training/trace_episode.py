@@ -57,6 +57,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                    help="the planner's support filter, as in evaluate.py (default off)")
     p.add_argument('--stance-hold', default=None, metavar='KP,KD',
                    help="the controller's stance hold, as in evaluate.py")
+    p.add_argument('--contact-loss', default=None, metavar='S',
+                   help="the controller's contact-loss time, as in evaluate.py")
     args = p.parse_args(argv)
     if not 0.0 <= args.void_density <= 0.4:
         p.error(f'--void-density {args.void_density}: must be in [0, 0.4]')
@@ -134,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.support_margin is not None:
         spec = replace(spec, support_margin=args.support_margin)
     try:
-        spec = spec.with_stance_hold(args.stance_hold)
+        spec = spec.with_controller(args.stance_hold, args.contact_loss)
     except UsageError as exc:
         print(f'trace_episode.py: {exc}', file=sys.stderr)
         return 2

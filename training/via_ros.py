@@ -103,10 +103,10 @@ def run_graph_episode(spec: Any, task: Any, duration: float, log_dir: Path,
 
     common = dict(mode='lockstep', terrain='strip', void_density=task.void_density,
                   seed=task.seed, duration=duration, policy=spec.kind, log_dir=log_dir)
-    hold = [f'{k}:={v}' for k, v in spec.controller_overrides().items()]
+    overrides = [f'{k}:={v}' for k, v in spec.controller_overrides().items()]
     consumers = Graph(GraphConfig(nodes=('planner', 'controller'),
                                   extra={'planner': planner_params(spec, task.seed),
-                                         'controller': hold},
+                                         'controller': overrides},
                                   **common))
     sim = Graph(GraphConfig(nodes=('sim',), extra={'sim': ['exit_on_termination:=true']},
                             **common))

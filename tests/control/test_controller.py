@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 from control_harness import make_sim, run_closed_loop
-from gaitnet_common.constants import NUM_JOINTS
+from gaitnet_common.constants import FOOT_RADIUS, NUM_JOINTS
 from gaitnet_common.types import FootstepAction, RobotState
 from gaitnet_control.controller import Controller, ControllerConfig, Mode
 from gaitnet_control.scripted import ScriptedConfig, ScriptedPlanner
@@ -192,3 +194,69 @@ def test_crawl_with_the_stance_hold_walks_as_without() -> None:
     assert np.polyfit(t[walk], pos[walk, 0], 1)[0] == pytest.approx(0.1, rel=0.2)
     status = ctrl.status()
     assert status.touchdowns >= 8 and status.landing_error_median < 0.01
+
+
+def _walking_controller(**overrides: float) -> tuple[Controller, object, RobotState]:
+    sim = make_sim()
+    ctrl = Controller(ControllerConfig(**overrides))
+    state = sim.reset(0)
+    for _ in range(1200):
+        sim.step(ctrl.step(state))
+        state = sim.state()
+    assert ctrl.mode is Mode.WALK
+    return ctrl, sim, state
+
+
+def _without_contact(state: RobotState, legs: list[int]) -> RobotState:
+    contact = np.array(state.foot_contact, dtype=bool)
+    contact[legs] = False
+    return dataclasses.replace(state, foot_contact=contact)
+
+
+def test_a_stance_foot_without_contact_leaves_the_mpc_after_contact_loss_time() -> None:
+    ctrl, sim, state = _walking_controller(contact_loss_time=0.02)
+    weight = ctrl.kin.rigid_body.mass * 9.81
+    assert ctrl._forces[0, 2] > 0.1 * weight
+    for _ in range(19):  # 19 ms without FL's contact: still planned for
+        sim.step(ctrl.step(_without_contact(state, [0])))
+        state = sim.state()
+    assert not ctrl._unloaded.any() and ctrl._forces[0, 2] > 0.1 * weight
+    solves = ctrl.mpc_solves
+    cmd = ctrl.step(_without_contact(state, [0]))  # the 20th: unloaded, the MPC re-plans
+    assert ctrl._unloaded.tolist() == [True, False, False, False]
+    assert ctrl.mpc_solves == solves + 1
+    assert np.allclose(ctrl._forces[0], 0.0)
+    assert ctrl._forces[1:, 2].sum() == pytest.approx(weight, rel=0.15)
+    # FL is held at its spot (swing gains plus gravity), not pushed by an MPC force.
+    assert np.abs(cmd.tau[:3]).max() < 5.0
+    sim.step(cmd)
+    state = sim.state()
+    assert state.foot_contact[0], 'the sim foot still touches: only the reading was removed'
+    ctrl.step(state)  # contact again: back in the MPC at once
+    assert not ctrl._unloaded.any() and ctrl._forces[0, 2] > 0.1 * weight
+
+
+def test_contact_loss_keeps_min_stance_legs_in_the_mpc() -> None:
+    ctrl, sim, state = _walking_controller(contact_loss_time=0.02)
+    for _ in range(25):
+        sim.step(ctrl.step(_without_contact(state, [0, 1, 2, 3])))
+        state = sim.state()
+    assert np.count_nonzero(~ctrl._unloaded) == ctrl.cfg.min_stance_legs
+
+
+def test_contact_loss_off_plans_for_every_stance_foot() -> None:
+    ctrl, sim, state = _walking_controller(contact_loss_time=0.0)
+    for _ in range(40):
+        sim.step(ctrl.step(_without_contact(state, [0])))
+        state = sim.state()
+    assert not ctrl._unloaded.any() and ctrl._forces[0, 2] > 0.0
+
+
+def test_an_unloaded_foot_reaches_down_to_the_ground_but_not_into_a_void() -> None:
+    ctrl = Controller(ControllerConfig(mpc_prepare_solvers=False, contact_reach=0.01,
+                                       contact_reach_max=0.05))
+    ctrl._hold[0] = (0.2, 0.1, FOOT_RADIUS + 0.02)  # a swing that ended 2 cm above the ground
+    ctrl.set_height_function(lambda x, y: 0.0)
+    assert ctrl._reach_target(0) == pytest.approx([0.2, 0.1, FOOT_RADIUS - 0.01])
+    ctrl.set_height_function(lambda x, y: -0.5)  # a hole under the spot: stay at the spot
+    assert ctrl._reach_target(0) == pytest.approx([0.2, 0.1, FOOT_RADIUS + 0.02])

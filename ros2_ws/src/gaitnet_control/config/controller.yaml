@@ -48,6 +48,15 @@ controller:
     # stance foot back to its touchdown spot (docs/RESULTS.md, "The stance hold")
     stance_hold_kp: 400.0
     stance_hold_kd: 20.0
+    # s a stance foot may read no contact before the MPC drops it and the foot is held at
+    # its stance spot, until it touches again or is stepped (0 = off; docs/RESULTS.md,
+    # "Contact loss")
+    contact_loss_time: 0.02
+    # m below the ground under its spot an unloaded stance foot is pulled to (it reaches
+    # down for the ground a swing ended above)
+    contact_reach: 0.01
+    # m, ground further below the spot than this is a void: the foot stays at its spot
+    contact_reach_max: 0.05
     # s, joint interpolation to the stand pose
     standup_duration: 0.5
     # N*m/rad, joint PD during STANDUP

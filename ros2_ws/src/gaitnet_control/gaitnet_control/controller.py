@@ -106,6 +106,16 @@ class ControllerConfig:
     # "The stance hold": key-cell survival 157 -> 196 of 200 for single_leg). Not tuned.
     stance_hold_kp: float = 400.0  # N/m
     stance_hold_kd: float = 20.0  # N*s/m
+    # Contact loss (0 = off): a stance foot whose contact sensor has read no contact for
+    # this long is 'unloaded'. The MPC then plans no force for it (a force it cannot get
+    # from the ground would push the foot down off a void edge and unbalance the plan) and
+    # the swing gains hold the foot at its stance spot, contact_reach below the ground
+    # there (unless that is a void), until it touches again or is stepped. At least
+    # min_stance_legs stay in the MPC. Why: every tip-over in the key cells with the
+    # stance hold had such a foot in its last 1.5 s (docs/RESULTS.md, "Contact loss").
+    contact_loss_time: float = 0.02  # s
+    contact_reach: float = 0.01  # m below the ground an unloaded foot is pulled to
+    contact_reach_max: float = 0.05  # m, ground lower than this under the spot: a void
     standup_duration: float = 0.5  # s, joint interpolation to the stand pose
     standup_kp: float = 100.0  # N*m/rad, joint PD during STANDUP
     standup_kd: float = 3.0  # N*m*s/rad, joint PD during STANDUP
@@ -205,6 +215,8 @@ class Controller:
         # World spot each stance foot is held to: taken at its first stance tick (touchdown or
         # stand), cleared while it swings.
         self._hold = np.full((NUM_LEGS, 3), np.nan)
+        self._no_contact = np.zeros(NUM_LEGS)  # s each foot has read no contact
+        self._unloaded = np.zeros(NUM_LEGS, dtype=bool)  # stance feet out of the MPC
         self._p_des: np.ndarray | None = None
         self._held = False
         self._idle = 0.0
@@ -321,6 +333,8 @@ class Controller:
             self._pending.clear()
             self.legs.reset()
             self._hold[:] = np.nan
+            self._no_contact[:] = 0.0
+            self._unloaded[:] = False
             self._p_des = None
         if mode is Mode.STAND:
             self._mpc_countdown = 0
@@ -393,7 +407,8 @@ class Controller:
         schedule_changed = walking and self._pending and self._start_pending(state)
         contact = np.asarray(state.foot_contact, dtype=bool)
         ended = self.legs.advance(cfg.control_dt, contact, kin.foot_pos, state.time)
-        schedule_changed = bool(schedule_changed or ended)
+        unloaded_changed = self._update_unloaded(contact)
+        schedule_changed = bool(schedule_changed or ended or unloaded_changed)
         self._advance_targets(state, walking)
         self._mpc_countdown -= 1
         if self._mpc_countdown <= 0 or schedule_changed:
@@ -406,11 +421,16 @@ class Controller:
             jac = kin.leg_jac[leg]
             swing = self.legs.swings[leg]
             if swing is None:
+                if not np.isfinite(self._hold[leg, 0]):
+                    self._hold[leg] = kin.foot_pos[leg]
+                if self._unloaded[leg]:  # no contact: back to its spot, down onto the ground
+                    force = swing_force(self.swing_gains, self._reach_target(leg), np.zeros(3),
+                                        kin.foot_pos[leg], kin.foot_vel[leg])
+                    tau[sl] = jac.T @ force + kin.leg_gravity[leg]
+                    continue
                 tau[sl] = -jac.T @ self._forces[leg]
                 cmd.kd[sl] = cfg.stance_joint_kd
                 if cfg.stance_hold_kp > 0.0 or cfg.stance_hold_kd > 0.0:
-                    if not np.isfinite(self._hold[leg, 0]):
-                        self._hold[leg] = kin.foot_pos[leg]
                     pull = np.zeros(3)
                     pull[:2] = (cfg.stance_hold_kp * (self._hold[leg, :2] - kin.foot_pos[leg, :2])
                                 - cfg.stance_hold_kd * kin.foot_vel[leg, :2])
@@ -430,6 +450,37 @@ class Controller:
                            + self._joint_damping[sl] * qd_des)
         cmd.tau = tau
         return cmd
+
+    def _reach_target(self, leg: int) -> np.ndarray:
+        """Where an unloaded stance foot is held: its stance spot, lowered to contact_reach
+        below the ground there (a swing that ended above the ground reaches down for it),
+        but never below the spot over a void (terrain lower than the spot by more than
+        contact_reach_max)."""
+        target = self._hold[leg].copy()
+        ground = self.terrain_height(target[0], target[1]) + FOOT_RADIUS
+        if target[2] - ground <= self.cfg.contact_reach_max:
+            target[2] = ground - self.cfg.contact_reach
+        return target
+
+    def _update_unloaded(self, contact: np.ndarray) -> bool:
+        """Track stance feet without contact (see contact_loss_time); True if the set changed."""
+        cfg = self.cfg
+        in_swing = self.legs.in_swing()
+        self._no_contact = np.where(contact | in_swing, 0.0, self._no_contact + cfg.control_dt)
+        unloaded = np.zeros(NUM_LEGS, dtype=bool)
+        if cfg.contact_loss_time > 0.0:
+            unloaded = ~in_swing & (self._no_contact >= cfg.contact_loss_time - 1e-9)
+            loaded = int(np.count_nonzero(~in_swing & ~unloaded))
+            if loaded < cfg.min_stance_legs:  # keep the longest-touching feet in the MPC
+                for leg in np.argsort(self._no_contact, kind='stable'):
+                    if loaded >= cfg.min_stance_legs:
+                        break
+                    if unloaded[leg]:
+                        unloaded[leg] = False
+                        loaded += 1
+        changed = bool(np.any(unloaded != self._unloaded))
+        self._unloaded = unloaded
+        return changed
 
     def _advance_targets(self, state: RobotState, walking: bool) -> None:
         """Integrate the commanded xy/yaw targets, bounded to lead the body a little."""
@@ -476,6 +527,7 @@ class Controller:
         step_start = np.arange(h) * dt
         contact = ~in_swing[None, :] | (remaining[None, :] <= step_start[:, None] - 1e-9)
         contact[0] = ~in_swing
+        contact[:, self._unloaded] = False  # until they touch again or are stepped
         feet = kin.foot_pos.copy()
         for leg, swing in enumerate(self.legs.swings):
             if swing is not None:
