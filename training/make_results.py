@@ -425,13 +425,15 @@ def contact_loss_lines(root: Path) -> list[str]:
            'nothing for ' + ', '.join(f'{t * 1000:g} ms' for t in times) + ' gets no MPC '
            'force (the other feet carry the body) and the swing gains hold it at its stance '
            'spot, 1 cm below the ground there unless that is a void (`contact_reach`), '
-           'until it touches again or is stepped. Why: every tip-over in the key cells '
-           'with the stance hold (the failure census above) had a stance foot without '
-           'contact in its last 1.5 s; in the traced ones a foot at a void edge, or a foot '
-           'whose swing ended above the ground, while the MPC kept planning its share of '
-           'the weight on it. Same seeds as the runs without '
-           'it; `python training/evaluate.py --policy P --void-densities 0.1,0.2 '
-           '--velocities 0.1,0.15 --trials 50 --out results/key_cells_P_hold_cl`.', '']
+           'until it touches again or is stepped; and a lift-off must leave three loaded '
+           'feet or a loaded diagonal pair (else the controller rejects it). Why: every '
+           'tip-over in the key cells with the stance hold (the failure census above) had '
+           'a stance foot without contact in its last 1.5 s; in the traced ones a foot at a '
+           'void edge, or a foot whose swing ended above the ground, while the MPC kept '
+           'planning its share of the weight on it, and the policy lifted another foot '
+           'beside it. Same seeds as the runs without it; `python training/evaluate.py '
+           '--policy P --void-densities 0.1,0.2 --velocities 0.1,0.15 --trials 50 '
+           '--out results/key_cells_P_hold_cl`.', '']
     names = {p['name'] for _, p in runs}
     before = [(f, p) for f, p in plain if p.get('contact_loss') is None
               and p.get('stance_hold') is not None

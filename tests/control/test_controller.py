@@ -260,3 +260,20 @@ def test_an_unloaded_foot_reaches_down_to_the_ground_but_not_into_a_void() -> No
     assert ctrl._reach_target(0) == pytest.approx([0.2, 0.1, FOOT_RADIUS - 0.01])
     ctrl.set_height_function(lambda x, y: -0.5)  # a hole under the spot: stay at the spot
     assert ctrl._reach_target(0) == pytest.approx([0.2, 0.1, FOOT_RADIUS + 0.02])
+
+
+def test_a_lift_off_must_leave_three_loaded_feet_or_a_diagonal() -> None:
+    ctrl, sim, state = _walking_controller(contact_loss_time=0.02)
+    for _ in range(20):  # FL reads no contact: unloaded
+        sim.step(ctrl.step(_without_contact(state, [0])))
+        state = sim.state()
+    assert ctrl._unloaded.tolist() == [True, False, False, False]
+    ok, why = ctrl.submit_action(FootstepAction(leg=2, duration=0.25))  # leaves FR, RR
+    assert not ok and 'would leave only FR, RR loaded (unloaded: FL)' in why
+    assert ctrl.submit_action(FootstepAction(leg=3, duration=0.25))[0]  # leaves FR, RL
+    assert ctrl.submit_action(FootstepAction(leg=0, duration=0.25))[0]  # FL itself may step
+    # Off, the rule is the schedule's alone: RL could lift beside an unloaded FL.
+    ctrl, sim, state = _walking_controller(contact_loss_time=0.0)
+    assert ctrl.submit_action(FootstepAction(leg=0, duration=0.25))[0]
+    state = _steps(ctrl, sim, state, 1)
+    assert ctrl.submit_action(FootstepAction(leg=2, duration=0.25))[0]

@@ -49,8 +49,8 @@ controller:
     stance_hold_kp: 400.0
     stance_hold_kd: 20.0
     # s a stance foot may read no contact before the MPC drops it and the foot is held at
-    # its stance spot, until it touches again or is stepped (0 = off; docs/RESULTS.md,
-    # "Contact loss")
+    # its stance spot, until it touches again or is stepped; a lift-off must then leave
+    # three loaded feet or a loaded diagonal pair (0 = off; docs/RESULTS.md, "Contact loss")
     contact_loss_time: 0.02
     # m below the ground under its spot an unloaded stance foot is pulled to (it reaches
     # down for the ground a swing ended above)

@@ -35,11 +35,16 @@ import enum
 import math
 
 from gaitnet_common.constants import (
+    FL,
     FOOT_RADIUS,
+    FR,
     JOINTS_PER_LEG,
+    LEG_NAMES,
     NO_ACTION,
     NUM_JOINTS,
     NUM_LEGS,
+    RL,
+    RR,
     STAND_JOINT_POS,
 )
 from gaitnet_common.types import FootstepAction, HeightMap, JointCommand, RobotState
@@ -111,8 +116,10 @@ class ControllerConfig:
     # from the ground would push the foot down off a void edge and unbalance the plan) and
     # the swing gains hold the foot at its stance spot, contact_reach below the ground
     # there (unless that is a void), until it touches again or is stepped. At least
-    # min_stance_legs stay in the MPC. Why: every tip-over in the key cells with the
-    # stance hold had such a foot in its last 1.5 s (docs/RESULTS.md, "Contact loss").
+    # min_stance_legs stay in the MPC, and a lift-off must leave three loaded (stance and
+    # contact) feet or a loaded diagonal pair (else it is rejected). Why: every tip-over in
+    # the key cells with the stance hold had such a foot in its last 1.5 s (docs/RESULTS.md,
+    # "Contact loss").
     contact_loss_time: float = 0.02  # s
     contact_reach: float = 0.01  # m below the ground an unloaded foot is pulled to
     contact_reach_max: float = 0.05  # m, ground lower than this under the spot: a void
@@ -253,13 +260,30 @@ class Controller:
         """Validate a footstep action; a valid one starts at the next step()."""
         if action.leg == NO_ACTION and not isinstance(action.leg, bool):
             return True, 'no action'
-        reason = self.legs.check(action, self.mode is Mode.WALK,
-                                 tuple(a.leg for a in self._pending))
+        pending = tuple(a.leg for a in self._pending)
+        reason = self.legs.check(action, self.mode is Mode.WALK, pending)
+        if reason is None:
+            reason = self._support_after_lift(action.leg, pending)
         self.legs.record(reason)
         if reason is not None:
             return False, reason
         self._pending.append(action)
         return True, 'accepted'
+
+    def _support_after_lift(self, leg: int, pending: tuple[int, ...]) -> str | None:
+        """With the contact-loss rule on, a lift-off must leave three loaded (in stance and
+        in contact) feet, or two on a diagonal; None if it does, else the reason."""
+        if self.cfg.contact_loss_time <= 0.0:
+            return None
+        loaded = ~self.legs.in_swing() & ~self._unloaded
+        loaded[[leg, *pending]] = False
+        feet = np.flatnonzero(loaded).tolist()
+        if len(feet) >= 3 or feet in ([FL, RR], [FR, RL]):
+            return None
+        unloaded = [LEG_NAMES[i] for i in np.flatnonzero(self._unloaded)]
+        return (f'lifting {LEG_NAMES[leg]} would leave only '
+                f'{", ".join(LEG_NAMES[i] for i in feet) or "no foot"} loaded '
+                f'(unloaded: {", ".join(unloaded) or "none"})')
 
     def notify_stale(self, age: float = math.inf) -> JointCommand:
         """Tell the controller no fresh state arrived; returns the damping command."""
