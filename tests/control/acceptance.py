@@ -138,7 +138,7 @@ def main() -> None:
                         help='diagnostic: stiff foot contact (see control_harness)')
     parser.add_argument('--skip-flat', action='store_true')
     parser.add_argument('--stance-hold', default='', metavar='KP,KD',
-                        help="the controller's stance hold gains (default off)")
+                        help="the controller's stance hold gains (default: ControllerConfig's)")
     args = parser.parse_args()
     global CONFIG
     if args.stance_hold:

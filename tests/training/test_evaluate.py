@@ -269,13 +269,34 @@ def test_stance_hold_in_the_spec_and_the_run_config() -> None:
     assert on.name == 'single_leg+hold'
     assert on.to_dict()['stance_hold'] == [cfg.stance_hold_kp, cfg.stance_hold_kd]
     assert on.controller_overrides() == {'stance_hold_kp': cfg.stance_hold_kp,
-                                         'stance_hold_kd': cfg.stance_hold_kd}
+                                         'stance_hold_kd': cfg.stance_hold_kd,
+                                         'contact_loss_time': 0.0}
     off = base.with_stance_hold('0,0')
     # Off: no entry, as in the folders from before the hold existed, and those ran without it.
     assert off.stance_hold is None and off.name == 'single_leg'
     assert 'stance_hold' not in off.to_dict()
-    assert off.controller_overrides() == {'stance_hold_kp': 0.0, 'stance_hold_kd': 0.0}
+    assert off.controller_overrides() == {'stance_hold_kp': 0.0, 'stance_hold_kd': 0.0,
+                                          'contact_loss_time': 0.0}
     assert base.with_stance_hold('100,5').name == 'single_leg+hold100,5'
     for bad in ('1', '1,2,3', '-1,0', 'a,b'):
         with pytest.raises(evaluate.UsageError):
             base.with_stance_hold(bad)
+
+
+def test_contact_loss_in_the_spec_and_the_run_config() -> None:
+    from gaitnet_control.controller import ControllerConfig
+
+    base = evaluate.PolicySpec('single_leg', '', '', 'single_leg')
+    default = ControllerConfig().contact_loss_time
+    on = base.with_controller(None, None)  # the controller's defaults: both on
+    assert on.name == 'single_leg+hold+cl' and on.contact_loss == default
+    assert on.to_dict()['contact_loss'] == default
+    assert on.controller_overrides()['contact_loss_time'] == default
+    off = base.with_controller(None, '0')
+    # Off: no entry, as in the folders from before the rule existed, and those ran without it.
+    assert off.name == 'single_leg+hold' and 'contact_loss' not in off.to_dict()
+    assert off.controller_overrides()['contact_loss_time'] == 0.0
+    assert base.with_contact_loss('0.05').name == 'single_leg+cl0.05'
+    for bad in ('-0.01', 'nan', 'a', 'inf'):
+        with pytest.raises(evaluate.UsageError):
+            base.with_contact_loss(bad)
