@@ -213,8 +213,8 @@ def _without_contact(state: RobotState, legs: list[int]) -> RobotState:
     return dataclasses.replace(state, foot_contact=contact)
 
 
-def test_a_stance_foot_without_contact_leaves_the_mpc_after_contact_loss_time() -> None:
-    ctrl, sim, state = _walking_controller(contact_loss_time=0.02)
+def test_replan_drops_a_foot_without_contact_from_the_mpc_after_contact_loss_time() -> None:
+    ctrl, sim, state = _walking_controller(contact_loss_time=0.02, contact_loss_replan=True)
     weight = ctrl.kin.rigid_body.mass * 9.81
     assert ctrl._forces[0, 2] > 0.1 * weight
     for _ in range(19):  # 19 ms without FL's contact: still planned for
@@ -236,20 +236,22 @@ def test_a_stance_foot_without_contact_leaves_the_mpc_after_contact_loss_time() 
     assert not ctrl._unloaded.any() and ctrl._forces[0, 2] > 0.1 * weight
 
 
-def test_contact_loss_keeps_min_stance_legs_in_the_mpc() -> None:
-    ctrl, sim, state = _walking_controller(contact_loss_time=0.02)
+def test_replan_keeps_min_stance_legs_in_the_mpc() -> None:
+    ctrl, sim, state = _walking_controller(contact_loss_time=0.02, contact_loss_replan=True)
     for _ in range(25):
         sim.step(ctrl.step(_without_contact(state, [0, 1, 2, 3])))
         state = sim.state()
     assert np.count_nonzero(~ctrl._unloaded) == ctrl.cfg.min_stance_legs
 
 
-def test_contact_loss_off_plans_for_every_stance_foot() -> None:
-    ctrl, sim, state = _walking_controller(contact_loss_time=0.0)
-    for _ in range(40):
-        sim.step(ctrl.step(_without_contact(state, [0])))
-        state = sim.state()
-    assert not ctrl._unloaded.any() and ctrl._forces[0, 2] > 0.0
+def test_without_replan_an_unloaded_foot_stays_in_the_mpc() -> None:
+    for cfg in ({'contact_loss_time': 0.0}, {'contact_loss_time': 0.02}):  # off; gate only
+        ctrl, sim, state = _walking_controller(**cfg)
+        for _ in range(40):
+            sim.step(ctrl.step(_without_contact(state, [0])))
+            state = sim.state()
+        assert ctrl._unloaded[0] == (cfg['contact_loss_time'] > 0.0)
+        assert ctrl._forces[0, 2] > 0.0
 
 
 def test_an_unloaded_foot_reaches_down_to_the_ground_but_not_into_a_void() -> None:

@@ -48,12 +48,15 @@ controller:
     # stance foot back to its touchdown spot (docs/RESULTS.md, "The stance hold")
     stance_hold_kp: 400.0
     stance_hold_kd: 20.0
-    # s a stance foot may read no contact before the MPC drops it and the foot is held at
-    # its stance spot, until it touches again or is stepped; a lift-off must then leave
-    # three loaded feet or a loaded diagonal pair (0 = off; docs/RESULTS.md, "Contact loss")
+    # s a stance foot may read no contact before it counts as unloaded; lifting a loaded
+    # foot must then leave three loaded feet or a loaded diagonal pair (0 = off;
+    # docs/RESULTS.md, "Contact loss")
     contact_loss_time: 0.02
-    # m below the ground under its spot an unloaded stance foot is pulled to (it reaches
-    # down for the ground a swing ended above)
+    # also drop unloaded feet from the MPC and hold them at their stance spots with the
+    # swing gains (measured worse; for experiments)
+    contact_loss_replan: false
+    # m below the ground under its spot an unloaded stance foot is pulled to with
+    # contact_loss_replan (it reaches down for the ground a swing ended above)
     contact_reach: 0.01
     # m, ground further below the spot than this is a void: the foot stays at its spot
     contact_reach_max: 0.05

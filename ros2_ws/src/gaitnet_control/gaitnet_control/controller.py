@@ -112,15 +112,17 @@ class ControllerConfig:
     stance_hold_kp: float = 400.0  # N/m
     stance_hold_kd: float = 20.0  # N*s/m
     # Contact loss (0 = off): a stance foot whose contact sensor has read no contact for
-    # this long is 'unloaded'. The MPC then plans no force for it (a force it cannot get
-    # from the ground would push the foot down off a void edge and unbalance the plan) and
-    # the swing gains hold the foot at its stance spot, contact_reach below the ground
-    # there (unless that is a void), until it touches again or is stepped. At least
-    # min_stance_legs stay in the MPC, and a lift-off must leave three loaded (stance and
-    # contact) feet or a loaded diagonal pair (else it is rejected). Why: every tip-over in
-    # the key cells with the stance hold had such a foot in its last 1.5 s (docs/RESULTS.md,
-    # "Contact loss").
+    # this long is 'unloaded', and lifting a loaded foot must then leave three loaded
+    # (stance and contact) feet or a loaded diagonal pair, else the action is rejected.
+    # Why: every tip-over in the key cells with the stance hold had an unloaded stance foot
+    # in its last 1.5 s, and in the traced ones the policy lifted another foot beside it
+    # (docs/RESULTS.md, "Contact loss").
     contact_loss_time: float = 0.02  # s
+    # Replan (off: measured worse, docs/RESULTS.md): the MPC plans no force for an unloaded
+    # foot and the swing gains hold it at its stance spot, contact_reach below the ground
+    # there unless that is a void, until it touches again or is stepped; at least
+    # min_stance_legs stay in the MPC.
+    contact_loss_replan: bool = False
     contact_reach: float = 0.01  # m below the ground an unloaded foot is pulled to
     contact_reach_max: float = 0.05  # m, ground lower than this under the spot: a void
     standup_duration: float = 0.5  # s, joint interpolation to the stand pose
@@ -223,7 +225,7 @@ class Controller:
         # stand), cleared while it swings.
         self._hold = np.full((NUM_LEGS, 3), np.nan)
         self._no_contact = np.zeros(NUM_LEGS)  # s each foot has read no contact
-        self._unloaded = np.zeros(NUM_LEGS, dtype=bool)  # stance feet out of the MPC
+        self._unloaded = np.zeros(NUM_LEGS, dtype=bool)  # stance feet without contact
         self._p_des: np.ndarray | None = None
         self._held = False
         self._idle = 0.0
@@ -271,9 +273,10 @@ class Controller:
         return True, 'accepted'
 
     def _support_after_lift(self, leg: int, pending: tuple[int, ...]) -> str | None:
-        """With the contact-loss rule on, a lift-off must leave three loaded (in stance and
-        in contact) feet, or two on a diagonal; None if it does, else the reason."""
-        if self.cfg.contact_loss_time <= 0.0:
+        """With the contact-loss rule on, lifting a loaded foot must leave three loaded
+        (stance and in contact) feet, or two on a diagonal; None if it does (or the foot is
+        unloaded: re-stepping it takes no support away), else the reason."""
+        if self.cfg.contact_loss_time <= 0.0 or self._unloaded[leg]:
             return None
         loaded = ~self.legs.in_swing() & ~self._unloaded
         loaded[[leg, *pending]] = False
@@ -447,7 +450,7 @@ class Controller:
             if swing is None:
                 if not np.isfinite(self._hold[leg, 0]):
                     self._hold[leg] = kin.foot_pos[leg]
-                if self._unloaded[leg]:  # no contact: back to its spot, down onto the ground
+                if self._unloaded[leg] and cfg.contact_loss_replan:  # to its spot, down
                     force = swing_force(self.swing_gains, self._reach_target(leg), np.zeros(3),
                                         kin.foot_pos[leg], kin.foot_vel[leg])
                     tau[sl] = jac.T @ force + kin.leg_gravity[leg]
@@ -504,7 +507,7 @@ class Controller:
                         loaded += 1
         changed = bool(np.any(unloaded != self._unloaded))
         self._unloaded = unloaded
-        return changed
+        return changed and cfg.contact_loss_replan
 
     def _advance_targets(self, state: RobotState, walking: bool) -> None:
         """Integrate the commanded xy/yaw targets, bounded to lead the body a little."""
@@ -551,7 +554,8 @@ class Controller:
         step_start = np.arange(h) * dt
         contact = ~in_swing[None, :] | (remaining[None, :] <= step_start[:, None] - 1e-9)
         contact[0] = ~in_swing
-        contact[:, self._unloaded] = False  # until they touch again or are stepped
+        if cfg.contact_loss_replan:
+            contact[:, self._unloaded] = False  # until they touch again or are stepped
         feet = kin.foot_pos.copy()
         for leg, swing in enumerate(self.legs.swings):
             if swing is not None:
