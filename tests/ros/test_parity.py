@@ -89,4 +89,7 @@ def test_lockstep_graph_equals_in_process_loop(tmp_path, order: str) -> None:
             wait_for(lambda: bool(final), 10, f'the state of tick {ticks}')
     got = flat(ros_io.msg_to_state(final[-1]))
     err = np.abs(got - expected)
-    assert err.max() <= 1e-6, f'max deviation {err.max():.3e} at component {err.argmax()}'
+    # On a failure, the node logs say whether a tick was skipped or an input came late.
+    tails = '\n'.join(f'--- {n}.log:\n{logs[n].read_text()[-1500:]}' for n in logs)
+    assert err.max() <= 1e-6, \
+        f'max deviation {err.max():.3e} at component {err.argmax()}\n{tails}'
