@@ -419,21 +419,19 @@ def contact_loss_lines(root: Path) -> list[str]:
         return []
     times = sorted({p['contact_loss'] for _, p in runs})
     out = ['## Contact loss', '',
-           "Not in the thesis. The controller's contact-loss rule (`contact_loss_time`, "
-           'on by default since the runs below; every folder without a `contact_loss` entry '
-           'in its config.json ran without it): a stance foot whose contact sensor has read '
-           'nothing for ' + ', '.join(f'{t * 1000:g} ms' for t in times) + ' gets no MPC '
-           'force (the other feet carry the body) and the swing gains hold it at its stance '
-           'spot, 1 cm below the ground there unless that is a void (`contact_reach`), '
-           'until it touches again or is stepped; and a lift-off must leave three loaded '
-           'feet or a loaded diagonal pair (else the controller rejects it). Why: every '
-           'tip-over in the key cells with the stance hold (the failure census above) had '
-           'a stance foot without contact in its last 1.5 s; in the traced ones a foot at a '
-           'void edge, or a foot whose swing ended above the ground, while the MPC kept '
-           'planning its share of the weight on it, and the policy lifted another foot '
-           'beside it. Same seeds as the runs without it; `python training/evaluate.py '
-           '--policy P --void-densities 0.1,0.2 --velocities 0.1,0.15 --trials 50 '
-           '--out results/key_cells_P_hold_cl`.', '']
+           "Not in the thesis. The controller's contact-loss gate (`contact_loss_time`, on "
+           'by default since the runs below; every folder without a `contact_loss` entry in '
+           'its config.json ran without it): a stance foot whose contact sensor has read '
+           'nothing for ' + ', '.join(f'{t * 1000:g} ms' for t in times) + ' is unloaded, '
+           'and lifting a loaded foot must then leave three loaded feet or a loaded diagonal '
+           'pair, else the controller rejects the action (re-stepping the unloaded foot is '
+           'always allowed). Why: every tip-over in the key cells with the stance hold (the '
+           'failure census above) had a stance foot without contact in its last 1.5 s; in '
+           'the traced ones the policy then lifted another foot beside it. Same seeds as the '
+           'runs without it; `python training/evaluate.py --policy P --void-densities '
+           '0.1,0.2 --velocities 0.1,0.15 --trials 50 --out results/key_cells_P_hold_cl`. '
+           '(`contact_loss_replan`, which also drops unloaded feet from the MPC, is off: '
+           'gaitnet_control/README.md has its partial runs.)', '']
     names = {p['name'] for _, p in runs}
     before = [(f, p) for f, p in plain if p.get('contact_loss') is None
               and p.get('stance_hold') is not None
