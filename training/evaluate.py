@@ -68,6 +68,7 @@ THESIS_VELOCITIES = (0.05, 0.1, 0.15, 0.2)
 NAMED_POLICIES = ('scripted', 'single_leg', 'gaitnet', 'gaitnet_acyclic', 'gaitnet_ppo',
                   'gaitnet_cost_ablated', 'gaitnet_duration_ablated')
 MAX_VOID_DENSITY = 0.4
+CONTACT_LOSS_REFERENCE_S = 0.02  # --contact-loss of the key-cell runs: named '+cl'
 DEFAULT_SCHEDULE_CELL = '0.1,0.15'  # the cell of thesis Fig 4.18
 CSV_FIELDS = ('cell', 'void_density', 'velocity', 'trial', 'seed', 'survived', 'reason',
               'time', 'distance', 'mean_speed', 'steps', 'steps_per_s', 'swings_n',
@@ -121,12 +122,11 @@ class PolicySpec:
 
     def with_contact_loss(self, text: str | None) -> PolicySpec:
         """This spec with the contact-loss time of --contact-loss S (None: the
-        ControllerConfig default, 0: off); its name gets '+cl' when on ('+clS' off the
-        default)."""
+        ControllerConfig default, off; 0: off); its name gets '+cl' at the reference time
+        of the key-cell runs, '+clS' at another."""
         from gaitnet_control.controller import ControllerConfig
 
-        default = ControllerConfig().contact_loss_time
-        value = default
+        value = ControllerConfig().contact_loss_time
         if text is not None:
             try:
                 value = float(text)
@@ -136,7 +136,7 @@ class PolicySpec:
                 raise UsageError(f'--contact-loss {text!r}: needs seconds >= 0 (0 = off)')
         if value <= 0.0:
             return dataclasses.replace(self, contact_loss=None)
-        suffix = '+cl' if value == default else f'+cl{value:g}'
+        suffix = '+cl' if value == CONTACT_LOSS_REFERENCE_S else f'+cl{value:g}'
         return dataclasses.replace(self, contact_loss=value, name=self.name + suffix)
 
     def with_stance_hold(self, text: str | None) -> PolicySpec:
@@ -528,8 +528,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the controller's stance hold, N/m and N*s/m (default: the "
                         'ControllerConfig default, 400,20; 0,0 = off); recorded in config.json')
     p.add_argument('--contact-loss', default=None, metavar='S',
-                   help="the controller's contact-loss time, s (default: the ControllerConfig "
-                        'default, 0.02; 0 = off); recorded in config.json')
+                   help="the controller's contact-loss gate, s (default: the ControllerConfig "
+                        'default, 0 = off; the key-cell runs used 0.02); recorded in config.json')
     p.add_argument('--no-progress', action='store_true', help='no tqdm progress bar')
     p.add_argument('--max-wall-minutes', type=float, default=0.0,
                    help='stop starting episodes after this wall time and write the outputs '

@@ -419,15 +419,20 @@ def contact_loss_lines(root: Path) -> list[str]:
         return []
     times = sorted({p['contact_loss'] for _, p in runs})
     out = ['## Contact loss', '',
-           "Not in the thesis. The controller's contact-loss gate (`contact_loss_time`, on "
-           'by default since the runs below; every folder without a `contact_loss` entry in '
+           "Not in the thesis. The controller's contact-loss gate (`contact_loss_time`, off "
+           'by default after the runs below; every folder without a `contact_loss` entry in '
            'its config.json ran without it): a stance foot whose contact sensor has read '
            'nothing for ' + ', '.join(f'{t * 1000:g} ms' for t in times) + ' is unloaded, '
            'and lifting a loaded foot must then leave three loaded feet or a loaded diagonal '
            'pair, else the controller rejects the action (re-stepping the unloaded foot is '
            'always allowed). Why: every tip-over in the key cells with the stance hold (the '
            'failure census above) had a stance foot without contact in its last 1.5 s; in '
-           'the traced ones the policy then lifted another foot beside it. Same seeds as the '
+           'the traced ones the policy then lifted another foot beside it. It stays off '
+           'because the tables below show it costing the shipped GaitNet more episodes than '
+           'it saves, while it helps the single-leg baseline (a guess at why: the BC policy '
+           'never had a lift-off rejected while its teacher was recorded; in the traced '
+           'losses it stops stepping after the rejections and the body walks off its '
+           'support). Same seeds as the '
            'runs without it; `python training/evaluate.py --policy P --void-densities '
            '0.1,0.2 --velocities 0.1,0.15 --trials 50 --out results/key_cells_P_hold_cl`. '
            '(`contact_loss_replan`, which also drops unloaded feet from the MPC, is off: '
@@ -526,8 +531,7 @@ def main(argv: list[str] | None = None) -> int:
                   'non-learning reference the thesis does not have. Rows named "+hold" ran '
                   "with the controller's stance hold (its default since the sixth session; "
                   '"The stance hold" below), the others without it; "+cl" adds its '
-                  'contact-loss rule (its default since the seventh session; "Contact loss" '
-                  'below).', '',
+                  'contact-loss gate (off by default; "Contact loss" below).', '',
                   'Survival alone rewards standing still on the solid start platform. The '
                   'share of episodes that survived *and* walked onto the void grid is the '
                   'number to compare policies by here:', '',
@@ -542,8 +546,7 @@ def main(argv: list[str] | None = None) -> int:
                           f'`{f.name}/` ({s["episodes"]} of {s["cells_expected"] * s["trials"]} '
                           'episodes)' for f, s in unfinished) + '. Rerunning its command '
                       'resumes one (add `--stance-hold 0,0` where its config.json has no '
-                      '`stance_hold`, and `--contact-loss 0` where it has no `contact_loss`: '
-                      'it ran before the controller had them).', '']
+                      '`stance_hold`: it ran before the controller had the hold).', '']
         lines += key_cell_lines(root, every, every_rows)
         lines += census_lines(root)
         lines += support_lines(root)

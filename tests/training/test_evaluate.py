@@ -287,16 +287,17 @@ def test_contact_loss_in_the_spec_and_the_run_config() -> None:
     from gaitnet_control.controller import ControllerConfig
 
     base = evaluate.PolicySpec('single_leg', '', '', 'single_leg')
-    default = ControllerConfig().contact_loss_time
-    on = base.with_controller(None, None)  # the controller's defaults: both on
-    assert on.name == 'single_leg+hold+cl' and on.contact_loss == default
-    assert on.to_dict()['contact_loss'] == default
-    assert on.controller_overrides()['contact_loss_time'] == default
-    off = base.with_controller(None, '0')
-    # Off: no entry, as in the folders from before the rule existed, and those ran without it.
-    assert off.name == 'single_leg+hold' and 'contact_loss' not in off.to_dict()
-    assert off.controller_overrides()['contact_loss_time'] == 0.0
+    assert ControllerConfig().contact_loss_time == 0.0
+    default = base.with_controller(None, None)  # the controller's defaults: hold on, gate off
+    assert default.name == 'single_leg+hold' and default.contact_loss is None
+    # Off: no entry, as in the folders from before the gate existed, and those ran without it.
+    assert 'contact_loss' not in default.to_dict()
+    assert default.controller_overrides()['contact_loss_time'] == 0.0
+    on = base.with_controller(None, '0.02')
+    assert on.name == 'single_leg+hold+cl' and on.to_dict()['contact_loss'] == 0.02
+    assert on.controller_overrides()['contact_loss_time'] == 0.02
     assert base.with_contact_loss('0.05').name == 'single_leg+cl0.05'
+    assert base.with_contact_loss('0').contact_loss is None
     for bad in ('-0.01', 'nan', 'a', 'inf'):
         with pytest.raises(evaluate.UsageError):
             base.with_contact_loss(bad)

@@ -49,9 +49,9 @@ controller:
     stance_hold_kp: 400.0
     stance_hold_kd: 20.0
     # s a stance foot may read no contact before it counts as unloaded; lifting a loaded
-    # foot must then leave three loaded feet or a loaded diagonal pair (0 = off;
-    # docs/RESULTS.md, "Contact loss")
-    contact_loss_time: 0.02
+    # foot must then leave three loaded feet or a loaded diagonal pair (0 = off, the
+    # default: it costs the shipped GaitNet episodes; docs/RESULTS.md, "Contact loss")
+    contact_loss_time: 0.0
     # also drop unloaded feet from the MPC and hold them at their stance spots with the
     # swing gains (measured worse; for experiments)
     contact_loss_replan: false

@@ -111,13 +111,13 @@ class ControllerConfig:
     # "The stance hold": key-cell survival 157 -> 196 of 200 for single_leg). Not tuned.
     stance_hold_kp: float = 400.0  # N/m
     stance_hold_kd: float = 20.0  # N*s/m
-    # Contact loss (0 = off): a stance foot whose contact sensor has read no contact for
-    # this long is 'unloaded', and lifting a loaded foot must then leave three loaded
-    # (stance and contact) feet or a loaded diagonal pair, else the action is rejected.
-    # Why: every tip-over in the key cells with the stance hold had an unloaded stance foot
-    # in its last 1.5 s, and in the traced ones the policy lifted another foot beside it
+    # Contact-loss gate (0 = off, the default): a stance foot whose contact sensor has read
+    # no contact for this long is 'unloaded', and lifting a loaded foot must then leave
+    # three loaded (stance and contact) feet or a loaded diagonal pair, else the action is
+    # rejected. Off because it costs the shipped GaitNet episodes: at 0.02 s on the key
+    # cells (with the hold) it saves single_leg's but loses gaitnet_acyclic's
     # (docs/RESULTS.md, "Contact loss").
-    contact_loss_time: float = 0.02  # s
+    contact_loss_time: float = 0.0  # s
     # Replan (off: measured worse, docs/RESULTS.md): the MPC plans no force for an unloaded
     # foot and the swing gains hold it at its stance spot, contact_reach below the ground
     # there unless that is a void, until it touches again or is stepped; at least
