@@ -13,17 +13,22 @@ import numpy as np
 import pytest
 
 
-@pytest.fixture(scope='module')
-def walking() -> tuple[Controller, object, RobotState]:
-    """A controller that has stood up on the sim and is in WALK."""
+def _walking_controller(**overrides: float) -> tuple[Controller, object, RobotState]:
+    """A controller (ControllerConfig(**overrides)) that has stood up on the sim and walks."""
     sim = make_sim()
-    ctrl = Controller()
+    ctrl = Controller(ControllerConfig(**overrides))
     state = sim.reset(0)
     for _ in range(1200):
         sim.step(ctrl.step(state))
         state = sim.state()
     assert ctrl.mode is Mode.WALK
     return ctrl, sim, state
+
+
+@pytest.fixture(scope='module')
+def walking() -> tuple[Controller, object, RobotState]:
+    """A controller with the default config that has stood up on the sim and is in WALK."""
+    return _walking_controller()
 
 
 def test_config_checks_the_mpc_period() -> None:
@@ -160,13 +165,7 @@ def test_instances_are_independent() -> None:
 
 def test_stance_hold_pulls_a_stance_foot_back_to_its_touchdown_spot() -> None:
     kp, kd = 400.0, 0.0
-    sim = make_sim()
-    ctrl = Controller(ControllerConfig(stance_hold_kp=kp, stance_hold_kd=kd))
-    state = sim.reset(0)
-    for _ in range(1200):
-        sim.step(ctrl.step(state))
-        state = sim.state()
-    assert ctrl.mode is Mode.WALK
+    ctrl, sim, state = _walking_controller(stance_hold_kp=kp, stance_hold_kd=kd)
     # Standing still: every foot is at its hold spot, so the hold adds (almost) nothing.
     assert np.allclose(ctrl._hold[:, :2], ctrl.kin.foot_pos[:, :2], atol=2e-3)
     solves = ctrl.mpc_solves
@@ -194,17 +193,6 @@ def test_crawl_with_the_stance_hold_walks_as_without() -> None:
     assert np.polyfit(t[walk], pos[walk, 0], 1)[0] == pytest.approx(0.1, rel=0.2)
     status = ctrl.status()
     assert status.touchdowns >= 8 and status.landing_error_median < 0.01
-
-
-def _walking_controller(**overrides: float) -> tuple[Controller, object, RobotState]:
-    sim = make_sim()
-    ctrl = Controller(ControllerConfig(**overrides))
-    state = sim.reset(0)
-    for _ in range(1200):
-        sim.step(ctrl.step(state))
-        state = sim.state()
-    assert ctrl.mode is Mode.WALK
-    return ctrl, sim, state
 
 
 def _without_contact(state: RobotState, legs: list[int]) -> RobotState:
