@@ -118,9 +118,9 @@ class ControllerConfig:
     # cells (with the hold) it saves single_leg's but loses gaitnet_acyclic's
     # (docs/RESULTS.md, "Contact loss").
     contact_loss_time: float = 0.0  # s
-    # Replan (off: measured worse, docs/RESULTS.md): the MPC plans no force for an unloaded
-    # foot and the swing gains hold it at its stance spot, contact_reach below the ground
-    # there unless that is a void, until it touches again or is stepped; at least
+    # Replan (off: measured worse, see the package README): the MPC plans no force for an
+    # unloaded foot and the swing gains hold it at its stance spot, contact_reach below the
+    # ground there unless that is a void, until it touches again or is stepped; at least
     # min_stance_legs stay in the MPC.
     contact_loss_replan: bool = False
     contact_reach: float = 0.01  # m below the ground an unloaded foot is pulled to
