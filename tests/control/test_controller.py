@@ -262,7 +262,7 @@ def test_a_lift_off_must_leave_three_loaded_feet_or_a_diagonal() -> None:
     assert not ok and 'would leave only FR, RR loaded (unloaded: FL)' in why
     assert ctrl.submit_action(FootstepAction(leg=3, duration=0.25))[0]  # leaves FR, RL
     assert ctrl.submit_action(FootstepAction(leg=0, duration=0.25))[0]  # FL itself may step
-    # Off, the rule is the schedule's alone: RL could lift beside an unloaded FL.
+    # Off, the schedule's rules alone: RL may lift beside a swinging FL (leaving FR, RR).
     ctrl, sim, state = _walking_controller(contact_loss_time=0.0)
     assert ctrl.submit_action(FootstepAction(leg=0, duration=0.25))[0]
     state = _steps(ctrl, sim, state, 1)

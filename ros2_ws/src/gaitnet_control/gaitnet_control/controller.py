@@ -490,21 +490,22 @@ class Controller:
         return target
 
     def _update_unloaded(self, contact: np.ndarray) -> bool:
-        """Track stance feet without contact (see contact_loss_time); True if the set changed."""
+        """Track stance feet without contact (see contact_loss_time); True if the set changed
+        and the MPC must re-plan (contact_loss_replan). Off, nothing is tracked."""
         cfg = self.cfg
+        if cfg.contact_loss_time <= 0.0:
+            return False  # _unloaded stays all False (every tick of the default config)
         in_swing = self.legs.in_swing()
         self._no_contact = np.where(contact | in_swing, 0.0, self._no_contact + cfg.control_dt)
-        unloaded = np.zeros(NUM_LEGS, dtype=bool)
-        if cfg.contact_loss_time > 0.0:
-            unloaded = ~in_swing & (self._no_contact >= cfg.contact_loss_time - 1e-9)
-            loaded = int(np.count_nonzero(~in_swing & ~unloaded))
-            if loaded < cfg.min_stance_legs:  # keep the longest-touching feet in the MPC
-                for leg in np.argsort(self._no_contact, kind='stable'):
-                    if loaded >= cfg.min_stance_legs:
-                        break
-                    if unloaded[leg]:
-                        unloaded[leg] = False
-                        loaded += 1
+        unloaded = ~in_swing & (self._no_contact >= cfg.contact_loss_time - 1e-9)
+        loaded = int(np.count_nonzero(~in_swing & ~unloaded))
+        if loaded < cfg.min_stance_legs:  # keep the longest-touching feet in the MPC
+            for leg in np.argsort(self._no_contact, kind='stable'):
+                if loaded >= cfg.min_stance_legs:
+                    break
+                if unloaded[leg]:
+                    unloaded[leg] = False
+                    loaded += 1
         changed = bool(np.any(unloaded != self._unloaded))
         self._unloaded = unloaded
         return changed and cfg.contact_loss_replan
