@@ -410,10 +410,10 @@ def hold_lines(root: Path) -> list[str]:
 def contact_loss_lines(root: Path) -> list[str]:
     """Key-cell runs with the controller's contact-loss rule on, against the same policy and
     hold without it and against the single-leg baseline on the same controller."""
-    def controller(policy: dict[str, Any]) -> tuple[Any, Any]:
-        return (tuple(policy.get('stance_hold') or ()), policy.get('contact_loss'))
+    def same_hold(p: dict[str, Any], q: dict[str, Any]) -> bool:
+        return p['kind'] == q['kind'] and p.get('stance_hold') == q.get('stance_hold')
 
-    plain = [r for r in key_runs(root, lambda p: p.get('support_margin') is None)]
+    plain = key_runs(root, lambda p: p.get('support_margin') is None)
     runs = [(f, p) for f, p in plain if p.get('contact_loss') is not None]
     if not runs:
         return []
@@ -433,28 +433,26 @@ def contact_loss_lines(root: Path) -> list[str]:
            'never had a lift-off rejected while its teacher was recorded; in one traced '
            'loss, 20 % voids at 0.1 m/s trial 38, two rejected FL lift-offs are followed by '
            'no steps at all while the body drifts sideways off its two loaded feet). Same '
-           'seeds as the '
-           'runs without it; `python training/evaluate.py --policy P --void-densities '
-           '0.1,0.2 --velocities 0.1,0.15 --trials 50 --out results/key_cells_P_hold_cl`. '
+           'seeds as the runs without it; `python training/evaluate.py --policy P '
+           '--contact-loss 0.02 --void-densities 0.1,0.2 --velocities 0.1,0.15 --trials 50 '
+           '--out results/key_cells_P_hold_cl`. '
            '(`contact_loss_replan`, which also drops unloaded feet from the MPC, is off: '
            'gaitnet_control/README.md has its partial runs.)', '']
-    names = {p['name'] for _, p in runs}
     before = [(f, p) for f, p in plain if p.get('contact_loss') is None
-              and p.get('stance_hold') is not None
-              and any(p['kind'] == q['kind'] and p['stance_hold'] == q.get('stance_hold')
-                      for _, q in runs)]
+              and p.get('stance_hold') is not None and any(same_hold(p, q) for _, q in runs)]
     cols = run_columns(root, runs + before, set())
     out += key_cell_table(cols, interval=True)
     by_name = dict(cols)
     for _, policy in runs:
         for _, old in before:
-            if old['kind'] == policy['kind'] and old['stance_hold'] == policy['stance_hold']:
+            if same_hold(old, policy):
                 out += paired_lines(by_name[policy['name']], by_name[old['name']],
                                     policy['name'], old['name'])
-    for _, policy in runs:
+    for _, policy in runs:  # GaitNet vs the baseline on the same controller
         for _, base in runs:
             if (policy['kind'] != 'single_leg' and base['kind'] == 'single_leg'
-                    and controller(policy) == controller(base) and base['name'] in names):
+                    and policy.get('stance_hold') == base.get('stance_hold')
+                    and policy['contact_loss'] == base['contact_loss']):
                 out += paired_lines(by_name[policy['name']], by_name[base['name']],
                                     policy['name'], base['name'])
     return out
