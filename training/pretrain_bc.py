@@ -74,18 +74,27 @@ class BCArgs:
     export_from: str = ''  # skip training: export this checkpoint (with --export)
     smoke: bool = False
     max_minutes: float = 0.0  # collection wall budget (0 = none)
+    # DAgger: a GaitNet checkpoint that executes its own (argmax) choices while the teacher
+    # only labels the states it reaches; '' = the teacher executes its labels.
+    student: str = ''
 
 
 class Teacher:
     """Scripted planner labels mapped onto GaitNet candidates; records every decision."""
 
-    def __init__(self, costmap: Any, cand_cfg: Any, pattern: str = 'crawl') -> None:
+    def __init__(self, costmap: Any, cand_cfg: Any, pattern: str = 'crawl',
+                 student: Any | None = None) -> None:
         from gaitnet_control.scripted import ScriptedConfig
-        from gaitnet_planner.networks import CostMapInference
+        from gaitnet_planner.networks import CostMapInference, GaitNetActorInference
         from gaitnet_planner.scripted_policy import ScriptedPolicy
 
         self.costmap = CostMapInference(costmap.eval())
         self.cfg = cand_cfg
+        # DAgger: the student's argmax choice is executed, the teacher's is the label.
+        self.student = None if student is None else GaitNetActorInference(student.eval())
+        self.duration_range = (0.1, 0.3) if student is None else (
+            student.cfg.duration_min, student.cfg.duration_max)
+        self.agreed: list[bool] = []  # per record: the student chose the label
         self.expert = ScriptedPolicy(ScriptedConfig(pattern=pattern))
         self.records: list[tuple[np.ndarray, ...]] = []
         self.times: list[float] = []
@@ -121,10 +130,19 @@ class Teacher:
         self.times.append(float(state.time))
         self.records.append((xg.astype(np.float32), cands.features().astype(np.float32),
                              cands.noaction.copy(), np.int64(label), np.float32(duration)))
-        action = footstep_from_choice(cands, label, duration)
+        chosen, run_duration = label, duration
+        if self.student is not None:
+            noaction = cands.noaction[None]
+            logits, durations = self.student.outputs(xg[None], cands.features()[None],
+                                                     noaction)
+            index, dur, _ = self.student.choose(logits, durations, noaction)
+            chosen, run_duration = int(index[0]), float(dur[0])
+            self.agreed.append(chosen == label)
+        action = footstep_from_choice(cands, chosen, run_duration,
+                                      duration_range=self.duration_range)
         k = cands.legs.shape[0]
         return Decision(action, cands, maps, np.zeros(k, np.float32),
-                        np.zeros(k, np.float32), label, xg[:XC_DIM])
+                        np.zeros(k, np.float32), chosen, xg[:XC_DIM])
 
 
 def episode_plan(args: BCArgs) -> list[tuple[int, float, float]]:
@@ -149,6 +167,11 @@ def _init_collector(args: BCArgs) -> None:
     COLLECT['cfg'] = CandidateConfig(top_k=args.top_k, noise=True, noise_std=args.noise_std)
     COLLECT['sim'] = Go1Sim(SimConfig(terrain=TerrainConfig(kind='strip'),
                                       episode_duration=args.duration))
+    COLLECT['student'] = None
+    if args.student:
+        from gaitnet_planner.checkpoints import load_gaitnet
+
+        COLLECT['student'] = load_gaitnet(args.student)
 
 
 def collect_episode(plan: tuple[int, float, float]) -> tuple[dict[str, np.ndarray] | None,
@@ -159,14 +182,14 @@ def collect_episode(plan: tuple[int, float, float]) -> tuple[dict[str, np.ndarra
 
     seed, density, speed = plan
     args = COLLECT['args']
-    teacher = Teacher(COLLECT['costmap'], COLLECT['cfg'], args.teacher)
+    teacher = Teacher(COLLECT['costmap'], COLLECT['cfg'], args.teacher, COLLECT['student'])
     terrain = TerrainConfig(kind='strip', void_density=density, seed=seed)
     r = run_episode(COLLECT['sim'], Controller(), teacher, speed, seed, args.duration,
                     terrain=terrain)
     # Only the decisions in WALK: before it the controller rejects every footstep (the
     # PPO environment gives no decisions there either).
-    recs = [rec for rec, t in zip(teacher.records, teacher.times)
-            if math.isfinite(r.walk_start) and t >= r.walk_start]
+    walking = [math.isfinite(r.walk_start) and t >= r.walk_start for t in teacher.times]
+    recs = [rec for rec, w in zip(teacher.records, walking) if w]
     arrays = None
     if recs:
         cols = list(zip(*recs))
@@ -179,6 +202,10 @@ def collect_episode(plan: tuple[int, float, float]) -> tuple[dict[str, np.ndarra
              'match_median_m': float(np.median(teacher.match_dist))
              if teacher.match_dist else math.nan,
              'unmatched': teacher.unmatched, 'wall_s': r.wall_time}
+    if args.student:  # who drove, and how often the student did what the teacher labels
+        entry['student'] = args.student
+        agreed = [a for a, w in zip(teacher.agreed, walking) if w]
+        entry['agreement'] = float(np.mean(agreed)) if agreed else math.nan
     return arrays, entry
 
 
@@ -228,10 +255,24 @@ def collect(args: BCArgs, out: Path) -> dict[str, Any]:
     finally:
         if pool is not None:
             pool.terminate()
-    survived = [e['survived'] for e in log]
-    return {'episodes': len(log), 'teacher_survival': float(np.mean(survived)) if log else 0.0,
-            'decisions': int(sum(e['decisions'] for e in log)),
-            'collection_wall_s': float(sum(e['wall_s'] for e in log))}
+    return dict(log_stats(log), decisions=int(sum(e['decisions'] for e in log)))
+
+
+def log_stats(log: list[dict[str, Any]]) -> dict[str, Any]:
+    """Episode counts, survival of the teacher-driven and the student-driven (DAgger)
+    episodes, and the collection wall time of an episodes.json log."""
+    taught = [e for e in log if not e.get('student')]
+    dagger = [e for e in log if e.get('student')]
+    stats: dict[str, Any] = {
+        'episodes': len(log),
+        'teacher_survival': float(np.mean([e['survived'] for e in taught])) if taught else 0.0,
+        'collection_wall_s': float(sum(e['wall_s'] for e in log))}
+    if dagger:
+        stats.update(dagger_episodes=len(dagger),
+                     student=sorted({Path(e['student']).name for e in dagger}),
+                     student_survival=float(np.mean([e['survived'] for e in dagger])),
+                     agreement=float(np.mean([e['agreement'] for e in dagger])))
+    return stats
 
 
 def train(args: BCArgs, out: Path, stats: dict[str, Any]) -> Path:
@@ -306,7 +347,7 @@ def train(args: BCArgs, out: Path, stats: dict[str, Any]) -> Path:
             f'{args.noise_std}): '
             f'{stats.get("episodes")} strip episodes, {len(label)} decisions '
             f'({int(step_rows.sum())} footsteps), teacher survival '
-            f'{stats.get("teacher_survival", math.nan):.2f}, collection '
+            f'{stats.get("teacher_survival", math.nan):.2f}{dagger_text(stats)}, collection '
             f'{stats.get("collection_wall_s", 0.0) / 60:.1f} min. Cost maps: {costmap_path} '
             f'(sha256 {digest[:12]}).')
     metrics = dict(best[2], train_decisions=int(tr.sum()), val_decisions=int(is_val.sum()))
@@ -318,6 +359,16 @@ def train(args: BCArgs, out: Path, stats: dict[str, Any]) -> Path:
     if args.export:
         export(args, model, data, metrics, meta, stats)
     return path
+
+
+def dagger_text(stats: dict[str, Any]) -> str:
+    """', of which N DAgger episodes ...' for the model card, or '' without any."""
+    if not stats.get('dagger_episodes'):
+        return ''
+    return (f'; {stats["dagger_episodes"]} of the episodes (DAgger) were driven by '
+            f'{", ".join(stats["student"])} with the teacher only labelling (their survival '
+            f'{stats["student_survival"]:.2f}, student = label in '
+            f'{stats["agreement"]:.0%} of the decisions)')
 
 
 def export(args: BCArgs, model: Any, data: str, metrics: dict[str, Any],
@@ -372,6 +423,9 @@ def parse(argv: list[str] | None) -> BCArgs:
     p.add_argument('--teacher', choices=('crawl', 'free'), default='crawl',
                    help="scripted pattern to imitate: 'crawl' or 'free' (acyclic, two legs "
                         'in swing at times; gaitnet_control.scripted)')
+    p.add_argument('--student', default='',
+                   help='DAgger: this GaitNet checkpoint executes its own choices and the '
+                        'teacher labels the states it reaches (default: the teacher executes)')
     p.add_argument('--ablate-cost', action='store_true')
     p.add_argument('--fixed-duration', type=float, default=None)
     p.add_argument('--train-only', action='store_true')
@@ -379,6 +433,8 @@ def parse(argv: list[str] | None) -> BCArgs:
     a = BCArgs(**vars(p.parse_args(argv)))
     if a.smoke:
         a.episodes, a.duration, a.epochs = 2, 2.5, 2
+    if a.student and not Path(a.student).is_file():
+        p.error(f'--student {a.student}: no such checkpoint')
     if a.episodes < 1 or a.epochs < 1 or a.duration <= 0 or a.top_k < 1 or a.workers < 1:
         p.error('--episodes, --epochs, --top-k, --workers must be >= 1 and --duration > 0')
     return a
@@ -393,10 +449,7 @@ def main(argv: list[str] | None = None) -> int:
         stats = collect(args, out)
         print(json.dumps(stats))
     elif (out / 'episodes.json').is_file():
-        log = json.loads((out / 'episodes.json').read_text())
-        stats = {'episodes': len(log),
-                 'teacher_survival': float(np.mean([e['survived'] for e in log])),
-                 'collection_wall_s': float(sum(e['wall_s'] for e in log))}
+        stats = log_stats(json.loads((out / 'episodes.json').read_text()))
     if not (out / 'demos.npz').is_file():
         print(f'pretrain_bc.py: error: no demonstrations in {out}', file=sys.stderr)
         return 2

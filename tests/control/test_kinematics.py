@@ -3,7 +3,13 @@
 from __future__ import annotations
 
 from gaitnet_common.constants import NOMINAL_FOOT_XY, STAND_JOINT_POS
-from gaitnet_control.kinematics import Kinematics, mat_to_rpy, quat_to_mat
+from gaitnet_control.kinematics import (
+    Kinematics,
+    lift_keeps_support,
+    mat_to_rpy,
+    quat_to_mat,
+    unsupported_lifts,
+)
 import numpy as np
 import pytest
 
@@ -66,3 +72,15 @@ def test_gravity_torques_hold_a_lifted_leg() -> None:
     # Legs hang forward of the knee: thigh and calf torques are non-zero, the hip's small.
     assert np.all(np.abs(kin.leg_gravity[:, 1]) > 0.1)
     assert np.all(np.abs(kin.leg_gravity) < 5.0)
+
+
+def test_a_lift_must_leave_three_loaded_feet_or_a_loaded_diagonal() -> None:
+    four = np.ones(4, dtype=bool)
+    assert all(lift_keeps_support(leg, four) for leg in range(4))
+    fr_up = np.array([True, False, True, True])  # FR in swing (or without load)
+    # FL would leave RL, RR; RR would leave FL, RL; RL leaves the diagonal FL, RR.
+    np.testing.assert_array_equal(unsupported_lifts(fr_up), [True, False, False, True])
+    assert lift_keeps_support(1, fr_up)  # FR carries nothing: re-stepping it is free
+    two = np.array([True, False, False, True])  # the diagonal FL, RR only
+    np.testing.assert_array_equal(unsupported_lifts(two), [True, False, False, True])
+    assert not np.any(unsupported_lifts(np.zeros(4, dtype=bool)))

@@ -1,8 +1,10 @@
 """pretrain_bc.py: the scripted teacher's labels are GaitNet candidates of its leg, a
---smoke run writes a loadable GaitNet checkpoint, and train_ppo.py --init starts from it."""
+--smoke run writes a loadable GaitNet checkpoint, train_ppo.py --init starts from it, and
+--student (DAgger) lets a GaitNet drive while the teacher labels."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from gaitnet_planner.checkpoints import checkpoint_meta, load_gaitnet, save_checkpoint
@@ -70,3 +72,30 @@ def test_checkpoint_loads_and_ppo_starts_from_it(smoke: Path, costmap: Path,
     assert 'Fine-tuned from --init' in export.with_suffix('.md').read_text()
     with pytest.raises(SystemExit, match='differs'):
         train_ppo.main(base + ['--init', str(smoke / 'bc.pt')])  # top_k 8 != 16
+
+
+def test_dagger_the_student_drives_and_the_teacher_labels(smoke: Path, costmap: Path,
+                                                          tmp_path: Path) -> None:
+    out = tmp_path / 'dagger'
+    argv = ['--smoke', '--costmap', str(costmap), '--out', str(out),
+            '--student', str(smoke / 'bc.pt')]
+    assert pretrain_bc.main(argv) == 0
+    taught = {e['seed']: e for e in json.loads((smoke / 'episodes.json').read_text())}
+    log = json.loads((out / 'episodes.json').read_text())
+    assert [e['seed'] for e in log] == sorted(taught)  # the same terrains and commands
+    for e in log:
+        assert e['student'].endswith('bc.pt') and 0.0 <= e['agreement'] <= 1.0
+    # A 2-epoch student does not reproduce its teacher: other steps, other episodes.
+    assert any(e['agreement'] < 1.0 for e in log)
+    assert [e['distance'] for e in log] != [taught[e['seed']]['distance'] for e in log]
+    d = np.load(out / 'demos.npz')
+    step = ~d['noaction'][np.arange(d['label'].size), d['label']]
+    assert np.all(d['cand'][np.arange(d['label'].size), d['label'], :4][step].sum(1) == 1.0)
+    assert 'driven by bc.pt' in str(checkpoint_meta(out / 'bc.pt')['data'])
+
+
+def test_a_missing_student_is_a_usage_error(tmp_path: Path) -> None:
+    with pytest.raises(SystemExit) as exc:
+        pretrain_bc.main(['--smoke', '--out', str(tmp_path), '--student',
+                          str(tmp_path / 'missing.pt')])
+    assert exc.value.code == 2

@@ -35,22 +35,18 @@ import enum
 import math
 
 from gaitnet_common.constants import (
-    FL,
     FOOT_RADIUS,
-    FR,
     JOINTS_PER_LEG,
     LEG_NAMES,
     NO_ACTION,
     NUM_JOINTS,
     NUM_LEGS,
-    RL,
-    RR,
     STAND_JOINT_POS,
 )
 from gaitnet_common.types import FootstepAction, HeightMap, JointCommand, RobotState
 import numpy as np
 
-from gaitnet_control.kinematics import Kinematics, yaw_rotation
+from gaitnet_control.kinematics import Kinematics, lift_keeps_support, yaw_rotation
 from gaitnet_control.legs import LegConfig, LegStateMachine
 from gaitnet_control.mpc import NX, ConvexMpc, MpcConfig, MpcProblem
 from gaitnet_control.swing import SwingGains, swing_force, swing_reference
@@ -279,10 +275,11 @@ class Controller:
         if self.cfg.contact_loss_time <= 0.0 or self._unloaded[leg]:
             return None
         loaded = ~self.legs.in_swing() & ~self._unloaded
-        loaded[[leg, *pending]] = False
-        feet = np.flatnonzero(loaded).tolist()
-        if len(feet) >= 3 or feet in ([FL, RR], [FR, RL]):
+        loaded[list(pending)] = False
+        if lift_keeps_support(leg, loaded):
             return None
+        loaded[leg] = False
+        feet = np.flatnonzero(loaded).tolist()
         unloaded = [LEG_NAMES[i] for i in np.flatnonzero(self._unloaded)]
         return (f'lifting {LEG_NAMES[leg]} would leave only '
                 f'{", ".join(LEG_NAMES[i] for i in feet) or "no foot"} loaded '

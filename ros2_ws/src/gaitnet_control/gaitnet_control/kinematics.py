@@ -15,11 +15,15 @@ import math
 
 from gaitnet_common.constants import (
     BASE_BODY,
+    FL,
     FOOT_NAMES,
+    FR,
     JOINT_NAMES,
     JOINTS_PER_LEG,
     NOMINAL_FOOT_XY,
     NUM_LEGS,
+    RL,
+    RR,
     STAND_JOINT_POS,
     go1_xml_path,
 )
@@ -170,3 +174,26 @@ def support_margins(base_xy: np.ndarray, feet_xy: np.ndarray) -> np.ndarray:
             dist = min(dist, (-(p[0] - u[0]) * e[1] + (p[1] - u[1]) * e[0]) / length)
         out[leg] = dist
     return out
+
+
+DIAGONAL_PAIRS = ((FL, RR), (FR, RL))  # two feet that can carry the body, as in a trot
+
+
+def lift_keeps_support(leg: int, loaded: np.ndarray) -> bool:
+    """Whether lifting `leg` leaves three loaded feet or a loaded diagonal pair.
+
+    loaded (4,) bool: feet in stance that carry load (in contact). Lifting a foot that is not
+    loaded takes no support away, so it always passes.
+    """
+    loaded = np.asarray(loaded, dtype=bool)
+    if not loaded[leg]:
+        return True
+    rest = loaded.copy()
+    rest[leg] = False
+    feet = tuple(int(i) for i in np.flatnonzero(rest))
+    return len(feet) >= 3 or feet in DIAGONAL_PAIRS
+
+
+def unsupported_lifts(loaded: np.ndarray) -> np.ndarray:
+    """(4,) bool: the legs whose lift-off now fails lift_keeps_support."""
+    return np.array([not lift_keeps_support(leg, loaded) for leg in range(NUM_LEGS)])
