@@ -247,6 +247,47 @@ def key_cell_lines(root: Path, folders: list[Path],
     return out
 
 
+# Whole grids compared episode by episode, per void density (policy, reference).
+GRID_PAIRS = (('gaitnet_dagger_hold', 'single_leg_hold'),
+              ('gaitnet_dagger_hold', 'gaitnet_acyclic_hold'),
+              ('gaitnet_acyclic_hold', 'single_leg_hold'))
+
+
+def grid_pair_lines(folders: list[Path], rows: list[list[dict[str, str]]]) -> list[str]:
+    """GRID_PAIRS of complete grids, paired by seed over every cell, one row per density."""
+    by_name = {f.name: r for f, r in zip(folders, rows)}
+    pairs = [(a, b) for a, b in GRID_PAIRS if a in by_name and b in by_name]
+    if not pairs:
+        return []
+    out = ['## Whole grids, paired by seed', '',
+           'The same comparison as above over every cell of two complete grids (all four '
+           'velocities per row), where both ran on the same controller:', '']
+    for a, b in pairs:
+        base = {(r['cell'], r['trial']): r['survived'] == '1' for r in by_name[b]}
+        per: dict[str, list[int]] = {}
+        for r in by_name[a]:
+            key = (r['cell'], r['trial'])
+            if key not in base:
+                continue
+            mine, ref = r['survived'] == '1', base[key]
+            n = per.setdefault(r['void_density'], [0, 0, 0, 0])
+            n[0] += 1
+            n[1] += mine
+            n[2] += mine and not ref
+            n[3] += ref and not mine
+        out += [f'{a} vs {b}:', '', f'| void density | paired episodes | {a} survived | only '
+                f'{a} survived | only {b} survived | p |', '|---|---|---|---|---|---|']
+        total = [0, 0, 0, 0]
+        for density in sorted(per, key=float):
+            n = per[density]
+            total = [t + x for t, x in zip(total, n)]
+            out.append(f'| {float(density):.0%} | {n[0]} | {n[1]} | {n[2]} | {n[3]} | '
+                       f'{mcnemar_p(n[2], n[3]):.3g} |')
+        out += [f'| all | {total[0]} | {total[1]} | {total[2]} | {total[3]} | '
+                f'{mcnemar_p(total[2], total[3]):.3g} |', '']
+    return out
+
+
 def mcnemar_p(b: int, c: int) -> float:
     """Exact two-sided McNemar p-value of b vs c discordant pairs (binomial, p = 1/2)."""
     n = b + c
@@ -256,7 +297,9 @@ def mcnemar_p(b: int, c: int) -> float:
     return min(1.0, 2.0 * tail / 2.0 ** n)
 
 
-PAIRS = (('gaitnet_acyclic_hold', 'single_leg_hold'),
+PAIRS = (('gaitnet_dagger_hold', 'single_leg_hold'),
+         ('gaitnet_dagger_hold', 'gaitnet_acyclic_hold'),
+         ('gaitnet_acyclic_hold', 'single_leg_hold'),
          ('gaitnet_acyclic', 'single_leg'), ('gaitnet_acyclic', 'gaitnet'),
          ('gaitnet', 'single_leg'), ('gaitnet_ppo', 'single_leg'),
          ('gaitnet_ppo', 'gaitnet'))  # (policy, reference) compared episode by episode
@@ -396,8 +439,9 @@ def hold_lines(root: Path) -> list[str]:
     out += key_cell_table(cols, interval=True)
     by_name = dict(cols)
     for _, policy in runs:
-        out += paired_lines(by_name[policy['name']], by_name[policy['kind']], policy['name'],
-                            policy['kind'])
+        if policy['kind'] in by_name:  # the same policy without the hold, where it ran
+            out += paired_lines(by_name[policy['name']], by_name[policy['kind']],
+                                policy['name'], policy['kind'])
     baselines = [p for _, p in runs if p['kind'] == 'single_leg']
     for _, policy in runs:
         for base in baselines:
@@ -547,6 +591,7 @@ def main(argv: list[str] | None = None) -> int:
                       'resumes one (add `--stance-hold 0,0` where its config.json has no '
                       '`stance_hold`: it ran before the controller had the hold).', '']
         lines += key_cell_lines(root, every, every_rows)
+        lines += grid_pair_lines(folders, rows)
         lines += census_lines(root)
         lines += support_lines(root)
         lines += hold_lines(root)

@@ -77,13 +77,17 @@ class BCArgs:
     # DAgger: a GaitNet checkpoint that executes its own (argmax) choices while the teacher
     # only labels the states it reaches; '' = the teacher executes its labels.
     student: str = ''
+    # Which candidate of the teacher's leg is the label: 'nearest' to the teacher's own
+    # foothold, or 'cost' = the lowest-cost one (the teacher picks the leg and when, the cost
+    # map picks where, as the single-leg baseline does).
+    foothold: str = 'nearest'
 
 
 class Teacher:
     """Scripted planner labels mapped onto GaitNet candidates; records every decision."""
 
     def __init__(self, costmap: Any, cand_cfg: Any, pattern: str = 'crawl',
-                 student: Any | None = None) -> None:
+                 student: Any | None = None, foothold: str = 'nearest') -> None:
         from gaitnet_control.scripted import ScriptedConfig
         from gaitnet_planner.networks import CostMapInference, GaitNetActorInference
         from gaitnet_planner.scripted_policy import ScriptedPolicy
@@ -95,6 +99,7 @@ class Teacher:
         self.duration_range = (0.1, 0.3) if student is None else (
             student.cfg.duration_min, student.cfg.duration_max)
         self.agreed: list[bool] = []  # per record: the student chose the label
+        self.foothold = foothold
         self.expert = ScriptedPolicy(ScriptedConfig(pattern=pattern))
         self.records: list[tuple[np.ndarray, ...]] = []
         self.times: list[float] = []
@@ -122,9 +127,10 @@ class Teacher:
             rows = np.flatnonzero((cands.legs == expert.leg) & ~cands.noaction)
             if rows.size:
                 d = np.hypot(cands.dx[rows] - expert.dx, cands.dy[rows] - expert.dy)
-                label = int(rows[np.argmin(d)])
+                pick = np.argmin(cands.cost[rows] if self.foothold == 'cost' else d)
+                label = int(rows[pick])
                 duration = float(expert.duration)
-                self.match_dist.append(float(d.min()))
+                self.match_dist.append(float(d[pick]))
             else:
                 self.unmatched += 1
         self.times.append(float(state.time))
@@ -182,7 +188,8 @@ def collect_episode(plan: tuple[int, float, float]) -> tuple[dict[str, np.ndarra
 
     seed, density, speed = plan
     args = COLLECT['args']
-    teacher = Teacher(COLLECT['costmap'], COLLECT['cfg'], args.teacher, COLLECT['student'])
+    teacher = Teacher(COLLECT['costmap'], COLLECT['cfg'], args.teacher, COLLECT['student'],
+                      args.foothold)
     terrain = TerrainConfig(kind='strip', void_density=density, seed=seed)
     r = run_episode(COLLECT['sim'], Controller(), teacher, speed, seed, args.duration,
                     terrain=terrain)
@@ -226,6 +233,10 @@ def collect(args: BCArgs, out: Path) -> dict[str, Any]:
         if log and log[0].get('teacher', 'crawl') != args.teacher:
             raise SystemExit(f'pretrain_bc.py: error: {out} holds {log[0].get("teacher")!r} '
                              f'demonstrations, not --teacher {args.teacher!r}')
+        if log and log[0].get('foothold', 'nearest') != args.foothold:
+            raise SystemExit(f'pretrain_bc.py: error: {out} holds --foothold '
+                             f'{log[0].get("foothold", "nearest")!r} demonstrations, not '
+                             f'{args.foothold!r}')
     todo = [p for p in episode_plan(args) if p[0] not in done]
     t0 = time.perf_counter()
     if args.workers > 1:
@@ -238,6 +249,7 @@ def collect(args: BCArgs, out: Path) -> dict[str, Any]:
     try:
         for arrays, entry in results:
             entry['teacher'] = args.teacher
+            entry['foothold'] = args.foothold
             if arrays is not None:
                 for k, v in arrays.items():
                     data[k].append(v)
@@ -266,10 +278,12 @@ def log_stats(log: list[dict[str, Any]]) -> dict[str, Any]:
     stats: dict[str, Any] = {
         'episodes': len(log),
         'teacher_survival': float(np.mean([e['survived'] for e in taught])) if taught else 0.0,
-        'collection_wall_s': float(sum(e['wall_s'] for e in log))}
+        'collection_wall_s': float(sum(e['wall_s'] for e in log)),
+        'foothold': log[0].get('foothold', 'nearest') if log else 'nearest'}
     if dagger:
         stats.update(dagger_episodes=len(dagger),
-                     student=sorted({Path(e['student']).name for e in dagger}),
+                     student=sorted({'/'.join(Path(e['student']).parts[-2:])
+                                     for e in dagger}),
                      student_survival=float(np.mean([e['survived'] for e in dagger])),
                      agreement=float(np.mean([e['agreement'] for e in dagger])))
     return stats
@@ -342,9 +356,12 @@ def train(args: BCArgs, out: Path, stats: dict[str, Any]) -> Path:
     (out / 'bc_history.json').write_text(json.dumps(history, indent=1))
     costmap_path = Path(args.costmap or default_model_path('costmap'))
     digest = file_digest(costmap_path)
+    labels = ('the lowest-cost candidate of the leg the teacher steps'
+              if stats.get('foothold') == 'cost' else
+              "the candidate nearest to the teacher's foothold")
     data = (f'Behaviour cloning (training/pretrain_bc.py) of the scripted {args.teacher} '
             f'planner through GaitNet candidates (top {args.top_k} per leg, noise '
-            f'{args.noise_std}): '
+            f'{args.noise_std}; label: {labels}): '
             f'{stats.get("episodes")} strip episodes, {len(label)} decisions '
             f'({int(step_rows.sum())} footsteps), teacher survival '
             f'{stats.get("teacher_survival", math.nan):.2f}{dagger_text(stats)}, collection '
@@ -396,10 +413,18 @@ def export(args: BCArgs, model: Any, data: str, metrics: dict[str, Any],
              'iteration was run on top (the critic is untrained). What it adds over its '
              'teacher is choosing among the cost-map candidates on void terrain. Metrics '
              'are validation imitation metrics; survival is in docs/RESULTS.md. Reproduce: '
-             f'`python training/pretrain_bc.py --teacher {args.teacher} --episodes '
-             f'{stats.get("episodes")} --out OUT` (collection + training; an ablation '
+             f'`python training/pretrain_bc.py --teacher {args.teacher} --foothold '
+             f'{stats.get("foothold", "nearest")} --episodes '
+             f'{stats.get("episodes", 0) - stats.get("dagger_episodes", 0)} --out OUT` '
+             '(collection + training; an ablation '
              'retrains on the same demonstrations with --train-only --ablate-cost / '
              '--fixed-duration 0.247).')
+    if stats.get('dagger_episodes'):
+        notes += (f' DAgger: {stats["dagger_episodes"]} more episodes were then collected '
+                  'into the same OUT with `--student CHECKPOINT --seed S` (new seeds; the '
+                  'student drives, the teacher labels; students: '
+                  f'{", ".join(stats["student"])}), and the policy was trained on all '
+                  f'{stats["episodes"]}.')
     return save_checkpoint(args.export, model, data=data, metrics=metrics, meta=meta,
                            notes=notes)
 
@@ -423,6 +448,9 @@ def parse(argv: list[str] | None) -> BCArgs:
     p.add_argument('--teacher', choices=('crawl', 'free'), default='crawl',
                    help="scripted pattern to imitate: 'crawl' or 'free' (acyclic, two legs "
                         'in swing at times; gaitnet_control.scripted)')
+    p.add_argument('--foothold', choices=('nearest', 'cost'), default='nearest',
+                   help="the label among the teacher's leg's candidates: 'nearest' to its "
+                        "own foothold or the lowest-'cost' one")
     p.add_argument('--student', default='',
                    help='DAgger: this GaitNet checkpoint executes its own choices and the '
                         'teacher labels the states it reaches (default: the teacher executes)')

@@ -34,3 +34,4 @@ def test_shipped_gaitnets_pair_with_the_net_they_were_trained_on() -> None:
     assert paired_costmap(second_stage) == older
     # The acyclic GaitNet imitated its teacher through the current cost-map net.
     assert paired_costmap(default_model_path('gaitnet_acyclic')) == default_model_path('costmap')
+    assert paired_costmap(default_model_path('gaitnet_dagger')) == default_model_path('costmap')

@@ -259,6 +259,24 @@ def test_paired_lines_count_the_discordant_episodes() -> None:
     assert row == f'| 10%, 0.10 | 4 | 3 | 0 | {make_results.mcnemar_p(3, 0):.3g} |'
 
 
+def test_grid_pairs_count_per_void_density(tmp_path: Path) -> None:
+    import make_results
+
+    def rows(survived: list[str], density: str) -> list[dict[str, str]]:
+        cell = f'd{density}_v0.10'
+        return [{'cell': cell, 'trial': str(t), 'survived': s, 'void_density': density}
+                for t, s in enumerate(survived)]
+
+    a = rows(['1', '1', '1', '0'], '0.40') + rows(['1', '1'], '0.00')
+    b = rows(['0', '0', '1', '1'], '0.40') + rows(['1', '1'], '0.00')
+    names = [tmp_path / 'gaitnet_dagger_hold', tmp_path / 'single_leg_hold']
+    lines = make_results.grid_pair_lines(names, [a, b])
+    assert '| 40% | 4 | 3 | 2 | 1 | 1 |' in lines
+    assert '| 0% | 2 | 2 | 0 | 0 | 1 |' in lines
+    assert '| all | 6 | 5 | 2 | 1 | 1 |' in lines
+    assert make_results.grid_pair_lines(names[:1], [a]) == []  # no reference grid
+
+
 def test_stance_hold_in_the_spec_and_the_run_config() -> None:
     from gaitnet_control.controller import ControllerConfig
 

@@ -91,7 +91,7 @@ def test_dagger_the_student_drives_and_the_teacher_labels(smoke: Path, costmap: 
     d = np.load(out / 'demos.npz')
     step = ~d['noaction'][np.arange(d['label'].size), d['label']]
     assert np.all(d['cand'][np.arange(d['label'].size), d['label'], :4][step].sum(1) == 1.0)
-    assert 'driven by bc.pt' in str(checkpoint_meta(out / 'bc.pt')['data'])
+    assert f'driven by {smoke.name}/bc.pt' in str(checkpoint_meta(out / 'bc.pt')['data'])
 
 
 def test_a_missing_student_is_a_usage_error(tmp_path: Path) -> None:
@@ -99,3 +99,21 @@ def test_a_missing_student_is_a_usage_error(tmp_path: Path) -> None:
         pretrain_bc.main(['--smoke', '--out', str(tmp_path), '--student',
                           str(tmp_path / 'missing.pt')])
     assert exc.value.code == 2
+
+
+def test_cost_footholds_label_the_cheapest_candidate_of_the_teachers_leg(
+        costmap: Path, tmp_path: Path) -> None:
+    out = tmp_path / 'cost'
+    assert pretrain_bc.main(['--smoke', '--costmap', str(costmap), '--out', str(out),
+                             '--foothold', 'cost']) == 0
+    d = np.load(out / 'demos.npz')
+    n = d['label'].size
+    cand, noaction, label = d['cand'], d['noaction'], d['label']
+    step = np.flatnonzero(~noaction[np.arange(n), label])
+    assert step.size
+    for i in step:
+        leg_rows = (cand[i, :, :4].argmax(1) == cand[i, label[i], :4].argmax()) & ~noaction[i]
+        assert cand[i, label[i], 6] == cand[i, leg_rows, 6].min()
+    assert json.loads((out / 'episodes.json').read_text())[0]['foothold'] == 'cost'
+    with pytest.raises(SystemExit, match='foothold'):  # one kind of label per folder
+        pretrain_bc.main(['--smoke', '--costmap', str(costmap), '--out', str(out)])

@@ -34,6 +34,7 @@ DEFAULT_MODEL_FILES: dict[str, str] = {
     'costmap': 'costmap.pt',
     'gaitnet': 'gaitnet.pt',
     'gaitnet_acyclic': 'gaitnet_acyclic.pt',
+    'gaitnet_dagger': 'gaitnet_dagger.pt',
     'gaitnet_ppo': 'gaitnet_ppo.pt',
     'gaitnet_cost_ablated': 'gaitnet_cost_ablated.pt',
     'gaitnet_duration_ablated': 'gaitnet_duration_ablated.pt',
