@@ -382,7 +382,9 @@ def run_columns(root: Path, runs: list[tuple[Path, dict[str, Any]]],
     for kind in sorted(kinds):
         grid = root / kind
         grid_rows = gait_pattern.read_rows(grid) if (grid / 'results.csv').is_file() else []
-        cols.append((kind, with_key_trials(root, grid, grid_rows)[0]))
+        rows = with_key_trials(root, grid, grid_rows)[0]
+        if rows:  # a policy that never ran without the run's setting gets no column
+            cols.append((kind, rows))
     return cols
 
 

@@ -15,7 +15,7 @@ def test_via_ros_agrees_with_in_process(tmp_path: Path) -> None:
     # The shipped GaitNet: a learned policy with seeded cost-map noise, so the planner
     # node's seeding must match the in-process episode's too; it puts two legs in swing.
     out = tmp_path / 'via_ros'
-    args = ['--via-ros', '--policy', 'gaitnet_acyclic', '--void-densities', '0.1',
+    args = ['--via-ros', '--policy', 'gaitnet_dagger', '--void-densities', '0.1',
             '--velocities', '0.15', '--trials', '1', '--duration', '2.5', '--seed', '3',
             '--no-progress', '--out', str(out)]
     assert evaluate.main(args) == 0, (out / 'via_ros.csv').read_text()

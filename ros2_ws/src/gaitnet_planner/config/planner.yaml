@@ -2,9 +2,9 @@
 # mirror gaitnet_planner.policies.PlannerConfig; units are SI.
 planner:
   ros__parameters:
-    # gaitnet_acyclic | gaitnet | gaitnet_ppo | gaitnet_cost_ablated | gaitnet_duration_ablated |
-    # single_leg | scripted
-    policy: gaitnet_acyclic   # the shipped acyclic GaitNet (docs/RESULTS.md; see models/)
+    # gaitnet_dagger | gaitnet_acyclic | gaitnet | gaitnet_ppo | gaitnet_cost_ablated |
+    # gaitnet_duration_ablated | single_leg | scripted
+    policy: gaitnet_dagger   # the shipped acyclic GaitNet (docs/RESULTS.md; see models/)
     # Checkpoint paths; '' = the package's models/costmap.pt and models/<policy>.pt.
     costmap_model: ''
     gaitnet_model: ''
