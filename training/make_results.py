@@ -247,47 +247,6 @@ def key_cell_lines(root: Path, folders: list[Path],
     return out
 
 
-# Whole grids compared episode by episode, per void density (policy, reference).
-GRID_PAIRS = (('gaitnet_dagger_hold', 'single_leg_hold'),
-              ('gaitnet_dagger_hold', 'gaitnet_acyclic_hold'),
-              ('gaitnet_acyclic_hold', 'single_leg_hold'))
-
-
-def grid_pair_lines(folders: list[Path], rows: list[list[dict[str, str]]]) -> list[str]:
-    """GRID_PAIRS of complete grids, paired by seed over every cell, one row per density."""
-    by_name = {f.name: r for f, r in zip(folders, rows)}
-    pairs = [(a, b) for a, b in GRID_PAIRS if a in by_name and b in by_name]
-    if not pairs:
-        return []
-    out = ['## Whole grids, paired by seed', '',
-           'The same comparison as above over every cell of two complete grids (all four '
-           'velocities per row), where both ran on the same controller:', '']
-    for a, b in pairs:
-        base = {(r['cell'], r['trial']): r['survived'] == '1' for r in by_name[b]}
-        per: dict[str, list[int]] = {}
-        for r in by_name[a]:
-            key = (r['cell'], r['trial'])
-            if key not in base:
-                continue
-            mine, ref = r['survived'] == '1', base[key]
-            n = per.setdefault(r['void_density'], [0, 0, 0, 0])
-            n[0] += 1
-            n[1] += mine
-            n[2] += mine and not ref
-            n[3] += ref and not mine
-        out += [f'{a} vs {b}:', '', f'| void density | paired episodes | {a} survived | only '
-                f'{a} survived | only {b} survived | p |', '|---|---|---|---|---|---|']
-        total = [0, 0, 0, 0]
-        for density in sorted(per, key=float):
-            n = per[density]
-            total = [t + x for t, x in zip(total, n)]
-            out.append(f'| {float(density):.0%} | {n[0]} | {n[1]} | {n[2]} | {n[3]} | '
-                       f'{mcnemar_p(n[2], n[3]):.3g} |')
-        out += [f'| all | {total[0]} | {total[1]} | {total[2]} | {total[3]} | '
-                f'{mcnemar_p(total[2], total[3]):.3g} |', '']
-    return out
-
-
 def mcnemar_p(b: int, c: int) -> float:
     """Exact two-sided McNemar p-value of b vs c discordant pairs (binomial, p = 1/2)."""
     n = b + c
@@ -305,23 +264,67 @@ PAIRS = (('gaitnet_dagger_hold', 'single_leg_hold'),
          ('gaitnet_ppo', 'gaitnet'))  # (policy, reference) compared episode by episode
 
 
+def paired_rows(a: list[dict[str, str]], b: list[dict[str, str]]
+                ) -> list[tuple[dict[str, str], bool, bool]]:
+    """The episodes of `a` that `b` also ran (same cell and trial, so the same seed): each
+    row of `a` with whether `a` and `b` survived it."""
+    base = {(r['cell'], r['trial']): r['survived'] == '1' for r in b}
+    return [(r, r['survived'] == '1', base[(r['cell'], r['trial'])]) for r in a
+            if (r['cell'], r['trial']) in base]
+
+
 def paired_lines(a: list[dict[str, str]], b: list[dict[str, str]], name_a: str = 'GaitNet',
                  name_b: str = 'the baseline') -> list[str]:
     """Two policies on the same seeds: the episodes only one of them survived."""
-    base = {(r['cell'], r['trial']): r['survived'] == '1' for r in b}
+    both = paired_rows(a, b)
     out = [f'Paired by seed, {name_a} vs {name_b} (both ran the same terrains): the episodes '
            'only one of them survived, and the exact McNemar p-value of that split:', '',
            f'| void density, v (m/s) | paired episodes | only {name_a} survived | only '
            f'{name_b} survived | p |', '|---|---|---|---|---|']
     for d, v in KEY_CELLS:
         cell = cell_name(d, v)
-        pairs = [(r['survived'] == '1', base[(cell, r['trial'])]) for r in a
-                 if r['cell'] == cell and (cell, r['trial']) in base]
+        pairs = [(x, y) for r, x, y in both if r['cell'] == cell]
         only_a = sum(x and not y for x, y in pairs)
         only_b = sum(y and not x for x, y in pairs)
         out.append(f'| {100 * d:.0f}%, {v:.2f} | {len(pairs)} | {only_a} | {only_b} | '
                    f'{mcnemar_p(only_a, only_b):.3g} |')
     return out + ['']
+
+
+# Whole grids compared episode by episode, per void density (policy, reference).
+GRID_PAIRS = (('gaitnet_dagger_hold', 'single_leg_hold'),
+              ('gaitnet_dagger_hold', 'gaitnet_acyclic_hold'),
+              ('gaitnet_acyclic_hold', 'single_leg_hold'))
+
+
+def grid_pair_lines(folders: list[Path], rows: list[list[dict[str, str]]]) -> list[str]:
+    """GRID_PAIRS of complete grids, paired by seed over every cell, one row per density."""
+    by_name = {f.name: r for f, r in zip(folders, rows)}
+    pairs = [(a, b) for a, b in GRID_PAIRS if a in by_name and b in by_name]
+    if not pairs:
+        return []
+    out = ['## Whole grids, paired by seed', '',
+           'The same comparison as above over every cell of two complete grids (all four '
+           'velocities per row), where both ran on the same controller:', '']
+    for a, b in pairs:
+        per: dict[str, list[int]] = {}
+        for r, mine, ref in paired_rows(by_name[a], by_name[b]):
+            n = per.setdefault(r['void_density'], [0, 0, 0, 0])
+            n[0] += 1
+            n[1] += mine
+            n[2] += mine and not ref
+            n[3] += ref and not mine
+        out += [f'{a} vs {b}:', '', f'| void density | paired episodes | {a} survived | only '
+                f'{a} survived | only {b} survived | p |', '|---|---|---|---|---|---|']
+        total = [0, 0, 0, 0]
+        for density in sorted(per, key=float):
+            n = per[density]
+            total = [t + x for t, x in zip(total, n)]
+            out.append(f'| {float(density):.0%} | {n[0]} | {n[1]} | {n[2]} | {n[3]} | '
+                       f'{mcnemar_p(n[2], n[3]):.3g} |')
+        out += [f'| all | {total[0]} | {total[1]} | {total[2]} | {total[3]} | '
+                f'{mcnemar_p(total[2], total[3]):.3g} |', '']
+    return out
 
 
 def section(folder: Path, s: dict[str, Any], doc_dir: Path) -> str:

@@ -120,6 +120,7 @@ class Teacher:
         xg = build_xg(state, u)
         maps = self.costmap(xg[:XC_DIM])
         cands = make_candidates(maps, hm, in_swing, self.rng, self.cfg)
+        feats = cands.features()
         expert = self.expert.decide(state, hm, u, in_swing).action
         label = int(np.flatnonzero(cands.noaction)[0])
         duration = 0.0
@@ -134,13 +135,12 @@ class Teacher:
             else:
                 self.unmatched += 1
         self.times.append(float(state.time))
-        self.records.append((xg.astype(np.float32), cands.features().astype(np.float32),
+        self.records.append((xg.astype(np.float32), feats.astype(np.float32),
                              cands.noaction.copy(), np.int64(label), np.float32(duration)))
         chosen, run_duration = label, duration
         if self.student is not None:
             noaction = cands.noaction[None]
-            logits, durations = self.student.outputs(xg[None], cands.features()[None],
-                                                     noaction)
+            logits, durations = self.student.outputs(xg[None], feats[None], noaction)
             index, dur, _ = self.student.choose(logits, durations, noaction)
             chosen, run_duration = int(index[0]), float(dur[0])
             self.agreed.append(chosen == label)

@@ -8,7 +8,6 @@ from gaitnet_control.kinematics import (
     lift_keeps_support,
     mat_to_rpy,
     quat_to_mat,
-    unsupported_lifts,
 )
 import numpy as np
 import pytest
@@ -72,6 +71,10 @@ def test_gravity_torques_hold_a_lifted_leg() -> None:
     # Legs hang forward of the knee: thigh and calf torques are non-zero, the hip's small.
     assert np.all(np.abs(kin.leg_gravity[:, 1]) > 0.1)
     assert np.all(np.abs(kin.leg_gravity) < 5.0)
+
+
+def unsupported_lifts(loaded: np.ndarray) -> list[bool]:
+    return [not lift_keeps_support(leg, loaded) for leg in range(4)]
 
 
 def test_a_lift_must_leave_three_loaded_feet_or_a_loaded_diagonal() -> None:

@@ -192,8 +192,3 @@ def lift_keeps_support(leg: int, loaded: np.ndarray) -> bool:
     rest[leg] = False
     feet = tuple(int(i) for i in np.flatnonzero(rest))
     return len(feet) >= 3 or feet in DIAGONAL_PAIRS
-
-
-def unsupported_lifts(loaded: np.ndarray) -> np.ndarray:
-    """(4,) bool: the legs whose lift-off now fails lift_keeps_support."""
-    return np.array([not lift_keeps_support(leg, loaded) for leg in range(NUM_LEGS)])
