@@ -98,6 +98,10 @@ class PolicySpec:
     # s of the controller's contact-loss rule (ControllerConfig.contact_loss_time); None: off
     # (folders from before the rule existed have no entry, and ran without it).
     contact_loss: float | None = None
+    # m/s of the planner's overlap rule (PlannerConfig.overlap_min_speed); None: off
+    # (folders from before the rule existed have no entry, and ran without it).
+    # with_overlap_min_speed() sets it.
+    overlap_min_speed: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {'kind': self.kind, 'costmap': self.costmap,
@@ -108,6 +112,8 @@ class PolicySpec:
             d['stance_hold'] = list(self.stance_hold)
         if self.contact_loss is not None:
             d['contact_loss'] = self.contact_loss
+        if self.overlap_min_speed is not None:
+            d['overlap_min_speed'] = self.overlap_min_speed
         return d
 
     def controller_overrides(self) -> dict[str, float]:
@@ -163,10 +169,27 @@ class PolicySpec:
     def planner_config(self) -> Any:
         from gaitnet_planner.policies import PlannerConfig
 
-        support = {} if self.support_margin is None else {
+        extra: dict[str, Any] = {} if self.support_margin is None else {
             'support_filter': True, 'min_support_margin': self.support_margin}
+        extra['overlap_min_speed'] = self.overlap_min_speed or 0.0  # None: off
         return PlannerConfig(policy=self.kind, costmap_model=self.costmap,
-                             gaitnet_model=self.gaitnet, **support)
+                             gaitnet_model=self.gaitnet, **extra)
+
+    def with_overlap_min_speed(self, value: float | None) -> PolicySpec:
+        """This spec with the planner's overlap rule of --overlap-min-speed V (None: the
+        PlannerConfig default; 0: off); its name gets '+overlapV' when the rule is on.
+        Only GaitNet policies lift two legs together, so the others never get it."""
+        from gaitnet_planner.policies import PlannerConfig
+
+        gaitnet = self.kind.startswith('gaitnet')
+        if value is None:
+            value = PlannerConfig().overlap_min_speed if gaitnet else 0.0
+        elif not (math.isfinite(value) and value >= 0.0) or (value > 0.0 and not gaitnet):
+            raise UsageError('--overlap-min-speed needs a GaitNet policy and a speed >= 0 m/s')
+        if value == 0.0:
+            return dataclasses.replace(self, overlap_min_speed=None)
+        return dataclasses.replace(self, overlap_min_speed=value,
+                                   name=f'{self.name}+overlap{value:g}')
 
 
 @dataclass(frozen=True)
@@ -525,6 +548,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the planner's support filter: no step for a leg whose liftoff "
                         'leaves the base more than -M m outside the other feet (e.g. -0.03); '
                         'default off')
+    p.add_argument('--overlap-min-speed', type=float, default=None, metavar='V',
+                   help="the planner's overlap rule: while a leg is in swing, lift a second "
+                        'one only at commanded speeds >= V m/s (default off)')
     p.add_argument('--stance-hold', default=None, metavar='KP,KD',
                    help="the controller's stance hold, N/m and N*s/m (default: the "
                         'ControllerConfig default, 400,20; 0,0 = off); recorded in config.json')
@@ -608,6 +634,7 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
             raise UsageError('--support-margin needs a cost-map policy and a finite margin')
         spec = dataclasses.replace(spec, support_margin=args.support_margin,
                                    name=f'{spec.name}+support{args.support_margin * 100:+g}cm')
+    spec = spec.with_overlap_min_speed(args.overlap_min_speed)
     spec = spec.with_controller(args.stance_hold, args.contact_loss)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -55,6 +55,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument('--gaitnet', default='', help='GaitNet checkpoint (default models/)')
     p.add_argument('--support-margin', type=float, default=None, metavar='M',
                    help="the planner's support filter, as in evaluate.py (default off)")
+    p.add_argument('--overlap-min-speed', type=float, default=None, metavar='V',
+                   help="the planner's overlap rule, as in evaluate.py (default off)")
     p.add_argument('--stance-hold', default=None, metavar='KP,KD',
                    help="the controller's stance hold, as in evaluate.py")
     p.add_argument('--contact-loss', default=None, metavar='S',
@@ -136,6 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.support_margin is not None:
         spec = replace(spec, support_margin=args.support_margin)
     try:
+        spec = spec.with_overlap_min_speed(args.overlap_min_speed)
         spec = spec.with_controller(args.stance_hold, args.contact_loss)
     except UsageError as exc:
         print(f'trace_episode.py: {exc}', file=sys.stderr)

@@ -93,6 +93,7 @@ def planner_params(spec: Any, seed: int) -> list[str]:
         params.append(f'gaitnet_model:={spec.gaitnet}')
     if spec.support_margin is not None:
         params += ['support_filter:=true', f'min_support_margin:={spec.support_margin}']
+    params.append(f'overlap_min_speed:={spec.overlap_min_speed or 0.0}')  # None: off
     return params
 
 

@@ -20,6 +20,7 @@ from gaitnet_planner.policies import (
     GaitNetPolicy,
     PlannerConfig,
     SingleLegPolicy,
+    blocked_legs,
     candidate_config,
     candidates_batch,
     footsteps_from_actions,
@@ -159,6 +160,26 @@ def test_the_support_filter_blocks_legs_whose_liftoff_leaves_the_base_unsupporte
         assert d.action.leg in (-1, 2, 3)
     cfg = PlannerConfig(policy='single_leg', support_filter=True, min_support_margin=-0.02)
     assert cfg.to_dict()['support_filter'] is True
+
+
+def test_the_overlap_rule_blocks_a_second_swing_below_its_speed_only() -> None:
+    one_swinging = np.array([True, False, False, False])
+    slow, fast = np.array([0.1, 0.0, 0.0]), np.array([0.09, 0.09, 0.0])  # |v| 0.1, 0.127
+    assert blocked_legs(state(), slow, one_swinging, None, 0.0) is None  # off
+    assert blocked_legs(state(), slow, one_swinging, None, 0.12).all()
+    assert blocked_legs(state(), fast, one_swinging, None, 0.12) is None
+    assert blocked_legs(state(), slow, NO_SWING, None, 0.12) is None  # nothing in swing
+    rule = GaitNetPolicy(constant_costmap(baseline_maps()), gaitnet(), sample=True,
+                         overlap_min_speed=0.12)
+    free = GaitNetPolicy(constant_costmap(baseline_maps()), gaitnet(), sample=True)
+    stepped = 0
+    for _ in range(10):
+        assert rule.decide(state(), flat_heightmap(), slow, one_swinging).action.is_noop
+        stepped += not free.decide(state(), flat_heightmap(), slow, one_swinging).action.is_noop
+        assert rule.decide(state(), flat_heightmap(), slow, NO_SWING).candidates.legs.size > 1
+    assert stepped > 0  # without the rule the untrained net does lift a second leg
+    assert make_policy(PlannerConfig(policy='gaitnet_dagger',
+                                     overlap_min_speed=0.12)).overlap_min_speed == 0.12
 
 
 def test_gaitnet_two_swinging_legs_means_no_action() -> None:

@@ -301,6 +301,27 @@ def test_stance_hold_in_the_spec_and_the_run_config() -> None:
             base.with_stance_hold(bad)
 
 
+def test_overlap_rule_in_the_spec_and_the_planner_config() -> None:
+    from gaitnet_planner.policies import PlannerConfig
+
+    base = evaluate.PolicySpec('gaitnet_dagger', '', '', 'gaitnet_dagger')
+    default = PlannerConfig().overlap_min_speed
+    assert base.with_overlap_min_speed(None).overlap_min_speed == (default or None)
+    off = base.with_overlap_min_speed(0.0)
+    assert off == base and 'overlap_min_speed' not in off.to_dict()  # older folders resume
+    assert off.planner_config().overlap_min_speed == 0.0  # off even if the default is on
+    on = base.with_overlap_min_speed(0.12)
+    assert on.name == 'gaitnet_dagger+overlap0.12' and on.to_dict()['overlap_min_speed'] == 0.12
+    assert on.planner_config().overlap_min_speed == 0.12
+    for bad in (-0.1, float('nan')):
+        with pytest.raises(evaluate.UsageError):
+            base.with_overlap_min_speed(bad)
+    single = evaluate.PolicySpec('single_leg', '', '', 'single_leg')
+    assert single.with_overlap_min_speed(None) == single  # one leg at a time anyway
+    with pytest.raises(evaluate.UsageError, match='GaitNet'):
+        single.with_overlap_min_speed(0.12)
+
+
 def test_contact_loss_in_the_spec_and_the_run_config() -> None:
     from gaitnet_control.controller import ControllerConfig
 

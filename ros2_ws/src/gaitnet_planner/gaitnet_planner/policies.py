@@ -17,11 +17,12 @@ training and evaluation loops; the policies themselves run numpy snapshots of th
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, replace
+import math
 from pathlib import Path
 import re
 from typing import Any, Protocol
 
-from gaitnet_common.constants import NO_ACTION, XC_DIM
+from gaitnet_common.constants import NO_ACTION, NUM_LEGS, XC_DIM
 from gaitnet_common.types import FootstepAction, HeightMap, RobotState
 import numpy as np
 import torch
@@ -73,6 +74,9 @@ class PlannerConfig:
     # ground projection more than -min_support_margin m outside the other feet's triangle.
     support_filter: bool = False
     min_support_margin: float = -0.03  # m, signed (candidates.support_margins)
+    # Overlap rule (not in the thesis): while a leg is in swing, GaitNet may lift a second
+    # one only when the commanded planar speed is at least this; 0 = always (the thesis).
+    overlap_min_speed: float = 0.0  # m/s
     seed: int = 0  # seed of the noise and the sampling
     swing_duration: float = 0.2  # s, single_leg's fixed swing duration
     scripted_pattern: str = 'crawl'  # scripted: crawl | diagonal | free (gaitnet_control.scripted)
@@ -188,6 +192,18 @@ def unsupported_legs(state: RobotState, min_margin: float | None) -> np.ndarray 
     return support_margins(np.zeros(2), feet[:, :2]) < min_margin
 
 
+def blocked_legs(state: RobotState, u: np.ndarray, in_swing: np.ndarray,
+                 min_margin: float | None, overlap_min_speed: float = 0.0) -> np.ndarray | None:
+    """(4,) legs that must not step now, or None: the support filter (unsupported_legs)
+    plus the overlap rule (every leg while one is in swing and the commanded planar speed
+    |u[:2]| is below overlap_min_speed)."""
+    blocked = unsupported_legs(state, min_margin)
+    if overlap_min_speed > 0.0 and np.any(np.asarray(in_swing, dtype=bool)) \
+            and math.hypot(float(u[0]), float(u[1])) < overlap_min_speed:
+        return np.ones(NUM_LEGS, dtype=bool)
+    return blocked
+
+
 def _first_noaction(candidates: Candidates) -> int:
     return int(np.flatnonzero(candidates.noaction)[0])
 
@@ -235,7 +251,8 @@ class GaitNetPolicy:
 
     def __init__(self, costmap: CostMapModel, gaitnet: GaitNetActorCritic,
                  cfg: CandidateConfig | None = None, sample: bool = False, seed: int = 0,
-                 name: str = 'gaitnet', min_support_margin: float | None = None) -> None:
+                 name: str = 'gaitnet', min_support_margin: float | None = None,
+                 overlap_min_speed: float = 0.0) -> None:
         self.costmap = CostMapInference(costmap.eval())
         self.actor = GaitNetActorInference(gaitnet.eval())
         self.cfg = cfg or candidate_config(gaitnet.cfg)
@@ -244,6 +261,7 @@ class GaitNetPolicy:
         self.name = name
         self.duration_range = (gaitnet.cfg.duration_min, gaitnet.cfg.duration_max)
         self.min_support_margin = min_support_margin  # None: no support filter
+        self.overlap_min_speed = overlap_min_speed  # m/s; 0: the overlap rule is off
         self.reset(seed)
 
     def reset(self, seed: int | None = None) -> None:
@@ -259,7 +277,8 @@ class GaitNetPolicy:
             raise ValueError('non-finite robot state or command')
         maps = self.costmap(xc)
         cands = make_candidates(maps, heightmap, in_swing, self.noise_rng, self.cfg,
-                                unsupported_legs(state, self.min_support_margin))
+                                blocked_legs(state, u, in_swing, self.min_support_margin,
+                                             self.overlap_min_speed))
         noaction = cands.noaction[None]
         logits, durations = self.actor.outputs(xg[None], cands.features()[None], noaction)
         index, duration, prob = self.actor.choose(
@@ -328,7 +347,8 @@ def make_policy(cfg: PlannerConfig) -> Policy:
     cand = candidate_config(gaitnet.cfg, top_k=top_k, noise=cfg.noise,
                             noise_std=cfg.noise_std, extra_margin=cfg.extra_margin)
     return GaitNetPolicy(costmap, gaitnet, cand, sample=cfg.sample, seed=cfg.seed,
-                         name=cfg.policy, min_support_margin=margin)
+                         name=cfg.policy, min_support_margin=margin,
+                         overlap_min_speed=cfg.overlap_min_speed)
 
 
 __all__ = ['Decision', 'GaitNetPolicy', 'POLICY_KINDS', 'PlannerConfig', 'Policy',
