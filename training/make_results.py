@@ -256,7 +256,9 @@ def mcnemar_p(b: int, c: int) -> float:
     return min(1.0, 2.0 * tail / 2.0 ** n)
 
 
-PAIRS = (('gaitnet_dagger_hold', 'single_leg_hold'),
+PAIRS = (('gaitnet_dagger_hold_overlap', 'single_leg_hold'),
+         ('gaitnet_dagger_hold_overlap', 'gaitnet_dagger_hold'),
+         ('gaitnet_dagger_hold', 'single_leg_hold'),
          ('gaitnet_dagger_hold', 'gaitnet_acyclic_hold'),
          ('gaitnet_acyclic_hold', 'single_leg_hold'),
          ('gaitnet_acyclic', 'single_leg'), ('gaitnet_acyclic', 'gaitnet'),
@@ -292,7 +294,9 @@ def paired_lines(a: list[dict[str, str]], b: list[dict[str, str]], name_a: str =
 
 
 # Whole grids compared episode by episode, per void density (policy, reference).
-GRID_PAIRS = (('gaitnet_dagger_hold', 'single_leg_hold'),
+GRID_PAIRS = (('gaitnet_dagger_hold_overlap', 'single_leg_hold'),
+         ('gaitnet_dagger_hold_overlap', 'gaitnet_dagger_hold'),
+         ('gaitnet_dagger_hold', 'single_leg_hold'),
               ('gaitnet_dagger_hold', 'gaitnet_acyclic_hold'),
               ('gaitnet_acyclic_hold', 'single_leg_hold'))
 
@@ -423,7 +427,8 @@ def hold_lines(root: Path) -> list[str]:
     it and against each other (the same controller), paired by seed."""
     runs = key_runs(root, lambda policy: policy.get('stance_hold') is not None
                     and policy.get('support_margin') is None
-                    and policy.get('contact_loss') is None)
+                    and policy.get('contact_loss') is None
+                    and policy.get('overlap_min_speed') is None)
     if not runs:
         return []
     gains = sorted({tuple(policy['stance_hold']) for _, policy in runs})
@@ -462,7 +467,8 @@ def contact_loss_lines(root: Path) -> list[str]:
     def same_hold(p: dict[str, Any], q: dict[str, Any]) -> bool:
         return p['kind'] == q['kind'] and p.get('stance_hold') == q.get('stance_hold')
 
-    plain = key_runs(root, lambda p: p.get('support_margin') is None)
+    plain = key_runs(root, lambda p: p.get('support_margin') is None
+                     and p.get('overlap_min_speed') is None)
     runs = [(f, p) for f, p in plain if p.get('contact_loss') is not None]
     if not runs:
         return []
@@ -504,6 +510,55 @@ def contact_loss_lines(root: Path) -> list[str]:
                     and policy['contact_loss'] == base['contact_loss']):
                 out += paired_lines(by_name[policy['name']], by_name[base['name']],
                                     policy['name'], base['name'])
+    return out
+
+
+def overlap_lines(root: Path) -> list[str]:
+    """Key-cell runs with the planner's overlap rule on, against the same policy on the same
+    controller without it and against the single-leg baseline there, paired by seed."""
+    def plain(p: dict[str, Any]) -> bool:
+        return all(p.get(k) is None for k in ('support_margin', 'contact_loss',
+                                              'overlap_min_speed'))
+
+    every = key_runs(root, lambda p: True)
+    runs = [(f, p) for f, p in every if p.get('overlap_min_speed') is not None]
+    if not runs:
+        return []
+    speeds = sorted({p['overlap_min_speed'] for _, p in runs})
+    out = ['## The overlap rule', '',
+           "Not in the thesis. The planner's `overlap_min_speed` (off by default; every "
+           'folder without an `overlap_min_speed` entry in its config.json ran without it): '
+           'while a leg is in swing, GaitNet may lift a second one only when the commanded '
+           'planar speed is at least ' + ', '.join(f'{v:g} m/s' for v in speeds) + '. '
+           'Below it GaitNet still picks the leg, the foothold, the moment and the duration, '
+           'one swing at a time. Why: on the whole grid GaitNet lifted 29 % of its swings '
+           'while another leg was in swing at every speed, and it lost 23 episodes at 0.05 '
+           'and 0.1 m/s that the single-leg baseline (one swing at a time) survived, '
+           'against 3 the other way ("Whole grids, paired by seed"). At the 0.15 m/s '
+           'cells the rule never acts, so those episodes are the ones without it (43 re-run '
+           'episodes matched exactly; the other 57 rows were copied). The speed, 0.12 m/s, '
+           "was set once, between the grid's 0.1 and 0.15 m/s, and not tuned. Same seeds; "
+           '`python '
+           'training/evaluate.py --policy P --overlap-min-speed 0.12 --void-densities 0.1,0.2 '
+           '--velocities 0.1,0.15 --trials 50 --out results/key_cells_P_hold_overlap`.', '']
+    cols = [(p['name'], gait_pattern.read_rows(f)) for f, p in runs]
+    partners: list[tuple[dict[str, Any], list[tuple[str, dict[str, Any]]]]] = []
+    for _, policy in runs:
+        same = [(q['name'], q) for f, q in every if plain(q) and q['kind'] == policy['kind']
+                and q.get('stance_hold') == policy.get('stance_hold')]
+        base = [(q['name'], q) for f, q in every if plain(q) and q['kind'] == 'single_leg'
+                and q.get('stance_hold') == policy.get('stance_hold')]
+        partners.append((policy, same + base))
+    known = {name for name, _ in cols}
+    for f, q in every:
+        if q['name'] not in known and any(q['name'] == n for _, ps in partners for n, _ in ps):
+            cols.append((q['name'], gait_pattern.read_rows(f)))
+            known.add(q['name'])
+    out += key_cell_table(cols, interval=True)
+    by_name = dict(cols)
+    for policy, others in partners:
+        for name, _ in others:
+            out += paired_lines(by_name[policy['name']], by_name[name], policy['name'], name)
     return out
 
 
@@ -601,6 +656,7 @@ def main(argv: list[str] | None = None) -> int:
         lines += support_lines(root)
         lines += hold_lines(root)
         lines += contact_loss_lines(root)
+        lines += overlap_lines(root)
         lines += gait_lines(folders, rows, summaries, out.parent)
         lines += via_ros_lines(root)
         for folder, s in zip(folders, summaries):

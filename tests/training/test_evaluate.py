@@ -277,6 +277,38 @@ def test_grid_pairs_count_per_void_density(tmp_path: Path) -> None:
     assert make_results.grid_pair_lines(names[:1], [a]) == []  # no reference grid
 
 
+def test_overlap_lines_pair_the_rule_with_the_same_policy_and_the_baseline(
+        tmp_path: Path) -> None:
+    import make_results
+
+    hold = [400.0, 20.0]
+    runs = {'gaitnet_dagger_hold_overlap': ({'kind': 'gaitnet_dagger', 'stance_hold': hold,
+                                             'overlap_min_speed': 0.12,
+                                             'name': 'gaitnet_dagger+overlap0.12+hold'},
+                                            ['1', '1', '1']),
+            'gaitnet_dagger_hold': ({'kind': 'gaitnet_dagger', 'stance_hold': hold,
+                                     'name': 'gaitnet_dagger+hold'}, ['1', '0', '0']),
+            'single_leg_hold': ({'kind': 'single_leg', 'stance_hold': hold,
+                                 'name': 'single_leg+hold'}, ['0', '1', '1']),
+            'single_leg': ({'kind': 'single_leg', 'name': 'single_leg'}, ['0', '0', '0'])}
+    for name, (policy, survived) in runs.items():
+        folder = tmp_path / f'{make_results.KEY_PREFIX}{name}'
+        folder.mkdir()
+        (folder / 'config.json').write_text(json.dumps({'policy': policy}))
+        with (folder / 'results.csv').open('w', newline='') as f:
+            writer = csv.DictWriter(f, fieldnames=evaluate.CSV_FIELDS, restval='0')
+            writer.writeheader()
+            writer.writerows({'cell': 'd0.10_v0.10', 'trial': t, 'survived': s}
+                             for t, s in enumerate(survived))
+    lines = make_results.overlap_lines(tmp_path)
+    assert lines[0] == '## The overlap rule' and '0.12 m/s' in lines[2]
+    head = next(line for line in lines if line.startswith('| void density, v (m/s) | gaitnet'))
+    assert 'single_leg+hold' in head and '| single_leg |' not in head  # same controller only
+    pairs = [line for line in lines if line.startswith('| 10%, 0.10 | 3 |')]
+    assert pairs == ['| 10%, 0.10 | 3 | 2 | 0 | 0.5 |', '| 10%, 0.10 | 3 | 1 | 0 | 1 |']
+    assert make_results.overlap_lines(tmp_path / 'gaitnet_dagger_hold') == []
+
+
 def test_stance_hold_in_the_spec_and_the_run_config() -> None:
     from gaitnet_control.controller import ControllerConfig
 
