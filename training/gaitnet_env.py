@@ -80,8 +80,14 @@ from gaitnet_common.types import FootstepAction, HeightMap, JointCommand, RobotS
 from gaitnet_control.controller import Controller, ControllerConfig, Mode
 from gaitnet_planner.candidates import CandidateConfig, Candidates
 from gaitnet_planner.networks import CostMapInference, CostMapModel, GaitNetObs
-from gaitnet_planner.observations import xc_from_arrays, xg_from_arrays
-from gaitnet_planner.policies import candidates_batch, footsteps_from_actions, make_obs
+from gaitnet_planner.observations import XC_COMMAND, xc_from_arrays, xg_from_arrays
+from gaitnet_planner.policies import (
+    PlannerConfig,
+    candidates_batch,
+    footsteps_from_actions,
+    make_obs,
+    overlap_blocked,
+)
 from gaitnet_sim.sim import Go1Sim, SimConfig
 from gaitnet_sim.terminations import Termination
 from gaitnet_sim.terrain import TerrainConfig
@@ -159,6 +165,9 @@ class EnvConfig:
     top_k: int = 8  # candidates per leg (must match the GaitNet config)
     num_noaction: int = 1  # no-action rows (must match the GaitNet config)
     noise_std: float = 0.05  # cost-map exploration noise (candidates, costs span [0, 1])
+    # m/s, the planner's overlap rule (PlannerConfig.overlap_min_speed, the deployed default):
+    # no second leg lifts while one is in swing below this commanded planar speed; 0 = off.
+    overlap_min_speed: float = PlannerConfig.overlap_min_speed
     workers: int = 1  # processes running the robots (1: in this process)
     rewards: RewardWeights = field(default_factory=RewardWeights)  # reward weights
     commands: CommandConfig = field(default_factory=CommandConfig)  # command sampling
@@ -649,8 +658,10 @@ class GaitNetVecEnv:
 
     def _obs(self, raw: RawObs, keep: bool) -> tuple[GaitNetObs, Candidates]:
         t0 = time.perf_counter()
+        blocked = overlap_blocked(raw.xc[:, XC_COMMAND], raw.in_swing,
+                                  self.cfg.overlap_min_speed)
         _, cands = candidates_batch(self.costmap, raw.xc, raw.valid, raw.resolution,
-                                    raw.in_swing, self.noise_rng, self.cand_cfg)
+                                    raw.in_swing, self.noise_rng, self.cand_cfg, blocked)
         obs = make_obs(raw.xg, cands)
         self.timing['candidates'] += time.perf_counter() - t0
         if keep:

@@ -526,8 +526,9 @@ def overlap_lines(root: Path) -> list[str]:
         return []
     speeds = sorted({p['overlap_min_speed'] for _, p in runs})
     out = ['## The overlap rule', '',
-           "Not in the thesis. The planner's `overlap_min_speed` (off by default; every "
-           'folder without an `overlap_min_speed` entry in its config.json ran without it): '
+           "Not in the thesis. The planner's `overlap_min_speed` (on by default since the "
+           'runs below; every folder without an `overlap_min_speed` entry in its config.json '
+           'ran without it): '
            'while a leg is in swing, GaitNet may lift a second one only when the commanded '
            'planar speed is at least ' + ', '.join(f'{v:g} m/s' for v in speeds) + '. '
            'Below it GaitNet still picks the leg, the foothold, the moment and the duration, '

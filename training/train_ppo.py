@@ -67,7 +67,7 @@ from gaitnet_planner.networks import (  # noqa: E402
     GaitNetObs,
 )
 from gaitnet_planner.observations import XG_CONTACT  # noqa: E402
-from gaitnet_planner.policies import paired_costmap  # noqa: E402
+from gaitnet_planner.policies import PlannerConfig, paired_costmap  # noqa: E402
 from ppo import PPO, PPOConfig, RolloutStorage  # noqa: E402
 
 RANDOM_COSTMAP = 'random'  # --costmap value: a freshly initialised (untrained) cost-map net
@@ -124,6 +124,11 @@ class Args:
     episode_duration: float = field(default=20.0, metadata={'help': 'episode length, s'})
     top_k: int = field(default=8, metadata={'help': 'candidates per leg'})
     noise_std: float = field(default=0.05, metadata={'help': 'cost-map exploration noise'})
+    overlap_min_speed: float = field(
+        default=PlannerConfig.overlap_min_speed, metadata={
+            'help': "the planner's overlap rule, m/s: no second leg lifts while one is in "
+                    'swing below this commanded planar speed (default: the deployed '
+                    "planner's; 0 = off, as the checkpoints trained before it)"})
     learning_rate: float = field(default=3e-4, metadata={'help': 'Adam learning rate'})
     desired_kl: float = field(default=0.0, metadata={
         'help': "> 0: rsl_rl's adaptive learning rate towards this KL per mini-batch "
@@ -184,7 +189,8 @@ def parse_args(argv: list[str] | None = None) -> Args:
 def make_configs(args: Args) -> tuple[EnvConfig, GaitNetConfig, PPOConfig]:
     env_cfg = EnvConfig(num_envs=args.num_envs, seed=args.seed,
                         episode_duration=args.episode_duration, top_k=args.top_k,
-                        noise_std=args.noise_std, workers=args.workers)
+                        noise_std=args.noise_std, workers=args.workers,
+                        overlap_min_speed=args.overlap_min_speed)
     env_cfg.curriculum.start_level = args.start_level
     env_cfg.commands = replace(COMMAND_PRESETS[args.commands])  # a copy per run
     net_cfg = GaitNetConfig(top_k=args.top_k, ablate_cost=args.ablate_cost,

@@ -26,6 +26,7 @@ from gaitnet_planner.policies import (
     footsteps_from_actions,
     make_obs,
     make_policy,
+    overlap_blocked,
 )
 import numpy as np
 import pytest
@@ -180,6 +181,12 @@ def test_the_overlap_rule_blocks_a_second_swing_below_its_speed_only() -> None:
     assert stepped > 0  # without the rule the untrained net does lift a second leg
     assert make_policy(PlannerConfig(policy='gaitnet_dagger',
                                      overlap_min_speed=0.12)).overlap_min_speed == 0.12
+    # Batched (the training env): per robot, and None when off.
+    u = np.array([[0.1, 0.0, 0.0], [0.1, 0.1, 0.0], [0.0, 0.0, 0.0]])
+    swing = np.array([[1, 0, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0]], dtype=bool)
+    np.testing.assert_array_equal(overlap_blocked(u, swing, 0.12)[:, 0], [True, False, False])
+    assert overlap_blocked(u, swing, 0.12).shape == (3, 4)
+    assert overlap_blocked(u, swing, 0.0) is None
 
 
 def test_gaitnet_two_swinging_legs_means_no_action() -> None:

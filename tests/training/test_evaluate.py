@@ -128,7 +128,9 @@ def test_untrained_network_policies(checkpoints: Path, tmp_path: Path) -> None:
     assert config['policy']['support_margin'] == -0.03
     assert 'support_margin' not in json.loads(
         (tmp_path / 'single' / 'config.json').read_text())['policy']
-    for name, label in (('single', 'single_leg+hold'), ('gaitnet', 'gaitnet[gaitnet]+hold'),
+    # The planner's defaults: the overlap rule on for GaitNet (off for single_leg), the hold on.
+    for name, label in (('single', 'single_leg+hold'),
+                        ('gaitnet', 'gaitnet[gaitnet]+overlap0.12+hold'),
                         ('support', 'single_leg+support-3cm+hold')):
         rows = rows_of(tmp_path / name)
         assert len(rows) == 1 and int(rows[0]['steps']) > 0  # the network stepped

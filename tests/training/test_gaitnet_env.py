@@ -149,6 +149,28 @@ def test_env_decides_every_40_ticks_in_walk_and_bootstraps_time_outs() -> None:
     env.close()
 
 
+@pytest.mark.parametrize('min_speed', [0.0, 1.0])
+def test_the_overlap_rule_leaves_only_no_action_while_a_slow_robot_swings(
+        min_speed: float) -> None:
+    from gaitnet_planner.policies import PlannerConfig
+
+    assert EnvConfig().overlap_min_speed == PlannerConfig().overlap_min_speed  # as deployed
+    torch.manual_seed(0)
+    env = GaitNetVecEnv(EnvConfig(num_envs=2, seed=3, overlap_min_speed=min_speed),
+                        CostMapModel())
+    obs = env.reset()
+    act = np.zeros((2, 2), dtype=np.float32)
+    act[:, 0] = (~obs.noaction).int().argmax(1).numpy()  # the first step candidate: a lift
+    act[:, 1] = 0.25  # s, still in swing at the next decision
+    obs = env.step(act).obs
+    swinging = [r.ctrl.legs.in_swing().any() for r in env.groups[0].robots]
+    assert all(swinging)
+    # Every command is below 1 m/s: with the rule no second leg may lift; without it the
+    # three stance legs keep their candidates.
+    assert bool(obs.noaction.all()) == (min_speed > 0.0)
+    env.close()
+
+
 def test_worker_processes_give_the_same_numbers_as_one_process() -> None:
     torch.manual_seed(0)
     costmap = CostMapModel()

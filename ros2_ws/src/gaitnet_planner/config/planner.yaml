@@ -23,7 +23,7 @@ planner:
     min_support_margin: -0.03
     # Overlap rule (not in the thesis): while a leg is in swing, GaitNet lifts a second one
     # only at commanded planar speeds of at least this, m/s; 0 = always (the thesis).
-    overlap_min_speed: 0.0
+    overlap_min_speed: 0.12
     # Seed of the cost-map noise and of the action sampling.
     seed: 0
     # s, the single_leg baseline's fixed swing duration.

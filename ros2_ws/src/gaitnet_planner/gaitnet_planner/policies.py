@@ -17,7 +17,6 @@ training and evaluation loops; the policies themselves run numpy snapshots of th
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, replace
-import math
 from pathlib import Path
 import re
 from typing import Any, Protocol
@@ -76,7 +75,8 @@ class PlannerConfig:
     min_support_margin: float = -0.03  # m, signed (candidates.support_margins)
     # Overlap rule (not in the thesis): while a leg is in swing, GaitNet may lift a second
     # one only when the commanded planar speed is at least this; 0 = always (the thesis).
-    overlap_min_speed: float = 0.0  # m/s
+    # On since the ninth session (docs/ppo_training.md); GaitNetPolicy's own default is off.
+    overlap_min_speed: float = 0.12  # m/s
     seed: int = 0  # seed of the noise and the sampling
     swing_duration: float = 0.2  # s, single_leg's fixed swing duration
     scripted_pattern: str = 'crawl'  # scripted: crawl | diagonal | free (gaitnet_control.scripted)
@@ -158,17 +158,18 @@ def candidate_config(gaitnet_cfg: GaitNetConfig, **overrides: Any) -> CandidateC
 
 def candidates_batch(costmap: CostMapModel | CostMapInference, xc: np.ndarray,
                      valid: np.ndarray, resolution: float, in_swing: np.ndarray,
-                     rng: np.random.Generator | None,
-                     cfg: CandidateConfig) -> tuple[np.ndarray, Candidates]:
+                     rng: np.random.Generator | None, cfg: CandidateConfig,
+                     blocked: np.ndarray | None = None) -> tuple[np.ndarray, Candidates]:
     """N robots' cost maps (N, 4, 5, 5) and candidates (N, K): the decision's first half.
 
     costmap: the torch model, or its numpy snapshot (faster for small N, same numbers).
+    blocked (N, 4), optional: stance legs that must not step now (e.g. overlap_blocked).
     """
     if isinstance(costmap, CostMapInference):
         maps = costmap(xc)
     else:
         maps = costmap_batch(costmap, xc)
-    return maps, make_candidates_batch(maps, valid, resolution, in_swing, rng, cfg)
+    return maps, make_candidates_batch(maps, valid, resolution, in_swing, rng, cfg, blocked)
 
 
 def footsteps_from_actions(candidates: Candidates, action: np.ndarray,
@@ -192,16 +193,28 @@ def unsupported_legs(state: RobotState, min_margin: float | None) -> np.ndarray 
     return support_margins(np.zeros(2), feet[:, :2]) < min_margin
 
 
+def overlap_blocked(u: np.ndarray, in_swing: np.ndarray,
+                    min_speed: float) -> np.ndarray | None:
+    """The overlap rule for N robots: (N, 4) legs that must not lift (all of a robot's
+    while one of its legs is in swing and its commanded planar speed |u[:, :2]| is below
+    min_speed), or None when min_speed is 0 (off). u (N, 3), in_swing (N, 4)."""
+    if min_speed <= 0.0:
+        return None
+    u = np.asarray(u, dtype=np.float64).reshape(-1, 3)
+    swinging = np.asarray(in_swing, dtype=bool).reshape(-1, NUM_LEGS).any(axis=1)
+    slow = np.hypot(u[:, 0], u[:, 1]) < min_speed
+    return np.repeat((swinging & slow)[:, None], NUM_LEGS, axis=1)
+
+
 def blocked_legs(state: RobotState, u: np.ndarray, in_swing: np.ndarray,
                  min_margin: float | None, overlap_min_speed: float = 0.0) -> np.ndarray | None:
     """(4,) legs that must not step now, or None: the support filter (unsupported_legs)
-    plus the overlap rule (every leg while one is in swing and the commanded planar speed
-    |u[:2]| is below overlap_min_speed)."""
+    plus the overlap rule (overlap_blocked)."""
     blocked = unsupported_legs(state, min_margin)
-    if overlap_min_speed > 0.0 and np.any(np.asarray(in_swing, dtype=bool)) \
-            and math.hypot(float(u[0]), float(u[1])) < overlap_min_speed:
-        return np.ones(NUM_LEGS, dtype=bool)
-    return blocked
+    overlap = overlap_blocked(u, in_swing, overlap_min_speed)
+    if overlap is None or not overlap.any():
+        return blocked
+    return overlap[0]
 
 
 def _first_noaction(candidates: Candidates) -> int:
@@ -352,5 +365,6 @@ def make_policy(cfg: PlannerConfig) -> Policy:
 
 
 __all__ = ['Decision', 'GaitNetPolicy', 'POLICY_KINDS', 'PlannerConfig', 'Policy',
-           'SingleLegPolicy', 'candidate_config', 'candidates_batch', 'costmap_batch',
-           'footstep_from_choice', 'footsteps_from_actions', 'make_obs', 'make_policy']
+           'SingleLegPolicy', 'blocked_legs', 'candidate_config', 'candidates_batch',
+           'costmap_batch', 'footstep_from_choice', 'footsteps_from_actions', 'make_obs',
+           'make_policy', 'overlap_blocked']

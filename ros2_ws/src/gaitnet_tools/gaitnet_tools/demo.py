@@ -41,7 +41,9 @@ def parse_args(argv: list[str]) -> DemoArgs:
     # (docs/RESULTS.md): today GaitNet; --policy scripted or single_leg for the others.
     p.add_argument('--policy', default='gaitnet_dagger')
     p.add_argument('--void-density', type=float, default=0.2)
-    p.add_argument('--speed', type=float, default=0.1, help='forward command, m/s')
+    p.add_argument('--speed', type=float, default=0.15,
+                   help="forward command, m/s (0.15: above the planner's overlap_min_speed, "
+                        'so two legs are in swing at times)')
     p.add_argument('--duration', type=float, default=20.0, help='s of sim time')
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep')
