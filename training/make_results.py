@@ -532,14 +532,16 @@ def overlap_lines(root: Path) -> list[str]:
            'while a leg is in swing, GaitNet may lift a second one only when the commanded '
            'planar speed is at least ' + ', '.join(f'{v:g} m/s' for v in speeds) + '. '
            'Below it GaitNet still picks the leg, the foothold, the moment and the duration, '
-           'one swing at a time. Why: on the whole grid GaitNet lifted 29 % of its swings '
-           'while another leg was in swing at every speed, and it lost 23 episodes at 0.05 '
-           'and 0.1 m/s that the single-leg baseline (one swing at a time) survived, '
-           'against 3 the other way ("Whole grids, paired by seed"). At the 0.15 m/s '
-           'cells the rule never acts, so those episodes are the ones without it (43 re-run '
-           'episodes matched exactly; the other 57 rows were copied). The speed, 0.12 m/s, '
-           "was set once, between the grid's 0.1 and 0.15 m/s, and not tuned. Same seeds; "
-           '`python '
+           'one swing at a time. Why: without it, on the whole grid, `gaitnet_dagger` '
+           'lifted 24-29 % of its swings while another leg was in swing at each speed, and '
+           'it lost 23 episodes at 0.05 and 0.1 m/s that the single-leg baseline (one swing '
+           'at a time) survived, against 3 the other way. At 0.15 m/s and above the rule '
+           'never acts, so those episodes are the ones without it: in the key cells 43 '
+           're-run episodes matched the run without the rule exactly and the other 57 rows '
+           'were copied from it; in the whole grid (`results/gaitnet_dagger_hold_overlap/`, '
+           '"Whole grids, paired by seed" above) 56 of the 0.15-0.2 m/s episodes were re-run, '
+           'all identical, and the other 304 copied. The speed, 0.12 m/s, was set once, '
+           "between the grid's 0.1 and 0.15 m/s, and not tuned. Same seeds; `python "
            'training/evaluate.py --policy P --overlap-min-speed 0.12 --void-densities 0.1,0.2 '
            '--velocities 0.1,0.15 --trials 50 --out results/key_cells_P_hold_overlap`.', '']
     cols = [(p['name'], gait_pattern.read_rows(f)) for f, p in runs]
@@ -635,7 +637,9 @@ def main(argv: list[str] | None = None) -> int:
                   'non-learning reference the thesis does not have. Rows named "+hold" ran '
                   "with the controller's stance hold (its default since the sixth session; "
                   '"The stance hold" below), the others without it; "+cl" adds its '
-                  'contact-loss gate (off by default; "Contact loss" below).', '',
+                  'contact-loss gate (off by default; "Contact loss" below), "+overlap0.12" the '
+                  "planner's overlap rule (on by default since the ninth session; "
+                  '"The overlap rule" below).', '',
                   'Survival alone rewards standing still on the solid start platform. The '
                   'share of episodes that survived *and* walked onto the void grid is the '
                   'number to compare policies by here:', '',
