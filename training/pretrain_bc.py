@@ -432,18 +432,37 @@ def export(args: BCArgs, model: Any, data: str, metrics: dict[str, Any],
 def parse(argv: list[str] | None) -> BCArgs:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     defaults = BCArgs(out='')
-    p.add_argument('--out', required=True)
+    help_of = {
+        'episodes': 'demonstration episodes to collect',
+        'epochs': 'training epochs',
+        'batch': 'decisions per mini-batch',
+        'top_k': 'candidates per leg (the checkpoint keeps it)',
+        'seed': 'seed of the first episode (episode i uses seed + i)',
+        'duration': 'episode length, s',
+        'noise_std': "cost-map noise while collecting (as the planner's default)",
+        'lr': 'Adam learning rate',
+        'duration_weight': 'weight of the squared swing-duration error (s^2) in the loss',
+        'val_fraction': 'share of the episodes held out for validation',
+        'max_minutes': 'collection wall budget, min (0 = none)',
+    }
+    p.add_argument('--out', required=True,
+                   help='run folder: demos.npz, episodes.json, the checkpoint (resumed)')
     for name in ('episodes', 'epochs', 'batch', 'top_k', 'seed'):
-        p.add_argument('--' + name.replace('_', '-'), type=int, default=getattr(defaults, name))
+        p.add_argument('--' + name.replace('_', '-'), type=int, default=getattr(defaults, name),
+                       help=f'{help_of[name]} (default {getattr(defaults, name)})')
     for name in ('duration', 'noise_std', 'lr', 'duration_weight', 'val_fraction',
                  'max_minutes'):
         p.add_argument('--' + name.replace('_', '-'), type=float,
-                       default=getattr(defaults, name))
-    p.add_argument('--costmap', default='')
-    p.add_argument('--name', default='')
-    p.add_argument('--export', default='')
+                       default=getattr(defaults, name),
+                       help=f'{help_of[name]} (default {getattr(defaults, name)})')
+    p.add_argument('--costmap', default='', help='cost-map checkpoint (default models/)')
+    p.add_argument('--name', default='',
+                   help='checkpoint name in OUT (default bc, bc_cost_ablated or '
+                        'bc_duration_ablated)')
+    p.add_argument('--export', default='',
+                   help='also write the planner checkpoint and its model card here')
     p.add_argument('--export-from', default='', help='export this trained checkpoint only')
-    p.add_argument('--threads', type=int, default=2)
+    p.add_argument('--threads', type=int, default=2, help='torch threads for training (2)')
     p.add_argument('--workers', type=int, default=1, help='collection processes')
     p.add_argument('--teacher', choices=('crawl', 'free'), default='crawl',
                    help="scripted pattern to imitate: 'crawl' or 'free' (acyclic, two legs "
@@ -454,9 +473,12 @@ def parse(argv: list[str] | None) -> BCArgs:
     p.add_argument('--student', default='',
                    help='DAgger: this GaitNet checkpoint executes its own choices and the '
                         'teacher labels the states it reaches (default: the teacher executes)')
-    p.add_argument('--ablate-cost', action='store_true')
-    p.add_argument('--fixed-duration', type=float, default=None)
-    p.add_argument('--train-only', action='store_true')
+    p.add_argument('--ablate-cost', action='store_true',
+                   help='Cost-Ablated GaitNet: the candidate cost is zeroed in the input')
+    p.add_argument('--fixed-duration', type=float, default=None, metavar='S',
+                   help='Duration-Ablated GaitNet: every swing lasts S s (e.g. 0.247)')
+    p.add_argument('--train-only', action='store_true',
+                   help="train on OUT's recorded demonstrations, collect nothing")
     p.add_argument('--smoke', action='store_true', help='2 short episodes, 2 epochs')
     a = BCArgs(**vars(p.parse_args(argv)))
     if a.smoke:
