@@ -550,7 +550,8 @@ def build_parser() -> argparse.ArgumentParser:
                         'default off')
     p.add_argument('--overlap-min-speed', type=float, default=None, metavar='V',
                    help="the planner's overlap rule: while a leg is in swing, lift a second "
-                        'one only at commanded speeds >= V m/s (default off)')
+                        "one only at commanded speeds >= V m/s (default: the planner's, 0.12 "
+                        'for GaitNet policies; 0 = off, as every folder from before the rule)')
     p.add_argument('--stance-hold', default=None, metavar='KP,KD',
                    help="the controller's stance hold, N/m and N*s/m (default: the "
                         'ControllerConfig default, 400,20; 0,0 = off); recorded in config.json')

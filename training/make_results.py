@@ -295,8 +295,8 @@ def paired_lines(a: list[dict[str, str]], b: list[dict[str, str]], name_a: str =
 
 # Whole grids compared episode by episode, per void density (policy, reference).
 GRID_PAIRS = (('gaitnet_dagger_hold_overlap', 'single_leg_hold'),
-         ('gaitnet_dagger_hold_overlap', 'gaitnet_dagger_hold'),
-         ('gaitnet_dagger_hold', 'single_leg_hold'),
+              ('gaitnet_dagger_hold_overlap', 'gaitnet_dagger_hold'),
+              ('gaitnet_dagger_hold', 'single_leg_hold'),
               ('gaitnet_dagger_hold', 'gaitnet_acyclic_hold'),
               ('gaitnet_acyclic_hold', 'single_leg_hold'))
 
@@ -521,7 +521,8 @@ def overlap_lines(root: Path) -> list[str]:
                                               'overlap_min_speed'))
 
     every = key_runs(root, lambda p: True)
-    runs = [(f, p) for f, p in every if p.get('overlap_min_speed') is not None]
+    runs = [(f, p) for f, p in every if p.get('overlap_min_speed') is not None  # the rule
+            and p.get('support_margin') is None and p.get('contact_loss') is None]  # alone
     if not runs:
         return []
     speeds = sorted({p['overlap_min_speed'] for _, p in runs})

@@ -56,7 +56,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument('--support-margin', type=float, default=None, metavar='M',
                    help="the planner's support filter, as in evaluate.py (default off)")
     p.add_argument('--overlap-min-speed', type=float, default=None, metavar='V',
-                   help="the planner's overlap rule, as in evaluate.py (default off)")
+                   help="the planner's overlap rule, as in evaluate.py (default: the "
+                        "planner's; 0 = off)")
     p.add_argument('--stance-hold', default=None, metavar='KP,KD',
                    help="the controller's stance hold, as in evaluate.py")
     p.add_argument('--contact-loss', default=None, metavar='S',

@@ -502,6 +502,11 @@ def train(args: Args) -> dict[str, Any]:
         payload = torch.load(ckpt_path, map_location='cpu', weights_only=False)
         if payload['model_config'] != net_cfg.to_dict():
             raise SystemExit(f'{ckpt_path}: model config differs from the arguments')
+        # Runs from before the overlap rule have no entry and trained without it.
+        trained_with = float(payload.get('args', {}).get('overlap_min_speed', 0.0))
+        if trained_with != args.overlap_min_speed:
+            raise SystemExit(f'{ckpt_path}: trained with --overlap-min-speed {trained_with:g}, '
+                             f'not {args.overlap_min_speed:g}; pass that value to resume it')
         model.load_state_dict(payload['model'])
         ppo.optimizer.load_state_dict(payload['optimizer'])
         totals = dict(payload['totals'])

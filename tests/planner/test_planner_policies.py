@@ -181,6 +181,11 @@ def test_the_overlap_rule_blocks_a_second_swing_below_its_speed_only() -> None:
     assert stepped > 0  # without the rule the untrained net does lift a second leg
     assert make_policy(PlannerConfig(policy='gaitnet_dagger',
                                      overlap_min_speed=0.12)).overlap_min_speed == 0.12
+    # Above its speed the rule leaves the support filter's answer as it is.
+    lean = forward_leaning_state()
+    np.testing.assert_array_equal(blocked_legs(lean, fast, one_swinging, -0.02, 0.12),
+                                  [True, True, False, False])
+    assert blocked_legs(lean, slow, one_swinging, -0.02, 0.12).all()
     # Batched (the training env): per robot, and None when off.
     u = np.array([[0.1, 0.0, 0.0], [0.1, 0.1, 0.0], [0.0, 0.0, 0.0]])
     swing = np.array([[1, 0, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0]], dtype=bool)

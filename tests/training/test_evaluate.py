@@ -292,7 +292,12 @@ def test_overlap_lines_pair_the_rule_with_the_same_policy_and_the_baseline(
                                      'name': 'gaitnet_dagger+hold'}, ['1', '0', '0']),
             'single_leg_hold': ({'kind': 'single_leg', 'stance_hold': hold,
                                  'name': 'single_leg+hold'}, ['0', '1', '1']),
-            'single_leg': ({'kind': 'single_leg', 'name': 'single_leg'}, ['0', '0', '0'])}
+            'single_leg': ({'kind': 'single_leg', 'name': 'single_leg'}, ['0', '0', '0']),
+            # The rule together with another setting: not paired here (another controller).
+            'gaitnet_dagger_hold_overlap_cl': ({'kind': 'gaitnet_dagger', 'stance_hold': hold,
+                                                'overlap_min_speed': 0.12, 'contact_loss': 0.02,
+                                                'name': 'gaitnet_dagger+overlap0.12+hold+cl'},
+                                               ['0', '0', '0'])}
     for name, (policy, survived) in runs.items():
         folder = tmp_path / f'{make_results.KEY_PREFIX}{name}'
         folder.mkdir()
@@ -308,7 +313,13 @@ def test_overlap_lines_pair_the_rule_with_the_same_policy_and_the_baseline(
     assert 'single_leg+hold' in head and '| single_leg |' not in head  # same controller only
     pairs = [line for line in lines if line.startswith('| 10%, 0.10 | 3 |')]
     assert pairs == ['| 10%, 0.10 | 3 | 2 | 0 | 0.5 |', '| 10%, 0.10 | 3 | 1 | 0 | 1 |']
-    assert make_results.overlap_lines(tmp_path / 'gaitnet_dagger_hold') == []
+    assert not any('+cl' in line for line in lines)
+    for name in ('gaitnet_dagger_hold_overlap', 'gaitnet_dagger_hold_overlap_cl'):
+        rm = tmp_path / f'{make_results.KEY_PREFIX}{name}'
+        for f in rm.iterdir():
+            f.unlink()
+        rm.rmdir()
+    assert make_results.overlap_lines(tmp_path) == []  # no run with the rule alone
 
 
 def test_stance_hold_in_the_spec_and_the_run_config() -> None:

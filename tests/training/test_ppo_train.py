@@ -51,6 +51,10 @@ def test_smoke_resume_and_export(tmp_path: Path) -> None:
     assert int(rows[-1]['decisions']) == 36
     payload = torch.load(out / 'checkpoint.pt', weights_only=False)
     assert payload['iteration'] == 3 and len(payload['env_state']['levels']) == 2
+    # A run resumes only on the planner rule it trained with.
+    with pytest.raises(SystemExit, match='overlap-min-speed'):
+        train_ppo.main(base + ['--resume', '--iterations', '4', '--overlap-min-speed', '0'])
+    assert len(_rows(out)) == 3
 
     # Export only, an earlier iteration's weights (equal budgets across variants).
     early = tmp_path / 'gaitnet_it2.pt'

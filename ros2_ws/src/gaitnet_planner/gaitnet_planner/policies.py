@@ -197,12 +197,15 @@ def overlap_blocked(u: np.ndarray, in_swing: np.ndarray,
                     min_speed: float) -> np.ndarray | None:
     """The overlap rule for N robots: (N, 4) legs that must not lift (all of a robot's
     while one of its legs is in swing and its commanded planar speed |u[:, :2]| is below
-    min_speed), or None when min_speed is 0 (off). u (N, 3), in_swing (N, 4)."""
+    min_speed; the yaw rate does not count), or None when min_speed is 0 (off).
+    u (N, 3), in_swing (N, 4)."""
     if min_speed <= 0.0:
         return None
     u = np.asarray(u, dtype=np.float64).reshape(-1, 3)
     swinging = np.asarray(in_swing, dtype=bool).reshape(-1, NUM_LEGS).any(axis=1)
-    slow = np.hypot(u[:, 0], u[:, 1]) < min_speed
+    # The tolerance makes float32 commands (the training env's x_c) and float64 ones (the
+    # planner's u) agree at a speed equal to min_speed.
+    slow = np.hypot(u[:, 0], u[:, 1]) < min_speed - 1e-6
     return np.repeat((swinging & slow)[:, None], NUM_LEGS, axis=1)
 
 
