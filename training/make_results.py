@@ -381,6 +381,15 @@ def key_runs(root: Path, keep: Any) -> list[tuple[Path, dict[str, Any]]]:
     return runs
 
 
+SETTINGS = ('support_margin', 'contact_loss', 'overlap_min_speed')  # config.json policy keys
+
+
+def only_setting(policy: dict[str, Any], setting: str | None) -> bool:
+    """Whether of the SETTINGS a run's policy entry has `setting` on and the others off
+    (None: all off)."""
+    return all((policy.get(k) is not None) == (k == setting) for k in SETTINGS)
+
+
 def run_columns(root: Path, runs: list[tuple[Path, dict[str, Any]]],
                 kinds: set[str]) -> list[tuple[str, list[dict[str, str]]]]:
     """Key-cell table columns: each run's episodes, then each policy kind's grid folder
@@ -426,9 +435,7 @@ def hold_lines(root: Path) -> list[str]:
     """Key-cell runs with the controller's stance hold on, against the same policies without
     it and against each other (the same controller), paired by seed."""
     runs = key_runs(root, lambda policy: policy.get('stance_hold') is not None
-                    and policy.get('support_margin') is None
-                    and policy.get('contact_loss') is None
-                    and policy.get('overlap_min_speed') is None)
+                    and only_setting(policy, None))
     if not runs:
         return []
     gains = sorted({tuple(policy['stance_hold']) for _, policy in runs})
@@ -467,8 +474,7 @@ def contact_loss_lines(root: Path) -> list[str]:
     def same_hold(p: dict[str, Any], q: dict[str, Any]) -> bool:
         return p['kind'] == q['kind'] and p.get('stance_hold') == q.get('stance_hold')
 
-    plain = key_runs(root, lambda p: p.get('support_margin') is None
-                     and p.get('overlap_min_speed') is None)
+    plain = key_runs(root, lambda p: only_setting(p, None) or only_setting(p, 'contact_loss'))
     runs = [(f, p) for f, p in plain if p.get('contact_loss') is not None]
     if not runs:
         return []
@@ -516,13 +522,8 @@ def contact_loss_lines(root: Path) -> list[str]:
 def overlap_lines(root: Path) -> list[str]:
     """Key-cell runs with the planner's overlap rule on, against the same policy on the same
     controller without it and against the single-leg baseline there, paired by seed."""
-    def plain(p: dict[str, Any]) -> bool:
-        return all(p.get(k) is None for k in ('support_margin', 'contact_loss',
-                                              'overlap_min_speed'))
-
     every = key_runs(root, lambda p: True)
-    runs = [(f, p) for f, p in every if p.get('overlap_min_speed') is not None  # the rule
-            and p.get('support_margin') is None and p.get('contact_loss') is None]  # alone
+    runs = [(f, p) for f, p in every if only_setting(p, 'overlap_min_speed')]
     if not runs:
         return []
     speeds = sorted({p['overlap_min_speed'] for _, p in runs})
@@ -545,24 +546,22 @@ def overlap_lines(root: Path) -> list[str]:
            "between the grid's 0.1 and 0.15 m/s, and not tuned. Same seeds; `python "
            'training/evaluate.py --policy P --overlap-min-speed 0.12 --void-densities 0.1,0.2 '
            '--velocities 0.1,0.15 --trials 50 --out results/key_cells_P_hold_overlap`.', '']
+
+    def partners(policy: dict[str, Any]) -> list[str]:
+        """The same policy, then the baseline, with no setting and the same hold."""
+        return [q['name'] for kind in (policy['kind'], 'single_leg') for _, q in every
+                if q['kind'] == kind and only_setting(q, None)
+                and q.get('stance_hold') == policy.get('stance_hold')]
+
+    pairs = [(policy['name'], partners(policy)) for _, policy in runs]
+    wanted = {name for _, names in pairs for name in names}
     cols = [(p['name'], gait_pattern.read_rows(f)) for f, p in runs]
-    partners: list[tuple[dict[str, Any], list[tuple[str, dict[str, Any]]]]] = []
-    for _, policy in runs:
-        same = [(q['name'], q) for f, q in every if plain(q) and q['kind'] == policy['kind']
-                and q.get('stance_hold') == policy.get('stance_hold')]
-        base = [(q['name'], q) for f, q in every if plain(q) and q['kind'] == 'single_leg'
-                and q.get('stance_hold') == policy.get('stance_hold')]
-        partners.append((policy, same + base))
-    known = {name for name, _ in cols}
-    for f, q in every:
-        if q['name'] not in known and any(q['name'] == n for _, ps in partners for n, _ in ps):
-            cols.append((q['name'], gait_pattern.read_rows(f)))
-            known.add(q['name'])
+    cols += [(q['name'], gait_pattern.read_rows(f)) for f, q in every if q['name'] in wanted]
     out += key_cell_table(cols, interval=True)
     by_name = dict(cols)
-    for policy, others in partners:
-        for name, _ in others:
-            out += paired_lines(by_name[policy['name']], by_name[name], policy['name'], name)
+    for name, others in pairs:
+        for other in others:
+            out += paired_lines(by_name[name], by_name[other], name, other)
     return out
 
 

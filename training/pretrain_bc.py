@@ -447,14 +447,10 @@ def parse(argv: list[str] | None) -> BCArgs:
     }
     p.add_argument('--out', required=True,
                    help='run folder: demos.npz, episodes.json, the checkpoint (resumed)')
-    for name in ('episodes', 'epochs', 'batch', 'top_k', 'seed'):
-        p.add_argument('--' + name.replace('_', '-'), type=int, default=getattr(defaults, name),
-                       help=f'{help_of[name]} (default {getattr(defaults, name)})')
-    for name in ('duration', 'noise_std', 'lr', 'duration_weight', 'val_fraction',
-                 'max_minutes'):
-        p.add_argument('--' + name.replace('_', '-'), type=float,
-                       default=getattr(defaults, name),
-                       help=f'{help_of[name]} (default {getattr(defaults, name)})')
+    for name, text in help_of.items():  # int or float options: the default's type
+        default = getattr(defaults, name)
+        p.add_argument('--' + name.replace('_', '-'), type=type(default), default=default,
+                       help=f'{text} (default {default})')
     p.add_argument('--costmap', default='', help='cost-map checkpoint (default models/)')
     p.add_argument('--name', default='',
                    help='checkpoint name in OUT (default bc, bc_cost_ablated or '
