@@ -35,6 +35,7 @@ DEFAULT_MODEL_FILES: dict[str, str] = {
     'gaitnet': 'gaitnet.pt',
     'gaitnet_acyclic': 'gaitnet_acyclic.pt',
     'gaitnet_dagger': 'gaitnet_dagger.pt',
+    'gaitnet_dagger_ppo': 'gaitnet_dagger_ppo.pt',
     'gaitnet_ppo': 'gaitnet_ppo.pt',
     'gaitnet_cost_ablated': 'gaitnet_cost_ablated.pt',
     'gaitnet_duration_ablated': 'gaitnet_duration_ablated.pt',
