@@ -258,6 +258,8 @@ def mcnemar_p(b: int, c: int) -> float:
 
 PAIRS = (('gaitnet_dagger_hold_overlap', 'single_leg_hold'),
          ('gaitnet_dagger_hold_overlap', 'gaitnet_dagger_hold'),
+         ('gaitnet_dagger_ppo_hold_overlap', 'gaitnet_dagger_hold_overlap'),
+         ('gaitnet_dagger_ppo_hold_overlap', 'single_leg_hold'),
          ('gaitnet_dagger_hold', 'single_leg_hold'),
          ('gaitnet_dagger_hold', 'gaitnet_acyclic_hold'),
          ('gaitnet_acyclic_hold', 'single_leg_hold'),
@@ -293,23 +295,28 @@ def paired_lines(a: list[dict[str, str]], b: list[dict[str, str]], name_a: str =
     return out + ['']
 
 
-# Whole grids compared episode by episode, per void density (policy, reference).
+# Grids compared episode by episode, per void density (policy, reference), over the cells
+# both ran (a run of part of the grid, such as the 30-40 % void rows, pairs on those).
 GRID_PAIRS = (('gaitnet_dagger_hold_overlap', 'single_leg_hold'),
               ('gaitnet_dagger_hold_overlap', 'gaitnet_dagger_hold'),
+              ('gaitnet_dagger_ppo_hold_overlap', 'gaitnet_dagger_hold_overlap'),
+              ('gaitnet_dagger_ppo_hold_overlap', 'single_leg_hold'),
               ('gaitnet_dagger_hold', 'single_leg_hold'),
               ('gaitnet_dagger_hold', 'gaitnet_acyclic_hold'),
               ('gaitnet_acyclic_hold', 'single_leg_hold'))
 
 
 def grid_pair_lines(folders: list[Path], rows: list[list[dict[str, str]]]) -> list[str]:
-    """GRID_PAIRS of complete grids, paired by seed over every cell, one row per density."""
+    """GRID_PAIRS of finished runs, paired by seed over the cells both ran, one row per
+    density."""
     by_name = {f.name: r for f, r in zip(folders, rows)}
     pairs = [(a, b) for a, b in GRID_PAIRS if a in by_name and b in by_name]
     if not pairs:
         return []
     out = ['## Whole grids, paired by seed', '',
-           'The same comparison as above over every cell of two complete grids (all four '
-           'velocities per row), where both ran on the same controller:', '']
+           'The same comparison as above over every cell two finished runs share (all four '
+           'velocities per row; a run of part of the grid pairs on its cells only), where '
+           'both ran on the same controller:', '']
     for a, b in pairs:
         per: dict[str, list[int]] = {}
         for r, mine, ref in paired_rows(by_name[a], by_name[b]):
@@ -523,7 +530,16 @@ def overlap_lines(root: Path) -> list[str]:
     """Key-cell runs with the planner's overlap rule on, against the same policy on the same
     controller without it and against the single-leg baseline there, paired by seed."""
     every = key_runs(root, lambda p: True)
-    runs = [(f, p) for f, p in every if only_setting(p, 'overlap_min_speed')]
+
+    def partners(policy: dict[str, Any]) -> list[str]:
+        """The same policy, then the baseline, with no setting and the same hold."""
+        return [q['name'] for kind in (policy['kind'], 'single_leg') for _, q in every
+                if q['kind'] == kind and only_setting(q, None)
+                and q.get('stance_hold') == policy.get('stance_hold')]
+
+    # Only policies that also ran without the rule: the table is the rule's effect.
+    runs = [(f, p) for f, p in every if only_setting(p, 'overlap_min_speed')
+            and any(q['kind'] == p['kind'] and q['name'] in partners(p) for _, q in every)]
     if not runs:
         return []
     speeds = sorted({p['overlap_min_speed'] for _, p in runs})
@@ -546,12 +562,6 @@ def overlap_lines(root: Path) -> list[str]:
            "between the grid's 0.1 and 0.15 m/s, and not tuned. Same seeds; `python "
            'training/evaluate.py --policy P --overlap-min-speed 0.12 --void-densities 0.1,0.2 '
            '--velocities 0.1,0.15 --trials 50 --out results/key_cells_P_hold_overlap`.', '']
-
-    def partners(policy: dict[str, Any]) -> list[str]:
-        """The same policy, then the baseline, with no setting and the same hold."""
-        return [q['name'] for kind in (policy['kind'], 'single_leg') for _, q in every
-                if q['kind'] == kind and only_setting(q, None)
-                and q.get('stance_hold') == policy.get('stance_hold')]
 
     pairs = [(policy['name'], partners(policy)) for _, policy in runs]
     wanted = {name for _, names in pairs for name in names}

@@ -297,7 +297,12 @@ def test_overlap_lines_pair_the_rule_with_the_same_policy_and_the_baseline(
             'gaitnet_dagger_hold_overlap_cl': ({'kind': 'gaitnet_dagger', 'stance_hold': hold,
                                                 'overlap_min_speed': 0.12, 'contact_loss': 0.02,
                                                 'name': 'gaitnet_dagger+overlap0.12+hold+cl'},
-                                               ['0', '0', '0'])}
+                                               ['0', '0', '0']),
+            # The rule on a policy that never ran without it: no effect to show here.
+            'gaitnet_dagger_ppo_hold_overlap': ({'kind': 'gaitnet_dagger_ppo',
+                                                 'stance_hold': hold, 'overlap_min_speed': 0.12,
+                                                 'name': 'gaitnet_dagger_ppo+overlap0.12+hold'},
+                                                ['1', '1', '0'])}
     for name, (policy, survived) in runs.items():
         folder = tmp_path / f'{make_results.KEY_PREFIX}{name}'
         folder.mkdir()
@@ -313,7 +318,7 @@ def test_overlap_lines_pair_the_rule_with_the_same_policy_and_the_baseline(
     assert 'single_leg+hold' in head and '| single_leg |' not in head  # same controller only
     pairs = [line for line in lines if line.startswith('| 10%, 0.10 | 3 |')]
     assert pairs == ['| 10%, 0.10 | 3 | 2 | 0 | 0.5 |', '| 10%, 0.10 | 3 | 1 | 0 | 1 |']
-    assert not any('+cl' in line for line in lines)
+    assert not any('+cl' in line or 'dagger_ppo' in line for line in lines)
     for name in ('gaitnet_dagger_hold_overlap', 'gaitnet_dagger_hold_overlap_cl'):
         rm = tmp_path / f'{make_results.KEY_PREFIX}{name}'
         for f in rm.iterdir():
