@@ -531,15 +531,14 @@ def overlap_lines(root: Path) -> list[str]:
     controller without it and against the single-leg baseline there, paired by seed."""
     every = key_runs(root, lambda p: True)
 
-    def partners(policy: dict[str, Any]) -> list[str]:
-        """The same policy, then the baseline, with no setting and the same hold."""
-        return [q['name'] for kind in (policy['kind'], 'single_leg') for _, q in every
-                if q['kind'] == kind and only_setting(q, None)
-                and q.get('stance_hold') == policy.get('stance_hold')]
+    def plain(kind: str, hold: Any) -> list[str]:
+        """The runs of `kind` with no setting on and this stance hold."""
+        return [q['name'] for _, q in every if q['kind'] == kind and only_setting(q, None)
+                and q.get('stance_hold') == hold]
 
     # Only policies that also ran without the rule: the table is the rule's effect.
     runs = [(f, p) for f, p in every if only_setting(p, 'overlap_min_speed')
-            and any(q['kind'] == p['kind'] and q['name'] in partners(p) for _, q in every)]
+            and plain(p['kind'], p.get('stance_hold'))]
     if not runs:
         return []
     speeds = sorted({p['overlap_min_speed'] for _, p in runs})
@@ -563,7 +562,9 @@ def overlap_lines(root: Path) -> list[str]:
            'training/evaluate.py --policy P --overlap-min-speed 0.12 --void-densities 0.1,0.2 '
            '--velocities 0.1,0.15 --trials 50 --out results/key_cells_P_hold_overlap`.', '']
 
-    pairs = [(policy['name'], partners(policy)) for _, policy in runs]
+    # Each run against the same policy, then the baseline, on the same controller.
+    pairs = [(p['name'], plain(p['kind'], p.get('stance_hold'))
+              + plain('single_leg', p.get('stance_hold'))) for _, p in runs]
     wanted = {name for _, names in pairs for name in names}
     cols = [(p['name'], gait_pattern.read_rows(f)) for f, p in runs]
     cols += [(q['name'], gait_pattern.read_rows(f)) for f, q in every if q['name'] in wanted]
