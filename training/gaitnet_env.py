@@ -58,6 +58,8 @@ Curriculum: each robot has a terrain level (void density level / 9 * 40%). At th
 episode it is promoted when the episode did not fail and the base moved more than
 `promote_fraction` of the commanded distance (integral of ||u_xy|| dt over the episode),
 demoted on a failure, otherwise kept. Done robots are reset at once on a new random tile.
+With `terrain='strip'` a robot walks the evaluation's strip instead of a tile (the same
+levels set its void density; leaving its far end is the terrain_out_of_bounds time-out).
 
 Workers: `workers > 1` runs the robots in that many processes (the physics and controller
 part); the cost maps, candidates and networks stay in the main process.
@@ -137,6 +139,11 @@ class CommandConfig:
 
 # The strip evaluation's task: forward walking only (train_ppo --commands forward, bench_env).
 FORWARD_COMMANDS = CommandConfig(vx_range=(0.05, 0.2), vy_range=(0.0, 0.0), wz_range=(0.0, 0.0))
+# The strip evaluation's command itself (train_ppo --commands strip): one forward speed,
+# never zero, held for the whole episode (the resample time is past any episode's end).
+STRIP_COMMANDS = CommandConfig(vx_range=(0.05, 0.2), vy_range=(0.0, 0.0), wz_range=(0.0, 0.0),
+                               resample_range=(1e6, 1e6), zero_probability=0.0)
+TERRAIN_CHOICES = ('curriculum', 'strip')  # EnvConfig.terrain
 
 
 @dataclass
@@ -155,6 +162,9 @@ class EnvConfig:
 
     num_envs: int = 8  # robots simulated in parallel
     seed: int = 0  # seeds terrains, commands and candidate noise
+    # 'curriculum': the thesis' 4 x 4 m void tiles; 'strip': the evaluation's 1 m wide strip
+    # (gaitnet_sim.terrain), its void density set by the level as a tile's (level / 9 * 40 %)
+    terrain: str = 'curriculum'
     decision_ticks: int = 40  # physics ticks per decision (25 Hz at 1 kHz)
     episode_duration: float = 20.0  # s, time_out (warm-up included)
     physics_dt: float = 0.001  # s, sim and controller tick
@@ -176,6 +186,16 @@ class EnvConfig:
     @property
     def decision_dt(self) -> float:
         return self.decision_ticks * self.physics_dt
+
+    def terrain_config(self, level: int, seed: int = 0) -> TerrainConfig:
+        """The terrain one robot walks on at curriculum `level` (hole layout `seed`)."""
+        if self.terrain not in TERRAIN_CHOICES:
+            raise ValueError(f'terrain {self.terrain!r} is not one of {TERRAIN_CHOICES}')
+        tile = TerrainConfig(kind='curriculum', level=level, n_levels=self.curriculum.n_levels,
+                             seed=seed)
+        if self.terrain == 'curriculum':
+            return tile
+        return TerrainConfig(kind='strip', void_density=tile.density(), seed=seed)
 
     def candidate_config(self) -> CandidateConfig:
         return CandidateConfig(top_k=self.top_k, num_noaction=self.num_noaction,
@@ -304,8 +324,7 @@ class _Robot:
     def __init__(self, cfg: EnvConfig, rng: np.random.Generator, level: int) -> None:
         self.cfg = cfg
         sim_cfg = SimConfig(physics_dt=cfg.physics_dt, episode_duration=cfg.episode_duration,
-                            terrain=TerrainConfig(kind='curriculum', level=level,
-                                                  n_levels=cfg.curriculum.n_levels))
+                            terrain=cfg.terrain_config(level))
         self.sim = Go1Sim(sim_cfg)
         self.ctrl = Controller(ControllerConfig(control_dt=cfg.physics_dt))
         self.rng = rng
@@ -400,7 +419,7 @@ class _Robot:
         max_ticks = int(round(self.cfg.max_warmup_s / self.cfg.physics_dt))
         while True:
             seed = int(self.rng.integers(2**31 - 1))
-            self.sim.reset(seed, level=self.level)
+            self.sim.reset(terrain=self.cfg.terrain_config(self.level, seed))
             self.ctrl.reset()
             self.u = sample_command(self.rng, self.cfg.commands)
             self.next_resample = float(self.rng.uniform(*self.cfg.commands.resample_range))
@@ -741,5 +760,6 @@ class GaitNetVecEnv:
 
 
 __all__ = ['CommandConfig', 'CurriculumConfig', 'EnvConfig', 'EnvStep', 'EpisodeRecord',
-           'GaitNetVecEnv', 'REWARD_TERMS', 'RewardWeights', 'RobotGroup',
+           'FORWARD_COMMANDS', 'GaitNetVecEnv', 'REWARD_TERMS', 'RewardWeights', 'RobotGroup',
+           'STRIP_COMMANDS', 'TERRAIN_CHOICES',
            'compute_reward_terms', 'next_level', 'sample_command', 'weighted_reward']

@@ -46,6 +46,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from gaitnet_env import (  # noqa: E402
     FORWARD_COMMANDS,
     REWARD_TERMS,
+    STRIP_COMMANDS,
+    TERRAIN_CHOICES,
     CommandConfig,
     EnvConfig,
     EpisodeRecord,
@@ -75,9 +77,15 @@ END_REASONS = ('time_out', 'terrain_out_of_bounds', 'bad_orientation',
                'root_height_below_minimum', 'foot_in_void', 'controller_damping',
                'physics_unstable')  # episode ends counted in metrics.csv (end_<reason>)
 # --commands: the thesis' A.3 ranges, or the strip evaluation's forward walking only.
-COMMAND_PRESETS = {'thesis': CommandConfig(), 'forward': FORWARD_COMMANDS}
+COMMAND_PRESETS = {'thesis': CommandConfig(), 'forward': FORWARD_COMMANDS,
+                   'strip': STRIP_COMMANDS}
 COMMAND_DESCRIPTIONS = {'thesis': 'per thesis A.3',
-                        'forward': 'forward only (v_x in (0.05, 0.2) m/s; not A.3)'}
+                        'forward': 'forward only (v_x in (0.05, 0.2) m/s; not A.3)',
+                        'strip': 'one forward speed per episode (v_x in (0.05, 0.2) m/s, held '
+                                 'and never zero, as the strip evaluation; not A.3)'}
+TERRAIN_DESCRIPTIONS = {'curriculum': 'Curriculum void-grid tiles (4 x 4 m, thesis 3.4)',
+                        'strip': "The evaluation's 1 m wide void strip (thesis 4.3) at the "
+                                 "curriculum levels' void densities (not the thesis)"}
 THESIS_DECISIONS = 700 * 100 * 500  # the thesis' budget: iterations x agents x decisions
 
 
@@ -119,7 +127,12 @@ class Args:
     commands: str = field(default='thesis', metadata={
         'help': "command sampling: 'thesis' (A.3: v_x, v_y in (-0.2, 0.2) m/s, w_z in "
                 "(-0.4, 0.4) rad/s) or 'forward' (the evaluation's task: v_x in (0.05, 0.2) "
-                'm/s, no lateral or yaw command); both resample every 2.5-10 s, 5 %% zero'})
+                "m/s, no lateral or yaw command; both resample every 2.5-10 s, 5 %% zero) or "
+                "'strip' (one forward speed in (0.05, 0.2) m/s held for the episode, as the "
+                'strip evaluation)'})
+    terrain: str = field(default='curriculum', metadata={
+        'help': "'curriculum' (the thesis' 4 x 4 m void tiles) or 'strip' (the evaluation's "
+                '1 m wide strip; the curriculum level sets its void density)'})
     start_level: int = field(default=0, metadata={'help': 'initial curriculum level (0-9)'})
     episode_duration: float = field(default=20.0, metadata={'help': 'episode length, s'})
     top_k: int = field(default=8, metadata={'help': 'candidates per leg'})
@@ -176,6 +189,8 @@ def parse_args(argv: list[str] | None = None) -> Args:
         parser.error('--num-envs and --steps-per-env must be >= 1, --iterations >= 0')
     if args.commands not in COMMAND_PRESETS:
         parser.error(f'--commands must be one of {sorted(COMMAND_PRESETS)}')
+    if args.terrain not in TERRAIN_CHOICES:
+        parser.error(f'--terrain must be one of {list(TERRAIN_CHOICES)}')
     if args.anchor_coef < 0 or (args.anchor_coef > 0 and not args.init):
         parser.error('--anchor-coef needs --init (the policy to stay near) and must be >= 0')
     if args.critic_warmup < 0:
@@ -190,7 +205,7 @@ def make_configs(args: Args) -> tuple[EnvConfig, GaitNetConfig, PPOConfig]:
     env_cfg = EnvConfig(num_envs=args.num_envs, seed=args.seed,
                         episode_duration=args.episode_duration, top_k=args.top_k,
                         noise_std=args.noise_std, workers=args.workers,
-                        overlap_min_speed=args.overlap_min_speed)
+                        overlap_min_speed=args.overlap_min_speed, terrain=args.terrain)
     env_cfg.curriculum.start_level = args.start_level
     env_cfg.commands = replace(COMMAND_PRESETS[args.commands])  # a copy per run
     net_cfg = GaitNetConfig(top_k=args.top_k, ablate_cost=args.ablate_cost,
@@ -450,7 +465,8 @@ def export(args: Args, model: GaitNetActorCritic, totals: dict[str, float],
             f'iterations = {int(totals["decisions"])} decisions '
             f'({totals["decisions"] / THESIS_DECISIONS:.2%} of the thesis\' ~35 M), '
             f'{totals["wall_s"] / 3600:.2f} h wall time on {platform.node()} '
-            f'({os.cpu_count()} CPUs, shared). Curriculum void-grid tiles, commands '
+            f'({os.cpu_count()} CPUs, shared). '
+            f'{TERRAIN_DESCRIPTIONS[ta.get("terrain", "curriculum")]}, commands '
             f'{COMMAND_DESCRIPTIONS[ta.get("commands", "thesis")]}, rewards A.1 '
             f'(x dt = {env_cfg.decision_dt} s), terminations A.2. '
             f'Cost maps: {costmap_desc}.')
@@ -507,6 +523,10 @@ def train(args: Args) -> dict[str, Any]:
         if trained_with != args.overlap_min_speed:
             raise SystemExit(f'{ckpt_path}: trained with --overlap-min-speed {trained_with:g}, '
                              f'not {args.overlap_min_speed:g}; pass that value to resume it')
+        trained_on = str(payload.get('args', {}).get('terrain', 'curriculum'))
+        if trained_on != args.terrain:
+            raise SystemExit(f'{ckpt_path}: trained on --terrain {trained_on}, not '
+                             f'{args.terrain}; pass that value to resume it')
         model.load_state_dict(payload['model'])
         ppo.optimizer.load_state_dict(payload['optimizer'])
         totals = dict(payload['totals'])

@@ -8,6 +8,7 @@ import math
 
 from gaitnet_env import (
     REWARD_TERMS,
+    STRIP_COMMANDS,
     CommandConfig,
     CurriculumConfig,
     EnvConfig,
@@ -97,6 +98,42 @@ def test_commands_follow_a3() -> None:
     zero = np.all(u == 0.0, axis=1).mean()
     assert 0.03 < zero < 0.07
     assert u[:, 0].std() > 0.1 and u[:, 2].std() > 0.2
+
+
+def test_strip_commands_hold_one_forward_speed_for_the_episode() -> None:
+    rng = np.random.default_rng(0)
+    u = np.array([sample_command(rng, STRIP_COMMANDS) for _ in range(2000)])
+    assert np.all((u[:, 0] >= 0.05) & (u[:, 0] <= 0.2)) and not np.any(u[:, 1:])
+    # Held: the next resample lies past any episode (evaluate.py's 20 s included).
+    assert min(STRIP_COMMANDS.resample_range) > 3600.0
+
+
+@pytest.mark.parametrize('level', [0, 5, 9])
+def test_strip_terrain_levels_have_the_tiles_void_densities(level: int) -> None:
+    tile = EnvConfig().terrain_config(level, seed=4)
+    strip = EnvConfig(terrain='strip').terrain_config(level, seed=4)
+    assert tile.kind == 'curriculum' and strip.kind == 'strip'
+    assert strip.void_density == pytest.approx(tile.density()) and strip.seed == 4
+    assert strip.void_density == pytest.approx(level / 9 * 0.4)
+    with pytest.raises(ValueError, match='terrain'):
+        EnvConfig(terrain='stairs').terrain_config(level)
+
+
+def test_a_strip_robot_walks_the_evaluation_strip() -> None:
+    torch.manual_seed(0)
+    cfg = EnvConfig(num_envs=1, seed=2, terrain='strip', commands=STRIP_COMMANDS)
+    cfg.curriculum.start_level = 9
+    env = GaitNetVecEnv(cfg, CostMapModel())
+    env.reset()
+    robot = env.groups[0].robots[0]
+    terrain = robot.sim.terrain
+    assert terrain.cfg.kind == 'strip' and terrain.cfg.void_density == pytest.approx(0.4)
+    assert terrain.void_fraction() == pytest.approx(0.4, abs=0.01)
+    # On the strip's spawn platform, facing +x, with a forward command.
+    x, y = robot.state.base_pos[:2]
+    assert 0.0 < x < terrain.cfg.platform_length and abs(y) < 0.1
+    assert 0.05 <= robot.u[0] <= 0.2 and robot.u[1] == 0.0 == robot.u[2]
+    env.close()
 
 
 def test_curriculum_promotes_demotes_and_clamps() -> None:

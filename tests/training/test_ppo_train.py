@@ -54,6 +54,8 @@ def test_smoke_resume_and_export(tmp_path: Path) -> None:
     # A run resumes only on the planner rule it trained with.
     with pytest.raises(SystemExit, match='overlap-min-speed'):
         train_ppo.main(base + ['--resume', '--iterations', '4', '--overlap-min-speed', '0'])
+    with pytest.raises(SystemExit, match='--terrain'):
+        train_ppo.main(base + ['--resume', '--iterations', '4', '--terrain', 'strip'])
     assert len(_rows(out)) == 3
 
     # Export only, an earlier iteration's weights (equal budgets across variants).
