@@ -479,8 +479,10 @@ def export(args: Args, model: GaitNetActorCritic, totals: dict[str, float],
                  f'{ta.get("anchor_coef", 0):g} x KL(init || policy), curriculum start level '
                  f'{ta["start_level"]}, top {ta["top_k"]} candidates per leg. The init: '
                  f'{init_data}')
-    notes = ('Training metrics are from the training rollouts (stochastic policy, curriculum '
-             'terrain), not the thesis evaluation protocol: run training/evaluate.py for '
+    terrain = ('strip terrain at the curriculum levels' if ta.get('terrain') == 'strip'
+               else 'curriculum terrain')
+    notes = (f'Training metrics are from the training rollouts (stochastic policy, {terrain}, '
+             'sampled commands), not the thesis evaluation protocol: run training/evaluate.py for '
              'survival on the strip grid. The budget is orders of magnitude below the '
              "thesis' (see budget_fraction_of_thesis): treat this checkpoint as an early "
              'PPO snapshot, not a reproduction of the thesis results.')
