@@ -20,8 +20,8 @@ cleanly: finished episodes are kept, the summary and plots are written, and the 
 is 130 / 143; --max-wall-minutes stops it the same way with status 0.
 
 Policies: scripted (the controller's scripted crawl, a non-learning reference), single_leg,
-gaitnet, gaitnet_acyclic, gaitnet_dagger, gaitnet_dagger_ppo, gaitnet_ppo,
-gaitnet_cost_ablated, gaitnet_duration_ablated
+gaitnet, gaitnet_acyclic, gaitnet_dagger, gaitnet_dagger_ppo, gaitnet_strip_ppo,
+gaitnet_ppo, gaitnet_cost_ablated, gaitnet_duration_ablated
 (checkpoints from the planner's models/ directory, or --costmap/--gaitnet paths), or a
 checkpoint path (.pt: a cost-map checkpoint evaluates single_leg with it, a GaitNet
 checkpoint evaluates GaitNet).
@@ -67,8 +67,8 @@ from results_io import cell_name, complete_rows, parse_swings  # noqa: E402
 THESIS_DENSITIES = tuple(round(0.05 * i, 2) for i in range(9))
 THESIS_VELOCITIES = (0.05, 0.1, 0.15, 0.2)
 NAMED_POLICIES = ('scripted', 'single_leg', 'gaitnet', 'gaitnet_acyclic', 'gaitnet_dagger',
-                  'gaitnet_dagger_ppo', 'gaitnet_ppo', 'gaitnet_cost_ablated',
-                  'gaitnet_duration_ablated')
+                  'gaitnet_dagger_ppo', 'gaitnet_strip_ppo', 'gaitnet_ppo',
+                  'gaitnet_cost_ablated', 'gaitnet_duration_ablated')
 MAX_VOID_DENSITY = 0.4
 CONTACT_LOSS_REFERENCE_S = 0.02  # --contact-loss of the key-cell runs: named '+cl'
 DEFAULT_SCHEDULE_CELL = '0.1,0.15'  # the cell of thesis Fig 4.18

@@ -2,8 +2,8 @@
 # mirror gaitnet_planner.policies.PlannerConfig; units are SI.
 planner:
   ros__parameters:
-    # gaitnet_dagger | gaitnet_dagger_ppo | gaitnet_acyclic | gaitnet | gaitnet_ppo |
-    # gaitnet_cost_ablated | gaitnet_duration_ablated | single_leg | scripted
+    # gaitnet_dagger | gaitnet_dagger_ppo | gaitnet_strip_ppo | gaitnet_acyclic | gaitnet |
+    # gaitnet_ppo | gaitnet_cost_ablated | gaitnet_duration_ablated | single_leg | scripted
     policy: gaitnet_dagger   # the shipped acyclic GaitNet (docs/RESULTS.md; see models/)
     # Checkpoint paths; '' = the package's models/costmap.pt and models/<policy>.pt.
     costmap_model: ''

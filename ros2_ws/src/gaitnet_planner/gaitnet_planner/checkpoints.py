@@ -36,6 +36,7 @@ DEFAULT_MODEL_FILES: dict[str, str] = {
     'gaitnet_acyclic': 'gaitnet_acyclic.pt',
     'gaitnet_dagger': 'gaitnet_dagger.pt',
     'gaitnet_dagger_ppo': 'gaitnet_dagger_ppo.pt',
+    'gaitnet_strip_ppo': 'gaitnet_strip_ppo.pt',
     'gaitnet_ppo': 'gaitnet_ppo.pt',
     'gaitnet_cost_ablated': 'gaitnet_cost_ablated.pt',
     'gaitnet_duration_ablated': 'gaitnet_duration_ablated.pt',

@@ -54,8 +54,8 @@ from gaitnet_planner.observations import build_xc, build_xg
 
 # scripted: no network (gaitnet_planner.scripted_policy)
 POLICY_KINDS = ('gaitnet', 'gaitnet_acyclic', 'gaitnet_dagger', 'gaitnet_dagger_ppo',
-                'gaitnet_ppo', 'gaitnet_cost_ablated', 'gaitnet_duration_ablated', 'single_leg',
-                'scripted')
+                'gaitnet_strip_ppo', 'gaitnet_ppo', 'gaitnet_cost_ablated',
+                'gaitnet_duration_ablated', 'single_leg', 'scripted')
 
 
 @dataclass
