@@ -4,7 +4,7 @@ planner:
   ros__parameters:
     # gaitnet_dagger | gaitnet_dagger_ppo | gaitnet_strip_ppo | gaitnet_acyclic | gaitnet |
     # gaitnet_ppo | gaitnet_cost_ablated | gaitnet_duration_ablated | single_leg | scripted
-    policy: gaitnet_dagger   # the shipped acyclic GaitNet (docs/RESULTS.md; see models/)
+    policy: gaitnet_strip_ppo   # the shipped GaitNet, PPO-trained (docs/RESULTS.md; models/)
     # Checkpoint paths; '' = the package's models/costmap.pt and models/<policy>.pt.
     costmap_model: ''
     gaitnet_model: ''

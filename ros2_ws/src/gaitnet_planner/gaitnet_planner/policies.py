@@ -62,7 +62,7 @@ POLICY_KINDS = ('gaitnet', 'gaitnet_acyclic', 'gaitnet_dagger', 'gaitnet_dagger_
 class PlannerConfig:
     """Planner node parameters (config/planner.yaml mirrors these defaults)."""
 
-    policy: str = 'gaitnet_dagger'  # one of POLICY_KINDS
+    policy: str = 'gaitnet_strip_ppo'  # one of POLICY_KINDS
     costmap_model: str = ''  # checkpoint path; '' = models/costmap.pt
     gaitnet_model: str = ''  # checkpoint path; '' = models/<policy>.pt
     sample: bool = False  # GaitNet: sample the action instead of argmax + mean duration

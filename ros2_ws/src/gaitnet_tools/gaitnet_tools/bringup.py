@@ -37,7 +37,7 @@ class GraphConfig:
     void_density: float = 0.2
     seed: int = 0
     duration: float = 20.0  # s of sim time; the sim exits after it (0 = forever)
-    policy: str = 'gaitnet_dagger'  # the shipped acyclic GaitNet (docs/RESULTS.md)
+    policy: str = 'gaitnet_strip_ppo'  # the shipped GaitNet (docs/RESULTS.md)
     extra: dict[str, list[str]] = field(default_factory=dict)  # node -> ['name:=value', ...]
     log_dir: Path | None = None  # per-node stdout/stderr logs (None: inherit the terminal)
 
@@ -157,7 +157,7 @@ def parse_args(argv: list[str]) -> GraphConfig:
     p.add_argument('--void-density', type=float, default=0.2)
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--duration', type=float, default=20.0, help='s of sim time (0 = forever)')
-    p.add_argument('--policy', default='gaitnet_dagger')
+    p.add_argument('--policy', default='gaitnet_strip_ppo')
     p.add_argument('--log-dir', type=Path, default=None)
     a = p.parse_args(argv)
     if not 0.0 <= a.void_density <= 0.4:

@@ -39,7 +39,7 @@ def parse_args(argv: list[str]) -> DemoArgs:
     p = argparse.ArgumentParser(prog='demo', description=__doc__.splitlines()[0])
     # The default is the shipped policy with the best survival on the evaluation grid
     # (docs/RESULTS.md): today GaitNet; --policy scripted or single_leg for the others.
-    p.add_argument('--policy', default='gaitnet_dagger')
+    p.add_argument('--policy', default='gaitnet_strip_ppo')
     p.add_argument('--void-density', type=float, default=0.2)
     p.add_argument('--speed', type=float, default=0.15,
                    help="forward command, m/s (0.15: above the planner's overlap_min_speed, "

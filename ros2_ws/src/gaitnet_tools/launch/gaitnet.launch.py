@@ -45,7 +45,7 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument('void_density', default_value='0.2'),
         DeclareLaunchArgument('seed', default_value='0'),
         DeclareLaunchArgument('duration', default_value='20.0'),
-        DeclareLaunchArgument('policy', default_value='gaitnet_dagger'),
+        DeclareLaunchArgument('policy', default_value='gaitnet_strip_ppo'),
         planner, controller, sim,
         RegisterEventHandler(OnProcessExit(target_action=sim,
                                            on_exit=[EmitEvent(event=Shutdown())])),
