@@ -256,18 +256,21 @@ def mcnemar_p(b: int, c: int) -> float:
     return min(1.0, 2.0 * tail / 2.0 ** n)
 
 
-PAIRS = (('gaitnet_dagger_hold_overlap', 'single_leg_hold'),
-         ('gaitnet_dagger_hold_overlap', 'gaitnet_dagger_hold'),
-         ('gaitnet_dagger_ppo_hold_overlap', 'gaitnet_dagger_hold_overlap'),
-         ('gaitnet_dagger_ppo_hold_overlap', 'single_leg_hold'),
-         ('gaitnet_strip_ppo_hold_overlap', 'gaitnet_dagger_hold_overlap'),
-         ('gaitnet_strip_ppo_hold_overlap', 'single_leg_hold'),
-         ('gaitnet_dagger_hold', 'single_leg_hold'),
-         ('gaitnet_dagger_hold', 'gaitnet_acyclic_hold'),
-         ('gaitnet_acyclic_hold', 'single_leg_hold'),
-         ('gaitnet_acyclic', 'single_leg'), ('gaitnet_acyclic', 'gaitnet'),
-         ('gaitnet', 'single_leg'), ('gaitnet_ppo', 'single_leg'),
-         ('gaitnet_ppo', 'gaitnet'))  # (policy, reference) compared episode by episode
+# Policies on the shipped controller (stance hold), compared episode by episode (policy,
+# reference): on the key cells, and per void density over every cell two grids share.
+HOLD_PAIRS = (('gaitnet_dagger_hold_overlap', 'single_leg_hold'),
+              ('gaitnet_dagger_hold_overlap', 'gaitnet_dagger_hold'),
+              ('gaitnet_dagger_ppo_hold_overlap', 'gaitnet_dagger_hold_overlap'),
+              ('gaitnet_dagger_ppo_hold_overlap', 'single_leg_hold'),
+              ('gaitnet_strip_ppo_hold_overlap', 'gaitnet_dagger_hold_overlap'),
+              ('gaitnet_strip_ppo_hold_overlap', 'single_leg_hold'),
+              ('gaitnet_dagger_hold', 'single_leg_hold'),
+              ('gaitnet_dagger_hold', 'gaitnet_acyclic_hold'),
+              ('gaitnet_acyclic_hold', 'single_leg_hold'))
+# Key cells: those, then the older runs without the stance hold.
+PAIRS = HOLD_PAIRS + (('gaitnet_acyclic', 'single_leg'), ('gaitnet_acyclic', 'gaitnet'),
+                      ('gaitnet', 'single_leg'), ('gaitnet_ppo', 'single_leg'),
+                      ('gaitnet_ppo', 'gaitnet'))
 
 
 def paired_rows(a: list[dict[str, str]], b: list[dict[str, str]]
@@ -297,17 +300,9 @@ def paired_lines(a: list[dict[str, str]], b: list[dict[str, str]], name_a: str =
     return out + ['']
 
 
-# Grids compared episode by episode, per void density (policy, reference), over the cells
-# both ran (a run of part of the grid, such as the 30-40 % void rows, pairs on those).
-GRID_PAIRS = (('gaitnet_dagger_hold_overlap', 'single_leg_hold'),
-              ('gaitnet_dagger_hold_overlap', 'gaitnet_dagger_hold'),
-              ('gaitnet_dagger_ppo_hold_overlap', 'gaitnet_dagger_hold_overlap'),
-              ('gaitnet_dagger_ppo_hold_overlap', 'single_leg_hold'),
-              ('gaitnet_strip_ppo_hold_overlap', 'gaitnet_dagger_hold_overlap'),
-              ('gaitnet_strip_ppo_hold_overlap', 'single_leg_hold'),
-              ('gaitnet_dagger_hold', 'single_leg_hold'),
-              ('gaitnet_dagger_hold', 'gaitnet_acyclic_hold'),
-              ('gaitnet_acyclic_hold', 'single_leg_hold'))
+# Grids compared per void density over the cells both ran (a run of part of the grid, such
+# as the 30-40 % void rows, pairs on those).
+GRID_PAIRS = HOLD_PAIRS
 
 
 def grid_pair_lines(folders: list[Path], rows: list[list[dict[str, str]]]) -> list[str]:

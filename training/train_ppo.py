@@ -86,6 +86,9 @@ COMMAND_DESCRIPTIONS = {'thesis': 'per thesis A.3',
 TERRAIN_DESCRIPTIONS = {'curriculum': 'Curriculum void-grid tiles (4 x 4 m, thesis 3.4)',
                         'strip': "The evaluation's 1 m wide void strip (thesis 4.3) at the "
                                  "curriculum levels' void densities (not the thesis)"}
+# Flags a run must resume with (the env it trained in), with the value of older runs that
+# did not record them.
+RESUME_FIXED = {'overlap_min_speed': 0.0, 'terrain': 'curriculum'}
 THESIS_DECISIONS = 700 * 100 * 500  # the thesis' budget: iterations x agents x decisions
 
 
@@ -520,15 +523,13 @@ def train(args: Args) -> dict[str, Any]:
         payload = torch.load(ckpt_path, map_location='cpu', weights_only=False)
         if payload['model_config'] != net_cfg.to_dict():
             raise SystemExit(f'{ckpt_path}: model config differs from the arguments')
-        # Runs from before the overlap rule have no entry and trained without it.
-        trained_with = float(payload.get('args', {}).get('overlap_min_speed', 0.0))
-        if trained_with != args.overlap_min_speed:
-            raise SystemExit(f'{ckpt_path}: trained with --overlap-min-speed {trained_with:g}, '
-                             f'not {args.overlap_min_speed:g}; pass that value to resume it')
-        trained_on = str(payload.get('args', {}).get('terrain', 'curriculum'))
-        if trained_on != args.terrain:
-            raise SystemExit(f'{ckpt_path}: trained on --terrain {trained_on}, not '
-                             f'{args.terrain}; pass that value to resume it')
+        # A run resumes only in the env it trained in. Runs from before a flag have no
+        # entry and trained with the value given here (no overlap rule, curriculum tiles).
+        for name, before in RESUME_FIXED.items():
+            trained, now = payload.get('args', {}).get(name, before), getattr(args, name)
+            if trained != now:
+                raise SystemExit(f'{ckpt_path}: trained with --{name.replace("_", "-")} '
+                                 f'{trained}, not {now}; pass that value to resume it')
         model.load_state_dict(payload['model'])
         ppo.optimizer.load_state_dict(payload['optimizer'])
         totals = dict(payload['totals'])
