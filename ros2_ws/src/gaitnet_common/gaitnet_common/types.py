@@ -102,3 +102,88 @@ class FootstepAction:
     @property
     def is_noop(self) -> bool:
         return self.leg == NO_ACTION
+
+
+# ----------------------------------------------------------------------------- batches
+# The batched rollout engine steps N robots at once: the same fields with a leading robot
+# axis. Row i of a batch is robot i; `row(i)` and `stack()` convert to and from the
+# single-robot types (the ROS nodes run the batched cores with N = 1).
+
+_STATE_ARRAYS = ('base_pos', 'base_quat', 'base_lin_vel', 'base_ang_vel', 'gravity_base',
+                 'q', 'qd', 'tau', 'foot_pos_base', 'foot_contact')
+_COMMAND_ARRAYS = ('q', 'qd', 'kp', 'kd', 'tau')
+
+
+@dataclass
+class RobotStateBatch:
+    """N RobotStates as arrays: tick (N,) int, time (N,), base_pos (N, 3), ... (same units)."""
+
+    tick: np.ndarray  # (N,) int64
+    time: np.ndarray  # (N,) s
+    base_pos: np.ndarray  # (N, 3)
+    base_quat: np.ndarray  # (N, 4) w, x, y, z
+    base_lin_vel: np.ndarray  # (N, 3) base frame
+    base_ang_vel: np.ndarray  # (N, 3) base frame
+    gravity_base: np.ndarray  # (N, 3)
+    q: np.ndarray  # (N, 12)
+    qd: np.ndarray  # (N, 12)
+    tau: np.ndarray  # (N, 12)
+    foot_pos_base: np.ndarray  # (N, 4, 3)
+    foot_contact: np.ndarray  # (N, 4) bool
+
+    @staticmethod
+    def empty(n: int) -> RobotStateBatch:
+        return RobotStateBatch(
+            tick=np.zeros(n, dtype=np.int64), time=np.zeros(n), base_pos=np.zeros((n, 3)),
+            base_quat=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)), base_lin_vel=np.zeros((n, 3)),
+            base_ang_vel=np.zeros((n, 3)), gravity_base=np.tile([0.0, 0.0, -1.0], (n, 1)),
+            q=np.zeros((n, NUM_JOINTS)), qd=np.zeros((n, NUM_JOINTS)),
+            tau=np.zeros((n, NUM_JOINTS)), foot_pos_base=np.zeros((n, NUM_LEGS, 3)),
+            foot_contact=np.zeros((n, NUM_LEGS), dtype=bool))
+
+    @staticmethod
+    def stack(states: list[RobotState]) -> RobotStateBatch:
+        out = RobotStateBatch.empty(len(states))
+        for i, s in enumerate(states):
+            out.set_row(i, s)
+        return out
+
+    def __len__(self) -> int:
+        return int(self.tick.shape[0])
+
+    def set_row(self, i: int, s: RobotState) -> None:
+        self.tick[i] = s.tick
+        self.time[i] = s.time
+        for name in _STATE_ARRAYS:
+            getattr(self, name)[i] = getattr(s, name)
+
+    def row(self, i: int) -> RobotState:
+        """Robot i as a RobotState (copies)."""
+        return RobotState(tick=int(self.tick[i]), time=float(self.time[i]),
+                          **{n: getattr(self, n)[i].copy() for n in _STATE_ARRAYS})
+
+
+@dataclass
+class JointCommandBatch:
+    """N JointCommands as (N, 12) arrays (same law and units as JointCommand)."""
+
+    q: np.ndarray
+    qd: np.ndarray
+    kp: np.ndarray
+    kd: np.ndarray
+    tau: np.ndarray
+
+    @staticmethod
+    def zeros(n: int) -> JointCommandBatch:
+        return JointCommandBatch(*(np.zeros((n, NUM_JOINTS)) for _ in _COMMAND_ARRAYS))
+
+    def __len__(self) -> int:
+        return int(self.q.shape[0])
+
+    def row(self, i: int) -> JointCommand:
+        """Robot i as a JointCommand (copies)."""
+        return JointCommand(**{n: getattr(self, n)[i].copy() for n in _COMMAND_ARRAYS})
+
+    def set_row(self, i: int, cmd: JointCommand) -> None:
+        for name in _COMMAND_ARRAYS:
+            getattr(self, name)[i] = getattr(cmd, name)
