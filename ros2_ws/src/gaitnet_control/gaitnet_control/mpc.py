@@ -19,6 +19,7 @@ stance forces) and warm-started from its previous solution.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 import time
 
@@ -30,6 +31,7 @@ from scipy import sparse
 NX = 13  # state size
 NU = 3 * NUM_LEGS  # force inputs per step
 GRAVITY = 9.81  # m/s^2
+SOLVERS = ('osqp',)  # the QP solvers MpcConfig.solver may name
 
 
 @dataclass
@@ -48,6 +50,12 @@ class MpcConfig:
     eps: float = 1e-4  # OSQP absolute and relative tolerance
     max_iter: int = 400  # OSQP iteration limit
     rho: float = 0.01  # OSQP initial ADMM step (measured: fewer iterations than 0.1 here)
+    solver: str = 'osqp'  # QP solver, one of SOLVERS
+
+    def __post_init__(self) -> None:
+        if self.solver not in SOLVERS:
+            raise ValueError(f'MpcConfig.solver {self.solver!r} unknown; choices: '
+                             f'{", ".join(SOLVERS)}')
 
 
 @dataclass
@@ -211,3 +219,11 @@ class ConvexMpc:
         t2 = time.perf_counter()
         return MpcResult(forces.reshape(h, NUM_LEGS, 3), solved, status, iters,
                          (t1 - t0) * 1e3, (t2 - t1) * 1e3)
+
+
+def solve_many(mpcs: Sequence[ConvexMpc], problems: Sequence[MpcProblem]) -> list[MpcResult]:
+    """Solve one problem per robot, each with its own ConvexMpc (its own warm starts).
+
+    The results equal those of separate `mpcs[i].solve(problems[i])` calls.
+    """
+    return [m.solve(p) for m, p in zip(mpcs, problems, strict=True)]
