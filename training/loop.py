@@ -1,7 +1,9 @@
-"""The in-process closed loop: sim + controller + footstep policy, one episode at a time.
+"""The in-process closed loop: sim + controller + footstep policy, N episodes side by side.
 
-`run_episode` runs the exact per-tick order of the ROS graph in lockstep, so the two paths
-feed the controller identical numbers (actions go through `as_float32`, like a ROS message):
+`run_episodes` (and `run_episode`, one robot) drive the batched rollout engine
+(training/rollout.py), which runs the exact per-tick order of the ROS graph in lockstep, so
+the two paths feed the controller identical numbers (actions go through `as_float32`, like
+a ROS message). For each robot:
 
     ctrl.set_command(u)                                   # once, at the start
     for tick k = 0, 1, ...:
@@ -34,7 +36,7 @@ results that do not depend on what ran before (training/evaluate.py does).
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 import math
 import time
@@ -47,6 +49,7 @@ from gaitnet_control.controller import Controller
 from gaitnet_sim.sim import Go1Sim
 from gaitnet_sim.terrain import TerrainConfig
 import numpy as np
+from rollout import Rollout, SeparateControllers
 
 PLANNER_RATE_HZ = 25.0
 NOT_WALKING = 'controller is not in WALK mode'
@@ -112,23 +115,28 @@ class EpisodeResult:
 
 
 class _SwingTracker:
-    """Watches the controller's leg state machine every tick and records finished swings."""
+    """Records the finished swings of N robots from the controller's (N, 4) in-swing flags,
+    read every tick: a swing starts in the ctrl.step() of the tick whose state time is its
+    start, and ends in the step that clears its flag (a leg cannot end one swing and start
+    the next in one step: actions for a leg in swing are rejected)."""
 
-    def __init__(self) -> None:
-        self.current: list[Any] = [None] * NUM_LEGS
-        self.starts = [0.0] * NUM_LEGS
-        self.records: list[SwingRecord] = []
+    def __init__(self, n: int) -> None:
+        self.in_swing = np.zeros((n, NUM_LEGS), dtype=bool)
+        self.starts = np.zeros((n, NUM_LEGS))
+        self.records: list[list[SwingRecord]] = [[] for _ in range(n)]
 
-    def update(self, swings: list[Any], now: float) -> None:
-        for leg in range(NUM_LEGS):
-            swing = swings[leg]
-            if swing is self.current[leg]:
-                continue
-            if self.current[leg] is not None:
-                self.records.append(SwingRecord(leg, self.starts[leg], now - self.starts[leg]))
-            self.current[leg] = swing
-            # The swing was started inside ctrl.step() of the tick whose state time is `now`.
-            self.starts[leg] = now
+    def update(self, rows: np.ndarray, in_swing: np.ndarray, now: np.ndarray) -> None:
+        changed = in_swing[rows] != self.in_swing[rows]
+        if not changed.any():
+            return
+        for r, leg in zip(*np.nonzero(changed)):
+            i = rows[r]
+            if self.in_swing[i, leg]:
+                self.records[i].append(SwingRecord(int(leg), float(self.starts[i, leg]),
+                                                   float(now[i] - self.starts[i, leg])))
+            else:
+                self.starts[i, leg] = now[i]
+            self.in_swing[i, leg] = not self.in_swing[i, leg]
 
 
 def run_episode(sim: Go1Sim, controller: Controller, policy: EpisodePolicy, u: Any,
@@ -137,7 +145,7 @@ def run_episode(sim: Go1Sim, controller: Controller, policy: EpisodePolicy, u: A
                 terrain: TerrainConfig | None = None,
                 on_plan: PlanHook | None = None) -> EpisodeResult:
     """Run one episode with terrain seed `seed` (terrain: a new terrain config, else the
-    sim's current one).
+    sim's current one): `run_episodes` with one robot.
 
     u: [vx, vy, wz] velocity command (a scalar is vx). duration: s, default the sim's
     episode_duration (the sim's own time_out also ends it). record: keep qpos every
@@ -146,11 +154,35 @@ def run_episode(sim: Go1Sim, controller: Controller, policy: EpisodePolicy, u: A
     decides (training/aggregate_costmaps.py labels states there); returning True ends the
     episode with reason 'stopped', which is not a failure.
     """
-    u = np.array([float(u), 0.0, 0.0]) if np.ndim(u) == 0 else np.asarray(u, dtype=float)
-    if u.shape != (3,):
-        raise ValueError(f'u must be a scalar vx or [vx, vy, wz], got shape {u.shape}')
-    dt = sim.cfg.physics_dt
-    duration = sim.cfg.episode_duration if duration is None else float(duration)
+    hook = None if on_plan is None else (lambda _i, *args: on_plan(*args))
+    return run_episodes([sim], SeparateControllers([controller]), [policy], [u], [seed],
+                        duration, record, record_every, planner_rate_hz,
+                        None if terrain is None else [terrain], hook)[0]
+
+
+def run_episodes(sims: Sequence[Go1Sim], ctrl: Any, policies: Sequence[EpisodePolicy],
+                 us: Sequence[Any], seeds: Sequence[int], duration: float | None = None,
+                 record: bool = False, record_every: int = 20,
+                 planner_rate_hz: float = PLANNER_RATE_HZ,
+                 terrains: Sequence[TerrainConfig] | None = None,
+                 on_plan: PlanHook | None = None) -> list[EpisodeResult]:
+    """Run N episodes side by side on the batched engine (training/rollout.py): robot i
+    has sims[i], row i of the batched controller `ctrl`, policies[i], command us[i] and
+    terrain seed seeds[i] (terrains[i]: a new terrain config for it). Each episode is what
+    it would be alone (the robots share nothing), so the results equal N run_episode calls
+    with fresh controllers. Arguments as run_episode's; on_plan is called with the robot
+    index first: on_plan(i, k, state, heightmap, status)."""
+    n = len(sims)
+    if not (len(policies) == len(us) == len(seeds) == n) or len(ctrl) != n:
+        raise ValueError('sims, ctrl, policies, us and seeds need one entry per robot')
+    cmds = []
+    for u in us:
+        u = np.array([float(u), 0.0, 0.0]) if np.ndim(u) == 0 else np.asarray(u, dtype=float)
+        if u.shape != (3,):
+            raise ValueError(f'u must be a scalar vx or [vx, vy, wz], got shape {u.shape}')
+        cmds.append(u)
+    dt = sims[0].cfg.physics_dt
+    duration = sims[0].cfg.episode_duration if duration is None else float(duration)
     max_ticks = int(round(duration / dt))
     if max_ticks < 1:
         raise ValueError(f'duration {duration} s is shorter than one physics tick')
@@ -159,73 +191,91 @@ def run_episode(sim: Go1Sim, controller: Controller, policy: EpisodePolicy, u: A
         raise ValueError(f'planner rate {planner_rate_hz} Hz exceeds the physics rate')
 
     wall0 = time.perf_counter()
-    start = sim.reset(seed, terrain=terrain)
-    controller.reset()
-    controller.legs.touchdowns.clear()  # landing errors of this episode only
-    if not controller.set_command(u):
-        raise ValueError(f'the controller rejected the command {u}')
-    if hasattr(policy, 'reset'):
-        policy.reset(seed)
-    x0 = float(start.base_pos[0])
-    tracker = _SwingTracker()
-    rejected: Counter[str] = Counter()
-    steps = decisions = 0
-    walk_start = math.nan
-    walk_x = math.nan
-    frames: list[np.ndarray] = []
-    reason = 'time_out'
-    failed = False
-    k = 0
-    while k < max_ticks:
-        state = sim.state()
-        cmd = controller.step(state)
-        if math.isnan(walk_start) and controller.mode.value == 'WALK':
-            walk_start, walk_x = state.time, float(state.base_pos[0])
-        tracker.update(controller.legs.swings, state.time)
-        if k % period == 0:
-            hm = sim.heightmap()
-            controller.update_heightmap(hm)
-            status = controller.status()
-            if on_plan is not None and on_plan(k, state, hm, status):
-                reason = 'stopped'
-                break
-            decision = policy.decide(state, hm, u, status.in_swing)
+    starts = []
+    for i, sim in enumerate(sims):
+        starts.append(sim.reset(seeds[i], terrain=None if terrains is None else terrains[i]))
+    ctrl.reset()
+    for i in range(n):
+        ctrl.clear_touchdowns(i)  # landing errors of this episode only
+        if not ctrl.set_command(i, cmds[i]):
+            raise ValueError(f'the controller rejected the command {cmds[i]}')
+        if hasattr(policies[i], 'reset'):
+            policies[i].reset(seeds[i])
+    tracker = _SwingTracker(n)
+    walk_start = np.full(n, math.nan)
+    walk_x = np.full(n, math.nan)
+    frames: list[list[np.ndarray]] = [[] for _ in range(n)]
+
+    def on_tick(eng: Rollout, rows: np.ndarray) -> None:
+        st = eng.states
+        for i in rows:
+            if math.isnan(walk_start[i]) and ctrl.mode_of(i).value == 'WALK':
+                walk_start[i], walk_x[i] = st.time[i], float(st.base_pos[i, 0])
+        tracker.update(rows, ctrl.in_swing, st.time)
+        if record:
+            for i in rows:
+                if eng.ticks_of[i] % record_every == 0:
+                    frames[i].append(eng.sims[i].data.qpos.copy())
+
+    eng = Rollout(sims, ctrl, on_tick=on_tick)
+    rejected: list[Counter[str]] = [Counter() for _ in range(n)]
+    steps = np.zeros(n, dtype=np.int64)
+    decisions = np.zeros(n, dtype=np.int64)
+    stopped = np.zeros(n, dtype=bool)
+    eng.start()
+    k = 0  # ticks run (every robot still running has run the same)
+    while True:
+        for i in np.flatnonzero(eng.active):  # a planner tick: k is a multiple of period
+            hm = eng.heightmap(i)
+            status = ctrl.status(i)
+            state = eng.states.row(i)
+            if on_plan is not None and on_plan(i, k, state, hm, status):
+                stopped[i] = True
+                eng.active[i] = False
+                continue
+            decision = policies[i].decide(state, hm, cmds[i], status.in_swing)
             action = as_float32(decision.action)
-            decisions += 1
-            ok, why = controller.submit_action(action)
+            decisions[i] += 1
+            ok, why = eng.submit(i, action)
             if action.leg != NO_ACTION:
                 if ok:
-                    steps += 1
+                    steps[i] += 1
                 else:
-                    rejected[why] += 1
-        if record and k % record_every == 0:
-            frames.append(sim.data.qpos.copy())
-        sim.step(cmd)
-        k += 1
-        term = sim.termination()
-        if term.done:
-            reason = term.reason or 'unknown'
-            # terrain_out_of_bounds is a time-out for training but a failure here (left the
-            # strip before the duration); a time_out only comes at the sim's own duration.
-            failed = term.reason != 'time_out'
+                    rejected[i][why] += 1
+        if not eng.active.any():
             break
-    end = sim.state()
-    if k >= max_ticks and not failed:
-        reason = 'time_out'
-    x_end = float(end.base_pos[0])
-    walked = end.time - walk_start
-    mean_speed = (x_end - walk_x) / walked if walked > 0.0 else math.nan
-    result = EpisodeResult(
-        seed=int(seed), survived=not failed, reason=reason, time=end.time,
-        distance=x_end - x0, mean_speed=mean_speed, walk_start=walk_start, steps=steps,
-        decisions=decisions, rejected=dict(rejected),
-        rejected_not_walking=rejected.get(NOT_WALKING, 0), swings=tracker.records,
-        landing_errors=[float(e) for e in controller.legs.landing_errors()],
-        wall_time=time.perf_counter() - wall0, ticks=k,
-        trajectory=np.array(frames) if record else None,
-        trajectory_dt=record_every * dt if record else 0.0)
-    return result
+        n_ticks = min(period, max_ticks - k)
+        final = k + n_ticks >= max_ticks  # the last tick of the duration is a physics one
+        eng.advance(n_ticks, final=final)
+        k += n_ticks
+        if final:
+            break
+    results = []
+    for i, sim in enumerate(sims):
+        term = eng.term[i]
+        failed = bool(term.done) and term.reason != 'time_out'
+        if stopped[i]:
+            reason = 'stopped'
+        elif term.done:
+            reason = term.reason or 'unknown'
+        else:
+            reason = 'time_out'
+        end = sim.state()
+        x_end = float(end.base_pos[0])
+        walked = end.time - walk_start[i]
+        mean_speed = (x_end - walk_x[i]) / walked if walked > 0.0 else math.nan
+        results.append(EpisodeResult(
+            seed=int(seeds[i]), survived=not failed, reason=reason, time=end.time,
+            distance=x_end - float(starts[i].base_pos[0]), mean_speed=mean_speed,
+            walk_start=float(walk_start[i]), steps=int(steps[i]),
+            decisions=int(decisions[i]), rejected=dict(rejected[i]),
+            rejected_not_walking=rejected[i].get(NOT_WALKING, 0), swings=tracker.records[i],
+            landing_errors=[float(e) for e in ctrl.landing_errors(i)],
+            wall_time=time.perf_counter() - wall0, ticks=int(eng.ticks_of[i]),
+            trajectory=np.array(frames[i]) if record else None,
+            trajectory_dt=record_every * dt if record else 0.0))
+    return results
 
 
 __all__ = ['EpisodePolicy', 'EpisodeResult', 'PLANNER_RATE_HZ', 'PlanHook', 'SwingRecord',
-           'run_episode']
+           'run_episode', 'run_episodes']

@@ -1,0 +1,206 @@
+"""The batched rollout engine: N robots (sim + controller) in lockstep, the tick order once.
+
+Every in-process path (the evaluation loop, the PPO env, the cost-map collector and the
+benches) runs this order, which is the ROS graph's in lockstep. For each robot, tick k:
+
+    state = sim.state()                 # read()
+    cmd = ctrl.step(state)              # control()
+    at a planner tick:                  # the caller, between advance() calls
+        hm = sim.heightmap(); ctrl.update_heightmap(hm)
+        the policy decides; ctrl.submit_action(as_float32(a))  (starts at the next step)
+    sim.step(cmd)                       # physics()
+    term = sim.termination()            # terminate(): a done robot stops ticking
+
+`Rollout.start(rows)` runs read + control of a robot's first tick and stops at the planner
+point; `advance(n)` runs the rest of the tick (physics, termination) and n - 1 full ticks,
+then read + control of the next tick, so it stops at the next planner point again: one
+`advance(planner_period)` per decision. Robots that terminate stop (their `done` is set and
+`term[i]` says why); the others go on.
+
+The controller is one `BatchController` of all N robots: it steps the robots in one call
+with array math over the batch. The sims are N `Go1Sim`s (each has its own terrain, so
+its own MjModel); their state is read into one `RobotStateBatch`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+from gaitnet_common.ros_io import as_float32
+from gaitnet_common.types import FootstepAction, HeightMap, JointCommandBatch, RobotStateBatch
+from gaitnet_sim.sim import Go1Sim
+from gaitnet_sim.terminations import RUNNING, Termination
+import numpy as np
+
+# The controller's latched safety stop (roll or pitch beyond its tilt_limit) as a failure
+# (the PPO env ends episodes on it; the evaluation does not, as the ROS graph does not).
+CONTROLLER_DAMPING = Termination(terminated=True, reason='controller_damping')
+
+TickHook = Callable[['Rollout', np.ndarray], None]
+
+
+class SeparateControllers:
+    """N single-robot Controllers behind the batch interface Rollout uses: the reference a
+    BatchController of N robots must equal (tests), and the old per-robot path (bench)."""
+
+    def __init__(self, ctrls: Sequence) -> None:
+        self.ctrls = list(ctrls)
+
+    def __len__(self) -> int:
+        return len(self.ctrls)
+
+    def step(self, states: RobotStateBatch, state_age: np.ndarray | None = None,
+             active: np.ndarray | None = None) -> JointCommandBatch:
+        n = len(self.ctrls)
+        out = JointCommandBatch.zeros(n)
+        rows = np.arange(n) if active is None else np.flatnonzero(active)
+        for i in rows:
+            age = 0.0 if state_age is None else float(state_age[i])
+            out.set_row(i, self.ctrls[i].step(states.row(i), age))
+        return out
+
+    def reset(self, which: Sequence[int] | None = None) -> None:
+        for i in range(len(self.ctrls)) if which is None else which:
+            self.ctrls[i].reset()
+
+    def set_command(self, i: int, u: np.ndarray) -> bool:
+        return self.ctrls[i].set_command(u)
+
+    def update_heightmap(self, i: int, hm: HeightMap) -> bool:
+        return self.ctrls[i].update_heightmap(hm)
+
+    def submit_action(self, i: int, action: FootstepAction) -> tuple[bool, str]:
+        return self.ctrls[i].submit_action(action)
+
+    def mode_of(self, i: int):
+        return self.ctrls[i].mode
+
+    @property
+    def in_swing(self) -> np.ndarray:
+        """(N, 4) bool: legs in swing."""
+        return np.array([c.legs.in_swing() for c in self.ctrls], dtype=bool)
+
+    def clear_touchdowns(self, i: int) -> None:
+        self.ctrls[i].legs.touchdowns.clear()
+
+    def landing_errors(self, i: int) -> np.ndarray:
+        return self.ctrls[i].legs.landing_errors()
+
+    def status(self, i: int):
+        return self.ctrls[i].status()
+
+
+class Rollout:
+    """N sims and one batched controller of N robots, stepped in the graph's tick order."""
+
+    def __init__(self, sims: Sequence[Go1Sim], ctrl, damping_ends: bool = False,
+                 on_tick: TickHook | None = None) -> None:
+        if len(ctrl) != len(sims):
+            raise ValueError(f'{len(sims)} sims need a controller of {len(sims)} robots, '
+                             f'got {len(ctrl)}')
+        self.sims = list(sims)
+        self.ctrl = ctrl
+        self.n = len(self.sims)
+        self.damping_ends = damping_ends
+        self.on_tick = on_tick  # called after control() of every tick with the active rows
+        self.states = RobotStateBatch.empty(self.n)
+        self.cmds = JointCommandBatch.zeros(self.n)
+        self.active = np.zeros(self.n, dtype=bool)  # robots that tick
+        self.term: list[Termination] = [RUNNING] * self.n
+        self.ticks = 0  # physics ticks run by all robots (a counter callers drain)
+        self.ticks_of = np.zeros(self.n, dtype=np.int64)  # physics ticks per robot since start
+
+    def __len__(self) -> int:
+        return self.n
+
+    @property
+    def done(self) -> np.ndarray:
+        """(N,) bool: robots whose episode ended (see term)."""
+        return np.array([t.done for t in self.term])
+
+    # -------------------------------------------------------------- the stages of a tick
+
+    def read(self, rows: np.ndarray) -> None:
+        """State of the listed robots into self.states."""
+        for i in rows:
+            self.states.set_row(i, self.sims[i].state())
+
+    def control(self, rows: np.ndarray) -> None:
+        """One controller step of the listed robots; their commands into self.cmds."""
+        mask = np.zeros(self.n, dtype=bool)
+        mask[rows] = True
+        out = self.ctrl.step(self.states, active=mask)
+        for name in ('q', 'qd', 'kp', 'kd', 'tau'):
+            getattr(self.cmds, name)[rows] = getattr(out, name)[rows]
+        if self.on_tick is not None:
+            self.on_tick(self, rows)
+
+    def physics(self, rows: np.ndarray) -> None:
+        """Apply each listed robot's command for one physics step."""
+        for i in rows:
+            self.sims[i].step(self.cmds.row(i))
+        self.ticks += len(rows)
+        self.ticks_of[rows] += 1
+
+    def terminate(self, rows: np.ndarray) -> None:
+        """Termination of the listed robots; a done robot leaves `active`."""
+        for i in rows:
+            term = self.sims[i].termination()
+            if not term.done and self.damping_ends and self.ctrl.mode_of(i).value == 'DAMPING':
+                term = CONTROLLER_DAMPING
+            if term.done:
+                self.term[i] = term
+                self.active[i] = False
+
+    # -------------------------------------------------------------- episodes
+
+    def start(self, rows: Sequence[int] | None = None) -> None:
+        """Begin ticking the listed robots (default all) at their current sim state: read +
+        control of their first tick. Reset sims and controllers before."""
+        rows = self._rows(rows)
+        for i in rows:
+            self.term[i] = RUNNING
+        self.active[rows] = True
+        self.ticks_of[rows] = 0
+        self.read(rows)
+        self.control(rows)
+
+    def advance(self, n: int, rows: Sequence[int] | None = None, final: bool = False) -> None:
+        """Finish the current tick of the active robots (among rows) and run n - 1 more,
+        stopping after read + control of the n-th next tick (the next planner point), or,
+        with `final`, right after the n-th physics step and termination (an episode's
+        last tick: nothing reads or controls past it)."""
+        if n < 1:
+            raise ValueError(f'advance needs n >= 1 ticks, got {n}')
+        for j in range(n):
+            live = self._live(rows)
+            if live.size == 0:
+                return
+            self.physics(live)
+            self.terminate(live)
+            if final and j == n - 1:
+                return
+            live = live[self.active[live]]
+            if live.size:
+                self.read(live)
+                self.control(live)
+
+    def heightmap(self, i: int) -> HeightMap:
+        """Robot i's height map now, handed to its controller too (a planner tick)."""
+        hm = self.sims[i].heightmap()
+        self.ctrl.update_heightmap(i, hm)
+        return hm
+
+    def submit(self, i: int, action: FootstepAction) -> tuple[bool, str]:
+        """Robot i's footstep action as a ROS message would carry it (float32 fields)."""
+        return self.ctrl.submit_action(i, as_float32(action))
+
+    def _rows(self, rows: Sequence[int] | None) -> np.ndarray:
+        return np.arange(self.n) if rows is None else np.asarray(rows, dtype=np.int64)
+
+    def _live(self, rows: Sequence[int] | None) -> np.ndarray:
+        rows = self._rows(rows)
+        return rows[self.active[rows]]
+
+
+__all__ = ['CONTROLLER_DAMPING', 'Rollout', 'SeparateControllers', 'TickHook']
