@@ -62,6 +62,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from loop import EpisodeResult, run_episode  # noqa: E402
+from outputs import append_line, atomic_write_text, csv_line  # noqa: E402
 from results_io import cell_name, complete_rows, parse_swings  # noqa: E402
 
 THESIS_DENSITIES = tuple(round(0.05 * i, 2) for i in range(9))
@@ -364,22 +365,39 @@ def read_rows(path: Path) -> list[dict[str, str]]:
     """The complete episode rows of a results.csv.
 
     A run killed while writing can leave a partial last line, and two runs on one folder
-    (before the folder lock existed) could write an episode twice: the file is then
-    rewritten with the complete rows only, each episode once (the first; episodes are
-    deterministic), so that the resumed run appends cleanly.
+    (before the folder lock existed) could write an episode twice: a repaired copy with
+    the complete rows only, each episode once (the first; episodes are deterministic),
+    then replaces the file by rename (a warning names what was dropped), so that the
+    resumed run appends cleanly. The file is never edited in place.
     """
     if not path.is_file():
         return []
     text = path.read_text()
+    if '\n' not in text:  # killed while writing the header: no rows yet
+        if text:
+            atomic_write_text(path, '')
+        return []
     with path.open(newline='') as f:
-        rows = list(csv.DictReader(f))
+        reader = csv.DictReader(f)
+        rows = list(reader)
+        header = reader.fieldnames
+    if header is not None and tuple(header) != CSV_FIELDS:
+        raise UsageError(f'{path}: not an evaluate.py results file (columns {header})')
     good = complete_rows(rows)
     if len(good) != len(rows) or (text and not text.endswith('\n')):
-        with path.open('w', newline='') as f:
-            writer = csv.DictWriter(f, fieldnames=CSV_FIELDS)
-            writer.writeheader()
-            writer.writerows(good)
+        print(f'evaluate.py: warning: {path}: dropped {len(rows) - len(good)} incomplete or '
+              'repeated rows', file=sys.stderr)
+        atomic_write_text(path, ','.join(CSV_FIELDS) + '\n'
+                          + ''.join(csv_line(r, CSV_FIELDS) for r in good))
     return good
+
+
+def read_json(path: Path) -> Any:
+    """A JSON file of a results folder; UsageError (exit 2) naming it when it is corrupt."""
+    try:
+        return json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise UsageError(f'{path} is corrupt ({exc}); repair or remove it') from None
 
 
 def hardware() -> dict[str, Any]:
@@ -585,6 +603,10 @@ def check_args(args: argparse.Namespace) -> tuple[tuple[float, ...], tuple[float
         raise UsageError('--duration must be > 0 and a whole number of milliseconds')
     if args.workers < 1:
         raise UsageError('--workers must be >= 1')
+    if not 0.0 <= args.max_wall_minutes < math.inf:
+        raise UsageError('--max-wall-minutes must be finite and >= 0')
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        raise UsageError(f'--out {args.out} is a file, not a folder')
     explicit = args.schedule_cell is not None
     cell = parse_floats(args.schedule_cell or DEFAULT_SCHEDULE_CELL, 'schedule-cell')
     if len(cell) != 2:
@@ -650,12 +672,12 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
         config['via_ros'] = True
     config_path = out / 'config.json'
     if config_path.is_file():
-        old = json.loads(config_path.read_text())
+        old = read_json(config_path)
         if old != config:
             raise UsageError(f'--out {out} holds results of a different run '
                              f'({config_path}: {old}); use another directory')
     else:
-        config_path.write_text(json.dumps(config, indent=1) + '\n')
+        atomic_write_text(config_path, json.dumps(config, indent=1) + '\n')
 
     csv_path = out / 'results.csv'
     rows = read_rows(csv_path)
@@ -673,17 +695,16 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
     stopped = ''
     new_file = not csv_path.is_file() or csv_path.stat().st_size == 0
     before = len(rows)
+    # Rows are appended whole, one write and fsync each: a kill leaves at most a partial
+    # last line, which read_rows drops on the next run.
     with csv_path.open('a', newline='') as f:
-        writer = csv.DictWriter(f, fieldnames=CSV_FIELDS)
         if new_file:
-            writer.writeheader()
-            f.flush()
+            append_line(f, ','.join(CSV_FIELDS) + '\n')
         with _stop_on_signals():
             episodes = _execute(todo, spec, args.duration, args.workers, not args.no_progress)
             try:
                 for row in episodes:
-                    writer.writerow(row)
-                    f.flush()
+                    append_line(f, csv_line(row, CSV_FIELDS))
                     ran += 1
                     if time.perf_counter() > deadline and ran < len(todo):
                         stopped = f'wall budget of {args.max_wall_minutes:g} min reached'
@@ -702,7 +723,7 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
     summary = summarize(rows, densities, velocities, args.trials)
     previous = {}
     if (out / 'summary.json').is_file():
-        previous = json.loads((out / 'summary.json').read_text())
+        previous = read_json(out / 'summary.json')
     runs = list(previous.get('runs', []))
     runs.append({'command': 'python training/evaluate.py ' + ' '.join(
                      _quote(a) for a in (argv if argv is not None else sys.argv[1:])),
@@ -716,7 +737,7 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
         'wall_s_total': float(sum(r['wall_s'] for r in runs)),
         'command': runs[-1]['command'],
     })
-    (out / 'summary.json').write_text(json.dumps(summary, indent=1, allow_nan=True) + '\n')
+    atomic_write_text(out / 'summary.json', json.dumps(summary, indent=1, allow_nan=True) + '\n')
     plot_survival(summary, densities, velocities, spec.name, out / 'survival.png')
     if sched is not None:
         name = cell_name(*sched)

@@ -22,7 +22,8 @@ GaitNet checkpoint (same format as train_ppo.py --export) that the planner loads
 Episodes: the evaluation's strip terrain with void densities U{0..0.4} and forward commands
 U(0.05, 0.2) m/s, seeds from --seed (disjoint from evaluate.py's episode seeds, which are
 hashes of the grid point). Collection is resumable: episodes already in OUT/demos.npz are
-kept and skipped.
+kept and skipped. An existing checkpoint (OUT/<name>.pt, its card) or --export file is
+not overwritten without --force; the check runs before any collection.
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ import torch  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from loop import run_episode  # noqa: E402
+from outputs import atomic_write_text, refuse_existing  # noqa: E402
 
 DENSITIES = tuple(round(0.05 * i, 2) for i in range(9))
 
@@ -260,7 +262,7 @@ def collect(args: BCArgs, out: Path) -> dict[str, Any]:
             np.savez_compressed(path.with_suffix('.tmp.npz'),
                                 **{k: np.concatenate(v) for k, v in data.items()})
             path.with_suffix('.tmp.npz').replace(path)
-            (out / 'episodes.json').write_text(json.dumps(log, indent=1))
+            atomic_write_text(out / 'episodes.json', json.dumps(log, indent=1))
             if args.max_minutes > 0 and time.perf_counter() - t0 > 60 * args.max_minutes:
                 print('collection: wall budget reached; rerun to resume', file=sys.stderr)
                 break
@@ -353,7 +355,7 @@ def train(args: BCArgs, out: Path, stats: dict[str, Any]) -> Path:
               f'(steps {step_acc:.3f}, no-action {noact_acc:.3f}) duration rmse '
               f'{float(mse.sqrt()):.4f} s', flush=True)
     model.load_state_dict(best[1])
-    (out / 'bc_history.json').write_text(json.dumps(history, indent=1))
+    atomic_write_text(out / 'bc_history.json', json.dumps(history, indent=1))
     costmap_path = Path(args.costmap or default_model_path('costmap'))
     digest = file_digest(costmap_path)
     labels = ('the lowest-cost candidate of the leg the teacher steps'
@@ -368,8 +370,7 @@ def train(args: BCArgs, out: Path, stats: dict[str, Any]) -> Path:
             f'{stats.get("collection_wall_s", 0.0) / 60:.1f} min. Cost maps: {costmap_path} '
             f'(sha256 {digest[:12]}).')
     metrics = dict(best[2], train_decisions=int(tr.sum()), val_decisions=int(is_val.sum()))
-    name = args.name or ('bc_cost_ablated' if args.ablate_cost else
-                         'bc_duration_ablated' if args.fixed_duration else 'bc')
+    name = checkpoint_name(args)
     meta = {'costmap_sha256': digest, 'bc_args': asdict(args)}
     path = save_checkpoint(out / f'{name}.pt', model, data=data, metrics=metrics, meta=meta,
                            notes='Warm start: fine-tune with train_ppo.py --init.')
@@ -476,19 +477,43 @@ def parse(argv: list[str] | None) -> BCArgs:
     p.add_argument('--train-only', action='store_true',
                    help="train on OUT's recorded demonstrations, collect nothing")
     p.add_argument('--smoke', action='store_true', help='2 short episodes, 2 epochs')
-    a = BCArgs(**vars(p.parse_args(argv)))
+    p.add_argument('--force', action='store_true',
+                   help='overwrite an existing OUT/<name>.pt and --export file (and cards)')
+    ns = vars(p.parse_args(argv))
+    force = ns.pop('force')
+    a = BCArgs(**ns)
+    a.force = force  # type: ignore[attr-defined]  # not a training setting: not in bc_args
     if a.smoke:
         a.episodes, a.duration, a.epochs = 2, 2.5, 2
     if a.student and not Path(a.student).is_file():
         p.error(f'--student {a.student}: no such checkpoint')
     if a.episodes < 1 or a.epochs < 1 or a.duration <= 0 or a.top_k < 1 or a.workers < 1:
         p.error('--episodes, --epochs, --top-k, --workers must be >= 1 and --duration > 0')
+    if not all(math.isfinite(getattr(a, k)) for k in ('duration', 'lr', 'noise_std',
+                                                      'duration_weight', 'max_minutes')):
+        p.error('--duration, --lr, --noise-std, --duration-weight, --max-minutes must be finite')
     return a
+
+
+def checkpoint_name(args: BCArgs) -> str:
+    return args.name or ('bc_cost_ablated' if args.ablate_cost else
+                         'bc_duration_ablated' if args.fixed_duration else 'bc')
+
+
+def check_outputs(args: BCArgs, out: Path) -> None:
+    """Refuse (exit 2) to overwrite a trained checkpoint or an --export file."""
+    if getattr(args, 'force', False):
+        return
+    paths = [] if args.export_from else [out / f'{checkpoint_name(args)}.pt']
+    if args.export:
+        paths.append(Path(args.export))
+    refuse_existing([q for p in paths for q in (p, p.with_suffix('.md'))], what='checkpoint')
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
     out = Path(args.out)
+    check_outputs(args, out)
     out.mkdir(parents=True, exist_ok=True)
     stats: dict[str, Any] = {}
     if not args.train_only:

@@ -1,7 +1,11 @@
 """Train the footstep cost-map network (thesis 3.3.1-3.3.2) on collect_costmaps.py bags.
 
-    python training/train_costmap.py --data data/costmaps
+    python training/train_costmap.py --data data/costmaps --force   # the shipped model
     python training/train_costmap.py --data /tmp/cm --out /tmp/cm/costmap.pt --smoke
+
+An existing checkpoint, model card or figure is never overwritten without --force (the
+default --out is the planner's shipped models/costmap.pt). A --smoke run without --out
+writes into a fresh temporary folder.
 
 Reads every closed bag shard in DATA (the MCAP reader of training/bagio.py), drops the
 samples withdrawn on /costmap/discard, splits train/validation by search tree (worker,
@@ -45,6 +49,7 @@ from gaitnet_common.constants import LEG_NAMES, NOMINAL_FOOT_XY, NUM_LEGS
 from gaitnet_planner.checkpoints import git_commit, load_costmap, save_checkpoint
 from gaitnet_planner.networks import CostMapConfig, CostMapModel
 import numpy as np
+from outputs import refuse_existing, smoke_folder
 import torch
 from torch import nn
 
@@ -56,8 +61,9 @@ DEFAULT_OUT = REPO / 'ros2_ws/src/gaitnet_planner/models/costmap.pt'
 class Args:
     data: str = 'data/costmaps'
     """folder of collect_costmaps.py bag shards"""
-    out: str = str(DEFAULT_OUT)
-    """checkpoint path (the model card is written beside it as .md)"""
+    out: str = ''
+    """checkpoint path, the model card is written beside it as .md ('' = the shipped
+    models/costmap.pt; with --smoke a temporary folder)"""
     figures: str = str(REPO / 'docs/figures')
     """folder for costmap_*.png ('' = no figures)"""
     seed: int = 0
@@ -90,6 +96,8 @@ class Args:
     """extra text for the model card's data section (how the data set was collected)"""
     smoke: bool = False
     """tiny run for tests: 20 epochs, no figures unless --figures is given explicitly"""
+    force: bool = False
+    """overwrite an existing checkpoint, model card and figures"""
 
 
 # ----------------------------------------------------------------------------- data
@@ -112,14 +120,56 @@ def shard_folders(data: Path) -> list[Path]:
     return sorted(p for p in data.glob('w*_s*') if (p / 'metadata.yaml').is_file())
 
 
+# What a collect_costmaps.py search state may contain: classes of these modules and the
+# numpy reconstructors below. Anything else (os.system, eval, ...) is refused.
+_STATE_MODULES = ('collect_costmaps', 'gaitnet_common', 'gaitnet_control', 'gaitnet_sim',
+                  'gaitnet_planner', 'numpy', 'collections')
+_STATE_FUNCTIONS = {
+    ('numpy._core.multiarray', 'scalar'), ('numpy.core.multiarray', 'scalar'),
+    ('numpy._core.multiarray', '_reconstruct'), ('numpy.core.multiarray', '_reconstruct'),
+    ('numpy._core.numeric', '_frombuffer'), ('numpy.core.numeric', '_frombuffer'),
+    ('numpy.random._pickle', '__generator_ctor'),
+    ('numpy.random._pickle', '__bit_generator_ctor'),
+    ('numpy.random._pickle', '__randomstate_ctor'),
+    ('numpy.random.bit_generator', '__pyx_unpickle_SeedSequence'),
+    ('copyreg', '_reconstructor'),
+}
+_STATE_BUILTINS = {'dict', 'list', 'tuple', 'set', 'frozenset', 'int', 'float', 'complex',
+                   'bool', 'str', 'bytes', 'bytearray', 'slice', 'range', 'object'}
+
+
 class _CollectorUnpickler(pickle.Unpickler):
-    """Search states pickled by collect_costmaps.py run as a script name its classes
-    `__main__.X`: resolve them in the collect_costmaps module."""
+    """A restricted unpickler for collect_costmaps.py search states (`w*_state.pkl`).
+
+    Only the classes of the project's and numpy's modules, the numpy reconstructors and
+    plain builtin types load; any other global raises pickle.UnpicklingError, so a crafted
+    file cannot run code. States pickled by collect_costmaps.py run as a script name its
+    classes `__main__.X`: they resolve in the collect_costmaps module.
+    """
 
     def find_class(self, module: str, name: str) -> Any:
         if module == '__main__':
             module = 'collect_costmaps'
-        return super().find_class(module, name)
+        if module == 'builtins' and name in _STATE_BUILTINS:
+            return super().find_class(module, name)
+        if (module, name) in _STATE_FUNCTIONS:
+            return super().find_class(module, name)
+        if module.split('.')[0] in _STATE_MODULES:
+            obj = super().find_class(module, name)
+            if isinstance(obj, type):
+                return obj
+        raise pickle.UnpicklingError(f'refusing to load {module}.{name} from a search state')
+
+
+def collect_seconds(path: Path) -> float:
+    """The collection wall time recorded in a collect_costmaps.py search state."""
+    try:
+        with open(path, 'rb') as f:
+            st: SearchState = _CollectorUnpickler(f).load()
+        return float(st.collect_seconds)
+    except (pickle.UnpicklingError, EOFError, AttributeError, ValueError, TypeError) as exc:
+        raise SystemExit(f'train_costmap: error: {path} is not a collect_costmaps.py search '
+                         f'state ({type(exc).__name__}: {exc})') from None
 
 
 def load_dataset(data: Path) -> Dataset:
@@ -143,9 +193,7 @@ def load_dataset(data: Path) -> Dataset:
              for s in samples]
     seconds = 0.0
     for path in data.glob('w*_state.pkl'):
-        with open(path, 'rb') as f:
-            st: SearchState = _CollectorUnpickler(f).load()
-        seconds += st.collect_seconds
+        seconds += collect_seconds(path)
     return Dataset(
         xc=np.stack([s['xc'] for s in samples]).astype(np.float32),
         maps=np.stack([s['maps'] for s in samples]).astype(np.float32),
@@ -311,10 +359,21 @@ def plot_curves(path: Path, history: list[tuple[float, float, float]]) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(Args, argv)
+    given = argv if argv is not None else sys.argv
     if args.smoke:
         args.max_epochs = 20
-        if '--figures' not in (argv if argv is not None else sys.argv):
+        if not any(a == '--figures' or a.startswith('--figures=') for a in given):
             args.figures = ''
+    if not args.out:
+        args.out = (str(smoke_folder('train_costmap_smoke_') / 'costmap.pt') if args.smoke
+                    else str(DEFAULT_OUT))
+    if not Path(args.data).is_dir():
+        raise SystemExit(f'train_costmap: error: --data {args.data} is not a folder')
+    if not args.force:
+        figures = ([Path(args.figures) / f'costmap_{n}.png'
+                    for n in ('examples', 'coverage', 'training')] if args.figures else [])
+        refuse_existing([Path(args.out), Path(args.out).with_suffix('.md'), *figures])
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(args.seed)
     torch.set_num_threads(1)
     t0 = time.monotonic()

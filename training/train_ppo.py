@@ -16,6 +16,13 @@ the budget). --iterations is the total to reach: --resume continues from OUT/che
 (model, optimizer, iteration, curriculum levels, RNG states; robots start fresh episodes)
 up to it. --max-minutes stops early at an iteration boundary (the run stays resumable).
 
+Output safety: an OUT that holds a run (checkpoint.pt, metrics.csv or args.json) is
+refused without --resume (continue it) or --force (start a new run there; the old
+metrics.csv is kept as metrics.<unix time>.csv), and an existing --export file without
+--force. --smoke without --out writes into a fresh temporary folder. metrics.csv rows are
+appended whole and synced; a truncated last row (a killed run) is dropped on resume with
+a warning.
+
 Outputs in OUT: checkpoint.pt (every iteration; snapshots/it_NNNNN.pt keep each
 iteration's weights for --export-iteration), metrics.csv, TensorBoard events in
 OUT/tb, ppo_curves.png, args.json. --export PATH writes the planner checkpoint and its
@@ -70,6 +77,14 @@ from gaitnet_planner.networks import (  # noqa: E402
 )
 from gaitnet_planner.observations import XG_CONTACT  # noqa: E402
 from gaitnet_planner.policies import PlannerConfig, paired_costmap  # noqa: E402
+from outputs import (  # noqa: E402
+    append_line,
+    atomic_write_text,
+    csv_line,
+    drop_partial_line,
+    refuse_existing,
+    smoke_folder,
+)
 from ppo import PPO, PPOConfig, RolloutStorage  # noqa: E402
 
 RANDOM_COSTMAP = 'random'  # --costmap value: a freshly initialised (untrained) cost-map net
@@ -111,6 +126,8 @@ class Args:
                 'untrained net, for development only)'})
     out: str = field(default='runs/gaitnet', metadata={'help': 'run directory'})
     resume: bool = field(default=False, metadata={'help': 'continue from OUT/checkpoint.pt'})
+    force: bool = field(default=False, metadata={
+        'help': 'start a new run in an OUT that holds one, and overwrite an existing --export'})
     init: str = field(default='', metadata={
         'help': 'start from this GaitNet checkpoint (e.g. pretrain_bc.py bc.pt): actor, '
                 'critic encoders and x_g normalisation; its config must match the flags; '
@@ -178,8 +195,11 @@ def parse_args(argv: list[str] | None = None) -> Args:
             typ = {'int': int, 'float': float, 'str': str}[str(f.type)]
             parser.add_argument(flag, type=typ, default=f.default,
                                 help=f'{help_text} (default {f.default})')
+    given = argv if argv is not None else sys.argv[1:]
     ns = parser.parse_args(argv)
     args = Args(**vars(ns))
+    if args.smoke and not any(a == '--out' or a.startswith('--out=') for a in given):
+        args.out = str(smoke_folder('train_ppo_smoke_'))
     if args.smoke:
         # Tiny values for every setting left at its default (explicit flags still win).
         smoke = {'num_envs': 2, 'steps_per_env': 6, 'iterations': 2, 'norm_steps': 2,
@@ -198,7 +218,47 @@ def parse_args(argv: list[str] | None = None) -> Args:
         parser.error('--anchor-coef needs --init (the policy to stay near) and must be >= 0')
     if args.critic_warmup < 0:
         parser.error('--critic-warmup must be >= 0')
+    if args.resume and args.force:
+        parser.error('--resume continues the run in OUT, --force replaces it: pass one')
+    for name in ('learning_rate', 'entropy_coef', 'gamma', 'lam', 'noise_std',
+                 'episode_duration', 'max_minutes', 'desired_kl', 'overlap_min_speed'):
+        value = getattr(args, name)
+        if not math.isfinite(value) or value < 0:
+            parser.error(f'--{name.replace("_", "-")} must be finite and >= 0, got {value}')
+    if args.fixed_duration is not None and not 0.1 <= args.fixed_duration <= 0.3:
+        parser.error('--fixed-duration must be in [0.1, 0.3] s (the swing duration range)')
     return args
+
+
+RUN_FILES = ('checkpoint.pt', 'metrics.csv', 'args.json')  # an OUT holding these is a run
+
+
+def check_outputs(args: Args) -> None:
+    """Refuse (exit 2) to replace an existing run or export file without the flags."""
+    out = Path(args.out)
+    if not args.resume and not args.force:
+        held = [name for name in RUN_FILES if (out / name).exists()]
+        if held:
+            print(f'error: {out} holds a run ({", ".join(held)}): '
+                  'pass --resume to continue it, --force to start a new run there, or choose '
+                  'another --out', file=sys.stderr)
+            raise SystemExit(2)
+    if args.export and not args.force:
+        refuse_existing([Path(args.export), Path(args.export).with_suffix('.md')],
+                        what='--export file')
+
+
+def load_run_checkpoint(path: Path) -> dict[str, Any]:
+    """OUT/checkpoint.pt with weights_only=True (tensors, numbers, strings, containers)."""
+    try:
+        payload = torch.load(path, map_location='cpu', weights_only=True)
+    except Exception as exc:  # torch raises UnpicklingError, RuntimeError, EOFError, ...
+        raise SystemExit(f'{path}: not a loadable train_ppo.py checkpoint ({type(exc).__name__}: '
+                         f'{str(exc).splitlines()[0] if str(exc) else ""}); it may be truncated '
+                         'or hold objects other than tensors and plain types') from None
+    if not isinstance(payload, dict) or 'model' not in payload:
+        raise SystemExit(f'{path}: not a train_ppo.py checkpoint (no model state)')
+    return payload
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -275,8 +335,11 @@ def xg_normalization(xg: np.ndarray, min_std: float = 0.05
 class Logger:
     """metrics.csv (appended on resume) + optional TensorBoard."""
 
-    def __init__(self, out: Path, tensorboard: bool) -> None:
+    def __init__(self, out: Path, tensorboard: bool, fresh: bool = False) -> None:
         self.path = out / 'metrics.csv'
+        if fresh and self.path.exists():  # --force: a new run keeps the old rows aside
+            self.path.rename(self.path.with_suffix(f'.{int(time.time())}.csv'))
+        drop_partial_line(self.path)
         self.writer = None
         if tensorboard:
             from torch.utils.tensorboard import SummaryWriter
@@ -291,10 +354,9 @@ class Logger:
                 new = True  # columns changed: start a fresh file (keep the old one)
                 self.path.rename(self.path.with_suffix(f'.{int(time.time())}.csv'))
         with self.path.open('a', newline='') as f:
-            w = csv.DictWriter(f, fieldnames=list(row))
             if new:
-                w.writeheader()
-            w.writerow(row)
+                append_line(f, ','.join(row) + '\n')
+            append_line(f, csv_line(row, list(row)))
         if self.writer is not None:
             for k, v in row.items():
                 if isinstance(v, (int, float)) and math.isfinite(v) and k != 'iteration':
@@ -310,7 +372,8 @@ def read_metrics(path: Path) -> list[dict[str, float]]:
     if not path.exists():
         return []
     with path.open() as f:
-        return [{k: float(v) if v not in ('', 'nan') else math.nan for k, v in r.items()}
+        return [{k: float(v) if v not in ('', 'nan', None) else math.nan
+                 for k, v in r.items() if k is not None}
                 for r in csv.DictReader(f)]
 
 
@@ -501,6 +564,7 @@ def export(args: Args, model: GaitNetActorCritic, totals: dict[str, float],
 
 def train(args: Args) -> dict[str, Any]:
     torch.set_num_threads(1)
+    check_outputs(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     ckpt_path = out / 'checkpoint.pt'
@@ -520,7 +584,7 @@ def train(args: Args) -> dict[str, Any]:
     resumed = False
     training_args: dict[str, Any] = asdict(args)  # of the last run that trained (meta)
     if args.resume and ckpt_path.exists():
-        payload = torch.load(ckpt_path, map_location='cpu', weights_only=False)
+        payload = load_run_checkpoint(ckpt_path)
         if payload['model_config'] != net_cfg.to_dict():
             raise SystemExit(f'{ckpt_path}: model config differs from the arguments')
         # A run resumes only in the env it trained in. Runs from before a flag have no
@@ -542,8 +606,8 @@ def train(args: Args) -> dict[str, Any]:
         print(f'resumed {ckpt_path} at iteration {totals["iteration"]}', flush=True)
     elif args.resume:
         print(f'no {ckpt_path}: starting a new run', flush=True)
-    (out / 'args.json').write_text(json.dumps(asdict(args), indent=2))
-    logger = Logger(out, tensorboard=not args.no_tensorboard)
+    atomic_write_text(out / 'args.json', json.dumps(asdict(args), indent=2))
+    logger = Logger(out, tensorboard=not args.no_tensorboard, fresh=not resumed)
     wall0 = time.perf_counter()
     wall_base = totals['wall_s']
     obs = env.reset()
@@ -627,8 +691,9 @@ def train(args: Args) -> dict[str, Any]:
         save_state(ckpt_path, model, ppo, env, int(totals['iteration']), totals, gens, args)
         snap_dir = out / 'snapshots'
         snap_dir.mkdir(exist_ok=True)
-        torch.save({'model': model.state_dict(), 'totals': dict(totals)},
-                   snap_dir / f"it_{int(totals['iteration']):05d}.pt")
+        snap = snap_dir / f"it_{int(totals['iteration']):05d}.pt"
+        torch.save({'model': model.state_dict(), 'totals': dict(totals)}, snap.with_suffix('.tmp'))
+        snap.with_suffix('.tmp').replace(snap)
         plot_curves(read_metrics(logger.path), out / 'ppo_curves.png', title)
         print(f"it {row['iteration']:4d} dec {row['decisions']:8d} "
               f"r {row['mean_reward']:+.4f} len {row['ep_length']:6.1f} "

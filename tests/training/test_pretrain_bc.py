@@ -49,7 +49,11 @@ def test_labels_are_candidates_of_the_teachers_leg(smoke: Path) -> None:
 
 def test_resume_skips_recorded_episodes(smoke: Path, costmap: Path) -> None:
     before = np.load(smoke / 'demos.npz')['label'].size
-    assert pretrain_bc.main(['--smoke', '--costmap', str(costmap), '--out', str(smoke)]) == 0
+    with pytest.raises(SystemExit) as exc:  # bc.pt exists: retraining needs --force
+        pretrain_bc.main(['--smoke', '--costmap', str(costmap), '--out', str(smoke)])
+    assert exc.value.code == 2
+    assert pretrain_bc.main(['--smoke', '--costmap', str(costmap), '--out', str(smoke),
+                             '--force']) == 0
     assert np.load(smoke / 'demos.npz')['label'].size == before
 
 
@@ -71,7 +75,7 @@ def test_checkpoint_loads_and_ppo_starts_from_it(smoke: Path, costmap: Path,
         assert torch.equal(a, b), name
     assert 'Fine-tuned from --init' in export.with_suffix('.md').read_text()
     with pytest.raises(SystemExit, match='differs'):
-        train_ppo.main(base + ['--init', str(smoke / 'bc.pt')])  # top_k 8 != 16
+        train_ppo.main(base + ['--force', '--init', str(smoke / 'bc.pt')])  # top_k 8 != 16
 
 
 def test_dagger_the_student_drives_and_the_teacher_labels(smoke: Path, costmap: Path,
