@@ -68,7 +68,6 @@ part); the cost maps, candidates and networks stay in the main process.
 from __future__ import annotations
 
 from collections.abc import Sequence
-import copy
 from dataclasses import asdict, dataclass, field
 import math
 import multiprocessing as mp
@@ -77,8 +76,7 @@ import time
 from typing import Any
 
 from gaitnet_common.constants import NO_ACTION, NUM_LEGS
-from gaitnet_common.ros_io import as_float32
-from gaitnet_common.types import FootstepAction, HeightMap, JointCommand, RobotState
+from gaitnet_common.types import FootstepAction, HeightMap, RobotState
 from gaitnet_control.controller import Controller, ControllerConfig, Mode
 from gaitnet_planner.candidates import CandidateConfig, Candidates
 from gaitnet_planner.networks import CostMapInference, CostMapModel, GaitNetObs
@@ -90,24 +88,14 @@ from gaitnet_planner.policies import (
     make_obs,
     overlap_blocked,
 )
-from gaitnet_sim.sim import Go1Sim, SimConfig
-from gaitnet_sim.terminations import Termination
+from gaitnet_sim.sim import Go1Sim, SimConfig, SimSnapshot
 from gaitnet_sim.terrain import TerrainConfig
-import mujoco
 import numpy as np
+from rollout import TIMING_KEYS, Rollout, SeparateControllers
 
 REWARD_TERMS: tuple[str, ...] = (
     'is_alive', 'track_lin_vel_xy_exp', 'track_ang_vel_z_exp', 'op_reward', 'is_terminated',
     'lin_vel_z_l2', 'ang_vel_xy_l2', 'flat_orientation_l2', 'foot_slip')
-# Controller attributes a warm-start snapshot shares instead of copying.
-_CTRL_SHARED = frozenset({'cfg', 'mpc', 'kin', 'swing_gains', 'torque_limit', '_stand_q',
-                          '_joint_damping', '_height_fn'})
-# The controller's latched safety stop (roll or pitch beyond its tilt_limit) as a failure.
-CONTROLLER_DAMPING = Termination(terminated=True, reason='controller_damping')
-TIMING_KEYS: tuple[str, ...] = ('state', 'controller', 'mpc', 'heightmap', 'physics',
-                                'termination', 'reset', 'reward')
-
-
 @dataclass
 class RewardWeights:
     """Weights of the reward terms (thesis Table A.1)."""
@@ -319,135 +307,26 @@ class GroupStep:
 
 
 class _Robot:
-    """One robot: sim, controller, command and episode book-keeping."""
+    """One robot's episode book-keeping: command, curriculum level, RNG, returns. Its sim
+    and controller row live in the group's rollout engine (row `i`)."""
 
-    def __init__(self, cfg: EnvConfig, rng: np.random.Generator, level: int) -> None:
-        self.cfg = cfg
-        sim_cfg = SimConfig(physics_dt=cfg.physics_dt, episode_duration=cfg.episode_duration,
-                            terrain=cfg.terrain_config(level))
-        self.sim = Go1Sim(sim_cfg)
-        self.ctrl = Controller(ControllerConfig(control_dt=cfg.physics_dt))
+    def __init__(self, cfg: EnvConfig, i: int, rng: np.random.Generator, level: int) -> None:
+        self.i = i
         self.rng = rng
         self.level = level
         self.u = np.zeros(3)
-        self.pending: JointCommand | None = None
-        self.state: RobotState | None = None
+        self.next_resample = 0.0
+        self.state: RobotState | None = None  # at the robot's current planner tick
         self.hm: HeightMap | None = None
         self.in_swing = np.zeros(NUM_LEGS, dtype=bool)
-        self.ticks = 0  # physics ticks run (a counter the group drains)
-        self.warm: dict[str, Any] | None = None  # state before the first WALK planner tick
-
-    def _observe_tick(self, timing: dict[str, float]) -> None:
-        """First half of a planner tick: state, ctrl.step, heightmap, update, status."""
-        t0 = time.perf_counter()
-        state = self.sim.state()
-        t1 = time.perf_counter()
-        solves = self.ctrl.mpc_solves
-        self.pending = self.ctrl.step(state)
-        t2 = time.perf_counter()
-        if self.ctrl.mpc_solves != solves:
-            timing['mpc'] += self.ctrl.mpc_solve_ms * 1e-3
-        hm = self.sim.heightmap()
-        self.ctrl.update_heightmap(hm)
-        self.in_swing = self.ctrl.status().in_swing
-        t3 = time.perf_counter()
-        timing['state'] += t1 - t0
-        timing['controller'] += t2 - t1
-        timing['heightmap'] += t3 - t2
-        self.state, self.hm = state, hm
-
-    def _run_ticks(self, n: int, timing: dict[str, float]) -> Any:
-        """sim.step(pending) + termination, then n - 1 plain ticks; stops at a done tick."""
-        term = None
-        for k in range(n):
-            if k > 0:
-                t0 = time.perf_counter()
-                state = self.sim.state()
-                t1 = time.perf_counter()
-                solves = self.ctrl.mpc_solves
-                self.pending = self.ctrl.step(state)
-                t2 = time.perf_counter()
-                if self.ctrl.mpc_solves != solves:
-                    timing['mpc'] += self.ctrl.mpc_solve_ms * 1e-3
-                timing['state'] += t1 - t0
-                timing['controller'] += t2 - t1
-            t2 = time.perf_counter()
-            self.sim.step(self.pending)
-            self.ticks += 1
-            t3 = time.perf_counter()
-            term = self.sim.termination()
-            if not term.done and self.ctrl.mode is Mode.DAMPING:
-                term = CONTROLLER_DAMPING
-            t4 = time.perf_counter()
-            timing['physics'] += t3 - t2
-            timing['termination'] += t4 - t3
-            if term.done:
-                return term
-        return term
-
-    def _snapshot(self) -> dict[str, Any]:
-        """Everything that evolves in the sim and the controller (the MPC solvers and the
-        kinematics model are shared: the solvers only keep a warm start, the kinematics are
-        recomputed from the state every tick)."""
-        m, d, sim = self.sim.model, self.sim.data, self.sim
-        spec = mujoco.mjtState.mjSTATE_INTEGRATION
-        state = np.empty(mujoco.mj_stateSize(m, spec))
-        mujoco.mj_getState(m, d, state, spec)
-        ctrl = {k: copy.deepcopy(v) for k, v in vars(self.ctrl).items()
-                if k not in _CTRL_SHARED}
-        sim_vars = {k: copy.deepcopy(getattr(sim, k))
-                    for k in ('tick', '_kp', '_kd', '_offset', '_tau', 'has_command')}
-        return {'mj': state, 'ctrl': ctrl, 'sim': sim_vars}
-
-    def _restore(self, snap: dict[str, Any]) -> None:
-        m, d, sim = self.sim.model, self.sim.data, self.sim
-        mujoco.mj_setState(m, d, snap['mj'], mujoco.mjtState.mjSTATE_INTEGRATION)
-        for k, v in snap['sim'].items():
-            setattr(sim, k, copy.deepcopy(v))
-        sim.forward()
-        vars(self.ctrl).update(copy.deepcopy(snap['ctrl']))
-
-    def reset(self, timing: dict[str, float]) -> None:
-        """New tile, new command, then the warm-up to the first planner tick in WALK.
-
-        With cfg.warm_start the warm-up is simulated once per robot and later episodes
-        restore its end state (sim + controller, just before the first WALK planner tick):
-        the warm-up happens on the solid spawn platform with the command ignored (STAND),
-        so it is the same on every tile up to the MPC solvers' warm start (last digits).
-        """
-        t0 = time.perf_counter()
-        max_ticks = int(round(self.cfg.max_warmup_s / self.cfg.physics_dt))
-        while True:
-            seed = int(self.rng.integers(2**31 - 1))
-            self.sim.reset(terrain=self.cfg.terrain_config(self.level, seed))
-            self.ctrl.reset()
-            self.u = sample_command(self.rng, self.cfg.commands)
-            self.next_resample = float(self.rng.uniform(*self.cfg.commands.resample_range))
-            if self.cfg.warm_start and self.warm is not None:
-                self._restore(self.warm)
-                self.ctrl.set_command(self.u)
-                self._observe_tick(timing)
-                break
-            self.ctrl.set_command(self.u)
-            ok = False
-            while self.sim.tick <= max_ticks:
-                snap = self._snapshot() if self.cfg.warm_start else None
-                self._observe_tick(timing)
-                if self.ctrl.mode is Mode.WALK:
-                    ok = True
-                    self.warm = snap
-                    break
-                term = self._run_ticks(self.cfg.decision_ticks, timing)
-                if term is not None and term.done:
-                    break
-            if ok:
-                break
-        self.start_xy = self.state.base_pos[:2].copy()
+        self.term_reason = ''
+        # Sim + controller just before the first WALK planner tick (cfg.warm_start).
+        self.warm: tuple[SimSnapshot, Any] | None = None
+        self.start_xy = np.zeros(2)
         self.ep_return = 0.0
         self.ep_length = 0
         self.ep_steps = 0
         self.ep_commanded = 0.0
-        timing['reset'] += time.perf_counter() - t0
 
     def raw(self) -> tuple[np.ndarray, ...]:
         s, hm = self.state, self.hm
@@ -465,7 +344,8 @@ def _raw_obs(rows: Sequence[tuple[np.ndarray, ...]]) -> RawObs:
 
 
 class RobotGroup:
-    """Robots of one process: reset, observe, and step them under footstep actions."""
+    """Robots of one process: reset, observe, and step them under footstep actions, on the
+    batched rollout engine (training/rollout.py, the graph's tick order)."""
 
     def __init__(self, cfg: EnvConfig, indices: Sequence[int],
                  levels: Sequence[int] | None = None) -> None:
@@ -473,23 +353,97 @@ class RobotGroup:
         self.indices = list(indices)
         start = cfg.curriculum.start_level
         levels = list(levels) if levels is not None else [start] * len(self.indices)
-        self.robots = [_Robot(cfg, np.random.default_rng([cfg.seed, i, 7]), int(lv))
-                       for i, lv in zip(self.indices, levels)]
-        self.timing = dict.fromkeys(TIMING_KEYS, 0.0)
+        self.robots = [_Robot(cfg, k, np.random.default_rng([cfg.seed, i, 7]), int(lv))
+                       for k, (i, lv) in enumerate(zip(self.indices, levels))]
+        sims = [Go1Sim(SimConfig(physics_dt=cfg.physics_dt,
+                                 episode_duration=cfg.episode_duration,
+                                 terrain=cfg.terrain_config(r.level))) for r in self.robots]
+        ctrl = SeparateControllers([Controller(ControllerConfig(control_dt=cfg.physics_dt))
+                                    for _ in self.robots])
+        self.eng = Rollout(sims, ctrl, damping_ends=True)
 
     def _take_timing(self) -> dict[str, float]:
-        out, self.timing = self.timing, dict.fromkeys(TIMING_KEYS, 0.0)
-        return out
+        return self.eng.take_timing()
 
     def _take_ticks(self) -> int:
-        total = sum(r.ticks for r in self.robots)
-        for r in self.robots:
-            r.ticks = 0
-        return total
+        ticks, self.eng.ticks = self.eng.ticks, 0
+        return ticks
+
+    def _observe(self, rows: Sequence[int]) -> None:
+        """Second half of a planner tick for the listed robots: state + controller step
+        (Rollout.observe), then the height map to the controller and the swing flags."""
+        eng = self.eng
+        eng.observe(rows)
+        t0 = time.perf_counter()
+        in_swing = eng.ctrl.in_swing
+        for i in rows:
+            r = self.robots[i]
+            r.hm = eng.heightmap(i)
+            r.state = eng.states.row(i)
+            r.in_swing = in_swing[i].copy()
+        eng.timing['heightmap'] += time.perf_counter() - t0
+
+    def _reset(self, rows: Sequence[int]) -> None:
+        """New tile, new command, then the warm-up to the first planner tick in WALK, for
+        the listed robots together.
+
+        With cfg.warm_start the warm-up is simulated once per robot and later episodes
+        restore its end state (sim + controller, just before the first WALK planner tick):
+        the warm-up happens on the solid spawn platform with the command ignored (STAND),
+        so it is the same on every tile up to the MPC solvers' warm start (last digits).
+        """
+        cfg, eng = self.cfg, self.eng
+        t0 = time.perf_counter()
+        max_ticks = int(round(cfg.max_warmup_s / cfg.physics_dt))
+        todo = list(rows)
+        while todo:
+            warming = []
+            for i in todo:
+                r = self.robots[i]
+                seed = int(r.rng.integers(2**31 - 1))
+                eng.sims[i].reset(terrain=cfg.terrain_config(r.level, seed))
+                eng.ctrl.reset([i])
+                r.u = sample_command(r.rng, cfg.commands)
+                r.next_resample = float(r.rng.uniform(*cfg.commands.resample_range))
+                if cfg.warm_start and r.warm is not None:
+                    eng.sims[i].restore(r.warm[0])
+                    eng.ctrl.restore(i, r.warm[1])
+                eng.ctrl.set_command(i, r.u)
+                eng.start([i], observe=False)
+                if not (cfg.warm_start and r.warm is not None):
+                    warming.append(i)
+            restored = [i for i in todo if i not in warming]
+            if restored:
+                self._observe(restored)
+            failed = []
+            while warming:  # planner ticks until WALK, all warming robots together
+                snaps = {i: (eng.sims[i].snapshot(), eng.ctrl.snapshot(i))
+                         for i in warming} if cfg.warm_start else {}
+                self._observe(warming)
+                walking = [i for i in warming if eng.ctrl.mode_of(i) is Mode.WALK]
+                for i in walking:
+                    if cfg.warm_start:
+                        self.robots[i].warm = snaps[i]
+                warming = [i for i in warming if i not in walking]
+                if not warming:
+                    break
+                eng.advance(cfg.decision_ticks, warming, final=True)
+                over = [i for i in warming
+                        if eng.term[i].done or eng.sims[i].tick > max_ticks]
+                failed += over
+                warming = [i for i in warming if i not in over]
+            todo = failed  # an episode that fell or never reached WALK: a new one
+        for i in rows:
+            r = self.robots[i]
+            r.start_xy = r.state.base_pos[:2].copy()
+            r.ep_return = 0.0
+            r.ep_length = 0
+            r.ep_steps = 0
+            r.ep_commanded = 0.0
+        eng.timing['reset'] += time.perf_counter() - t0
 
     def reset(self) -> tuple[RawObs, np.ndarray]:
-        for r in self.robots:
-            r.reset(self.timing)
+        self._reset(range(len(self.robots)))
         return _raw_obs([r.raw() for r in self.robots]), self.levels()
 
     def levels(self) -> np.ndarray:
@@ -505,49 +459,42 @@ class RobotGroup:
         return [r.rng.bit_generator.state for r in self.robots]
 
     def step(self, actions: Sequence[FootstepAction]) -> GroupStep:
-        cfg = self.cfg
+        cfg, eng = self.cfg, self.eng
         n = len(self.robots)
-        timing = self.timing
-        terminated = np.zeros(n, dtype=bool)
-        time_out = np.zeros(n, dtype=bool)
-        acted = np.zeros(n, dtype=bool)
-        u_step = np.zeros((n, 3))
-        finals: list[RobotState] = []
-        foot_vel = np.zeros((n, NUM_LEGS, 3))
-        for i, (r, a) in enumerate(zip(self.robots, actions, strict=True)):
-            u_step[i] = r.u
-            acted[i] = a.leg != NO_ACTION
-            r.ctrl.submit_action(as_float32(a))
-            term = r._run_ticks(cfg.decision_ticks, timing)
-            t0 = time.perf_counter()
-            if term is not None and term.done:
-                terminated[i], time_out[i] = term.terminated, term.time_out
-                r.term_reason = term.reason or 'unknown'
-            finals.append(r.sim.state())
-            foot_vel[i] = r.sim.foot_velocities()
-            timing['reward'] += time.perf_counter() - t0
+        u_step = np.array([r.u for r in self.robots])
+        acted = np.array([a.leg != NO_ACTION for a in actions], dtype=bool)
+        if len(actions) != n:
+            raise ValueError(f'{n} robots need {n} actions, got {len(actions)}')
+        for i, a in enumerate(actions):
+            eng.submit(i, a)
+        eng.advance(cfg.decision_ticks, final=True)
         t0 = time.perf_counter()
+        terminated = np.array([t.terminated for t in eng.term], dtype=bool)
+        time_out = np.array([t.time_out for t in eng.term], dtype=bool)
+        for i in np.flatnonzero(terminated | time_out):
+            self.robots[i].term_reason = eng.term[i].reason or 'unknown'
+        finals = [sim.state() for sim in eng.sims]
+        foot_vel = np.stack([sim.foot_velocities() for sim in eng.sims])
         terms = compute_reward_terms(
             np.stack([s.base_lin_vel for s in finals]), np.stack([s.base_ang_vel for s in finals]),
             np.stack([s.gravity_base for s in finals]), u_step, foot_vel,
             np.stack([s.foot_contact for s in finals]), acted, terminated, cfg.tracking_std)
         reward = weighted_reward(terms, cfg.rewards, cfg.decision_dt if cfg.scale_by_dt else None)
-        timing['reward'] += time.perf_counter() - t0
+        eng.timing['reward'] += time.perf_counter() - t0
         episodes: list[EpisodeRecord] = []
-        terminal_rows = []
-        rows = []
+        terminal: dict[int, tuple[np.ndarray, ...]] = {}
+        done_rows, going = [], []
         for i, r in enumerate(self.robots):
             r.ep_return += float(reward[i])
             r.ep_length += 1
             r.ep_steps += int(acted[i])
             r.ep_commanded += float(np.linalg.norm(u_step[i, :2])) * cfg.decision_dt
-            done = terminated[i] or time_out[i]
-            if done:
+            if terminated[i] or time_out[i]:
                 # Terminal observation (time-out bootstrap): the final state, no ctrl.step.
                 r.state = finals[i]
-                r.hm = r.sim.heightmap()
-                r.in_swing = r.ctrl.status().in_swing
-                terminal_rows.append(r.raw())
+                r.hm = eng.sims[i].heightmap()
+                r.in_swing = eng.ctrl.in_swing[i].copy()
+                terminal[i] = r.raw()
                 moved = float(np.linalg.norm(finals[i].base_pos[:2] - r.start_xy))
                 episodes.append(EpisodeRecord(
                     ret=r.ep_return, length=r.ep_length, survived=not terminated[i],
@@ -555,17 +502,20 @@ class RobotGroup:
                     commanded=r.ep_commanded, steps=r.ep_steps))
                 r.level = next_level(r.level, bool(terminated[i]), moved, r.ep_commanded,
                                      cfg.curriculum)
-                r.reset(timing)
+                done_rows.append(i)
             else:
-                if r.sim.time >= r.next_resample:
+                if eng.sims[i].time >= r.next_resample:
                     r.u = sample_command(r.rng, cfg.commands)
-                    r.ctrl.set_command(r.u)
-                    r.next_resample = r.sim.time + float(
+                    eng.ctrl.set_command(i, r.u)
+                    r.next_resample = eng.sims[i].time + float(
                         r.rng.uniform(*cfg.commands.resample_range))
-                r._observe_tick(timing)
-            rows.append(r.raw())
-            if not done:
-                terminal_rows.append(rows[-1])
+                going.append(i)
+        if going:
+            self._observe(going)
+        if done_rows:
+            self._reset(done_rows)
+        rows = [r.raw() for r in self.robots]
+        terminal_rows = [terminal.get(i, rows[i]) for i in range(n)]
         return GroupStep(_raw_obs(rows), _raw_obs(terminal_rows), reward, terms, terminated,
                          time_out, episodes, self.levels(), self._take_timing(),
                          self._take_ticks())

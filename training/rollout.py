@@ -25,6 +25,7 @@ its own MjModel); their state is read into one `RobotStateBatch`.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+import time
 
 from gaitnet_common.ros_io import as_float32
 from gaitnet_common.types import FootstepAction, HeightMap, JointCommandBatch, RobotStateBatch
@@ -37,6 +38,10 @@ import numpy as np
 CONTROLLER_DAMPING = Termination(terminated=True, reason='controller_damping')
 
 TickHook = Callable[['Rollout', np.ndarray], None]
+# Stages Rollout times (s, summed over calls; see take_timing). 'mpc' is the build + solve
+# part of 'controller'; 'heightmap', 'reset' and 'reward' are the callers' (the env's).
+TIMING_KEYS: tuple[str, ...] = ('state', 'controller', 'mpc', 'heightmap', 'physics',
+                                'termination', 'reset', 'reward')
 
 
 class SeparateControllers:
@@ -75,6 +80,20 @@ class SeparateControllers:
     def mode_of(self, i: int):
         return self.ctrls[i].mode
 
+    def snapshot(self, i: int):
+        return self.ctrls[i].snapshot()
+
+    def restore(self, i: int, snap) -> None:
+        self.ctrls[i].restore(snap)
+
+    @property
+    def mpc_solves(self) -> np.ndarray:
+        return np.array([c.mpc_solves for c in self.ctrls])
+
+    @property
+    def mpc_solve_ms(self) -> np.ndarray:
+        return np.array([c.mpc_solve_ms for c in self.ctrls])
+
     @property
     def in_swing(self) -> np.ndarray:
         """(N, 4) bool: legs in swing."""
@@ -109,6 +128,7 @@ class Rollout:
         self.term: list[Termination] = [RUNNING] * self.n
         self.ticks = 0  # physics ticks run by all robots (a counter callers drain)
         self.ticks_of = np.zeros(self.n, dtype=np.int64)  # physics ticks per robot since start
+        self.timing = dict.fromkeys(TIMING_KEYS, 0.0)
 
     def __len__(self) -> int:
         return self.n
@@ -122,28 +142,48 @@ class Rollout:
 
     def read(self, rows: np.ndarray) -> None:
         """State of the listed robots into self.states."""
+        t0 = time.perf_counter()
         for i in rows:
             self.states.set_row(i, self.sims[i].state())
+        self.timing['state'] += time.perf_counter() - t0
 
     def control(self, rows: np.ndarray) -> None:
         """One controller step of the listed robots; their commands into self.cmds."""
+        t0 = time.perf_counter()
         mask = np.zeros(self.n, dtype=bool)
         mask[rows] = True
+        solves = self.ctrl.mpc_solves.copy()
         out = self.ctrl.step(self.states, active=mask)
         for name in ('q', 'qd', 'kp', 'kd', 'tau'):
             getattr(self.cmds, name)[rows] = getattr(out, name)[rows]
+        solved = self.ctrl.mpc_solves != solves
+        if solved.any():
+            self.timing['mpc'] += float(self.ctrl.mpc_solve_ms[solved].sum()) * 1e-3
+        self.timing['controller'] += time.perf_counter() - t0
         if self.on_tick is not None:
             self.on_tick(self, rows)
 
     def physics(self, rows: np.ndarray) -> None:
         """Apply each listed robot's command for one physics step."""
+        t0 = time.perf_counter()
         for i in rows:
             self.sims[i].step(self.cmds.row(i))
         self.ticks += len(rows)
         self.ticks_of[rows] += 1
+        self.timing['physics'] += time.perf_counter() - t0
+
+    def take_timing(self) -> dict[str, float]:
+        """Seconds per stage since the last call (then zeroed)."""
+        out, self.timing = self.timing, dict.fromkeys(TIMING_KEYS, 0.0)
+        return out
 
     def terminate(self, rows: np.ndarray) -> None:
         """Termination of the listed robots; a done robot leaves `active`."""
+        t0 = time.perf_counter()
+        self._terminate(rows)
+        self.timing['termination'] += time.perf_counter() - t0
+
+    def _terminate(self, rows: np.ndarray) -> None:
         for i in rows:
             term = self.sims[i].termination()
             if not term.done and self.damping_ends and self.ctrl.mode_of(i).value == 'DAMPING':
@@ -154,16 +194,25 @@ class Rollout:
 
     # -------------------------------------------------------------- episodes
 
-    def start(self, rows: Sequence[int] | None = None) -> None:
-        """Begin ticking the listed robots (default all) at their current sim state: read +
-        control of their first tick. Reset sims and controllers before."""
+    def start(self, rows: Sequence[int] | None = None, observe: bool = True) -> None:
+        """Begin ticking the listed robots (default all) at their current sim state, and
+        with `observe` run read + control of their first tick (the planner point). Reset
+        (or restore) sims and controllers before."""
         rows = self._rows(rows)
         for i in rows:
             self.term[i] = RUNNING
         self.active[rows] = True
         self.ticks_of[rows] = 0
-        self.read(rows)
-        self.control(rows)
+        if observe:
+            self.observe(rows)
+
+    def observe(self, rows: Sequence[int] | None = None) -> None:
+        """Read + control of the active robots among rows: the first half of a tick, up to
+        the planner point (after advance(..., final=True) or start(observe=False))."""
+        live = self._live(rows)
+        if live.size:
+            self.read(live)
+            self.control(live)
 
     def advance(self, n: int, rows: Sequence[int] | None = None, final: bool = False) -> None:
         """Finish the current tick of the active robots (among rows) and run n - 1 more,
@@ -203,4 +252,4 @@ class Rollout:
         return rows[self.active[rows]]
 
 
-__all__ = ['CONTROLLER_DAMPING', 'Rollout', 'SeparateControllers', 'TickHook']
+__all__ = ['CONTROLLER_DAMPING', 'Rollout', 'SeparateControllers', 'TIMING_KEYS', 'TickHook']

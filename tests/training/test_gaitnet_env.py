@@ -126,7 +126,7 @@ def test_a_strip_robot_walks_the_evaluation_strip() -> None:
     env = GaitNetVecEnv(cfg, CostMapModel())
     env.reset()
     robot = env.groups[0].robots[0]
-    terrain = robot.sim.terrain
+    terrain = env.groups[0].eng.sims[0].terrain
     assert terrain.cfg.kind == 'strip' and terrain.cfg.void_density == pytest.approx(0.4)
     assert terrain.void_fraction() == pytest.approx(0.4, abs=0.01)
     # On the strip's spawn platform, facing +x, with a forward command.
@@ -152,24 +152,25 @@ def test_env_decides_every_40_ticks_in_walk_and_bootstraps_time_outs() -> None:
     cfg = EnvConfig(num_envs=2, seed=3, episode_duration=1.4)
     env = GaitNetVecEnv(cfg, CostMapModel())  # untrained net: plumbing only
     model = GaitNetActorCritic(GaitNetConfig())
-    robots = env.groups[0].robots
+    group = env.groups[0]
+    sims = group.eng.sims
     obs = env.reset()
     assert obs.xg.shape == (2, 25) and obs.candidates.shape == (2, 33, 7)
     gen = torch.Generator().manual_seed(0)
     time_outs = 0
     for _ in range(14):
-        for r in robots:
-            assert r.ctrl.mode.value == 'WALK'
-            assert r.sim.tick % cfg.decision_ticks == 0  # a planner tick
-        ticks = [r.sim.tick for r in robots]
+        for i, sim in enumerate(sims):
+            assert group.eng.ctrl.mode_of(i).value == 'WALK'
+            assert sim.tick % cfg.decision_ticks == 0  # a planner tick
+        ticks = [sim.tick for sim in sims]
         with torch.no_grad():
             act = model.act(obs, generator=gen).action
         # Make the robots stand still (no-action) so that they live to the time-out.
         act[:, 0] = obs.noaction.int().argmax(1).float()
         st = env.step(act.numpy())
-        for i, r in enumerate(robots):
+        for i, sim in enumerate(sims):
             if not (st.terminated[i] or st.time_out[i]):
-                assert r.sim.tick == ticks[i] + cfg.decision_ticks
+                assert sim.tick == ticks[i] + cfg.decision_ticks
         assert st.reward.shape == (2,) and st.terms.shape == (2, len(REWARD_TERMS))
         if st.time_out.any():
             time_outs += int(st.time_out.sum())
@@ -200,8 +201,7 @@ def test_the_overlap_rule_leaves_only_no_action_while_a_slow_robot_swings(
     act[:, 0] = (~obs.noaction).int().argmax(1).numpy()  # the first step candidate: a lift
     act[:, 1] = 0.25  # s, still in swing at the next decision
     obs = env.step(act).obs
-    swinging = [r.ctrl.legs.in_swing().any() for r in env.groups[0].robots]
-    assert all(swinging)
+    assert env.groups[0].eng.ctrl.in_swing.any(axis=1).all()
     # Every command is below 1 m/s: with the rule no second leg may lift; without it the
     # three stance legs keep their candidates.
     assert bool(obs.noaction.all()) == (min_speed > 0.0)
@@ -232,20 +232,20 @@ def test_worker_processes_give_the_same_numbers_as_one_process() -> None:
 
 
 def test_warm_start_restores_the_simulated_warm_up() -> None:
-    from gaitnet_env import TIMING_KEYS, _raw_obs, _Robot
+    from gaitnet_env import RobotGroup, _raw_obs
 
-    timing = dict.fromkeys(TIMING_KEYS, 0.0)
     obs = []
     for warm in (True, False):
-        cfg = EnvConfig(warm_start=warm)
-        robot = _Robot(cfg, np.random.default_rng(11), level=2)
-        robot.reset(timing)
-        first_tick = robot.sim.tick
-        robot.reset(timing)  # warm: restored; cold: simulated again
-        assert robot.ctrl.mode.value == 'WALK' and robot.sim.tick == first_tick
-        assert robot.sim.terrain_cfg.level == 2
+        group = RobotGroup(EnvConfig(warm_start=warm, seed=11), [0], levels=[2])
+        group.reset()
+        sim, robot = group.eng.sims[0], group.robots[0]
+        first_tick = sim.tick
+        group.reset()  # warm: restored; cold: simulated again
+        assert group.eng.ctrl.mode_of(0).value == 'WALK' and sim.tick == first_tick
+        assert sim.terrain_cfg.level == 2
         assert (robot.warm is not None) == warm
         obs.append(_raw_obs([robot.raw()]))
-    np.testing.assert_allclose(obs[0].xg, obs[1].xg, atol=1e-4)
+    # Equal up to the OSQP warm start the cold warm-up inherits from the first episode.
+    np.testing.assert_allclose(obs[0].xg, obs[1].xg, atol=1e-3)
     np.testing.assert_array_equal(obs[0].valid, obs[1].valid)
     np.testing.assert_array_equal(obs[0].xc[:, 15:], obs[1].xc[:, 15:])  # same command
