@@ -15,6 +15,8 @@ controller:
     mpc_alpha: 1.0e-05
     # set up all OSQP sizes at construction (no later stalls)
     mpc_prepare_solvers: true
+    # QP solver of the MPC (gaitnet_control.mpc.SOLVERS)
+    mpc_solver: osqp
     # friction coefficient of the MPC's friction pyramid
     mu: 0.4
     # N, minimum stance normal force

@@ -68,8 +68,10 @@ class RigidBodyModel:
 class Kinematics:
     """Forward kinematics, Jacobians and leg gravity torques of the Go1 MJCF."""
 
-    def __init__(self) -> None:
-        self.model = mujoco.MjModel.from_xml_path(str(go1_xml_path()))
+    def __init__(self, model: mujoco.MjModel | None = None) -> None:
+        """`model`: the Go1 MjModel to pose (shared between instances), else loaded."""
+        self.model = model if model is not None else mujoco.MjModel.from_xml_path(
+            str(go1_xml_path()))
         self.data = mujoco.MjData(self.model)
         m = self.model
         self._site_ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, n) for n in FOOT_NAMES]

@@ -25,37 +25,43 @@ class SwingGains:
         self.kd_array = np.asarray(self.kd, dtype=float)
 
 
-def _bezier(s: float) -> tuple[float, float, float]:
+def _bezier(s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Cubic Bezier blend with zero end slopes: value, d/ds, d2/ds2 at s in [0, 1]."""
-    s = min(max(float(s), 0.0), 1.0)
+    s = np.clip(s, 0.0, 1.0)
     return s * s * (3.0 - 2.0 * s), 6.0 * s * (1.0 - s), 6.0 - 12.0 * s
 
 
-def swing_reference(p0: np.ndarray, pf: np.ndarray, apex_height: float, phase: float,
-                    duration: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def swing_reference(p0: np.ndarray, pf: np.ndarray, apex_height: float,
+                    phase: np.ndarray | float, duration: np.ndarray | float,
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Desired foot position, velocity and acceleration at `phase` in [0, 1] of the swing.
 
-    The apex is `apex_height` above the higher of the two end points.
+    The apex is `apex_height` above the higher of the two end points. Works on one swing
+    (p0, pf (3,), phase and duration scalars) or a stack (p0, pf (..., 3), phase and duration
+    (...)); the results have p0's shape.
     """
-    phase = min(max(float(phase), 0.0), 1.0)
+    p0 = np.asarray(p0, dtype=float)
+    pf = np.asarray(pf, dtype=float)
+    phase = np.clip(np.asarray(phase, dtype=float), 0.0, 1.0)
+    duration = np.asarray(duration, dtype=float)
     b, db, ddb = _bezier(phase)
     delta = pf - p0
-    pos = p0 + delta * b
-    vel = delta * (db / duration)
-    acc = delta * (ddb / duration ** 2)
-    apex = max(p0[2], pf[2]) + apex_height
-    if phase < 0.5:
-        z_from, z_to, s = p0[2], apex, phase * 2.0
-    else:
-        z_from, z_to, s = apex, pf[2], phase * 2.0 - 1.0
-    bz, dbz, ddbz = _bezier(s)
-    pos[2] = z_from + (z_to - z_from) * bz
-    vel[2] = (z_to - z_from) * dbz * 2.0 / duration
-    acc[2] = (z_to - z_from) * ddbz * 4.0 / duration ** 2
+    pos = p0 + delta * b[..., None]
+    vel = delta * (db / duration)[..., None]
+    acc = delta * (ddb / duration ** 2)[..., None]
+    apex = np.maximum(p0[..., 2], pf[..., 2]) + apex_height
+    rising = phase < 0.5
+    z_from = np.where(rising, p0[..., 2], apex)
+    z_to = np.where(rising, apex, pf[..., 2])
+    bz, dbz, ddbz = _bezier(np.where(rising, phase * 2.0, phase * 2.0 - 1.0))
+    rise = z_to - z_from
+    pos[..., 2] = z_from + rise * bz
+    vel[..., 2] = rise * dbz * 2.0 / duration
+    acc[..., 2] = rise * ddbz * 4.0 / duration ** 2
     return pos, vel, acc
 
 
 def swing_force(gains: SwingGains, pos_des: np.ndarray, vel_des: np.ndarray,
                 pos: np.ndarray, vel: np.ndarray) -> np.ndarray:
-    """Cartesian PD force on the foot (world frame, N)."""
+    """Cartesian PD force on the foot (world frame, N); (3,) or stacks (..., 3)."""
     return gains.kp_array * (pos_des - pos) + gains.kd_array * (vel_des - vel)

@@ -1,0 +1,745 @@
+"""The controller core over a batch: N robots stepped at once with array math.
+
+Every robot has its own state (rows of (N,) / (N, 4) arrays), its own kinematics data and its
+own ConvexMpc (its own OSQP warm starts), so robot i of a batch computes exactly what a
+batch of one given robot i's inputs computes. `Controller` (controller.py) is the N = 1 view
+used by the ROS node, the in-process loops and the tests: there is one controller.
+
+Call order (per robot i where it says so), every control tick:
+
+    ctrl = BatchController(n, ControllerConfig())
+    ctrl.set_command(i, u)                # whenever robot i's velocity command changes
+    ctrl.update_heightmap(i, hm)          # whenever a new HeightMap arrives (25 Hz)
+    ok, why = ctrl.submit_action(i, a)    # whenever the planner decides (25 Hz)
+    cmds = ctrl.step(states, state_age, active)   # every tick, all robots (or `active` ones)
+
+Modes, per robot (the same rules as for one):
+
+- STANDUP: joint PD targets move smoothly from the pose at entry to the stand pose over
+  `standup_duration`; then STAND.
+- STAND: MPC balance on four feet at `body_height`, velocity command ignored; after
+  `walk_settle_time` the controller enters WALK by itself.
+- WALK: footstep actions accepted; the MPC tracks the velocity command.
+- DAMPING: no feed-forward, joint damping only. Entered on a stale state (age above
+  `stale_timeout`, or `notify_stale()`), a state with NaN/inf, or roll/pitch beyond
+  `tilt_limit`. Stale/NaN damping ends with the next fresh finite state (-> STANDUP);
+  tilt damping is latched until `reset()` (the robot has fallen).
+
+Stance legs: tau = -J^T f with the MPC's world force (held between solves, Jacobian of the
+current tick), plus the stance hold: J^T of a horizontal spring-damper force towards the
+foot's touchdown spot. Swing legs: Cartesian PD on the swing trajectory plus the leg's gravity
+torque. Every output is clamped to the actuator limits and is never NaN.
+
+Per-robot Python runs only where it is rare: mode changes, action submission, swing starts
+and touchdowns, the MPC problems of the robots due for a solve, status(). The kinematics are
+MuJoCo's (mj_kinematics, mj_jacSite, mj_rne) per robot.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable
+import copy
+from dataclasses import dataclass, replace
+import math
+from typing import Any
+
+from gaitnet_common.constants import (
+    FOOT_RADIUS,
+    JOINTS_PER_LEG,
+    LEG_NAMES,
+    NO_ACTION,
+    NUM_JOINTS,
+    NUM_LEGS,
+    STAND_JOINT_POS,
+)
+from gaitnet_common.types import (
+    FootstepAction,
+    HeightMap,
+    JointCommand,
+    JointCommandBatch,
+    RobotStateBatch,
+)
+import numpy as np
+
+from gaitnet_control.config import ControllerConfig, ControllerStatus, Mode
+from gaitnet_control.kinematics import Kinematics, lift_keeps_support, yaw_rotation
+from gaitnet_control.legs import LegBatch
+from gaitnet_control.mpc import NX, ConvexMpc, MpcProblem, MpcResult, solve_many
+from gaitnet_control.swing import SwingGains, swing_force, swing_reference
+
+MODES = (Mode.STANDUP, Mode.STAND, Mode.WALK, Mode.DAMPING)  # mode codes 0..3
+STANDUP, STAND, WALK, DAMPING = range(4)
+_CODE = {m: k for k, m in enumerate(MODES)}
+_FINITE_ARRAYS = ('base_pos', 'base_quat', 'base_lin_vel', 'base_ang_vel', 'gravity_base',
+                  'q', 'qd', 'tau', 'foot_pos_base')
+# Per-robot arrays of the controller that evolve (a snapshot copies row i of each); the
+# kinematics outputs are included so that a restored robot reads as it did.
+_ROW_ARRAYS = ('mode', 'mode_time', 'entry_q', 'entry_set', 'tick', 'mpc_countdown', 'u',
+               'forces', 'hold', 'no_contact', 'unloaded', 'p_des', 'p_des_set', 'held',
+               'idle', 'yaw_des', 'mpc_solve_ms', 'mpc_solves', 'mpc_failures',
+               'input_rejects', 'cmd_q', 'cmd_qd', 'cmd_kp', 'cmd_kd', 'cmd_tau',
+               'foot_pos', 'foot_vel', 'leg_jac', 'leg_gravity', 'rot', 'rpy')
+
+
+@dataclass
+class ControllerSnapshot:
+    """Everything of one robot's controller that evolves, to continue it later
+    (BatchController.snapshot / restore). The MPC solvers' warm starts are not in it."""
+
+    arrays: dict[str, np.ndarray]
+    leg_arrays: dict[str, np.ndarray]
+    mode_reason: str
+    last_reject_reason: str
+    pending: list[FootstepAction]
+    touchdowns: list[Any]
+    heightmap: HeightMap | None
+    height_fn: Callable[[float, float], float] | None
+
+
+class BatchController:
+    """N robots' controllers stepped together; robot i is row i of every array."""
+
+    def __init__(self, n: int, cfg: ControllerConfig | None = None,
+                 prepare_solvers: bool | None = None) -> None:
+        """prepare_solvers: set up every OSQP size at construction (None: the config's
+        mpc_prepare_solvers for N = 1, off for a batch, whose solvers are set up at their
+        first use; results are the same either way)."""
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f'n must be a positive integer, got {n!r}')
+        self.n = n = int(n)
+        self.cfg = cfg = cfg or ControllerConfig()
+        first = Kinematics()
+        self.kins = [first] + [Kinematics(first.model) for _ in range(n - 1)]
+        rb = first.rigid_body
+        self.rigid_body = rb
+        if prepare_solvers is None:
+            prepare_solvers = cfg.mpc_prepare_solvers and n == 1
+        self.mpcs = [ConvexMpc(cfg.mpc_config(), rb.mass, rb.inertia_base) for _ in range(n)]
+        if prepare_solvers:
+            for mpc in self.mpcs:
+                mpc.prepare()
+        self.legs = LegBatch(n, cfg.leg_config())
+        self.swing_gains = SwingGains(tuple(cfg.swing_kp), tuple(cfg.swing_kd))
+        ctrl_range = np.abs(first.model.actuator_ctrlrange).min(axis=1)
+        self.torque_limit = np.minimum(ctrl_range, cfg.torque_limit)
+        self._stand_q = np.array(STAND_JOINT_POS, dtype=float)
+        # The MJCF's passive joint damping, cancelled along the swing (feed-forward).
+        self._joint_damping = first.joint_damping * cfg.swing_damping_compensation
+        self._leg_damping = self._joint_damping.reshape(NUM_LEGS, JOINTS_PER_LEG)
+        # Kinematics outputs, written in place by each robot's Kinematics.update().
+        self.foot_pos = np.zeros((n, NUM_LEGS, 3))
+        self.foot_vel = np.zeros((n, NUM_LEGS, 3))
+        self.leg_jac = np.zeros((n, NUM_LEGS, 3, 3))
+        self.leg_gravity = np.zeros((n, NUM_LEGS, 3))
+        self.rot = np.tile(np.eye(3), (n, 1, 1))
+        self.rpy = np.zeros((n, 3))
+        for i, kin in enumerate(self.kins):
+            kin.foot_pos, kin.foot_vel = self.foot_pos[i], self.foot_vel[i]
+            kin.leg_jac, kin.leg_gravity = self.leg_jac[i], self.leg_gravity[i]
+        # Controller state.
+        self.mode = np.zeros(n, dtype=np.int8)
+        self.mode_reason = ['reset'] * n
+        self.mode_time = np.zeros(n)
+        self.entry_q = np.zeros((n, NUM_JOINTS))  # joint pose at STANDUP entry
+        self.entry_set = np.zeros(n, dtype=bool)
+        self.tick = np.zeros(n, dtype=np.int64)
+        self.mpc_countdown = np.zeros(n, dtype=np.int64)
+        self.u = np.zeros((n, 3))
+        self.pending: list[list[FootstepAction]] = [[] for _ in range(n)]
+        self.forces = np.zeros((n, NUM_LEGS, 3))  # MPC world force of each stance foot
+        # World spot each stance foot is held to: taken at its first stance tick (touchdown or
+        # stand), nan while it swings.
+        self.hold = np.full((n, NUM_LEGS, 3), np.nan)
+        self.no_contact = np.zeros((n, NUM_LEGS))  # s each foot has read no contact
+        self.unloaded = np.zeros((n, NUM_LEGS), dtype=bool)  # stance feet without contact
+        self.p_des = np.zeros((n, 2))  # integrated xy target (valid where p_des_set)
+        self.p_des_set = np.zeros(n, dtype=bool)
+        self.held = np.zeros(n, dtype=bool)  # idle hold on: no steps, body over its support
+        self.idle = np.zeros(n)  # s without a leg in swing
+        self.yaw_des = np.zeros(n)
+        self.heightmaps: list[HeightMap | None] = [None] * n
+        self.height_fns: list[Callable[[float, float], float] | None] = [None] * n
+        self.mpc_solve_ms = np.zeros(n)
+        self.mpc_solves = np.zeros(n, dtype=np.int64)
+        self.mpc_failures = np.zeros(n, dtype=np.int64)
+        self.input_rejects = np.zeros(n, dtype=np.int64)
+        # The last command of each robot (an inactive robot's row is its previous command).
+        self.cmd_q = np.zeros((n, NUM_JOINTS))
+        self.cmd_qd = np.zeros((n, NUM_JOINTS))
+        self.cmd_kp = np.zeros((n, NUM_JOINTS))
+        self.cmd_kd = np.zeros((n, NUM_JOINTS))
+        self.cmd_tau = np.zeros((n, NUM_JOINTS))
+        self.reset()
+
+    # ------------------------------------------------------------------ per-robot views
+
+    @property
+    def in_swing(self) -> np.ndarray:
+        """(N, 4) bool, legs in swing."""
+        return self.legs.in_swing
+
+    @property
+    def swing_count(self) -> np.ndarray:
+        """(N, 4) swings started per leg (changes when a swing starts)."""
+        return self.legs.swing_count
+
+    @property
+    def swing_start_time(self) -> np.ndarray:
+        """(N, 4) state time of each leg's latest lift-off, s."""
+        return self.legs.swing_start_time
+
+    def touchdowns(self, i: int) -> deque:
+        """Robot i's recorded touchdowns (legs.Touchdown), oldest first."""
+        return self.legs.touchdowns[i]
+
+    def landing_errors(self, i: int) -> np.ndarray:
+        """Robot i's horizontal landing errors over its recorded touchdowns, m."""
+        return self.legs.landing_errors(i)
+
+    def mode_of(self, i: int) -> Mode:
+        return MODES[self.mode[i]]
+
+    def status(self, i: int) -> ControllerStatus:
+        errors = self.legs.landing_errors(i)
+        legs = self.legs
+        in_swing = legs.in_swing[i].copy()
+        phase = np.where(in_swing, np.minimum(legs.elapsed[i] / legs.duration[i], 1.0), 0.0)
+        remaining = np.where(in_swing, np.maximum(legs.duration[i] - legs.elapsed[i], 0.0),
+                             0.0)
+        return ControllerStatus(
+            tick=int(self.tick[i]), mode=MODES[self.mode[i]].value,
+            mode_reason=self.mode_reason[i], in_swing=in_swing, swing_remaining=remaining,
+            swing_phase=phase, mpc_solve_ms=float(self.mpc_solve_ms[i]),
+            mpc_solves=int(self.mpc_solves[i]), mpc_failures=int(self.mpc_failures[i]),
+            accepted=int(legs.accepted[i]), rejected=int(legs.rejected[i]),
+            last_reject_reason=legs.last_reject_reason[i], touchdowns=len(errors),
+            landing_error_median=float(np.median(errors)) if errors.size else math.nan,
+            landing_error_p99=float(np.percentile(errors, 99)) if errors.size else math.nan,
+            stance_forces=self.forces[i].copy())
+
+    # ------------------------------------------------------------------ inputs
+
+    def _rows(self, which: Any) -> np.ndarray:
+        if which is None:
+            return np.arange(self.n)
+        rows = np.atleast_1d(np.asarray(which))
+        if rows.dtype == bool:
+            if rows.shape != (self.n,):
+                raise ValueError(f'a mask of robots needs shape ({self.n},), got {rows.shape}')
+            return np.flatnonzero(rows)
+        if rows.size and (rows.min() < 0 or rows.max() >= self.n):
+            raise ValueError(f'robot index out of range 0..{self.n - 1}: {rows.tolist()}')
+        return rows.astype(np.int64)
+
+    def reset(self, which: Any = None) -> None:
+        """Robots `which` (indices or an (N,) mask; default all) back to STANDUP with all
+        legs in stance (call after their sims reset). Counters of accepted/rejected actions
+        and the touchdown history are kept, as are height functions."""
+        rows = self._rows(which)
+        self.mode[rows] = STANDUP
+        for i in rows:
+            self.mode_reason[i] = 'reset'
+            self.pending[i].clear()
+            self.heightmaps[i] = None
+        self.mode_time[rows] = 0.0
+        self.entry_set[rows] = False
+        self.tick[rows] = 0
+        self.mpc_countdown[rows] = 0
+        self.u[rows] = 0.0
+        self.legs.reset(rows)
+        self.forces[rows] = 0.0
+        self.hold[rows] = np.nan
+        self.no_contact[rows] = 0.0
+        self.unloaded[rows] = False
+        self.p_des_set[rows] = False
+        self.held[rows] = False
+        self.idle[rows] = 0.0
+        self.yaw_des[rows] = 0.0
+        self.mpc_solve_ms[rows] = 0.0
+        self.mpc_solves[rows] = 0
+        self.mpc_failures[rows] = 0
+        self.input_rejects[rows] = 0
+
+    def set_command(self, i: int, u: np.ndarray) -> bool:
+        """Velocity command [vx, vy, wz] in the yaw-aligned base frame; False if rejected."""
+        u = np.asarray(u, dtype=float).reshape(-1)
+        if u.shape != (3,) or not np.all(np.isfinite(u)):
+            self.input_rejects[i] += 1
+            return False
+        self.u[i] = u
+        return True
+
+    def set_height_function(self, i: int, fn: Callable[[float, float], float] | None) -> None:
+        """Terrain height at world (x, y) for robot i's swing targets; overrides its map."""
+        self.height_fns[i] = fn
+
+    def update_heightmap(self, i: int, hm: HeightMap) -> bool:
+        """Robot i's latest per-leg terrain patches for swing target heights; False if
+        rejected."""
+        if not (np.all(np.isfinite(hm.centers)) and math.isfinite(hm.yaw)
+                and math.isfinite(hm.resolution) and hm.resolution > 0):
+            self.input_rejects[i] += 1
+            return False
+        self.heightmaps[i] = hm
+        return True
+
+    def submit_action(self, i: int, action: FootstepAction) -> tuple[bool, str]:
+        """Validate robot i's footstep action; a valid one starts at its next step()."""
+        if action.leg == NO_ACTION and not isinstance(action.leg, bool):
+            return True, 'no action'
+        pending = tuple(a.leg for a in self.pending[i])
+        reason = self.legs.check(i, action, self.mode[i] == WALK, pending)
+        if reason is None:
+            reason = self._support_after_lift(i, action.leg, pending)
+        self.legs.record(i, reason)
+        if reason is not None:
+            return False, reason
+        self.pending[i].append(action)
+        return True, 'accepted'
+
+    def _support_after_lift(self, i: int, leg: int, pending: tuple[int, ...]) -> str | None:
+        """With the contact-loss rule on, lifting a loaded foot must leave three loaded
+        (stance and in contact) feet, or two on a diagonal; None if it does (or the foot is
+        unloaded: re-stepping it takes no support away), else the reason."""
+        if self.cfg.contact_loss_time <= 0.0 or self.unloaded[i, leg]:
+            return None
+        loaded = ~self.legs.in_swing[i] & ~self.unloaded[i]
+        loaded[list(pending)] = False
+        if lift_keeps_support(leg, loaded):
+            return None
+        loaded[leg] = False
+        feet = np.flatnonzero(loaded).tolist()
+        unloaded = [LEG_NAMES[k] for k in np.flatnonzero(self.unloaded[i])]
+        return (f'lifting {LEG_NAMES[leg]} would leave only '
+                f'{", ".join(LEG_NAMES[k] for k in feet) or "no foot"} loaded '
+                f'(unloaded: {", ".join(unloaded) or "none"})')
+
+    def notify_stale(self, i: int, age: float = math.inf) -> JointCommand:
+        """Tell robot i's controller no fresh state arrived; returns the damping command."""
+        self._enter(i, DAMPING, f'state stale ({age:.3f} s)')
+        self._damp(np.array([i]))
+        return self._command_row(i)
+
+    # ------------------------------------------------------------------ snapshots
+
+    def snapshot(self, i: int) -> ControllerSnapshot:
+        """Everything of robot i's controller that evolves (copies). The MPC solvers are not
+        in it: OSQP cannot hand its iterate back (see restore)."""
+        return ControllerSnapshot(
+            arrays={k: np.copy(getattr(self, k)[i]) for k in _ROW_ARRAYS},
+            leg_arrays={k: np.copy(getattr(self.legs, k)[i]) for k in LegBatch.ROW_ARRAYS},
+            mode_reason=self.mode_reason[i],
+            last_reject_reason=self.legs.last_reject_reason[i],
+            pending=[replace(a) for a in self.pending[i]],
+            touchdowns=list(self.legs.touchdowns[i]),
+            heightmap=self.heightmaps[i], height_fn=self.height_fns[i])
+
+    def restore(self, i: int, snap: ControllerSnapshot, fresh_solvers: bool = False) -> None:
+        """Robot i continues from `snap` (taken from any robot of any BatchController of the
+        same config). Its MPC solvers keep their warm starts, or with fresh_solvers are new
+        (no warm start, OSQP's initial rho; set up at first use), so that what follows
+        depends on the snapshot alone: every restore of one snapshot with fresh_solvers
+        then steps bit-identically (given the same states)."""
+        for k, v in snap.arrays.items():
+            getattr(self, k)[i] = v
+        for k, v in snap.leg_arrays.items():
+            getattr(self.legs, k)[i] = v
+        self.mode_reason[i] = snap.mode_reason
+        self.legs.last_reject_reason[i] = snap.last_reject_reason
+        self.pending[i] = [replace(a) for a in snap.pending]
+        self.legs.touchdowns[i].clear()
+        self.legs.touchdowns[i].extend(snap.touchdowns)
+        self.heightmaps[i] = snap.heightmap
+        self.height_fns[i] = snap.height_fn
+        if fresh_solvers:
+            rb = self.rigid_body
+            self.mpcs[i] = ConvexMpc(self.cfg.mpc_config(), rb.mass, rb.inertia_base)
+
+    def copy_snapshot(self, snap: ControllerSnapshot) -> ControllerSnapshot:
+        """A deep copy of `snap` (height map and height function shared)."""
+        return ControllerSnapshot(
+            arrays={k: v.copy() for k, v in snap.arrays.items()},
+            leg_arrays={k: v.copy() for k, v in snap.leg_arrays.items()},
+            mode_reason=snap.mode_reason, last_reject_reason=snap.last_reject_reason,
+            pending=[replace(a) for a in snap.pending], touchdowns=copy.copy(snap.touchdowns),
+            heightmap=snap.heightmap, height_fn=snap.height_fn)
+
+    # ------------------------------------------------------------------ the tick
+
+    def step(self, states: RobotStateBatch, state_age: np.ndarray | None = None,
+             active: np.ndarray | None = None) -> JointCommandBatch:
+        """One control tick of the robots in `active` ((N,) bool, default all): the joint
+        commands to apply until their next tick. Rows of inactive robots are their previous
+        commands and their controllers are untouched. state_age (N,): how old each state
+        is on the caller's steady clock (s), default 0."""
+        n, cfg = self.n, self.cfg
+        if len(states) != n:
+            raise ValueError(f'states has {len(states)} robots, the controller {n}')
+        act = np.ones(n, dtype=bool) if active is None else np.asarray(active, dtype=bool)
+        age = np.zeros(n) if state_age is None else np.asarray(state_age, dtype=float)
+        if act.shape != (n,) or age.shape != (n,):
+            raise ValueError(f'active and state_age need shape ({n},)')
+        self.tick[act] += 1
+        total = np.zeros(n)
+        for name in _FINITE_ARRAYS:  # NaN/inf propagate through a sum
+            total += getattr(states, name).reshape(n, -1).sum(axis=1)
+        finite = np.isfinite(total) & np.isfinite(states.time) & np.isfinite(age)
+        damp = np.zeros(n, dtype=bool)
+        for i in np.flatnonzero(act & ~finite):
+            self.input_rejects[i] += 1
+            self._enter(i, DAMPING, 'state contains NaN or inf')
+            damp[i] = True
+        go = act & finite
+        for i in np.flatnonzero(go & (age > cfg.stale_timeout)):
+            self._enter(i, DAMPING, f'state stale ({age[i]:.3f} s)')
+            damp[i] = True
+            go[i] = False
+        for i in np.flatnonzero(go & (self.mode == DAMPING)):
+            if self.mode_reason[i].startswith('tilt'):
+                damp[i] = True
+                go[i] = False
+            else:
+                self._enter(i, STANDUP, 'state resumed')
+        rows = np.flatnonzero(go)
+        self._update_kinematics(rows, states)
+        roll, pitch = self.rpy[rows, 0], self.rpy[rows, 1]
+        tilted = np.maximum(np.abs(roll), np.abs(pitch)) > cfg.tilt_limit
+        for k in np.flatnonzero(tilted):
+            i = rows[k]
+            self._enter(i, DAMPING, f'tilt roll {roll[k]:.2f} pitch {pitch[k]:.2f} rad')
+            damp[i] = True
+        rows = rows[~tilted]
+        self.mode_time[rows] += cfg.control_dt
+        up = self.mode[rows] == STANDUP
+        self._standup(rows[up], states)
+        rows_b = rows[~up]
+        for i in rows_b[(self.mode[rows_b] == STAND)
+                        & (self.mode_time[rows_b] >= cfg.walk_settle_time)]:
+            self._enter(i, WALK, 'stand settled')
+        self._balance(rows_b, states)
+        self.cmd_tau[rows] = np.clip(self.cmd_tau[rows], -self.torque_limit, self.torque_limit)
+        out = (self.cmd_tau[rows].sum(axis=1) + self.cmd_q[rows].sum(axis=1)
+               + self.cmd_qd[rows].sum(axis=1))
+        for i in rows[~np.isfinite(out)]:
+            self._enter(i, DAMPING, 'non-finite command')
+            damp[i] = True
+        self._damp(np.flatnonzero(damp))
+        return JointCommandBatch(self.cmd_q.copy(), self.cmd_qd.copy(), self.cmd_kp.copy(),
+                                 self.cmd_kd.copy(), self.cmd_tau.copy())
+
+    def _command_row(self, i: int) -> JointCommand:
+        return JointCommand(self.cmd_q[i].copy(), self.cmd_qd[i].copy(), self.cmd_kp[i].copy(),
+                            self.cmd_kd[i].copy(), self.cmd_tau[i].copy())
+
+    def _update_kinematics(self, rows: np.ndarray, states: RobotStateBatch) -> None:
+        for i in rows:
+            kin = self.kins[i]
+            kin.update(states.base_pos[i], states.base_quat[i], states.q[i],
+                       states.base_lin_vel[i], states.base_ang_vel[i], states.qd[i])
+            self.rot[i] = kin.rot
+            self.rpy[i] = kin.rpy
+
+    def _enter(self, i: int, mode: int, reason: str) -> None:
+        current, why = self.mode[i], self.mode_reason[i]
+        if mode == current and reason.split(' ')[0] == why.split(' ')[0]:
+            return
+        if current == DAMPING and why.startswith('tilt') and mode == DAMPING:
+            return
+        self.mode[i] = mode
+        self.mode_reason[i] = reason
+        self.mode_time[i] = 0.0
+        self.entry_set[i] = False
+        if mode in (DAMPING, STANDUP):
+            self.pending[i].clear()
+            self.legs.reset(i)
+            self.hold[i] = np.nan
+            self.no_contact[i] = 0.0
+            self.unloaded[i] = False
+            self.p_des_set[i] = False
+        if mode == STAND:
+            self.mpc_countdown[i] = 0
+
+    def _damp(self, rows: np.ndarray) -> None:
+        """The safe command of `rows`: no feed-forward, joint damping only."""
+        self.forces[rows] = 0.0
+        self.cmd_q[rows] = 0.0
+        self.cmd_qd[rows] = 0.0
+        self.cmd_kp[rows] = 0.0
+        self.cmd_kd[rows] = self.cfg.damping_kd
+        self.cmd_tau[rows] = 0.0
+
+    def _standup(self, rows: np.ndarray, states: RobotStateBatch) -> None:
+        if rows.size == 0:
+            return
+        cfg = self.cfg
+        fresh = rows[~self.entry_set[rows]]
+        self.entry_q[fresh] = states.q[fresh]
+        self.entry_set[fresh] = True
+        s = np.minimum(self.mode_time[rows] / cfg.standup_duration, 1.0)
+        blend = s * s * (3.0 - 2.0 * s)
+        entry = self.entry_q[rows]
+        self.cmd_q[rows] = entry + (self._stand_q - entry) * blend[:, None]
+        self.cmd_qd[rows] = 0.0
+        self.cmd_kp[rows] = cfg.standup_kp
+        self.cmd_kd[rows] = cfg.standup_kd
+        self.cmd_tau[rows] = 0.0
+        for i in rows[s >= 1.0]:
+            self._enter(i, STAND, 'stand-up done')
+
+    # ------------------------------------------------------------------ stance + swing
+
+    def _start_pending(self, i: int, states: RobotStateBatch) -> bool:
+        started = False
+        yaw = self.rpy[i, 2]
+        rz = yaw_rotation(yaw)
+        kin = self.kins[i]
+        for action in self.pending[i]:
+            if self.legs.check(i, action, True) is not None:
+                continue
+            nominal = kin.nominal_foot_world(action.leg, states.base_pos[i], yaw)
+            target = np.zeros(3)
+            target[:2] = nominal + rz[:2, :2] @ np.array([action.dx, action.dy])
+            target[2] = self.terrain_height(i, target[0], target[1]) + FOOT_RADIUS
+            self.legs.start(i, action.leg, action.duration, self.foot_pos[i, action.leg],
+                            target, float(states.time[i]))
+            started = True
+        self.pending[i].clear()
+        return started
+
+    def terrain_height(self, i: int, x: float, y: float) -> float:
+        """Terrain height at world (x, y) for robot i: its height function, else its height
+        map, else the default."""
+        fn = self.height_fns[i]
+        if fn is not None:
+            return float(fn(x, y))
+        hm = self.heightmaps[i]
+        if hm is not None:
+            c, s = math.cos(hm.yaw), math.sin(hm.yaw)
+            rows, cols = hm.heights.shape[1:]
+            for leg in range(hm.heights.shape[0]):
+                dx, dy = x - hm.centers[leg, 0], y - hm.centers[leg, 1]
+                r = round((c * dx + s * dy) / hm.resolution + (rows - 1) / 2)
+                k = round((-s * dx + c * dy) / hm.resolution + (cols - 1) / 2)
+                if 0 <= r < rows and 0 <= k < cols:
+                    h = float(hm.heights[leg, r, k])
+                    if math.isfinite(h):
+                        return h
+        return self.cfg.default_ground_height
+
+    def _ground_height(self, i: int, stance_feet: np.ndarray) -> float:
+        """Mean terrain height under robot i's stance feet (from the feet if no terrain is
+        known)."""
+        if self.height_fns[i] is not None or self.heightmaps[i] is not None:
+            return float(np.mean([self.terrain_height(i, x, y) for x, y in stance_feet[:, :2]]))
+        return float(np.mean(stance_feet[:, 2])) - FOOT_RADIUS + self.cfg.contact_sink
+
+    def _balance(self, rows: np.ndarray, states: RobotStateBatch) -> None:
+        if rows.size == 0:
+            return
+        cfg = self.cfg
+        walking = self.mode[rows] == WALK
+        changed = np.zeros(rows.size, dtype=bool)
+        for k in np.flatnonzero(walking):
+            if self.pending[rows[k]]:
+                changed[k] = self._start_pending(rows[k], states)
+        contact = states.foot_contact[rows].astype(bool)
+        ended, _ = self.legs.advance(rows, cfg.control_dt, contact, self.foot_pos[rows],
+                                     states.time[rows])
+        changed |= ended
+        changed |= self._update_unloaded(rows, contact)
+        self._advance_targets(rows, states, walking)
+        self.mpc_countdown[rows] -= 1
+        due = (self.mpc_countdown[rows] <= 0) | changed
+        self.solve_mpc(rows[due], states)
+        self.mpc_countdown[rows[due]] = cfg.mpc_period_ticks
+        self._leg_torques(rows, states)
+
+    def _leg_torques(self, rows: np.ndarray, states: RobotStateBatch) -> None:
+        """Stance and swing torques of robots `rows` (STAND/WALK) into the command arrays."""
+        cfg = self.cfg
+        k = rows.size
+        jac = self.leg_jac[rows]  # (k, 4, 3, 3)
+        jac_t = jac.transpose(0, 1, 3, 2)
+        foot, foot_vel = self.foot_pos[rows], self.foot_vel[rows]
+        swing = self.legs.in_swing[rows]
+        stance = ~swing
+        hold = self.hold[rows]
+        take = stance & ~np.isfinite(hold[..., 0])
+        hold[take] = foot[take]
+        hold[swing] = np.nan
+        self.hold[rows] = hold
+        tau = ((-jac_t) @ self.forces[rows][..., None])[..., 0]
+        kd = np.where(stance, cfg.stance_joint_kd, 0.0)
+        if cfg.stance_hold_kp > 0.0 or cfg.stance_hold_kd > 0.0:
+            pull = np.zeros((k, NUM_LEGS, 3))
+            pull[..., :2] = (cfg.stance_hold_kp * (hold[..., :2] - foot[..., :2])
+                             - cfg.stance_hold_kd * foot_vel[..., :2])
+            tau += (jac_t @ pull[..., None])[..., 0]
+        if swing.any():
+            legs = self.legs
+            sj, sjt = jac[swing], jac_t[swing]  # (m, 3, 3)
+            pos, vel, _ = swing_reference(
+                legs.start_pos[rows][swing], legs.target[rows][swing], cfg.swing_height,
+                np.minimum(legs.elapsed[rows][swing] / legs.duration[rows][swing], 1.0),
+                legs.duration[rows][swing])
+            force = swing_force(self.swing_gains, pos, vel, foot[swing], foot_vel[swing])
+            # Joint velocity that realises the desired foot velocity, given the part of the
+            # foot's velocity that comes from the moving base.
+            qd = states.qd[rows].reshape(k, NUM_LEGS, JOINTS_PER_LEG)[swing]
+            from_base = foot_vel[swing] - (sj @ qd[..., None])[..., 0]
+            qd_des = np.linalg.solve(sjt @ sj + 1e-4 * np.eye(3),
+                                     sjt @ (vel - from_base)[..., None])[..., 0]
+            damping = np.broadcast_to(self._leg_damping, (k, NUM_LEGS, 3))[swing]
+            tau[swing] = ((sjt @ force[..., None])[..., 0] + self.leg_gravity[rows][swing]
+                          + damping * qd_des)
+        if cfg.contact_loss_replan:  # unloaded stance feet: to their spot, down
+            for r, leg in zip(*np.nonzero(stance & self.unloaded[rows]), strict=True):
+                i = rows[r]
+                force = swing_force(self.swing_gains, self._reach_target(i, leg), np.zeros(3),
+                                    foot[r, leg], foot_vel[r, leg])
+                tau[r, leg] = jac_t[r, leg] @ force + self.leg_gravity[i, leg]
+                kd[r, leg] = 0.0
+        self.cmd_q[rows] = 0.0
+        self.cmd_qd[rows] = 0.0
+        self.cmd_kp[rows] = 0.0
+        self.cmd_kd[rows] = np.repeat(kd, JOINTS_PER_LEG, axis=1)
+        self.cmd_tau[rows] = tau.reshape(k, NUM_JOINTS)
+
+    def _reach_target(self, i: int, leg: int) -> np.ndarray:
+        """Where robot i's unloaded stance foot is held: its stance spot, lowered to
+        contact_reach below the ground there (a swing that ended above the ground reaches
+        down for it), but never below the spot over a void (terrain lower than the spot by
+        more than contact_reach_max)."""
+        target = self.hold[i, leg].copy()
+        ground = self.terrain_height(i, target[0], target[1]) + FOOT_RADIUS
+        if target[2] - ground <= self.cfg.contact_reach_max:
+            target[2] = ground - self.cfg.contact_reach
+        return target
+
+    def _update_unloaded(self, rows: np.ndarray, contact: np.ndarray) -> np.ndarray:
+        """Track stance feet without contact (see contact_loss_time); (k,) True where the
+        set changed and the MPC must re-plan (contact_loss_replan). Off, nothing is tracked."""
+        cfg = self.cfg
+        if cfg.contact_loss_time <= 0.0:
+            return np.zeros(rows.size, dtype=bool)  # unloaded stays all False
+        swing = self.legs.in_swing[rows]
+        no_contact = np.where(contact | swing, 0.0, self.no_contact[rows] + cfg.control_dt)
+        self.no_contact[rows] = no_contact
+        unloaded = ~swing & (no_contact >= cfg.contact_loss_time - 1e-9)
+        loaded = np.count_nonzero(~swing & ~unloaded, axis=1)
+        for k in np.flatnonzero(loaded < cfg.min_stance_legs):  # keep the longest-touching
+            count = int(loaded[k])
+            for leg in np.argsort(no_contact[k], kind='stable'):
+                if count >= cfg.min_stance_legs:
+                    break
+                if unloaded[k, leg]:
+                    unloaded[k, leg] = False
+                    count += 1
+        changed = np.any(unloaded != self.unloaded[rows], axis=1)
+        self.unloaded[rows] = unloaded
+        return changed & cfg.contact_loss_replan
+
+    def _advance_targets(self, rows: np.ndarray, states: RobotStateBatch,
+                         walking: np.ndarray) -> None:
+        """Integrate the commanded xy/yaw targets, bounded to lead the body a little."""
+        cfg = self.cfg
+        dt = cfg.control_dt
+        yaw = self.rpy[rows, 2]
+        base = states.base_pos[rows, :2]
+        fresh = ~self.p_des_set[rows]
+        if fresh.any():
+            self.p_des[rows[fresh]] = base[fresh]
+            self.yaw_des[rows[fresh]] = yaw[fresh]
+            self.p_des_set[rows[fresh]] = True
+        u = np.where(walking[:, None], self.u[rows], 0.0)
+        yaw_des = self.yaw_des[rows]
+        c, s = np.cos(yaw_des), np.sin(yaw_des)
+        rz = np.stack([np.stack([c, -s], axis=-1), np.stack([s, c], axis=-1)], axis=-2)
+        p_des = self.p_des[rows] + (rz @ u[:, :2, None])[..., 0] * dt
+        yaw_des = yaw_des + u[:, 2] * dt
+        lim = cfg.position_lead_limit
+        lead = p_des - base
+        over = (np.abs(lead[:, 0]) > lim) | (np.abs(lead[:, 1]) > lim)
+        if over.any():
+            p_des[over] = base[over] + np.clip(lead[over], -lim, lim)
+        dyaw = np.array([math.remainder(d, 2 * math.pi) for d in (yaw_des - yaw).tolist()])
+        yaw_des = yaw + np.clip(dyaw, -cfg.yaw_lead_limit, cfg.yaw_lead_limit)
+        # Without footsteps the body must not walk off its support: once no leg has swung
+        # for idle_hold_time, the target may lead the centroid of the feet by
+        # support_lead_limit only and the MPC's velocity reference is zero (the robot
+        # stands) until steps come again. While stepping, the command is tracked as is.
+        idle = np.where(self.legs.in_swing[rows].any(axis=1), 0.0, self.idle[rows] + dt)
+        self.idle[rows] = idle
+        held = idle >= cfg.idle_hold_time
+        self.held[rows] = held
+        if held.any():
+            centroid = self.foot_pos[rows[held], :, :2].mean(axis=1)
+            support = p_des[held] - centroid
+            dist = np.hypot(support[:, 0], support[:, 1])
+            far = dist > cfg.support_lead_limit
+            if far.any():
+                moved = p_des[held]
+                moved[far] = centroid[far] + support[far] * (
+                    cfg.support_lead_limit / dist[far])[:, None]
+                p_des[held] = moved
+        self.p_des[rows] = p_des
+        self.yaw_des[rows] = yaw_des
+
+    # ------------------------------------------------------------------ the MPC
+
+    def mpc_problem(self, i: int, states: RobotStateBatch) -> MpcProblem:
+        """Robot i's MPC problem at this tick (kinematics, legs and targets current)."""
+        cfg = self.cfg
+        h, dt = cfg.mpc_horizon, cfg.mpc_dt
+        rb = self.rigid_body
+        rot = self.rot[i].copy()
+        rpy = self.rpy[i].copy()
+        base_pos = states.base_pos[i]
+        com = base_pos + rot @ rb.com_offset_base
+        legs = self.legs
+        in_swing = legs.in_swing[i].copy()
+        remaining = np.where(in_swing, np.maximum(legs.duration[i] - legs.elapsed[i], 0.0), 0.0)
+        step_start = np.arange(h) * dt
+        contact = ~in_swing[None, :] | (remaining[None, :] <= step_start[:, None] - 1e-9)
+        contact[0] = ~in_swing
+        if cfg.contact_loss_replan:
+            contact[:, self.unloaded[i]] = False  # until they touch again or are stepped
+        feet = self.foot_pos[i].copy()
+        feet[in_swing] = legs.target[i][in_swing]
+        ground = self._ground_height(i, self.foot_pos[i][~in_swing])
+        u = self.u[i].copy() if self.mode[i] == WALK else np.zeros(3)
+        if self.held[i]:
+            u[:2] = 0.0  # no footsteps carry the body forward: hold it over the support
+        # Reference: yaw and xy integrate the command from the bounded targets.
+        t = (np.arange(h) + 1) * dt
+        yaw_ref = self.yaw_des[i] + u[2] * t
+        c, s = np.cos(yaw_ref), np.sin(yaw_ref)
+        vel_ref = np.stack([c * u[0] - s * u[1], s * u[0] + c * u[1]], axis=1)
+        com_xy_off = (rot @ rb.com_offset_base)[:2]
+        pos_ref = self.p_des[i] + com_xy_off + np.cumsum(vel_ref * dt, axis=0)
+        x_ref = np.zeros((h, NX))
+        x_ref[:, 2] = rpy[2] + np.array([math.remainder(y - rpy[2], 2 * math.pi)
+                                         for y in yaw_ref])
+        x_ref[:, 3:5] = pos_ref
+        x_ref[:, 5] = ground + cfg.body_height + rb.com_offset_base[2]
+        x_ref[:, 8] = u[2]
+        x_ref[:, 9:11] = vel_ref
+        lin_vel = rot @ states.base_lin_vel[i]
+        com_traj = com + np.outer(step_start, lin_vel)
+        return MpcProblem(rpy=rpy, com_pos=com, ang_vel=rot @ states.base_ang_vel[i],
+                          lin_vel=lin_vel, foot_pos=np.repeat(feet[None], h, axis=0),
+                          contact=contact, x_ref=x_ref, rot=rot, com_traj=com_traj)
+
+    def solve_mpc(self, rows: np.ndarray, states: RobotStateBatch) -> list[MpcResult]:
+        """Every MPC solve of a tick: the problems of robots `rows`, solved together."""
+        if len(rows) == 0:
+            return []
+        problems = [self.mpc_problem(i, states) for i in rows]
+        results = solve_many([self.mpcs[i] for i in rows], problems)
+        for i, result in zip(rows, results, strict=True):
+            self.mpc_solves[i] += 1
+            self.mpc_failures[i] += 0 if result.solved else 1
+            self.mpc_solve_ms[i] = result.build_ms + result.solve_ms
+            self.forces[i] = result.forces[0]
+        return results
