@@ -12,9 +12,31 @@ so the QP has only stance forces. The cost is
 
 where uref shares the weight equally between the stance feet (so the regulariser does not
 bias the robot to sag, as the plain `alpha |u|^2` of the original does). Constraints per
-stance force: friction pyramid |fx|, |fy| <= mu fz and f_min <= fz <= f_max. OSQP solves it;
-one solver is kept per problem size (the sparsity pattern depends only on the number of
-stance forces) and warm-started from its previous solution.
+stance force: friction pyramid |fx|, |fy| <= mu fz and f_min <= fz <= f_max.
+
+Condensing in closed form. The continuous A is nilpotent (A^3 = 0, and A^2 B = 0), so
+A_d^m = I + m dt A + (m dt)^2 / 2 A^2 and block (k, j) of Bqp is
+dt B_j + dt^2 (k - j + 1/2) A B_j. Only the rows of the attitude and angular velocity
+depend on the problem (through W_j = I_world^-1 [r_j]x), the position and velocity rows are
+constants, so with a diagonal Q the Hessian is
+
+    P = S2 * (W^T Rz Q_rpy Rz^T W) + S0 * (W^T Q_w W) + const
+
+with S2, S0 and const fixed by the horizon (elementwise products over 12 x 12 blocks).
+`build_batch` evaluates this for M problems at once over (M, ...) stacks; `build` is its
+M = 1 case reduced to the stance variables.
+
+Solvers (MpcConfig.solver):
+- 'osqp': OSQP on the sparse form; one solver per problem size (the sparsity pattern
+  depends only on the number of stance forces), warm-started from its previous solution.
+- 'daqp': the dense dual active-set solver DAQP on the least-distance form: P = L L^T
+  (LAPACK), u = L^T x + L^-1 q, so the QP becomes min |u|^2 / 2 subject to the friction and
+  force rows mapped through L^-T. When the unconstrained minimiser already satisfies every
+  row it is the solution and DAQP is not called. DAQP starts cold: a warm start from the
+  previous solve's active set shifted one horizon step was measured slower on recorded
+  episodes (p90 of the solve 5.4 vs 1.9 ms). DAQP stops at its exact active-set optimum
+  (primal tolerance 1e-6), tighter than OSQP's eps = 1e-4. Each robot's ConvexMpc keeps
+  no DAQP state between solves, so a solve depends only on its problem.
 """
 
 from __future__ import annotations
@@ -23,15 +45,20 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 import time
 
+import daqp
 from gaitnet_common.constants import NUM_LEGS
 import numpy as np
 import osqp
 from scipy import sparse
+from scipy.linalg import lapack
 
 NX = 13  # state size
 NU = 3 * NUM_LEGS  # force inputs per step
 GRAVITY = 9.81  # m/s^2
-SOLVERS = ('osqp',)  # the QP solvers MpcConfig.solver may name
+SOLVERS = ('osqp', 'daqp')  # the QP solvers MpcConfig.solver may name
+ROWS_PER_FORCE = 5  # constraint rows per stance force: 4 friction-pyramid faces + fz bounds
+DAQP_INF = 1e30  # DAQP's "no bound"
+FEAS_TOL = 1e-9  # N, slack an unconstrained minimiser may have on a row and still be taken
 
 
 @dataclass
@@ -50,7 +77,8 @@ class MpcConfig:
     eps: float = 1e-4  # OSQP absolute and relative tolerance
     max_iter: int = 400  # OSQP iteration limit
     rho: float = 0.01  # OSQP initial ADMM step (measured: fewer iterations than 0.1 here)
-    solver: str = 'osqp'  # QP solver, one of SOLVERS
+    solver: str = 'osqp'  # QP solver, one of SOLVERS (see the module docstring)
+    daqp_iter_limit: int = 1000  # DAQP active-set iteration limit
 
     def __post_init__(self) -> None:
         if self.solver not in SOLVERS:
@@ -78,11 +106,11 @@ class MpcResult:
     """Output of one MPC solve."""
 
     forces: np.ndarray  # (H, 4, 3) world ground reaction forces, zero for swing feet, N
-    solved: bool  # False when OSQP did not converge (forces are then a static split)
-    status: str  # OSQP status text
+    solved: bool  # False when the solver did not converge (forces are then a static split)
+    status: str  # the solver's status text
     iterations: int
-    build_ms: float  # time to build the condensed QP
-    solve_ms: float  # time in OSQP (update + solve)
+    build_ms: float  # time to build the condensed QP (solve_many: the batch's share)
+    solve_ms: float  # time in the solver (OSQP: update + solve; DAQP: factor + solve)
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -92,6 +120,12 @@ def skew(v: np.ndarray) -> np.ndarray:
     out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
     out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
     return out
+
+
+def friction_rows(mu: float) -> np.ndarray:
+    """The 5 x 3 constraint rows of one force: 4 pyramid faces (<= 0) and fz (in bounds)."""
+    return np.array([[1.0, 0, -mu], [-1.0, 0, -mu], [0, 1.0, -mu], [0, -1.0, -mu],
+                     [0, 0, 1.0]])
 
 
 class _SolverSlot:
@@ -104,11 +138,9 @@ class _SolverSlot:
         self.p_rows, self.p_cols = rows[order], cols[order]
         p_pattern = sparse.csc_matrix((np.ones(rows.size), (self.p_rows, self.p_cols)),
                                       shape=(n, n))
-        mu = cfg.mu
-        cone = np.array([[1.0, 0, -mu], [-1.0, 0, -mu], [0, 1.0, -mu], [0, -1.0, -mu],
-                         [0, 0, 1.0]])
         n_f = n // 3
-        a_mat = sparse.kron(sparse.eye(n_f), sparse.csc_matrix(cone), format='csc')
+        a_mat = sparse.kron(sparse.eye(n_f), sparse.csc_matrix(friction_rows(cfg.mu)),
+                            format='csc')
         self.lower = np.tile([-np.inf, -np.inf, -np.inf, -np.inf, cfg.f_min], n_f)
         self.upper = np.tile([0.0, 0.0, 0.0, 0.0, cfg.f_max], n_f)
         self.solver = osqp.OSQP()
@@ -125,105 +157,193 @@ class ConvexMpc:
         self.cfg = cfg
         self.mass = mass
         self.inertia_base = np.asarray(inertia_base, dtype=float)
-        h = cfg.horizon
-        self._q_diag = np.tile(np.append(np.asarray(cfg.weights, dtype=float), 0.0), h)
+        self._inv_inertia_base = np.linalg.inv(self.inertia_base)
+        h, dt = cfg.horizon, cfg.dt
+        w = np.asarray(cfg.weights, dtype=float)
+        if w.shape != (12,):
+            raise ValueError(f'MpcConfig.weights needs 12 entries, got {w.size}')
+        self._q_rpy, self._q_pos, self._q_w, self._q_v = w[0:3], w[3:6], w[6:9], w[9:12]
         k_idx, j_idx = np.meshgrid(np.arange(h), np.arange(h), indexing='ij')
-        self._lag = k_idx - j_idx  # lag k - j of block (k, j) of Bqp
-        self._lower_mask = (self._lag >= 0)[..., None, None]
-        self._lag_clipped = np.clip(self._lag, 0, None)
+        lower = k_idx >= j_idx
+        # c[k, j] = dt^2 (k - j + 1/2) for k >= j: the A B coefficient of Bqp block (k, j).
+        self._c = np.where(lower, dt * dt * (k_idx - j_idx + 0.5), 0.0)
+        self._l = np.where(lower, dt, 0.0)  # the B coefficient of block (k, j)
+        s2 = self._c.T @ self._c  # S2[j, l] = sum_k c[k, j] c[k, l]
+        s0 = self._l.T @ self._l  # dt^2 (H - max(j, l))
+        ones = np.ones((NU, NU))
+        self._s2 = np.kron(s2, ones)
+        self._s0 = np.kron(s0, ones)
+        # Position and velocity rows: B = E / m with E = [I I I I] (3 x 12).
+        e_qp_e = np.kron(np.ones((NUM_LEGS, NUM_LEGS)), np.diag(self._q_pos))
+        e_qv_e = np.kron(np.ones((NUM_LEGS, NUM_LEGS)), np.diag(self._q_v))
+        self._p_const = (np.kron(s2, e_qp_e) + np.kron(s0, e_qv_e)) / mass ** 2
+        self._p_const[np.diag_indices(h * NU)] += cfg.alpha
+        self._t = dt * np.arange(1, h + 1)  # time of x_1..x_H, s
+        self._g_vec = np.array([0.0, 0.0, -GRAVITY])
+        self._rows = friction_rows(cfg.mu)
+        self._upper = np.array([0.0, 0.0, 0.0, 0.0, cfg.f_max])
+        self._lower = np.array([-DAQP_INF] * 4 + [cfg.f_min])
         self._slots: dict[int, _SolverSlot] = {}
 
     def prepare(self) -> None:
-        """Set up a solver for every possible problem size now, not at first use (~4 ms each)."""
+        """Set up what the solver needs for every problem size now, not at first use."""
+        if self.cfg.solver != 'osqp':
+            return
         for n in range(3, self.cfg.horizon * NU + 1, 3):
             if n not in self._slots:
                 self._slots[n] = _SolverSlot(n, self.cfg)
 
-    def _dynamics(self, p: MpcProblem) -> tuple[np.ndarray, np.ndarray]:
-        """Discrete A (13x13) and the per-step B (H, 13, 12)."""
-        dt, h = self.cfg.dt, self.cfg.horizon
-        yaw = p.rpy[2]
-        cy, sy = np.cos(yaw), np.sin(yaw)
-        rz_t = np.array([[cy, sy, 0.0], [-sy, cy, 0.0], [0.0, 0.0, 1.0]])
-        a_c = np.zeros((NX, NX))
-        a_c[0:3, 6:9] = rz_t
-        a_c[3:6, 9:12] = np.eye(3)
-        a_c[11, 12] = 1.0
-        # A is nilpotent (A^3 = 0): the exponential is exact at second order.
-        a_d = np.eye(NX) + a_c * dt + a_c @ a_c * (0.5 * dt * dt)
-        inertia_world = p.rot @ self.inertia_base @ p.rot.T
-        inv_inertia = np.linalg.inv(inertia_world)
-        r = p.foot_pos - p.com_traj[:, None, :]  # (H, 4, 3) lever arms
-        b_c = np.zeros((h, NX, NU))
-        b_c[:, 6:9, :] = (inv_inertia @ skew(r)).transpose(0, 2, 1, 3).reshape(h, 3, NU)
-        b_c[:, 9:12, :] = np.tile(np.eye(3) / self.mass, (1, NUM_LEGS))
-        # Zero-order hold: B_d = (I dt + A dt^2 / 2) B (A^2 B = 0 here).
-        b_d = b_c * dt + (a_c @ b_c) * (0.5 * dt * dt)
-        return a_d, b_d
+    def build_batch(self, problems: Sequence[MpcProblem]
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Full-size QPs of M problems: P (M, 12H, 12H), q (M, 12H), stance mask (M, 12H).
+
+        Variables are ordered (step, foot, axis); swing variables are still present (the mask
+        says which to keep).
+        """
+        h, mass = self.cfg.horizon, self.mass
+        m = len(problems)
+        rpy = np.array([p.rpy for p in problems], dtype=float)
+        rot = np.array([p.rot for p in problems], dtype=float)
+        w0 = np.array([p.ang_vel for p in problems], dtype=float)
+        v0 = np.array([p.lin_vel for p in problems], dtype=float)
+        p0 = np.array([p.com_pos for p in problems], dtype=float)
+        contact = np.array([p.contact for p in problems], dtype=bool)
+        x_ref = np.array([p.x_ref for p in problems], dtype=float)
+        r = (np.array([p.foot_pos for p in problems], dtype=float)
+             - np.array([p.com_traj for p in problems], dtype=float)[:, :, None, :])
+        cy, sy = np.cos(rpy[:, 2]), np.sin(rpy[:, 2])
+        rz = np.zeros((m, 3, 3))
+        rz[:, 0, 0], rz[:, 0, 1], rz[:, 1, 0], rz[:, 1, 1] = cy, -sy, sy, cy
+        rz[:, 2, 2] = 1.0
+        inv_inertia = rot @ self._inv_inertia_base @ rot.transpose(0, 2, 1)
+        wmat = inv_inertia[:, None, None] @ skew(r)  # (M, H, 4, 3, 3): I^-1 [r]x
+        wc = wmat.transpose(0, 3, 1, 2, 4).reshape(m, 3, h * NU)
+        wc_t = wc.transpose(0, 2, 1)
+        q_rpy_world = (rz * self._q_rpy[None, None, :]) @ rz.transpose(0, 2, 1)
+        p_mat = self._s2 * (wc_t @ (q_rpy_world @ wc))
+        p_mat += self._s0 * (wc_t @ (self._q_w[None, :, None] * wc))
+        p_mat += self._p_const
+        # Free response x_{k+1} = A_d^(k+1) x0 in closed form, and its error to the reference.
+        t = self._t[None, :, None]
+        rpy_rate = (rz.transpose(0, 2, 1) @ w0[:, :, None])[:, None, :, 0]  # Rz^T w
+        err_rpy = (rpy[:, None] + t * rpy_rate) - x_ref[:, :, 0:3]
+        err_pos = (p0[:, None] + t * v0[:, None] + 0.5 * t * t * self._g_vec) - x_ref[:, :, 3:6]
+        err_w = w0[:, None] - x_ref[:, :, 6:9]
+        err_v = (v0[:, None] + t * self._g_vec) - x_ref[:, :, 9:12]
+        a_rpy = self._c.T @ err_rpy  # (M, H, 3): sum_k c[k, j] e_k
+        a_pos = self._c.T @ err_pos
+        a_w = self._l.T @ err_w
+        a_v = self._l.T @ err_v
+        g = (a_rpy * self._q_rpy) @ rz.transpose(0, 2, 1) + a_w * self._q_w  # (M, H, 3)
+        hv = (a_pos * self._q_pos + a_v * self._q_v) / mass  # (M, H, 3)
+        q_vec = (wmat.swapaxes(-1, -2) @ g[:, :, None, :, None])[..., 0] + hv[:, :, None, :]
+        n_stance = np.maximum(contact.sum(axis=2, keepdims=True), 1)
+        q_vec[..., 2] -= self.cfg.alpha * mass * GRAVITY / n_stance * contact
+        mask = np.repeat(contact.reshape(m, h * NUM_LEGS), 3, axis=1)
+        return p_mat, q_vec.reshape(m, h * NU), mask
 
     def build(self, p: MpcProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Condensed QP (P, q) over the stance forces and the stance-variable mask."""
-        h = self.cfg.horizon
-        a_d, b_d = self._dynamics(p)
-        powers = np.empty((h + 1, NX, NX))
-        powers[0] = np.eye(NX)
-        for i in range(1, h + 1):  # h small matrix products
-            powers[i] = powers[i - 1] @ a_d
-        x0 = np.concatenate([p.rpy, p.com_pos, p.ang_vel, p.lin_vel, [-GRAVITY]])
-        free = powers[1:] @ x0  # (H, 13): A^(k+1) x0
-        blocks = powers[self._lag_clipped] * self._lower_mask  # (H, H, 13, 13)
-        bqp = (blocks @ b_d[None]).transpose(0, 2, 1, 3).reshape(h * NX, h * NU)
-        mask = np.repeat(p.contact.reshape(h * NUM_LEGS), 3)
-        bqp = bqp[:, mask]
-        x_ref = np.array(p.x_ref, dtype=float)
-        x_ref[:, 12] = -GRAVITY
-        err = (free - x_ref).reshape(-1)
-        qb = self._q_diag[:, None] * bqp
-        n_stance = np.maximum(p.contact.sum(axis=1, keepdims=True), 1)
-        u_ref = np.zeros((h, NUM_LEGS, 3))
-        u_ref[..., 2] = self.mass * GRAVITY / n_stance * p.contact
-        u_ref = u_ref.reshape(-1)[mask]
-        p_mat = bqp.T @ qb
-        p_mat[np.diag_indices_from(p_mat)] += self.cfg.alpha
-        q_vec = qb.T @ err - self.cfg.alpha * u_ref
-        return p_mat, q_vec, mask
+        p_full, q_full, mask = self.build_batch([p])
+        return _reduce(p_full[0], q_full[0], mask[0])
 
     def solve(self, p: MpcProblem) -> MpcResult:
         """Build and solve; on failure fall back to an equal static weight split."""
-        h = self.cfg.horizon
         t0 = time.perf_counter()
-        p_mat, q_vec, mask = self.build(p)
+        p_full, q_full, mask = self.build_batch([p])
+        build_ms = (time.perf_counter() - t0) * 1e3
+        return self.solve_built(p_full[0], q_full[0], mask[0], p.contact, build_ms)
+
+    def solve_built(self, p_full: np.ndarray, q_full: np.ndarray, mask: np.ndarray,
+                    contact: np.ndarray, build_ms: float) -> MpcResult:
+        """Solve one QP from build_batch (full size, with its stance mask)."""
+        h = self.cfg.horizon
         t1 = time.perf_counter()
+        p_mat, q_vec, mask = _reduce(p_full, q_full, mask)
         n = int(mask.sum())
         forces = np.zeros(h * NU)
         solved, status, iters = True, 'no stance forces', 0
         if n > 0:
-            slot = self._slots.get(n)
-            if slot is None:
-                slot = self._slots[n] = _SolverSlot(n, self.cfg)
-            slot.solver.update(Px=p_mat[slot.p_rows, slot.p_cols], q=q_vec)
-            res = slot.solver.solve(raise_error=False)
-            status = str(res.info.status)
-            iters = int(res.info.iter)
-            solved = res.info.status_val in (osqp.SolverStatus.OSQP_SOLVED,
-                                             osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
-            if solved and np.all(np.isfinite(res.x)):
-                forces[mask] = res.x
+            if self.cfg.solver == 'daqp':
+                x, solved, status, iters = self._solve_daqp(p_mat, q_vec)
+            else:
+                x, solved, status, iters = self._solve_osqp(p_mat, q_vec, n)
+            if solved and np.all(np.isfinite(x)):
+                forces[mask] = x
             else:
                 solved = False
-                slot.solver.warm_start(x=np.zeros(n), y=np.zeros(5 * n // 3))
-                n_stance = np.maximum(p.contact.sum(axis=1, keepdims=True), 1)
+                n_stance = np.maximum(contact.sum(axis=1, keepdims=True), 1)
                 static = np.zeros((h, NUM_LEGS, 3))
-                static[..., 2] = self.mass * GRAVITY / n_stance * p.contact
+                static[..., 2] = self.mass * GRAVITY / n_stance * contact
                 forces = static.reshape(-1)
         t2 = time.perf_counter()
-        return MpcResult(forces.reshape(h, NUM_LEGS, 3), solved, status, iters,
-                         (t1 - t0) * 1e3, (t2 - t1) * 1e3)
+        return MpcResult(forces.reshape(h, NUM_LEGS, 3), solved, status, iters, build_ms,
+                         (t2 - t1) * 1e3)
+
+    def _solve_osqp(self, p_mat: np.ndarray, q_vec: np.ndarray,
+                    n: int) -> tuple[np.ndarray, bool, str, int]:
+        slot = self._slots.get(n)
+        if slot is None:
+            slot = self._slots[n] = _SolverSlot(n, self.cfg)
+        slot.solver.update(Px=p_mat[slot.p_rows, slot.p_cols], q=q_vec)
+        res = slot.solver.solve(raise_error=False)
+        solved = res.info.status_val in (osqp.SolverStatus.OSQP_SOLVED,
+                                         osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+        if not (solved and np.all(np.isfinite(res.x))):
+            slot.solver.warm_start(x=np.zeros(n), y=np.zeros(5 * n // 3))
+        return res.x, solved, str(res.info.status), int(res.info.iter)
+
+    def _solve_daqp(self, p_mat: np.ndarray,
+                    q_vec: np.ndarray) -> tuple[np.ndarray, bool, str, int]:
+        n = q_vec.size
+        n_f = n // 3
+        chol, info = lapack.dpotrf(p_mat, lower=1, clean=1)
+        if info != 0:
+            return np.zeros(n), False, f'Hessian not positive definite (dpotrf {info})', 0
+        # Unconstrained minimiser x = -P^-1 q.
+        x_unc = -lapack.dpotrs(chol, q_vec, lower=1)[0]
+        rows_x = (x_unc.reshape(n_f, 3) @ self._rows.T)  # (n_f, 5)
+        if np.all(rows_x <= self._upper + FEAS_TOL) and np.all(rows_x >= self._lower - FEAS_TOL):
+            return x_unc, True, 'solved (unconstrained)', 0
+        # Least-distance form: x = x_unc + L^-T u, rows G x = G L^-T u + G x_unc.
+        linv_t = lapack.dtrtri(chol, lower=1)[0].T  # L^-T, rows by variable
+        by_var = linv_t.reshape(n_f, 3, n)
+        m_rows = (self._rows @ by_var).reshape(n_f * ROWS_PER_FORCE, n)
+        upper = (self._upper - rows_x).reshape(-1)
+        lower = (self._lower - rows_x).reshape(-1)
+        lower[np.tile(self._lower <= -DAQP_INF, n_f)] = -DAQP_INF
+        u, _, exitflag, info = daqp.solve(None, np.zeros(n), m_rows, upper, lower,
+                                          eps_prox=0, iter_limit=self.cfg.daqp_iter_limit)
+        iters = int(info['iterations'])
+        if exitflag < 1:
+            return np.zeros(n), False, f'daqp exitflag {exitflag}', iters
+        return x_unc + linv_t @ u, True, 'solved', iters
+
+
+def _reduce(p_full: np.ndarray, q_full: np.ndarray,
+            mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    idx = np.flatnonzero(mask)
+    return p_full[np.ix_(idx, idx)], q_full[idx], mask
 
 
 def solve_many(mpcs: Sequence[ConvexMpc], problems: Sequence[MpcProblem]) -> list[MpcResult]:
     """Solve one problem per robot, each with its own ConvexMpc (its own warm starts).
 
-    The results equal those of separate `mpcs[i].solve(problems[i])` calls.
+    The QPs are built in one batched `build_batch` (by the first ConvexMpc: all must share
+    the model and the config) and solved robot by robot; the results equal those of separate
+    `mpcs[i].solve(problems[i])` calls. Each result's build_ms is the batch's share.
     """
-    return [m.solve(p) for m, p in zip(mpcs, problems, strict=True)]
+    if len(mpcs) != len(problems):
+        raise ValueError(f'{len(mpcs)} ConvexMpc instances for {len(problems)} problems')
+    if not mpcs:
+        return []
+    first = mpcs[0]
+    for m in mpcs[1:]:
+        if m.cfg != first.cfg or m.mass != first.mass or not np.array_equal(
+                m.inertia_base, first.inertia_base):
+            raise ValueError('solve_many needs ConvexMpc instances of one config and model')
+    t0 = time.perf_counter()
+    p_full, q_full, mask = first.build_batch(problems)
+    build_ms = (time.perf_counter() - t0) * 1e3 / len(problems)
+    return [m.solve_built(p_full[i], q_full[i], mask[i], prob.contact, build_ms)
+            for i, (m, prob) in enumerate(zip(mpcs, problems, strict=True))]
