@@ -3,20 +3,28 @@
 One decision = 40 ticks of the 1 kHz sim + controller for every robot, then the heightmap
 scan, cost maps, candidates and the reward. The policy is the shipped GaitNet (sampling, as
 in a PPO rollout) on forward commands at curriculum level 3 (13 % voids), the setting of
-the PPO fine-tune in docs/ppo_training.md. One process (`workers = 1`), 8 robots, so the
-figure is per core; `--workers W` scales it by up to W on a free machine.
+the PPO fine-tune in docs/ppo_training.md.
 
-Reported: wall time per decision step of all robots (percentiles), decisions per second
-and the per-stage share of the rollout time (the env's own timers; the MPC's share is
-part of the controller's); then one PPO update (8 epochs x 4 mini-batches) of a rollout of
-UPDATE_DECISIONS decisions made from the observations just collected, on 1 and on 2 torch
-threads (the update runs while the rollout workers wait).
+Reported, side by side in one run (each in its own process, bench/env_rate.py):
+- for N = 1, 16 and 64 robots in one process: decisions per second, the stage shares, and
+  the ratio to the physics floor of the same sims (physics + state readout only, from the
+  states the env reached);
+- 64 robots in 2 worker processes;
+- the old per-robot path (the env of commit OLD_COMMIT, checked out into a temporary git
+  worktree) at OLD_ROBOTS robots, with its floor, and the new path's ratio to it;
+then one PPO update (8 epochs x 4 mini-batches) of a rollout of UPDATE_DECISIONS decisions
+made from observations collected in this process, on 1 and on 2 torch threads, and its
+share of an iteration at the measured 64-robot rate.
 """
 
 from __future__ import annotations
 
+import json
+import os
 from pathlib import Path
+import subprocess
 import sys
+import tempfile
 import time
 
 from gaitnet_planner.checkpoints import default_model_path, load_costmap, load_gaitnet
@@ -25,19 +33,86 @@ import torch
 
 from bench.harness import Results, summarize
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'training'))
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / 'training'))
 
 from gaitnet_env import FORWARD_COMMANDS, EnvConfig, GaitNetVecEnv  # noqa: E402
 from ppo import PPO, PPOConfig, RolloutStorage  # noqa: E402
 
-NUM_ENVS = 8  # robots in the one process
-WARMUP_STEPS = 10  # decision steps before timing (first planner ticks, caches)
-STEPS = 100  # timed decision steps (x NUM_ENVS decisions)
+BATCHES = {1: 40, 16: 8, 64: 4}  # robots in one process -> timed decision steps
+WORKER_RUN = (64, 2, 4)  # robots, worker processes, timed steps
+OLD_COMMIT = '971c442'  # main before the batched engine: one Controller per robot
+OLD_ROBOTS, OLD_STEPS = 16, 8
+NUM_ENVS = 8  # robots collecting the observations of the update benchmark
+STEPS = 16  # decision steps collected for it (x NUM_ENVS)
 UPDATE_DECISIONS = 1024  # rollout size of the timed PPO update (the fine-tune's 16 x 64)
 UPDATE_REPEATS = 3  # timed updates per thread count
+RATE_TIMEOUT_S = 1800  # one env_rate run
 
 
 def run(results: Results) -> None:
+    new = {}
+    for n, steps in BATCHES.items():
+        new[n] = _rate(ROOT, n, steps, floor=True)
+        _report(results, f'ppo env (new): {n} robots, 1 process', new[n])
+    robots, workers, steps = WORKER_RUN
+    par = _rate(ROOT, robots, steps, workers=workers)
+    one = new.get(robots)
+    results.add(summarize(f'ppo env (new): {robots} robots, {workers} processes',
+                          np.array([par['rate']]), '1/s',
+                          vs_1_process=f'{par["rate"] / one["rate"]:.2f}x' if one else 'n/a'))
+    old = _old_rate()
+    if old is not None:
+        _report(results, f'ppo env (old {OLD_COMMIT}): {OLD_ROBOTS} robots, 1 process', old)
+        for n, r in new.items():
+            results.add(summarize(f'ppo env: new {n} robots vs old, per process',
+                                  np.array([r['rate'] / old['rate']]), 'x', target='>= 5x'))
+    rate64 = new[max(new)]['rate']
+    _bench_update(results, rate64)
+
+
+def _report(results: Results, name: str, r: dict) -> None:
+    floor = r.get('floor')
+    extra = {k: f'{v:.0%}' for k, v in sorted(r['shares'].items(), key=lambda kv: -kv[1])}
+    if floor:
+        extra = {'floor_per_s': round(floor, 1), 'of_floor': f'{r["rate"] / floor:.0%}',
+                 **extra}
+    results.add(summarize(name, np.array([r['rate']]), '1/s', **extra))
+
+
+def _rate(root: Path, robots: int, steps: int, workers: int = 1, floor: bool = False,
+          env: dict | None = None) -> dict:
+    cmd = [sys.executable, str(ROOT / 'bench' / 'env_rate.py'), '--training',
+           str(root / 'training'), '--robots', str(robots), '--steps', str(steps),
+           '--workers', str(workers)] + (['--floor'] if floor else [])
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env,
+                         timeout=RATE_TIMEOUT_S)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _old_rate() -> dict | None:
+    """The old path's rate, from a temporary worktree of OLD_COMMIT (None without git)."""
+    with tempfile.TemporaryDirectory(prefix='gaitnet-old-') as tmp:
+        tree = Path(tmp) / 'tree'
+        add = subprocess.run(['git', '-C', str(ROOT), 'worktree', 'add', '--detach', str(tree),
+                              OLD_COMMIT], capture_output=True, text=True)
+        if add.returncode != 0:
+            print(f'old path skipped: git worktree add {OLD_COMMIT} failed: '
+                  f'{add.stderr.strip()}', flush=True)
+            return None
+        try:
+            src = tree / 'ros2_ws' / 'src'
+            env = dict(os.environ)
+            pkgs = [str(src / p) for p in ('gaitnet_control', 'gaitnet_sim', 'gaitnet_planner')]
+            env['PYTHONPATH'] = os.pathsep.join(pkgs + [env.get('PYTHONPATH', '')])
+            return _rate(tree, OLD_ROBOTS, OLD_STEPS, floor=True, env=env)
+        finally:
+            subprocess.run(['git', '-C', str(ROOT), 'worktree', 'remove', '--force', str(tree)],
+                           capture_output=True)
+
+
+def _collect() -> tuple[torch.nn.Module, list]:
+    """Observations and actions of a short in-process rollout, for the update benchmark."""
     torch.set_num_threads(1)
     model = load_gaitnet(default_model_path('gaitnet'))
     cfg = EnvConfig(num_envs=NUM_ENVS, seed=0, top_k=model.cfg.top_k, workers=1,
@@ -46,41 +121,20 @@ def run(results: Results) -> None:
     env = GaitNetVecEnv(cfg, load_costmap(default_model_path('costmap')))
     gen = torch.Generator().manual_seed(0)
     obs = env.reset()
-    seen = []  # observations for the update benchmark
-    samples = np.empty(STEPS)
-    t_net = 0.0
-    for i in range(WARMUP_STEPS + STEPS):
-        if i == WARMUP_STEPS:
-            env.take_timing()
-            t_net = 0.0
-        t0 = time.perf_counter()
+    seen = []
+    for _ in range(STEPS):
         with torch.no_grad():
             res = model.act(obs, generator=gen)
-        t1 = time.perf_counter()
         seen.append((obs, res))
         obs = env.step(res.action.numpy()).obs
-        t2 = time.perf_counter()
-        if i >= WARMUP_STEPS:
-            samples[i - WARMUP_STEPS] = (t2 - t0) * 1e3
-            t_net += t1 - t0
-    timing, ticks = env.take_timing()
     env.close()
-    total = samples.sum() / 1e3
-    shares = {k: f'{v / total:.0%}' for k, v in sorted(timing.items(), key=lambda kv: -kv[1])
-              if v / total >= 0.01}
-    if 'mpc' in shares:  # the env times the MPC inside the controller's step
-        shares['controller_of_which_mpc'] = shares.pop('mpc')
-    shares['network'] = f'{t_net / total:.0%}'
-    results.add(summarize(f'ppo env: {NUM_ENVS} robots, one decision step', samples, 'ms',
-                          **shares))
-    rate = NUM_ENVS * STEPS / total
-    results.add(summarize('ppo env: decisions per second (1 process)', np.array([rate]),
-                          '1/s', ticks_per_s=round(ticks / total), target=1000))
-    _bench_update(results, model, seen)
+    return model, seen
 
 
-def _bench_update(results: Results, model: torch.nn.Module, seen: list) -> None:
-    """PPO update time of an UPDATE_DECISIONS rollout, 1 vs 2 torch threads."""
+def _bench_update(results: Results, rate: float) -> None:
+    """PPO update time of an UPDATE_DECISIONS rollout, 1 vs 2 torch threads, and its share
+    of an iteration that collects the rollout at `rate` decisions/s."""
+    model, seen = _collect()
     steps = max(1, UPDATE_DECISIONS // NUM_ENVS)
     obs0 = seen[0][0]
     storage = RolloutStorage(steps, NUM_ENVS, obs0.candidates.shape[1], obs0.xg.shape[1],
@@ -102,7 +156,11 @@ def _bench_update(results: Results, model: torch.nn.Module, seen: list) -> None:
             t0 = time.perf_counter()
             ppo.update(storage)
             times[i] = time.perf_counter() - t0
-        results.add(summarize(f'ppo update: {steps * NUM_ENVS} decisions, {threads} thread(s)',
-                              times, 's'))
+        decisions = steps * NUM_ENVS
+        collect = decisions / rate
+        results.add(summarize(f'ppo update: {decisions} decisions, {threads} thread(s)',
+                              times, 's', share_of_iteration=(
+                                  f'{np.median(times) / (np.median(times) + collect):.0%}'),
+                              target='<= 25%'))
     torch.set_num_threads(1)
     model.load_state_dict(state)

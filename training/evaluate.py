@@ -14,7 +14,9 @@ not finishing the trial.
 Episode seeds come from (--seed, void density, velocity, trial), so a run is deterministic
 and a larger grid or more trials keep the seeds of the episodes already run. Episodes are
 appended to DIR/results.csv as they finish: a rerun with the same DIR skips them (resume).
-Parallel over processes (--workers), one sim + controller + policy per process.
+Parallel over processes (--workers); in each, --batch episodes run side by side on the
+batched rollout engine (training/rollout.py), one sim and policy per robot and a fresh
+controller per batch, so the rows do not depend on --workers or --batch.
 Ctrl-C or SIGTERM (`kill PID`, also for a `nohup ... &` background job) stops a run
 cleanly: finished episodes are kept, the summary and plots are written, and the exit status
 is 130 / 143; --max-wall-minutes stops it the same way with status 0.
@@ -61,7 +63,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from loop import EpisodeResult, run_episode  # noqa: E402
+from loop import EpisodeResult, run_episode, run_episodes  # noqa: E402
 from outputs import append_line, atomic_write_text, csv_line  # noqa: E402
 from results_io import cell_name, complete_rows, parse_swings  # noqa: E402
 
@@ -313,8 +315,12 @@ def init_worker(spec: PolicySpec, duration: float) -> None:
                                      episode_duration=duration))
     overrides = spec.controller_overrides()
     WORKER['make_controller'] = lambda: Controller(ControllerConfig(**overrides))
+    WORKER['controller_config'] = ControllerConfig(**overrides)
     WORKER['policy'] = build_policy(spec)
+    WORKER['spec'] = spec
     WORKER['duration'] = duration
+    WORKER.pop('sims', None)
+    WORKER.pop('policies', None)
 
 
 def _init_pool_worker(spec: PolicySpec, duration: float) -> None:
@@ -338,6 +344,35 @@ def run_task_episode(task: Task, controller: Any = None) -> EpisodeResult:
 
 def _run_task(task: Task) -> dict[str, Any]:
     return episode_row(task, run_task_episode(task))
+
+
+def run_task_batch(tasks: list[Task]) -> list[EpisodeResult]:
+    """Episodes of the grid side by side on the batched engine (loop.run_episodes), in this
+    (initialised) worker: the same results as run_task_episode one by one (fresh
+    controllers, one sim and policy per robot); each result's wall_time is the batch's
+    wall time divided by its size."""
+    from gaitnet_control.batch_controller import BatchController
+    from gaitnet_sim.sim import Go1Sim, SimConfig
+    from gaitnet_sim.terrain import TerrainConfig
+    sims, policies = WORKER.setdefault('sims', [WORKER['sim']]), WORKER.setdefault(
+        'policies', [WORKER['policy']])
+    while len(sims) < len(tasks):
+        sims.append(Go1Sim(SimConfig(terrain=TerrainConfig(kind='strip'),
+                                     episode_duration=WORKER['duration'])))
+        policies.append(build_policy(WORKER['spec']))
+    n = len(tasks)
+    terrains = [TerrainConfig(kind='strip', void_density=t.void_density, seed=t.seed)
+                for t in tasks]
+    ctrl = BatchController(n, WORKER['controller_config'])
+    results = run_episodes(sims[:n], ctrl, policies[:n], [t.velocity for t in tasks],
+                           [t.seed for t in tasks], WORKER['duration'], terrains=terrains)
+    for r in results:
+        r.wall_time /= n
+    return results
+
+
+def _run_tasks(tasks: list[Task]) -> list[dict[str, Any]]:
+    return [episode_row(t, r) for t, r in zip(tasks, run_task_batch(tasks))]
 
 
 def episode_row(task: Task, r: EpisodeResult) -> dict[str, Any]:
@@ -558,6 +593,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--duration', type=float, default=20.0, help='episode length, s (20)')
     p.add_argument('--seed', type=int, default=0, help='run seed (default 0)')
     p.add_argument('--workers', type=int, default=1, help='processes (default 1)')
+    p.add_argument('--batch', type=int, default=8,
+                   help='episodes run side by side in each process on the batched engine '
+                        '(default 8; the results do not depend on it)')
     p.add_argument('--out', required=True, help='output directory (resumed if it exists)')
     p.add_argument('--schedule-cell', default=None,
                    help='void density,velocity of the schedule/histogram plots (0.1,0.15)')
@@ -599,6 +637,8 @@ def check_args(args: argparse.Namespace) -> tuple[tuple[float, ...], tuple[float
         raise UsageError(f'--velocities: each must be in (0, 1] m/s, got {velocities}')
     if args.trials < 1:
         raise UsageError('--trials must be >= 1')
+    if args.batch < 1:
+        raise UsageError('--batch must be >= 1')
     if not args.duration > 0.0 or abs(args.duration * 1000 - round(args.duration * 1000)) > 1e-6:
         raise UsageError('--duration must be > 0 and a whole number of milliseconds')
     if args.workers < 1:
@@ -701,7 +741,8 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
         if new_file:
             append_line(f, ','.join(CSV_FIELDS) + '\n')
         with _stop_on_signals():
-            episodes = _execute(todo, spec, args.duration, args.workers, not args.no_progress)
+            episodes = _execute(todo, spec, args.duration, args.workers, args.batch,
+                                not args.no_progress)
             try:
                 for row in episodes:
                     append_line(f, csv_line(row, CSV_FIELDS))
@@ -728,6 +769,7 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
     runs.append({'command': 'python training/evaluate.py ' + ' '.join(
                      _quote(a) for a in (argv if argv is not None else sys.argv[1:])),
                  'episodes_run': ran, 'stopped': stopped, 'workers': args.workers,
+                 'batch': args.batch,
                  'wall_s': wall,
                  'finished': time.strftime('%Y-%m-%d %H:%M:%S %Z'), 'commit': git_commit()})
     summary.update({
@@ -797,24 +839,29 @@ def _quote(arg: str) -> str:
 
 
 def _execute(tasks: list[Task], spec: PolicySpec, duration: float, workers: int,
-             progress: bool) -> Any:
+             batch: int, progress: bool) -> Any:
+    """Rows of the tasks' episodes as they finish: `batch` episodes side by side per
+    worker process (a batch's rows come together)."""
     from tqdm import tqdm
     bar = tqdm(total=len(tasks), disable=not progress or not tasks, unit='ep',
                desc=spec.name, file=sys.stderr)
+    chunks = [tasks[i:i + batch] for i in range(0, len(tasks), batch)]
     try:
-        if workers == 1 or len(tasks) <= 1:
+        if workers == 1 or len(chunks) <= 1:
             if tasks:
                 init_worker(spec, duration)
-            for task in tasks:
-                yield _run_task(task)
-                bar.update()
-        else:
-            ctx = mp.get_context('spawn')
-            with ctx.Pool(min(workers, len(tasks)), initializer=_init_pool_worker,
-                          initargs=(spec, duration)) as pool:
-                for row in pool.imap_unordered(_run_task, tasks):
+            for chunk in chunks:
+                for row in _run_tasks(chunk):
                     yield row
                     bar.update()
+        else:
+            ctx = mp.get_context('spawn')
+            with ctx.Pool(min(workers, len(chunks)), initializer=_init_pool_worker,
+                          initargs=(spec, duration)) as pool:
+                for rows in pool.imap_unordered(_run_tasks, chunks):
+                    for row in rows:
+                        yield row
+                        bar.update()
     finally:
         bar.close()
 

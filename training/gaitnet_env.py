@@ -1,8 +1,9 @@
 """Vectorised in-process GaitNet training environment (thesis 3.4.2 and Appendix A).
 
-N robots, each with its own Go1Sim (curriculum tile), Controller and command; one decision
-per robot every `decision_ticks` physics ticks (40 at 1 kHz = 25 Hz). Every tick runs the
-exact order of training/loop.py (the ROS graph in lockstep):
+N robots, each with its own Go1Sim (curriculum tile) and command, and one BatchController
+row; one decision per robot every `decision_ticks` physics ticks (40 at 1 kHz = 25 Hz). The
+batched rollout engine (training/rollout.py) runs every tick in the exact order of
+training/loop.py (the ROS graph in lockstep):
 
     state = sim.state(); cmd = ctrl.step(state)
     at a planner tick: hm = sim.heightmap(); ctrl.update_heightmap(hm); status = ctrl.status()
@@ -77,7 +78,8 @@ from typing import Any
 
 from gaitnet_common.constants import NO_ACTION, NUM_LEGS
 from gaitnet_common.types import FootstepAction, HeightMap, RobotState
-from gaitnet_control.controller import Controller, ControllerConfig, Mode
+from gaitnet_control.batch_controller import BatchController
+from gaitnet_control.controller import ControllerConfig, Mode
 from gaitnet_planner.candidates import CandidateConfig, Candidates
 from gaitnet_planner.networks import CostMapInference, CostMapModel, GaitNetObs
 from gaitnet_planner.observations import XC_COMMAND, xc_from_arrays, xg_from_arrays
@@ -91,7 +93,7 @@ from gaitnet_planner.policies import (
 from gaitnet_sim.sim import Go1Sim, SimConfig, SimSnapshot
 from gaitnet_sim.terrain import TerrainConfig
 import numpy as np
-from rollout import TIMING_KEYS, Rollout, SeparateControllers
+from rollout import TIMING_KEYS, Rollout
 
 REWARD_TERMS: tuple[str, ...] = (
     'is_alive', 'track_lin_vel_xy_exp', 'track_ang_vel_z_exp', 'op_reward', 'is_terminated',
@@ -358,8 +360,7 @@ class RobotGroup:
         sims = [Go1Sim(SimConfig(physics_dt=cfg.physics_dt,
                                  episode_duration=cfg.episode_duration,
                                  terrain=cfg.terrain_config(r.level))) for r in self.robots]
-        ctrl = SeparateControllers([Controller(ControllerConfig(control_dt=cfg.physics_dt))
-                                    for _ in self.robots])
+        ctrl = BatchController(len(sims), ControllerConfig(control_dt=cfg.physics_dt))
         self.eng = Rollout(sims, ctrl, damping_ends=True)
 
     def _take_timing(self) -> dict[str, float]:

@@ -173,7 +173,7 @@ def run_episodes(sims: Sequence[Go1Sim], ctrl: Any, policies: Sequence[EpisodePo
     with fresh controllers. Arguments as run_episode's; on_plan is called with the robot
     index first: on_plan(i, k, state, heightmap, status)."""
     n = len(sims)
-    if not (len(policies) == len(us) == len(seeds) == n) or len(ctrl) != n:
+    if not (len(policies) == len(us) == len(seeds) == n) or ctrl.n != n:
         raise ValueError('sims, ctrl, policies, us and seeds need one entry per robot')
     cmds = []
     for u in us:
@@ -196,7 +196,7 @@ def run_episodes(sims: Sequence[Go1Sim], ctrl: Any, policies: Sequence[EpisodePo
         starts.append(sim.reset(seeds[i], terrain=None if terrains is None else terrains[i]))
     ctrl.reset()
     for i in range(n):
-        ctrl.clear_touchdowns(i)  # landing errors of this episode only
+        ctrl.touchdowns(i).clear()  # landing errors of this episode only
         if not ctrl.set_command(i, cmds[i]):
             raise ValueError(f'the controller rejected the command {cmds[i]}')
         if hasattr(policies[i], 'reset'):

@@ -50,9 +50,7 @@ class SeparateControllers:
 
     def __init__(self, ctrls: Sequence) -> None:
         self.ctrls = list(ctrls)
-
-    def __len__(self) -> int:
-        return len(self.ctrls)
+        self.n = len(self.ctrls)
 
     def step(self, states: RobotStateBatch, state_age: np.ndarray | None = None,
              active: np.ndarray | None = None) -> JointCommandBatch:
@@ -99,8 +97,8 @@ class SeparateControllers:
         """(N, 4) bool: legs in swing."""
         return np.array([c.legs.in_swing() for c in self.ctrls], dtype=bool)
 
-    def clear_touchdowns(self, i: int) -> None:
-        self.ctrls[i].legs.touchdowns.clear()
+    def touchdowns(self, i: int):
+        return self.ctrls[i].legs.touchdowns
 
     def landing_errors(self, i: int) -> np.ndarray:
         return self.ctrls[i].legs.landing_errors()
@@ -114,9 +112,9 @@ class Rollout:
 
     def __init__(self, sims: Sequence[Go1Sim], ctrl, damping_ends: bool = False,
                  on_tick: TickHook | None = None) -> None:
-        if len(ctrl) != len(sims):
+        if ctrl.n != len(sims):
             raise ValueError(f'{len(sims)} sims need a controller of {len(sims)} robots, '
-                             f'got {len(ctrl)}')
+                             f'got {ctrl.n}')
         self.sims = list(sims)
         self.ctrl = ctrl
         self.n = len(self.sims)

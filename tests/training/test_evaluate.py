@@ -112,6 +112,16 @@ def test_parallel_workers_match_in_process(scripted_run: Path, tmp_path: Path) -
     assert parallel == serial
 
 
+def test_batched_episodes_match_one_at_a_time(scripted_run: Path, tmp_path: Path) -> None:
+    # The fixture ran --batch 8 (the default): the same rows with one episode per batch.
+    assert evaluate.main(['--policy', 'scripted', *GRID, '--trials', '1', '--batch', '1',
+                          '--no-progress', '--out', str(tmp_path)]) == 0
+    alone = sorted((stable(r) for r in rows_of(tmp_path)), key=lambda r: r['cell'])
+    batched = sorted((stable(r) for r in rows_of(scripted_run) if r['trial'] == '0'),
+                     key=lambda r: r['cell'])
+    assert alone == batched and len(alone) > 1
+
+
 def test_untrained_network_policies(checkpoints: Path, tmp_path: Path) -> None:
     small = ['--void-densities', '0.2', '--velocities', '0.2', '--duration', '1.6',
              '--trials', '1', '--no-progress']
