@@ -56,8 +56,9 @@ def _command(kp: float, n: int = 12, nan: bool = False) -> JointCommandMsg:
 
 def test_malformed_commands_rejected_previous_stays_and_reset_works(tmp_path) -> None:
     log = tmp_path / 'sim.log'
+    # One command must hold the robot up for seconds: the command timeout is off here.
     params = {'mode': 'realtime', 'realtime_wait_for_command': False, 'terrain.kind': 'flat',
-              'diagnostics_rate': 10.0}
+              'diagnostics_rate': 10.0, 'command_timeout': 0.0}
     states: list[RobotState] = []
     diags: list[DiagnosticArray] = []
     with spinning_node('sim_fault_probe') as node:

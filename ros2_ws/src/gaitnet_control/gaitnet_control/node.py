@@ -85,8 +85,13 @@ class ControllerNode(Node):
         self.pub_status = self.create_publisher(ControllerStatusMsg,
                                                 'gaitnet/controller_status', reliable)
         self.pub_diag = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
+        # Realtime answers the newest state only (a queue of old states would put every
+        # command behind by the queue's length when the node falls behind); lockstep
+        # needs every state.
+        state_depth = 1 if self.cfg.mode == 'realtime' else 100
         self.create_subscription(RobotStateMsg, 'gaitnet/robot_state', self.on_state,
-                                 QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+                                 QoSProfile(depth=state_depth,
+                                            reliability=ReliabilityPolicy.RELIABLE))
         self.create_subscription(FootstepActionMsg, 'gaitnet/footstep_action', self.on_action,
                                  QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
         self.create_subscription(Twist, 'cmd_vel', self.on_cmd_vel, 10)

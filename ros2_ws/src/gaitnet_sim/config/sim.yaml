@@ -6,6 +6,8 @@ sim:
     physics_dt: 0.001              # s, physics step (1 kHz)
     episode_duration: 20.0         # s, time_out after this
     default_kd: 1.0                # N*m*s/rad, joint damping before the first valid command
+    command_timeout: 0.05          # s sim time without a new valid command -> joint damping
+                                   # (no feed-forward) until the next one; 0 = hold forever
     init_joint_pos: [0.0, 0.9, -1.8, 0.0, 0.9, -1.8, 0.0, 0.9, -1.8, 0.0, 0.9, -1.8]  # rad
     spawn_clearance: 0.002         # m, lowest foot above the platform at reset
     init_yaw_range: 0.0            # rad, reset yaw uniform in +-this (0: face +x)

@@ -9,10 +9,17 @@ rclpy executor (subscriptions, the reset service) spins in a second thread. Time
   and the inputs, however loaded the machine is.
 - realtime: physics paced to the wall clock; commands are applied when they arrive. The
   real-time factor achieved is published in /diagnostics.
+
+Command timeout (SimConfig.command_timeout, parameter `command_timeout`, default 0.05 s of
+sim time): a held command with no new valid JointCommand for that long is replaced by
+joint damping (no feed-forward) until the next valid command. Each event is logged once
+and counted in /diagnostics (`command_timeouts`, `command_timed_out`). Lockstep never
+steps without the command of the tick, so it times out only on invalid commands.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 import sys
 import threading
@@ -28,6 +35,7 @@ from gaitnet_msgs.msg import JointCommand as JointCommandMsg
 from gaitnet_msgs.msg import RobotState as RobotStateMsg
 from gaitnet_msgs.srv import ResetSim
 from nav_msgs.msg import Odometry
+import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -81,7 +89,10 @@ class SimNode(Node):
         self.lock = threading.Lock()
         self.command_arrived = threading.Condition(self.lock)
         self.pending: dict[int, JointCommand | None] = {}
-        self.last_command: JointCommand | None = None
+        # realtime: the newest command not yet applied, and the tick of the state it answers
+        self.last_command: tuple[JointCommand, int] | None = None
+        self.timeouts_seen = 0  # command timeouts already logged
+        self.command_age: deque[int] = deque(maxlen=1000)  # ticks: sim tick - command tick
         self.rejected = 0
         self.last_rejection = ''
         self.termination_reason = ''
@@ -122,7 +133,8 @@ class SimNode(Node):
                                    throttle_duration_sec=1.0)
         with self.command_arrived:
             if cmd is not None:
-                self.last_command = cmd
+                self.last_command = (cmd, int(msg.tick))
+                self.command_age.append(self.sim.tick - int(msg.tick))
             self.pending[int(msg.tick)] = cmd
             self.command_arrived.notify_all()
 
@@ -192,17 +204,31 @@ class SimNode(Node):
         tw.angular.x, tw.angular.y, tw.angular.z = (float(v) for v in s.base_ang_vel)
         self.pub_odom.publish(od)
 
+    def _age_ms(self, q: float) -> float:
+        ages = list(self.command_age)
+        return float(np.percentile(ages, q)) * self.sim_cfg.physics_dt * 1e3 if ages else 0.0
+
     def publish_diagnostics(self) -> None:
         wall = time.monotonic() - self.wall_start
         self.rtf = self.sim.time / wall if wall > 0 else 0.0
         status = DiagnosticStatus(name='gaitnet_sim', hardware_id='go1_mujoco')
-        status.level = DiagnosticStatus.ERROR if self.termination_reason else DiagnosticStatus.OK
-        status.message = self.termination_reason or 'running'
+        timed_out = self.sim.command_timed_out
+        status.level = (DiagnosticStatus.ERROR if self.termination_reason else
+                        DiagnosticStatus.WARN if timed_out else DiagnosticStatus.OK)
+        status.message = self.termination_reason or ('command timeout: joint damping'
+                                                     if timed_out else 'running')
         values = {'mode': self.cfg.mode, 'sim_time': f'{self.sim.time:.3f}',
                   'tick': str(self.sim.tick), 'real_time_factor': f'{self.rtf:.3f}',
                   'rejected_commands': str(self.rejected),
                   'last_rejection': self.last_rejection,
-                  'termination': self.termination_reason}
+                  'termination': self.termination_reason,
+                  'command_timeouts': str(self.sim.command_timeouts),
+                  'last_command_tick': str(self.sim.command_tick),
+                  'stale_commands': str(self.sim.stale_commands),
+                  # how old the answered state is when its command arrives, ms of sim time
+                  'command_age_ms_p50': f'{self._age_ms(50):.1f}',
+                  'command_age_ms_max': f'{self._age_ms(100):.1f}',
+                  'command_timed_out': str(timed_out).lower()}
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = ros_io.stamp(self.sim.time)
@@ -239,10 +265,18 @@ class SimNode(Node):
                 elif delay < -0.1:
                     t_next = time.perf_counter()  # fell far behind: do not burst to catch up
             with self.lock:
-                cmd = self.pending.pop(k, None) if lockstep else self.last_command
-                self.pending = {t: c for t, c in self.pending.items() if t > k}
-                self.sim.step(cmd)
+                age = 0
+                if lockstep:
+                    cmd = self.pending.pop(k, None)
+                    self.pending = {t: c for t, c in self.pending.items() if t > k}
+                else:  # each command is handed over once: the sim holds it (and times out)
+                    cmd, age = self.last_command or (None, 0)
+                    age = k - age if cmd is not None else 0
+                    self.last_command = None
+                    self.pending.clear()
+                self.sim.step(cmd, age)
                 self.check_termination()
+                self.check_command_timeout()
             if self.cfg.exit_on_termination and self.termination_reason:
                 break
         self.publish_diagnostics()
@@ -264,6 +298,14 @@ class SimNode(Node):
                         self.pub_hm.publish(self.last_hm)
                     self.pub_state.publish(ros_io.state_to_msg(self.sim.state()))
         return True
+
+    def check_command_timeout(self) -> None:
+        if self.sim.command_timeouts != self.timeouts_seen:
+            self.timeouts_seen = self.sim.command_timeouts
+            self.get_logger().warn(
+                f'no valid JointCommand for {self.sim_cfg.command_timeout * 1e3:.0f} ms of sim '
+                f'time at t = {self.sim.time:.3f} s: joint damping until the next command '
+                f'(timeout {self.timeouts_seen})')
 
     def check_termination(self) -> None:
         if self.termination_reason:

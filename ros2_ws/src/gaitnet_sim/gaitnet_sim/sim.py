@@ -45,6 +45,12 @@ class SimConfig:
     default_kd: float = 1.0
     """Joint damping applied before the first valid command, N*m*s/rad (kp = 0, no
     feed-forward: the robot sinks slowly to the ground instead of jumping)."""
+    command_timeout: float = 0.05
+    """Command timeout, s of sim time (the controller's stale-state timeout): when no new
+    valid command has arrived for this long
+    (`step()` called with None or invalid commands only), the sim drops the held command
+    and applies joint damping (kp = 0, kd = default_kd, no feed-forward) until the next
+    valid command. It counts the event (`command_timeouts`). 0 = hold forever."""
     init_joint_pos: tuple[float, ...] = STAND_JOINT_POS
     """Joint positions at reset, rad (the MJCF 'home' keyframe stand)."""
     spawn_clearance: float = 0.002
@@ -76,8 +82,11 @@ class SimConfig:
         ticks = self.episode_duration / self.physics_dt
         if abs(ticks - round(ticks)) > 1e-6:
             raise ValueError('episode_duration must be a whole number of physics_dt steps')
-        if self.default_kd < 0.0:
-            raise ValueError(f'default_kd = {self.default_kd} must be >= 0')
+        if not 0.0 <= self.default_kd < math.inf:
+            raise ValueError(f'default_kd = {self.default_kd} must be finite and >= 0')
+        if not 0.0 <= self.command_timeout < math.inf:
+            raise ValueError(f'command_timeout = {self.command_timeout} s must be finite '
+                             'and >= 0 (0 = off)')
         if len(self.init_joint_pos) != NUM_JOINTS:
             raise ValueError(f'init_joint_pos needs {NUM_JOINTS} values')
         if len(self.foot_solimp) != 5:
@@ -175,6 +184,8 @@ class SimSnapshot:
     command: np.ndarray  # (3, 12) active command as kp, kd, offset (see Go1Sim._set_command)
     tau: np.ndarray  # (12,) torque applied in the last step, N*m
     has_command: bool
+    command_tick: int = 0  # tick the active command was accepted (command timeout)
+    command_timed_out: bool = False
 
 
 class Go1Sim:
@@ -187,6 +198,10 @@ class Go1Sim:
         self.terrain_cfg: TerrainConfig | None = None
         self.rejected_commands = 0  # invalid commands received since construction
         self.last_rejection: str | None = None  # why the last invalid command was rejected
+        self.command_timeouts = 0  # times the held command timed out (since construction)
+        self.stale_commands = 0  # valid commands that arrived older than the timeout
+        self._timeout_ticks = (int(math.ceil(cfg.command_timeout / cfg.physics_dt - 1e-9))
+                               if cfg.command_timeout > 0 else 0)
         self.builds = 0  # models compiled so far (one per terrain change)
         self._build(replace(cfg.terrain))
         self.reset()
@@ -252,6 +267,8 @@ class Go1Sim:
         self._tau = np.zeros(NUM_JOINTS)  # applied torque of the last step, N*m
         self._buf = np.zeros(NUM_JOINTS)
         self.has_command = False
+        self.command_timed_out = False
+        self._command_tick = 0
         self.forward()
         return self.state()
 
@@ -260,7 +277,8 @@ class Go1Sim:
         physics = np.empty(mujoco.mj_stateSize(self.model, _SNAPSHOT_STATE))
         mujoco.mj_getState(self.model, self.data, physics, _SNAPSHOT_STATE)
         return SimSnapshot(physics, self.tick, np.stack((self._kp, self._kd, self._offset)),
-                           self._tau.copy(), self.has_command)
+                           self._tau.copy(), self.has_command, self._command_tick,
+                           self.command_timed_out)
 
     def restore(self, snap: SimSnapshot) -> None:
         """Go back to a snapshot taken on this terrain (for tree search over futures)."""
@@ -270,6 +288,8 @@ class Go1Sim:
         self._kp, self._kd, self._offset = (row.copy() for row in snap.command)
         self._tau = snap.tau.copy()
         self.has_command = snap.has_command
+        self._command_tick = snap.command_tick
+        self.command_timed_out = snap.command_timed_out
 
     def forward(self) -> None:
         """Recompute kinematics and contacts after a direct write to data.qpos/qvel."""
@@ -281,8 +301,10 @@ class Go1Sim:
     def _pack(cmd: JointCommand) -> np.ndarray:
         return np.array((cmd.q, cmd.qd, cmd.kp, cmd.kd, cmd.tau), dtype=np.float64)
 
-    def _accept(self, cmd: JointCommand) -> bool:
-        """Take `cmd` as the active command; False (and the reason kept) if it is unusable."""
+    def _accept(self, cmd: JointCommand, age: int = 0) -> bool:
+        """Take `cmd` as the active command; False (and the reason kept) if it is unusable.
+
+        age: ticks since the state `cmd` answers; its timeout counts from that state."""
         try:
             packed = self._pack(cmd)
         except (TypeError, ValueError):
@@ -293,9 +315,14 @@ class Go1Sim:
             reason = 'command contains NaN or inf'
         elif packed[2:4].min() < 0.0:
             reason = 'negative gain'
+        elif self._timeout_ticks and age >= self._timeout_ticks:
+            self.stale_commands += 1  # valid, but it answers a state older than the timeout
+            return False
         else:
             self._set_command(packed)
             self.has_command = True
+            self.command_timed_out = False
+            self._command_tick = self.tick - max(int(age), 0)
             return True
         self.rejected_commands += 1
         self.last_rejection = reason
@@ -308,15 +335,18 @@ class Go1Sim:
         self._kd = kd
         self._offset = kp * q_ref + kd * qd_ref + tau_ff
 
-    def step(self, cmd: JointCommand | None = None) -> None:
+    def step(self, cmd: JointCommand | None = None, age: int = 0) -> None:
         """Advance one physics tick under `cmd`.
 
         tau = kp (q* - q) + kd (qd* - qd) + tau_ff, clamped to the actuator ctrlrange.
         None or an invalid command (wrong length, NaN/inf, negative gain) keeps the last
         valid command; before the first valid command the robot gets joint damping only.
+        A held command expires `command_timeout` after the state it answers (`age` ticks
+        before this one; 0 in-process): the step that would apply it for longer applies
+        joint damping instead (`command_timed_out`, `command_timeouts`).
         """
-        if cmd is not None:
-            self._accept(cmd)
+        if cmd is None or not self._accept(cmd, age):
+            self._check_timeout()
         d, tau, buf = self.data, self._tau, self._buf
         np.multiply(self._kp, d.qpos[self._qj], out=buf)
         np.subtract(self._offset, buf, out=tau)
@@ -328,6 +358,20 @@ class Go1Sim:
         mujoco.mj_step2(self.model, d)
         mujoco.mj_step1(self.model, d)
         self.tick += 1
+
+    @property
+    def command_tick(self) -> int:
+        """The tick of the state the active valid command answers (its timeout starts there;
+        the tick that accepted it in-process, age 0; 0 before any)."""
+        return self._command_tick
+
+    def _check_timeout(self) -> None:
+        """Replace a held command older than the timeout by joint damping (once per event)."""
+        if (self._timeout_ticks and self.has_command and not self.command_timed_out
+                and self.tick - self._command_tick >= self._timeout_ticks):
+            self._set_command(self._pack(JointCommand.damping(self.cfg.default_kd)))
+            self.command_timed_out = True
+            self.command_timeouts += 1
 
     # Readout ------------------------------------------------------------------------------
 
