@@ -19,7 +19,10 @@ then read + control of the next tick, so it stops at the next planner point agai
 
 The controller is one `BatchController` of all N robots: it steps the robots in one call
 with array math over the batch. The sims are N `Go1Sim`s (each has its own terrain, so
-its own MjModel); their state is read into one `RobotStateBatch`.
+its own MjModel) behind one `SimBatch`: their states are read into one `RobotStateBatch`,
+their PD law runs as one array expression and their terminations as arrays; per robot
+only the MjData copies and the MuJoCo step remain. (Reading the state right after the
+physics step, before the termination check, changes nothing: the check only reads.)
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ import time
 
 from gaitnet_common.ros_io import as_float32
 from gaitnet_common.types import FootstepAction, HeightMap, JointCommandBatch, RobotStateBatch
-from gaitnet_sim.sim import Go1Sim
+from gaitnet_sim.sim import Go1Sim, SimBatch
 from gaitnet_sim.terminations import RUNNING, Termination
 import numpy as np
 
@@ -116,6 +119,7 @@ class Rollout:
             raise ValueError(f'{len(sims)} sims need a controller of {len(sims)} robots, '
                              f'got {ctrl.n}')
         self.sims = list(sims)
+        self.batch = SimBatch(self.sims)
         self.ctrl = ctrl
         self.n = len(self.sims)
         self.damping_ends = damping_ends
@@ -141,8 +145,7 @@ class Rollout:
     def read(self, rows: np.ndarray) -> None:
         """State of the listed robots into self.states."""
         t0 = time.perf_counter()
-        for i in rows:
-            self.states.set_row(i, self.sims[i].state())
+        self.batch.read(self.states, rows)
         self.timing['state'] += time.perf_counter() - t0
 
     def control(self, rows: np.ndarray) -> None:
@@ -164,8 +167,7 @@ class Rollout:
     def physics(self, rows: np.ndarray) -> None:
         """Apply each listed robot's command for one physics step."""
         t0 = time.perf_counter()
-        for i in rows:
-            self.sims[i].step(self.cmds.row(i))
+        self.batch.step(self.cmds, rows)
         self.ticks += len(rows)
         self.ticks_of[rows] += 1
         self.timing['physics'] += time.perf_counter() - t0
@@ -176,19 +178,17 @@ class Rollout:
         return out
 
     def terminate(self, rows: np.ndarray) -> None:
-        """Termination of the listed robots; a done robot leaves `active`."""
+        """Termination of the listed robots, whose state read() has just read; a done robot
+        leaves `active`."""
         t0 = time.perf_counter()
-        self._terminate(rows)
-        self.timing['termination'] += time.perf_counter() - t0
-
-    def _terminate(self, rows: np.ndarray) -> None:
-        for i in rows:
-            term = self.sims[i].termination()
+        terms = self.batch.terminations(rows, read=self.states)
+        for i, term in zip(rows, terms):
             if not term.done and self.damping_ends and self.ctrl.mode_of(i).value == 'DAMPING':
                 term = CONTROLLER_DAMPING
             if term.done:
                 self.term[i] = term
                 self.active[i] = False
+        self.timing['termination'] += time.perf_counter() - t0
 
     # -------------------------------------------------------------- episodes
 
@@ -224,12 +224,12 @@ class Rollout:
             if live.size == 0:
                 return
             self.physics(live)
+            self.read(live)
             self.terminate(live)
             if final and j == n - 1:
                 return
             live = live[self.active[live]]
             if live.size:
-                self.read(live)
                 self.control(live)
 
     def heightmap(self, i: int) -> HeightMap:

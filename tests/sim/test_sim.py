@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from gaitnet_common.constants import NUM_JOINTS, STAND_JOINT_POS
-from gaitnet_common.types import JointCommand
+from gaitnet_common.types import JointCommand, JointCommandBatch, RobotStateBatch
 from gaitnet_sim.sim import Go1Sim, SimBatch, SimConfig
 from gaitnet_sim.terrain import TerrainConfig
 import numpy as np
@@ -172,11 +174,14 @@ def test_robot_stands_under_a_stand_command() -> None:
 
 
 def test_batch_runs_independent_sims() -> None:
-    batch = SimBatch(3, strip_cfg(), seeds=[0, 1, 2])
+    batch = SimBatch.create(3, strip_cfg(), seeds=[0, 1, 2])
     assert len(batch) == 3
     assert not np.array_equal(batch.sims[0].terrain.solid, batch.sims[1].terrain.solid)
+    cmds = JointCommandBatch.zeros(3)
+    cmds.set_row(0, stand_command())
+    cmds.set_row(2, JointCommand(tau=np.full(NUM_JOINTS, 5.0)))
     for _ in range(20):
-        batch.step([stand_command(), None, JointCommand(tau=np.full(NUM_JOINTS, 5.0))])
+        batch.step(cmds)
     states = batch.states()
     assert [s.tick for s in states] == [20, 20, 20]
     assert not np.array_equal(states[0].q, states[2].q)
@@ -184,7 +189,43 @@ def test_batch_runs_independent_sims() -> None:
     batch.reset(seeds=[5], which=[1])
     assert batch.sims[1].tick == 0 and batch.sims[0].tick == 20
     with pytest.raises(ValueError, match='seeds'):
-        SimBatch(2, strip_cfg(), seeds=[1])
+        SimBatch.create(2, strip_cfg(), seeds=[1])
+
+
+def test_batch_equals_the_sims_one_by_one() -> None:
+    """read/step/terminations of a SimBatch give bit-identically what state/step/
+    termination of each sim give, including an invalid command (rejected, last held) and
+    robots that fall (terminations)."""
+    def commands(t: int) -> JointCommandBatch:
+        cmds = JointCommandBatch.zeros(3)
+        cmds.set_row(0, stand_command())
+        cmds.set_row(1, JointCommand(tau=np.full(NUM_JOINTS, 3.0 * np.sin(t / 50))))
+        bad = stand_command()
+        if t % 7 == 0:
+            bad.q[3] = np.nan
+        cmds.set_row(2, bad)
+        return cmds
+
+    batch = SimBatch.create(3, strip_cfg(density=0.4), seeds=[0, 1, 2])
+    alone = [Go1Sim(replace(strip_cfg(density=0.4), terrain=replace(
+        strip_cfg(density=0.4).terrain, seed=s))) for s in (0, 1, 2)]
+    out = RobotStateBatch.empty(3)
+    for t in range(400):
+        cmds = commands(t)
+        batch.step(cmds)
+        for i, sim in enumerate(alone):
+            sim.step(cmds.row(i))
+        batch.read(out)
+        terms = batch.terminations(read=out)
+        for i, sim in enumerate(alone):
+            s, r = sim.state(), out.row(i)
+            for name in ('base_pos', 'base_quat', 'base_lin_vel', 'base_ang_vel',
+                         'gravity_base', 'q', 'qd', 'tau', 'foot_pos_base', 'foot_contact'):
+                np.testing.assert_array_equal(getattr(r, name), getattr(s, name))
+            assert (r.tick, r.time) == (s.tick, s.time)
+            assert terms[i] == sim.termination()
+    assert batch.sims[2].rejected_commands == alone[2].rejected_commands > 0
+    assert any(t.done for t in terms)  # the unpowered robot has fallen
 
 
 def test_bad_sim_config_is_a_clear_value_error() -> None:

@@ -11,6 +11,7 @@ from gaitnet_sim.terminations import TerminationConfig
 from gaitnet_sim.terrain import TerrainConfig
 from loop import run_episode
 import pytest
+from rollout import Rollout
 
 
 class Recorder:
@@ -40,23 +41,32 @@ def controller() -> Controller:
     return Controller()
 
 
-def test_tick_order_matches_the_lockstep_graph(sim: Go1Sim, controller: Controller) -> None:
+def test_tick_order_matches_the_lockstep_graph(sim: Go1Sim, controller: Controller,
+                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    """The engine's stages in the graph's order: per tick, state (read), ctrl.step
+    (control), at a planner tick the height map, status, decision and action, then the
+    physics step and the termination check (on the state after it, which the engine reads
+    first: reading changes nothing)."""
     log: list[str] = []
+    for stage in ('read', 'control', 'physics', 'terminate', 'heightmap', 'submit'):
+        def wrapped(self: Rollout, *args: Any, _run: Any = getattr(Rollout, stage),
+                    _stage: str = stage, **kwargs: Any) -> Any:
+            log.append(_stage)
+            return _run(self, *args, **kwargs)
+        monkeypatch.setattr(Rollout, stage, wrapped)
     policy = Recorder(ScriptedPolicy(), 'policy', log)
-    run_episode(Recorder(sim, 'sim', log), Recorder(controller, 'ctrl', log), policy, 0.1,
-                seed=1, duration=0.081)
-    start = log.index('sim.state')
+    run_episode(sim, Recorder(controller, 'ctrl', log), policy, 0.1, seed=1, duration=0.081)
+    start = log.index('read')
     assert 'ctrl.set_command' in log[:start] and 'policy.reset' in log[:start]
-    ticks = log[start:log.index('sim.state', len(log) - 6) + 1]
-    planner_tick = ['sim.state', 'ctrl.step', 'sim.heightmap', 'ctrl.update_heightmap',
-                    'ctrl.status', 'policy.decide', 'ctrl.submit_action', 'sim.step',
-                    'sim.termination']
-    plain_tick = ['sim.state', 'ctrl.step', 'sim.step', 'sim.termination']
-    expected = []
+    planner = ['heightmap', 'ctrl.update_heightmap', 'ctrl.status', 'policy.decide', 'submit',
+               'ctrl.submit_action']
+    expected = ['read', 'control', 'ctrl.step']
     for k in range(81):
-        expected += planner_tick if k % 40 == 0 else plain_tick
-    assert ticks[:len(expected)] == expected
-    assert ticks[len(expected)] == 'sim.state'  # the final readout, after the last tick
+        expected += planner if k % 40 == 0 else []
+        expected += ['physics', 'read', 'terminate']
+        expected += ['control', 'ctrl.step'] if k < 80 else []  # nothing after the last tick
+    ticks = [e for e in log[start:] if e in set(expected)]
+    assert ticks == expected
 
 
 def test_scripted_episode_walks_forward(sim: Go1Sim, controller: Controller) -> None:

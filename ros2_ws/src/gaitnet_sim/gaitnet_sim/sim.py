@@ -17,8 +17,14 @@ import copy
 from dataclasses import dataclass, field, fields, is_dataclass, replace
 import math
 
-from gaitnet_common.constants import NUM_JOINTS, STAND_JOINT_POS
-from gaitnet_common.types import HeightMap, JointCommand, RobotState
+from gaitnet_common.constants import NUM_JOINTS, NUM_LEGS, STAND_JOINT_POS
+from gaitnet_common.types import (
+    HeightMap,
+    JointCommand,
+    JointCommandBatch,
+    RobotState,
+    RobotStateBatch,
+)
 import mujoco
 import numpy as np
 
@@ -175,6 +181,18 @@ def yaw_of(quat: np.ndarray) -> float:
 _SNAPSHOT_STATE = int(mujoco.mjtState.mjSTATE_INTEGRATION)
 
 
+def pd_torque(offset: np.ndarray, kp: np.ndarray, kd: np.ndarray, q: np.ndarray,
+              qd: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """The joint PD law: tau = offset - kp q - kd qd, clamped to [low, high] (the actuator
+    ctrlrange); offset = kp q* + kd qd* + tau_ff (see Go1Sim._set_command). Any leading
+    batch shape (one robot (12,), N robots (N, 12))."""
+    tau = offset - kp * q
+    tau -= kd * qd
+    np.maximum(tau, low, out=tau)
+    np.minimum(tau, high, out=tau)
+    return tau
+
+
 @dataclass
 class SimSnapshot:
     """Everything needed to continue an episode exactly from a tick (same terrain/model)."""
@@ -265,7 +283,6 @@ class Go1Sim:
         self.tick = 0
         self._set_command(self._pack(JointCommand.damping(self.cfg.default_kd)))
         self._tau = np.zeros(NUM_JOINTS)  # applied torque of the last step, N*m
-        self._buf = np.zeros(NUM_JOINTS)
         self.has_command = False
         self.command_timed_out = False
         self._command_tick = 0
@@ -347,13 +364,9 @@ class Go1Sim:
         """
         if cmd is None or not self._accept(cmd, age):
             self._check_timeout()
-        d, tau, buf = self.data, self._tau, self._buf
-        np.multiply(self._kp, d.qpos[self._qj], out=buf)
-        np.subtract(self._offset, buf, out=tau)
-        np.multiply(self._kd, d.qvel[self._vj], out=buf)
-        tau -= buf
-        np.maximum(tau, self.index.ctrl_low, out=tau)
-        np.minimum(tau, self.index.ctrl_high, out=tau)
+        d = self.data
+        tau = self._tau = pd_torque(self._offset, self._kp, self._kd, d.qpos[self._qj],
+                                    d.qvel[self._vj], self.index.ctrl_low, self.index.ctrl_high)
         d.ctrl[self._act] = tau
         mujoco.mj_step2(self.model, d)
         mujoco.mj_step1(self.model, d)
@@ -441,19 +454,51 @@ class Go1Sim:
 
 
 class SimBatch:
-    """N independent Go1Sim (own terrain seeds) stepped together, for training without ROS."""
+    """N Go1Sims (each its own terrain and MjModel) read, stepped and checked together.
 
-    def __init__(self, n: int, cfg: SimConfig | None = None,
-                 seeds: Sequence[int] | None = None) -> None:
+    The batched rollout engine's physics: one RobotStateBatch readout, the PD law of all
+    robots as one array expression, and the terminations as arrays (check_batch); per robot
+    only the copies out of MjData and the MuJoCo step itself. Results are bit-identical to
+    calling Go1Sim.state / step / termination robot by robot (tested). The sims must share
+    the robot model layout and the termination config (they differ in terrain only).
+    """
+
+    def __init__(self, sims: Sequence[Go1Sim]) -> None:
+        self.sims = list(sims)
+        if not self.sims:
+            raise ValueError('a SimBatch needs at least one sim')
+        first = self.sims[0]
+        for sim in self.sims[1:]:
+            if (sim.model.nq, sim.model.nv, sim.model.nsensordata) != (
+                    first.model.nq, first.model.nv, first.model.nsensordata) or (
+                    sim.index.qpos_base, sim.index.qvel_base) != (
+                    first.index.qpos_base, first.index.qvel_base):
+                raise ValueError('the sims of a SimBatch must share the robot model layout')
+            if sim.cfg.termination != first.cfg.termination:
+                raise ValueError('the sims of a SimBatch must share the termination config')
+        n, m = len(self.sims), first.model
+        self._qpos = np.zeros((n, m.nq))
+        self._qvel = np.zeros((n, m.nv))
+        self._sensors = np.zeros((n, m.nsensordata))
+        self._base_mat = np.zeros((n, 9))
+        self._foot_z = np.zeros((n, NUM_LEGS))
+
+    @staticmethod
+    def create(n: int, cfg: SimConfig | None = None,
+               seeds: Sequence[int] | None = None) -> SimBatch:
+        """N new sims of one config with their own terrain seeds (default seed, seed + 1...)."""
         cfg = cfg if cfg is not None else SimConfig()
         seeds = list(seeds) if seeds is not None else [cfg.terrain.seed + i for i in range(n)]
         if len(seeds) != n:
             raise ValueError(f'{n} sims need {n} seeds, got {len(seeds)}')
-        self.sims = [Go1Sim(replace(cfg, terrain=replace(cfg.terrain, seed=int(s))))
-                     for s in seeds]
+        return SimBatch([Go1Sim(replace(cfg, terrain=replace(cfg.terrain, seed=int(s))))
+                         for s in seeds])
 
     def __len__(self) -> int:
         return len(self.sims)
+
+    def _rows(self, rows: Sequence[int] | np.ndarray | None) -> np.ndarray:
+        return np.arange(len(self.sims)) if rows is None else np.asarray(rows, dtype=np.int64)
 
     def reset(self, seeds: Sequence[int | None] | None = None,
               levels: Sequence[int | None] | None = None,
@@ -464,15 +509,101 @@ class SimBatch:
         levels = levels if levels is not None else [None] * len(which)
         return [self.sims[i].reset(seed=s, level=lv) for i, s, lv in zip(which, seeds, levels)]
 
-    def step(self, cmds: Sequence[JointCommand | None]) -> None:
-        for sim, cmd in zip(self.sims, cmds, strict=True):
-            sim.step(cmd)
+    def read(self, out: RobotStateBatch, rows: Sequence[int] | np.ndarray | None = None
+             ) -> None:
+        """The states of the listed robots (default all) into rows of `out` (as state())."""
+        rows = self._rows(rows)
+        qpos, qvel, sensors, base_mat = self._qpos, self._qvel, self._sensors, self._base_mat
+        for i in rows:
+            sim = self.sims[i]
+            d = sim.data
+            qpos[i] = d.qpos
+            qvel[i] = d.qvel
+            sensors[i] = d.sensordata
+            base_mat[i] = d.xmat[sim.index.base_body]
+            out.tau[i] = sim._tau
+            out.tick[i] = sim.tick
+            out.time[i] = d.time
+        sim = self.sims[0]
+        ix, b, vb = sim.index, sim._b, sim._vb
+        out.base_pos[rows] = qpos[rows, b:b + 3]
+        out.base_quat[rows] = qpos[rows, b + 3:b + 7]
+        out.base_lin_vel[rows] = sensors[rows, ix.lin_vel_adr]
+        out.base_ang_vel[rows] = qvel[rows, vb + 3:vb + 6]
+        out.gravity_base[rows] = -base_mat[rows, 6:9]
+        out.q[rows] = qpos[rows][:, sim._qj]
+        out.qd[rows] = qvel[rows][:, sim._vj]
+        out.foot_pos_base[rows] = sensors[rows, ix.foot_pos_adr].reshape(-1, NUM_LEGS, 3)
+        out.foot_contact[rows] = sensors[rows][:, ix.contact_adr] > 0.0
+
+    def step(self, cmds: JointCommandBatch, rows: Sequence[int] | np.ndarray | None = None
+             ) -> None:
+        """One physics tick of the listed robots (default all) under their rows of `cmds`
+        (as Go1Sim.step, age 0): valid commands through the batched PD law, an invalid one
+        through its sim's own step (rejected, counted, the last command held)."""
+        rows = self._rows(rows)
+        kp, kd = cmds.kp[rows], cmds.kd[rows]
+        total = (cmds.q[rows].sum(axis=1) + cmds.qd[rows].sum(axis=1) + kp.sum(axis=1)
+                 + kd.sum(axis=1) + cmds.tau[rows].sum(axis=1))
+        valid = np.isfinite(total) & (np.minimum(kp.min(axis=1), kd.min(axis=1)) >= 0.0)
+        for i in rows[~valid]:
+            self.sims[i].step(cmds.row(i))
+        rows, kp, kd = rows[valid], kp[valid], kd[valid]
+        if rows.size == 0:
+            return
+        offset = kp * cmds.q[rows] + kd * cmds.qd[rows] + cmds.tau[rows]
+        sim0 = self.sims[0]
+        qj, vj = sim0._qj, sim0._vj
+        q = np.empty_like(kp)
+        qd = np.empty_like(kp)
+        for k, i in enumerate(rows):
+            d = self.sims[i].data
+            q[k] = d.qpos[qj]
+            qd[k] = d.qvel[vj]
+        tau = pd_torque(offset, kp, kd, q, qd, sim0.index.ctrl_low, sim0.index.ctrl_high)
+        for k, i in enumerate(rows):
+            sim = self.sims[i]
+            sim._kp, sim._kd, sim._offset, sim._tau = kp[k], kd[k], offset[k], tau[k]
+            sim.has_command = True
+            sim.command_timed_out = False
+            sim._command_tick = sim.tick
+            d = sim.data
+            d.ctrl[sim._act] = tau[k]
+            mujoco.mj_step2(sim.model, d)
+            mujoco.mj_step1(sim.model, d)
+            sim.tick += 1
+
+    def terminations(self, rows: Sequence[int] | np.ndarray | None = None,
+                     read: RobotStateBatch | None = None) -> list[Termination]:
+        """Termination of the listed robots (default all), as Go1Sim.termination. read: a
+        RobotStateBatch those rows were just read into (saves reading the base again)."""
+        rows = self._rows(rows)
+        n = rows.size
+        base_pos = np.empty((n, 3)) if read is None else read.base_pos[rows]
+        gravity = np.empty((n, 3)) if read is None else read.gravity_base[rows]
+        elapsed = np.empty(n, dtype=bool)
+        out = np.empty(n, dtype=bool)
+        unstable = np.empty(n, dtype=bool)
+        foot_z = self._foot_z[:n]
+        for k, i in enumerate(rows):
+            sim = self.sims[i]
+            d = sim.data
+            if read is None:
+                base_pos[k] = d.qpos[sim._b:sim._b + 3]
+                gravity[k] = -d.xmat[sim.index.base_body][6:9]
+            foot_z[k] = d.site_xpos[sim.index.foot_sites, 2]
+            elapsed[k] = sim.tick >= sim.cfg.episode_ticks
+            out[k] = sim.terrain.out_of_bounds(float(base_pos[k, 0]), float(base_pos[k, 1]),
+                                               sim.cfg.termination.out_of_bounds_buffer)
+            w = d.warning
+            unstable[k] = bool(w[_BADQPOS].number or w[_BADQVEL].number
+                               or w[_BADQACC].number)
+        codes = terminations.check_batch(self.sims[0].cfg.termination, elapsed, base_pos,
+                                         gravity, foot_z, out, unstable)
+        return [terminations.termination_of(c) for c in codes]
 
     def states(self) -> list[RobotState]:
         return [sim.state() for sim in self.sims]
 
     def heightmaps(self) -> list[HeightMap]:
         return [sim.heightmap() for sim in self.sims]
-
-    def terminations(self) -> list[Termination]:
-        return [sim.termination() for sim in self.sims]

@@ -82,27 +82,60 @@ class Termination:
 RUNNING = Termination()
 
 
+# Codes of check_batch, in the order the terms are tested (failures first); 0 = running.
+_CODES: tuple[Termination, ...] = (
+    RUNNING,
+    Termination(terminated=True, reason=PHYSICS_UNSTABLE),
+    Termination(terminated=True, reason=FOOT_IN_VOID),
+    Termination(terminated=True, reason=BAD_ORIENTATION),
+    Termination(terminated=True, reason=ROOT_HEIGHT),
+    Termination(time_out=True, reason=OUT_OF_BOUNDS),
+    Termination(time_out=True, reason=TIME_OUT),
+)
+
+
+def check_batch(cfg: TerminationConfig, elapsed: np.ndarray, base_pos: np.ndarray,
+                gravity_base: np.ndarray, foot_z: np.ndarray, out_of_bounds: np.ndarray,
+                unstable: np.ndarray) -> np.ndarray:
+    """The enabled terms of N robots at once: (N,) codes into `termination_of` (0 running).
+
+    elapsed (N,) bool: the episode duration has passed; base_pos (N, 3) world;
+    gravity_base (N, 3) unit gravity in the base frame; foot_z (N, 4) world z of the foot
+    centres; out_of_bounds (N,) bool: base left the task area; unstable (N,) bool: MuJoCo
+    reported a bad qpos/qvel/qacc since the reset (always checked). When several terms
+    fire, the first in _CODES order (failures before time-outs) is reported.
+    """
+    on = cfg.enabled
+    tests = (
+        np.asarray(unstable, dtype=bool),
+        (FOOT_IN_VOID in on) & np.any(np.asarray(foot_z) < cfg.foot_void_z, axis=-1),
+        # Base z axis in world vs world z: cos(angle) = -gravity_base_z.
+        (BAD_ORIENTATION in on) & (-np.asarray(gravity_base)[:, 2] < np.cos(cfg.max_tilt)),
+        (ROOT_HEIGHT in on) & (np.asarray(base_pos)[:, 2] < cfg.min_base_height),
+        (OUT_OF_BOUNDS in on) & np.asarray(out_of_bounds, dtype=bool),
+        (TIME_OUT in on) & np.asarray(elapsed, dtype=bool),
+    )
+    codes = np.zeros(len(tests[0]), dtype=np.int8)
+    for code in range(len(tests), 0, -1):  # the first term that fires wins
+        codes[tests[code - 1]] = code
+    return codes
+
+
+def termination_of(code: int) -> Termination:
+    """The Termination of a check_batch code."""
+    return _CODES[int(code)]
+
+
 def check(cfg: TerminationConfig, elapsed: bool, base_pos: np.ndarray,
           gravity_base: np.ndarray, foot_z: np.ndarray, out_of_bounds: bool,
           unstable: bool = False) -> Termination:
-    """Evaluate the enabled terms, failures first.
+    """Evaluate the enabled terms of one robot, failures first (check_batch with N = 1).
 
     elapsed: the episode duration has passed; gravity_base: unit gravity in the base frame;
     foot_z: (4,) world z of the foot centres; out_of_bounds: base left the task area;
     unstable: MuJoCo reported a bad qpos/qvel/qacc since the reset (always checked).
     """
-    if unstable:
-        return Termination(terminated=True, reason=PHYSICS_UNSTABLE)
-    on = cfg.enabled
-    if FOOT_IN_VOID in on and bool(np.any(foot_z < cfg.foot_void_z)):
-        return Termination(terminated=True, reason=FOOT_IN_VOID)
-    # Base z axis in world vs world z: cos(angle) = -gravity_base_z.
-    if BAD_ORIENTATION in on and float(-gravity_base[2]) < np.cos(cfg.max_tilt):
-        return Termination(terminated=True, reason=BAD_ORIENTATION)
-    if ROOT_HEIGHT in on and float(base_pos[2]) < cfg.min_base_height:
-        return Termination(terminated=True, reason=ROOT_HEIGHT)
-    if OUT_OF_BOUNDS in on and out_of_bounds:
-        return Termination(time_out=True, reason=OUT_OF_BOUNDS)
-    if TIME_OUT in on and elapsed:
-        return Termination(time_out=True, reason=TIME_OUT)
-    return RUNNING
+    code = check_batch(cfg, np.array([elapsed]), np.asarray(base_pos)[None],
+                       np.asarray(gravity_base)[None], np.asarray(foot_z)[None],
+                       np.array([out_of_bounds]), np.array([unstable]))[0]
+    return _CODES[code]
