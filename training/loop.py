@@ -49,7 +49,7 @@ from gaitnet_control.controller import Controller
 from gaitnet_sim.sim import Go1Sim
 from gaitnet_sim.terrain import TerrainConfig
 import numpy as np
-from rollout import Rollout, SeparateControllers
+from rollout import Rollout
 
 PLANNER_RATE_HZ = 25.0
 NOT_WALKING = 'controller is not in WALK mode'
@@ -155,7 +155,7 @@ def run_episode(sim: Go1Sim, controller: Controller, policy: EpisodePolicy, u: A
     episode with reason 'stopped', which is not a failure.
     """
     hook = None if on_plan is None else (lambda _i, *args: on_plan(*args))
-    return run_episodes([sim], SeparateControllers([controller]), [policy], [u], [seed],
+    return run_episodes([sim], controller.batch, [policy], [u], [seed],
                         duration, record, record_every, planner_rate_hz,
                         None if terrain is None else [terrain], hook)[0]
 

@@ -47,69 +47,6 @@ TIMING_KEYS: tuple[str, ...] = ('state', 'controller', 'mpc', 'heightmap', 'phys
                                 'termination', 'reset', 'reward')
 
 
-class SeparateControllers:
-    """N single-robot Controllers behind the batch interface Rollout uses: the reference a
-    BatchController of N robots must equal (tests), and the old per-robot path (bench)."""
-
-    def __init__(self, ctrls: Sequence) -> None:
-        self.ctrls = list(ctrls)
-        self.n = len(self.ctrls)
-
-    def step(self, states: RobotStateBatch, state_age: np.ndarray | None = None,
-             active: np.ndarray | None = None) -> JointCommandBatch:
-        n = len(self.ctrls)
-        out = JointCommandBatch.zeros(n)
-        rows = np.arange(n) if active is None else np.flatnonzero(active)
-        for i in rows:
-            age = 0.0 if state_age is None else float(state_age[i])
-            out.set_row(i, self.ctrls[i].step(states.row(i), age))
-        return out
-
-    def reset(self, which: Sequence[int] | None = None) -> None:
-        for i in range(len(self.ctrls)) if which is None else which:
-            self.ctrls[i].reset()
-
-    def set_command(self, i: int, u: np.ndarray) -> bool:
-        return self.ctrls[i].set_command(u)
-
-    def update_heightmap(self, i: int, hm: HeightMap) -> bool:
-        return self.ctrls[i].update_heightmap(hm)
-
-    def submit_action(self, i: int, action: FootstepAction) -> tuple[bool, str]:
-        return self.ctrls[i].submit_action(action)
-
-    def mode_of(self, i: int):
-        return self.ctrls[i].mode
-
-    def snapshot(self, i: int):
-        return self.ctrls[i].snapshot()
-
-    def restore(self, i: int, snap) -> None:
-        self.ctrls[i].restore(snap)
-
-    @property
-    def mpc_solves(self) -> np.ndarray:
-        return np.array([c.mpc_solves for c in self.ctrls])
-
-    @property
-    def mpc_solve_ms(self) -> np.ndarray:
-        return np.array([c.mpc_solve_ms for c in self.ctrls])
-
-    @property
-    def in_swing(self) -> np.ndarray:
-        """(N, 4) bool: legs in swing."""
-        return np.array([c.legs.in_swing() for c in self.ctrls], dtype=bool)
-
-    def touchdowns(self, i: int):
-        return self.ctrls[i].legs.touchdowns
-
-    def landing_errors(self, i: int) -> np.ndarray:
-        return self.ctrls[i].legs.landing_errors()
-
-    def status(self, i: int):
-        return self.ctrls[i].status()
-
-
 class Rollout:
     """N sims and one batched controller of N robots, stepped in the graph's tick order."""
 
@@ -250,4 +187,4 @@ class Rollout:
         return rows[self.active[rows]]
 
 
-__all__ = ['CONTROLLER_DAMPING', 'Rollout', 'SeparateControllers', 'TIMING_KEYS', 'TickHook']
+__all__ = ['CONTROLLER_DAMPING', 'Rollout', 'TIMING_KEYS', 'TickHook']

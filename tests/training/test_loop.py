@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from gaitnet_control.batch_controller import BatchController
 from gaitnet_control.controller import Controller
 from gaitnet_planner.scripted_policy import ScriptedPolicy
 from gaitnet_sim.sim import Go1Sim, SimConfig
@@ -48,14 +49,18 @@ def test_tick_order_matches_the_lockstep_graph(sim: Go1Sim, controller: Controll
     physics step and the termination check (on the state after it, which the engine reads
     first: reading changes nothing)."""
     log: list[str] = []
-    for stage in ('read', 'control', 'physics', 'terminate', 'heightmap', 'submit'):
-        def wrapped(self: Rollout, *args: Any, _run: Any = getattr(Rollout, stage),
-                    _stage: str = stage, **kwargs: Any) -> Any:
-            log.append(_stage)
+    calls = [(Rollout, '', s) for s in ('read', 'control', 'physics', 'terminate', 'heightmap',
+                                        'submit')]
+    calls += [(BatchController, 'ctrl.', s) for s in ('set_command', 'step', 'update_heightmap',
+                                                      'status', 'submit_action')]
+    for cls, prefix, name in calls:
+        def wrapped(self: Any, *args: Any, _run: Any = getattr(cls, name),
+                    _name: str = prefix + name, **kwargs: Any) -> Any:
+            log.append(_name)
             return _run(self, *args, **kwargs)
-        monkeypatch.setattr(Rollout, stage, wrapped)
+        monkeypatch.setattr(cls, name, wrapped)
     policy = Recorder(ScriptedPolicy(), 'policy', log)
-    run_episode(sim, Recorder(controller, 'ctrl', log), policy, 0.1, seed=1, duration=0.081)
+    run_episode(sim, controller, policy, 0.1, seed=1, duration=0.081)
     start = log.index('read')
     assert 'ctrl.set_command' in log[:start] and 'policy.reset' in log[:start]
     planner = ['heightmap', 'ctrl.update_heightmap', 'ctrl.status', 'policy.decide', 'submit',
