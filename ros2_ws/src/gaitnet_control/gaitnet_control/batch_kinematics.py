@@ -35,15 +35,19 @@ from gaitnet_control.kinematics import Kinematics, RigidBodyModel
 _MIN_QUAT_NORM = mujoco.mjMINVAL  # below it MuJoCo reads a quaternion as the identity
 
 
-def quat_to_mat_batch(quat: np.ndarray) -> np.ndarray:
-    """(M, 3, 3) rotations of (M, 4) quaternions (w, x, y, z), normalised as MuJoCo does."""
+def quat_to_mat_batch(quat: np.ndarray, normalise: bool = True) -> np.ndarray:
+    """(M, 3, 3) rotations of (M, 4) quaternions (w, x, y, z), normalised as MuJoCo does
+    (one under mjMINVAL in norm reads as the identity); normalise=False: the homogeneous
+    quadratic form of the quaternion as given."""
     quat = np.asarray(quat, dtype=float)
-    norm = np.sqrt((quat * quat).sum(axis=-1))
-    small = norm < _MIN_QUAT_NORM
-    if small.any():
-        quat = np.where(small[:, None], np.array([1.0, 0.0, 0.0, 0.0]), quat)
-        norm = np.where(small, 1.0, norm)
-    w, x, y, z = (quat / norm[:, None]).T
+    if normalise:
+        norm = np.sqrt((quat * quat).sum(axis=-1))
+        small = norm < _MIN_QUAT_NORM
+        if small.any():
+            quat = np.where(small[:, None], np.array([1.0, 0.0, 0.0, 0.0]), quat)
+            norm = np.where(small, 1.0, norm)
+        quat = quat / norm[:, None]
+    w, x, y, z = quat.T
     ww, xx, yy, zz = w * w, x * x, y * y, z * z
     wx, wy, wz, xy, xz, yz = w * x, w * y, w * z, x * y, x * z, y * z
     rot = np.empty((quat.shape[0], 3, 3))
@@ -61,18 +65,26 @@ def quat_to_mat_batch(quat: np.ndarray) -> np.ndarray:
 
 def mat_to_rpy_batch(rot: np.ndarray) -> np.ndarray:
     """(M, 3) ZYX Euler angles (roll, pitch, yaw) of (M, 3, 3) rotations, as mat_to_rpy."""
-    out = np.empty((rot.shape[0], 3))
-    out[:, 0] = np.arctan2(rot[:, 2, 1], rot[:, 2, 2])
-    out[:, 1] = -np.arcsin(np.clip(rot[:, 2, 0], -1.0, 1.0))
-    out[:, 2] = np.arctan2(rot[:, 1, 0], rot[:, 0, 0])
+    flat = rot.reshape(rot.shape[0], 9)
+    out = np.arctan2(flat[:, _RPY_Y], flat[:, _RPY_X])  # roll, (placeholder), yaw
+    out[:, 1] = -np.arcsin(np.minimum(np.maximum(flat[:, 6], -1.0), 1.0))
     return out
 
 
+_RPY_Y = np.array([7, 6, 3])  # atan2 numerators: R21 (roll), R20 (unused), R10 (yaw)
+_RPY_X = np.array([8, 8, 0])  # denominators: R22, R22, R00
+_IDENTITY_QQ = np.outer([1.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]).reshape(16)
+_LEVI_CIVITA = np.zeros((3, 3, 3))
+for _i, _j, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+    _LEVI_CIVITA[_i, _j, _k], _LEVI_CIVITA[_i, _k, _j] = 1.0, -1.0
+_CROSS = _LEVI_CIVITA.transpose(1, 2, 0).reshape(9, 3)  # (a outer b) @ _CROSS = a x b
+
+
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b over the last axis (broadcasting), without np.cross's per-call overhead."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
+    """a x b over the last axis (broadcasting), in two array operations (np.cross's
+    per-call overhead is large for small arrays)."""
+    outer = a[..., :, None] * b[..., None, :]
+    return outer.reshape(*outer.shape[:-2], 9) @ _CROSS
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
@@ -167,30 +179,32 @@ class BatchKinematics:
         joints = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n)
                            for n in JOINT_NAMES]).reshape(NUM_LEGS, JOINTS_PER_LEG)
 
-        # Per joint: local rotation = Bq @ (I + sin(t) K + (1 - cos(t)) K^2) (Rodrigues),
-        # t = qpos - qpos0, Bq the body's quat relative to its parent, K = skew(axis).
-        self._rot0 = np.empty((NUM_LEGS, JOINTS_PER_LEG, 3, 3))
-        self._rot1 = np.empty_like(self._rot0)
-        self._rot2 = np.empty_like(self._rot0)
-        self._anchor_parent = np.empty((NUM_LEGS, JOINTS_PER_LEG, 3))  # parent frame
-        self._jnt_pos = np.empty((NUM_LEGS, JOINTS_PER_LEG, 3))  # body frame
-        self._axis = np.empty((NUM_LEGS, JOINTS_PER_LEG, 3))  # body frame
+        # Per joint, the homogeneous transform from the parent's frame to the body's frame
+        # after the hinge turns by t = qpos - qpos0 about `axis` through the anchor `p` (body
+        # frame): R = Bq (I + sin(t) K + (1 - cos(t)) K^2) (Rodrigues, K = skew(axis), Bq the
+        # body's quat in its parent) and origin body_pos + Bq p - R p, both linear in
+        # (sin t, cos t): T = T0 + sin(t) T1 + cos(t) T2.
+        const = np.zeros((NUM_LEGS, JOINTS_PER_LEG, 4, 4))
+        trig = np.zeros((NUM_LEGS, JOINTS_PER_LEG, 2, 4, 4))
         for leg in range(NUM_LEGS):
             for k in range(JOINTS_PER_LEG):
                 b, j = chain[leg, k], joints[leg, k]
                 bq = _quat_mat(m.body_quat[b])
                 axis = m.jnt_axis[j] / np.linalg.norm(m.jnt_axis[j])
-                skew = _skew(axis)
-                self._rot0[leg, k] = bq
-                self._rot1[leg, k] = bq @ skew
-                self._rot2[leg, k] = bq @ skew @ skew
-                self._anchor_parent[leg, k] = m.body_pos[b] + bq @ m.jnt_pos[j]
-                self._jnt_pos[leg, k] = m.jnt_pos[j]
-                self._axis[leg, k] = axis
-        self._any_jnt_pos = bool(np.any(self._jnt_pos))
+                bk = bq @ _skew(axis)
+                bk2 = bk @ _skew(axis)
+                p = m.jnt_pos[j]
+                const[leg, k, :3, :3] = bq + bk2
+                const[leg, k, :3, 3] = m.body_pos[b] - bk2 @ p
+                const[leg, k, 3, 3] = 1.0
+                trig[leg, k, 0, :3, :3] = bk
+                trig[leg, k, 0, :3, 3] = -bk @ p
+                trig[leg, k, 1, :3, :3] = -bk2
+                trig[leg, k, 1, :3, 3] = bk2 @ p
+        self._local_const = const.reshape(NUM_LEGS, JOINTS_PER_LEG, 1, 16)
+        self._local_trig = trig.reshape(NUM_LEGS, JOINTS_PER_LEG, 2, 16)
         self._qpos0 = m.qpos0[m.jnt_qposadr[joints]]  # (4, 3)
         sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, n) for n in FOOT_NAMES]
-        self._site_pos = m.site_pos[sites].copy()  # (4, 3) calf frame
 
         # Mass and first moment (mass * centre of mass, in the jointed body's frame) of each
         # leg body together with the jointless bodies that move rigidly with it.
@@ -208,14 +222,43 @@ class BatchKinematics:
                 leg, k = level[a]
                 self._mass[leg, k] += m.body_mass[b]
                 self._moment[leg, k] += m.body_mass[b] * pos
-        # Subtree mass below (and including) each joint's body.
-        self._sub_mass = np.cumsum(self._mass[:, ::-1], axis=1)[:, ::-1].copy()
+        # Homogeneous columns each body's transform maps to world: joint axis (direction),
+        # first moment (mass * COM, weight mass), joint anchor (point), foot site (point; the
+        # calf only).
+        cols = np.zeros((NUM_LEGS, JOINTS_PER_LEG, 4, 4))
+        for leg in range(NUM_LEGS):
+            for k in range(JOINTS_PER_LEG):
+                j = joints[leg, k]
+                cols[leg, k, :3, 0] = m.jnt_axis[j] / np.linalg.norm(m.jnt_axis[j])
+                cols[leg, k, :3, 1] = self._moment[leg, k]
+                cols[leg, k, 3, 1] = self._mass[leg, k]
+                cols[leg, k, :3, 2] = m.jnt_pos[j]
+                cols[leg, k, 3, 2] = 1.0
+            cols[leg, -1, :3, 3] = m.site_pos[sites[leg]]
+            cols[leg, -1, 3, 3] = 1.0
+        self._cols = cols
+        # Subtree mass below (and including) each joint's body, and the sum over a joint's
+        # subtree as a matrix over the joint axis.
+        self._sub_mass = np.cumsum(self._mass[:, ::-1], axis=1)[:, ::-1, None].copy()
+        self._subtree = np.triu(np.ones((JOINTS_PER_LEG, JOINTS_PER_LEG)))
         gravity = m.opt.gravity.copy()
         if m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_GRAVITY:
             gravity[:] = 0.0
         # Holding torque axis . (r x (-g)) = r . ((-g) x axis); for row vectors
         # (-g) x axis = axis @ skew(-g).T.
         self._lift_t = _skew(-gravity).T
+        # Homogeneous rotation [[R, 0], [0, 1]] (flattened) of a quaternion q:
+        # (q outer q) @ _quat_c / |q|^2, from the quadratic form of quat_to_mat_batch
+        # (symmetric in the cross terms); entry (3, 3) sums the squares, |q|^2.
+        basis = np.eye(4)
+        pair = basis[:, None, :] + basis[None, :, :]  # e_i + e_j
+        diag = quat_to_mat_batch(basis, normalise=False)
+        both = quat_to_mat_batch(pair.reshape(16, 4), normalise=False).reshape(4, 4, 3, 3)
+        quat_c = np.zeros((4, 4, 4, 4))
+        quat_c[:, :, :3, :3] = 0.5 * (both - diag[:, None] - diag[None, :])
+        quat_c[np.arange(4), np.arange(4), :3, :3] = diag
+        quat_c[np.arange(4), np.arange(4), 3, 3] = 1.0
+        self._quat_c = quat_c.reshape(16, 16)
 
     # ------------------------------------------------------------------ update
 
@@ -245,42 +288,46 @@ class BatchKinematics:
                 raise ValueError(f'BatchKinematics.update: expected shape {(k, width)}, '
                                  f'got {a.shape}')
 
-        rot = quat_to_mat_batch(quat)  # (k, 3, 3)
+        # Base rotation from the normalised quaternion (identity under mjMINVAL in norm), as a
+        # homogeneous transform without translation: the legs are evaluated relative to the
+        # base origin in world axes.
+        qq = (quat[:, :, None] * quat[:, None, :]).reshape(k, 16)
+        norm2 = qq[:, ::5].sum(axis=1)
+        if norm2.min() < _MIN_QUAT_NORM ** 2:
+            small = norm2 < _MIN_QUAT_NORM ** 2
+            qq[small] = _IDENTITY_QQ
+            norm2[small] = 1.0
+        turn = ((qq @ self._quat_c) / norm2[:, None]).reshape(k, 1, 4, 4)
+        rot = turn[:, 0, :3, :3]
+        # Leg bodies: transforms down each chain (k, 4 legs, 3 bodies, 4, 4).
         theta = q.reshape(k, NUM_LEGS, JOINTS_PER_LEG) - self._qpos0
-        s = np.sin(theta)[..., None, None]
-        c1 = (1.0 - np.cos(theta))[..., None, None]
-        local = self._rot0 + s * self._rot1 + c1 * self._rot2  # (k, 4, 3, 3, 3)
-
-        anchors = np.empty((k, NUM_LEGS, JOINTS_PER_LEG, 3))  # world joint anchors
-        axes = np.empty_like(anchors)  # world joint axes
-        moments = np.empty_like(anchors)  # world first moments of each leg body
-        r_prev = np.broadcast_to(rot[:, None], (k, NUM_LEGS, 3, 3))
-        x_prev = np.broadcast_to(pos[:, None], (k, NUM_LEGS, 3))
-        for j in range(JOINTS_PER_LEG):
-            anchors[:, :, j] = x_prev + (r_prev @ self._anchor_parent[:, j, :, None])[..., 0]
-            r_j = r_prev @ local[:, :, j]
-            x_j = anchors[:, :, j]
-            if self._any_jnt_pos:
-                x_j = x_j - (r_j @ self._jnt_pos[:, j, :, None])[..., 0]
-            axes[:, :, j] = (r_j @ self._axis[:, j, :, None])[..., 0]
-            moments[:, :, j] = (self._mass[:, j, None] * x_j
-                                + (r_j @ self._moment[:, j, :, None])[..., 0])
-            r_prev, x_prev = r_j, x_j
-        foot = x_prev + (r_prev @ self._site_pos[..., None])[..., 0]  # (k, 4, 3)
+        trig = np.empty((k, NUM_LEGS, JOINTS_PER_LEG, 1, 2))
+        np.sin(theta, out=trig[..., 0, 0])
+        np.cos(theta, out=trig[..., 0, 1])
+        local = (trig @ self._local_trig + self._local_const).reshape(
+            k, NUM_LEGS, JOINTS_PER_LEG, 4, 4)
+        frames = np.empty_like(local)
+        np.matmul(turn, local[:, :, 0], out=frames[:, :, 0])
+        np.matmul(frames[:, :, 0], local[:, :, 1], out=frames[:, :, 1])
+        np.matmul(frames[:, :, 1], local[:, :, 2], out=frames[:, :, 2])
+        world = frames[..., :3, :] @ self._cols  # (k, 4, 3, 3, 4 columns)
+        axes = world[..., 0]  # (k, 4, 3 joints, 3) world joint axes
+        moments = world[..., 1]  # first moments (mass * COM) of the leg bodies
+        anchors = world[..., 2]  # joint anchors
+        foot = world[:, :, -1, :, 3]  # (k, 4, 3) foot sites (all relative to base_pos)
 
         # Jacobian column j: axis_j x (foot - anchor_j).
-        jac_cols = _cross(axes, foot[:, :, None, :] - anchors)  # (k, 4, 3 joints, 3)
-        jac = np.swapaxes(jac_cols, -1, -2)  # (k, 4, 3 xyz, 3 joints)
+        jac = np.swapaxes(_cross(axes, foot[:, :, None, :] - anchors), -1, -2)
         # Free joint: linear velocity in world, angular velocity in the base frame.
-        w_world = (rot @ w_b[..., None])[..., 0]
-        v_world = (rot @ v_b[..., None])[..., 0]
-        vel = (v_world[:, None] + _cross(w_world[:, None], foot - pos[:, None])
+        base_vel = np.concatenate((v_b[:, None], w_b[:, None]), axis=1) @ np.swapaxes(
+            rot, 1, 2)  # (k, 2, 3): world linear, world angular
+        vel = (_cross(base_vel[:, 1, None], foot) + base_vel[:, 0, None]
                + (jac @ qd.reshape(k, NUM_LEGS, JOINTS_PER_LEG, 1))[..., 0])
         # Gravity torque holding each joint's subtree: axis . ((S - M anchor) x (-g)), with
         # S the subtree's first moment and M its mass.
-        sub = np.cumsum(moments[:, :, ::-1], axis=2)[:, :, ::-1]
-        lever = sub - self._sub_mass[..., None] * anchors
+        lever = self._subtree @ moments - self._sub_mass * anchors
         gravity = (lever * (axes @ self._lift_t)).sum(axis=-1)
+        foot = foot + pos[:, None]
 
         self.rot[sel] = rot
         self.rpy[sel] = mat_to_rpy_batch(rot)
