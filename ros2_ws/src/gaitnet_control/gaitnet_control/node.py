@@ -12,6 +12,17 @@ so both take effect at tick p + 1 exactly as in the in-process loop. The sim mus
 its height map every `planner_period_ticks` ticks (its default heightmap_rate). A
 steady-clock watchdog (realtime only) switches to damping when states stop for longer than
 the stale timeout.
+
+Input sanity: a robot_state is accepted only with a tick after the last accepted one and at
+most `max_tick_jump` ahead of it; out-of-order, duplicate and far-future states are rejected
+and counted, and do not refresh the watchdog (in lockstep the sim's re-sends of answered
+ticks are answered again instead). After `resync_after` rejected states in a row with none
+accepted, realtime re-synchronises to the stream (logged). A new episode starts only when
+the sim's /gaitnet/episode id changes (each /gaitnet/reset), never on a tick 0 alone.
+Every callback rejects what it cannot use (counted per cause in /diagnostics, one log line
+per cause per second): height maps must have the declared grid and bounds, /cmd_vel is
+clamped to `cmd_vel_limits` (the thesis' A.3 ranges by default). Parameters are checked at
+start and read-only afterwards.
 """
 
 from __future__ import annotations
@@ -23,6 +34,15 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from gaitnet_common import ros_io
+from gaitnet_common.guard import (
+    THESIS_COMMAND_LIMITS,
+    InputGuard,
+    check_heightmap,
+    check_limits,
+    check_positive,
+    clamp_command,
+    refuse_parameter_changes,
+)
 from gaitnet_common.rosutil import declare_config, run_node
 from gaitnet_common.types import HeightMap
 from gaitnet_msgs.msg import ControllerStatus as ControllerStatusMsg
@@ -34,7 +54,8 @@ from geometry_msgs.msg import Twist
 import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import UInt64
 
 from gaitnet_control.controller import Controller, ControllerConfig
 
@@ -54,6 +75,11 @@ class ControllerNodeConfig:
     # The watchdog always runs in realtime; in lockstep a slow peer is not a fault, so it
     # runs only when asked (tests of the damping path).
     watchdog_in_lockstep: bool = False
+    cmd_vel_limits: tuple[float, ...] = THESIS_COMMAND_LIMITS  # |v_x|, |v_y| m/s, |w_z| rad/s
+    heightmap_rows: int = 25  # cells per leg patch along x (the sim's heightmap.rows)
+    heightmap_cols: int = 25  # cells per leg patch along y (the sim's heightmap.cols)
+    max_tick_jump: int = 1000  # ticks a robot_state may be ahead of the last accepted one
+    resync_after: int = 50  # rejected robot_states in a row, then follow the stream again
 
 
 class ControllerNode(Node):
@@ -62,9 +88,21 @@ class ControllerNode(Node):
         self.cfg = declare_config(self, ControllerNodeConfig())
         if self.cfg.mode not in ('realtime', 'lockstep'):
             raise ValueError(f"mode must be 'realtime' or 'lockstep', got {self.cfg.mode!r}")
-        # The core's ControllerConfig fields are parameters too (mpc_horizon, mu, ...).
+        check_positive(self.cfg, ('planner_period_ticks', 'status_period_ticks',
+                                  'watchdog_rate', 'heightmap_rows', 'heightmap_cols',
+                                  'max_tick_jump', 'resync_after'))
+        check_limits(self.cfg.cmd_vel_limits, 'cmd_vel_limits')
+        # The core's ControllerConfig fields are parameters too (mpc_horizon, mu, ...);
+        # the core checks their ranges.
         self.core_cfg = declare_config(self, ControllerConfig())
         self.core = Controller(self.core_cfg)
+        refuse_parameter_changes(self)
+        self.guard = InputGuard(self.get_logger().warn)
+        self.episode: int | None = None  # the sim's episode number last seen
+        self.rejected_streak = 0  # robot_states rejected since the last accepted one
+        self.clamped_cmd_vel = 0
+        self.resent_states = 0  # lockstep re-sends of states already answered
+        self.clamp_log = InputGuard(self.get_logger().warn, verb='clamped')
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.last_state_wall: float | None = None
         self.stale = False
@@ -77,8 +115,6 @@ class ControllerNode(Node):
         self.overruns = 0
         self.solve_ms: deque[float] = deque(maxlen=200)
         self.tick_ms: deque[float] = deque(maxlen=5000)
-        self.bad_inputs = 0
-        self.last_bad_input = ''
 
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.pub_cmd = self.create_publisher(JointCommandMsg, 'gaitnet/joint_command', reliable)
@@ -89,13 +125,21 @@ class ControllerNode(Node):
         # command behind by the queue's length when the node falls behind); lockstep
         # needs every state.
         state_depth = 1 if self.cfg.mode == 'realtime' else 100
-        self.create_subscription(RobotStateMsg, 'gaitnet/robot_state', self.on_state,
+        g = self.guard.wrap
+        self.create_subscription(RobotStateMsg, 'gaitnet/robot_state',
+                                 g('robot_state', self.on_state),
                                  QoSProfile(depth=state_depth,
                                             reliability=ReliabilityPolicy.RELIABLE))
-        self.create_subscription(FootstepActionMsg, 'gaitnet/footstep_action', self.on_action,
+        self.create_subscription(FootstepActionMsg, 'gaitnet/footstep_action',
+                                 g('footstep_action', self.on_action),
                                  QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
-        self.create_subscription(Twist, 'cmd_vel', self.on_cmd_vel, 10)
-        self.create_subscription(HeightMapMsg, 'gaitnet/heightmap', self.on_heightmap, 10)
+        self.create_subscription(Twist, 'cmd_vel', g('cmd_vel', self.on_cmd_vel), 10)
+        self.create_subscription(HeightMapMsg, 'gaitnet/heightmap',
+                                 g('heightmap', self.on_heightmap), 10)
+        self.create_subscription(
+            UInt64, 'gaitnet/episode', g('episode', self.on_episode),
+            QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                       reliability=ReliabilityPolicy.RELIABLE))
         if self.cfg.mode == 'realtime' or self.cfg.watchdog_in_lockstep:
             self.create_timer(1.0 / self.cfg.watchdog_rate, self.watchdog, clock=self.steady)
         self.create_timer(1.0, self.publish_diagnostics, clock=self.steady)
@@ -103,16 +147,45 @@ class ControllerNode(Node):
                                f'wait_for_planner {self.cfg.wait_for_planner}')
 
     # ---------------------------------------------------------------- inputs
+    def on_episode(self, msg: UInt64) -> None:
+        """The sim's episode number: a new one (after /gaitnet/reset) resets the core."""
+        episode = int(msg.data)
+        if self.episode is not None and episode != self.episode:
+            self.get_logger().info(f'sim episode {episode}: controller reset')
+            self.reset()
+        self.episode = episode
+
+    def reset(self) -> None:
+        self.core.reset()
+        self.last_tick = -1
+        self.last_reply = None
+        self.actions.clear()
+        self.heightmaps.clear()
+        self.held.clear()
+        self.rejected_streak = 0
+
     def on_cmd_vel(self, msg: Twist) -> None:
         u = np.array([msg.linear.x, msg.linear.y, msg.angular.z])
-        if not self.core.set_command(u):
-            self.reject_input(f'/cmd_vel {u.tolist()} is not finite')
+        if not np.all(np.isfinite(u)):
+            self.reject_input('cmd_vel', f'{u.tolist()} is not finite')
+            return
+        clamped, changed = clamp_command(u, self.cfg.cmd_vel_limits)
+        if changed:
+            self.clamped_cmd_vel += 1
+            self.clamp_log.reject('cmd_vel', f'{u.tolist()} to {clamped.tolist()} '
+                                  f'(cmd_vel_limits {list(self.cfg.cmd_vel_limits)})')
+        if not self.core.set_command(clamped):
+            self.reject_input('cmd_vel', f'{u.tolist()} refused by the controller')
 
     def on_heightmap(self, msg: HeightMapMsg) -> None:
         try:
             hm = ros_io.msg_to_heightmap(msg)
         except ros_io.MessageError as exc:
-            self.reject_input(f'heightmap: {exc}')
+            self.reject_input('heightmap', str(exc))
+            return
+        why = check_heightmap(hm, self.cfg.heightmap_rows, self.cfg.heightmap_cols)
+        if why:
+            self.reject_input('heightmap', why)
             return
         if self.cfg.mode == 'lockstep':
             self.heightmaps[hm.tick] = hm  # applied in tick order by drain()
@@ -129,32 +202,44 @@ class ControllerNode(Node):
 
     def submit(self, msg: FootstepActionMsg) -> None:
         ok, why = self.core.submit_action(ros_io.msg_to_action(msg))
-        if not ok:
-            self.get_logger().warn(f'rejected footstep action (leg {msg.leg}): {why}',
-                                   throttle_duration_sec=1.0)
+        if not ok:  # counted by the core (ControllerStatus.rejected_actions)
+            self.guard.reject('footstep_action', f'leg {msg.leg}: {why}')
 
-    def reject_input(self, why: str) -> None:
-        self.bad_inputs += 1
-        self.last_bad_input = why
-        self.get_logger().warn(f'rejected input: {why}', throttle_duration_sec=1.0)
+    def reject_input(self, cause: str, why: str) -> None:
+        self.guard.reject(cause, why)
 
     def on_state(self, msg: RobotStateMsg) -> None:
-        self.last_state_wall = self.steady.now().nanoseconds * 1e-9
         tick = int(msg.tick)
-        if tick < self.last_tick and tick == 0:  # the sim was reset
-            self.core.reset()
-            self.last_tick = -1
-            self.actions.clear()
-            self.heightmaps.clear()
-            self.held.clear()
-        if tick <= self.last_tick or any(int(h.tick) == tick for h in self.held):
-            # A lockstep re-send (a peer may have missed something): answer with the same
-            # command and status again; the core never sees a tick twice.
+        newest = max([self.last_tick, *(int(h.tick) for h in self.held)])
+        lockstep = self.cfg.mode == 'lockstep'
+        far = newest >= 0 and tick > newest + self.cfg.max_tick_jump
+        if lockstep and tick <= newest:
+            # The sim's re-send while it waits (the waiting state, or the state of the last
+            # planner tick): answer with the same command and status again; the core never
+            # sees a tick twice. Not a fault, so not counted as a rejection.
+            self.resent_states += 1
             if tick == self.last_tick and self.last_reply is not None:
                 self.pub_cmd.publish(self.last_reply)
             if self.last_status is not None:
                 self.pub_status.publish(self.last_status)
             return
+        if tick <= newest or far:
+            self.rejected_streak += 1
+            if lockstep or self.rejected_streak < self.cfg.resync_after:
+                kind = ('duplicate' if tick == newest else 'far_future' if far
+                        else 'out_of_order')
+                self.reject_input(f'robot_state_{kind}',
+                                  f'tick {tick} after tick {newest} (another publisher or a '
+                                  'replay; a new episode starts on /gaitnet/episode only)')
+                return
+            # Realtime, nothing accepted for a while: the stream itself moved (e.g. this
+            # node stalled for longer than max_tick_jump ticks).
+            self.get_logger().warn(f'{self.rejected_streak} robot_states rejected in a row: '
+                                   f'following the stream again at tick {tick}')
+            self.held.clear()
+            self.last_tick = tick - 1
+        self.rejected_streak = 0
+        self.last_state_wall = self.steady.now().nanoseconds * 1e-9
         self.held.append(msg)
         self.drain()
 
@@ -193,7 +278,7 @@ class ControllerNode(Node):
         try:
             state = ros_io.msg_to_state(msg)
         except ros_io.MessageError as exc:
-            self.reject_input(f'robot_state: {exc}')
+            self.reject_input('robot_state', str(exc))
             state = None
         if state is None:
             cmd = self.core.notify_stale()
@@ -261,7 +346,12 @@ class ControllerNode(Node):
             if self.solve_ms else 'nan',
             'overruns': str(self.overruns), 'accepted_actions': str(s.accepted),
             'rejected_actions': str(s.rejected), 'last_reject_reason': s.last_reject_reason,
-            'rejected_inputs': str(self.bad_inputs), 'last_rejected_input': self.last_bad_input,
+            'rejected_inputs': str(self.guard.total),
+            'last_rejected_input': self.guard.last_reason,
+            **{f'rejected_{cause}': str(n) for cause, n in sorted(self.guard.counts.items())},
+            'cmd_vel_clamped': str(self.clamped_cmd_vel),
+            'resent_states': str(self.resent_states),
+            'episode': str(self.episode),
             'landing_error_median_m': f'{s.landing_error_median:.4f}'
             if not math.isnan(s.landing_error_median) else 'nan',
         }

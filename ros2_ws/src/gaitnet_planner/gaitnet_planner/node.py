@@ -11,6 +11,12 @@ later tick whose inputs are all in: each input topic arrives in order, so the ea
 missing input is lost, and that tick is skipped (counted, with a warning). realtime: the
 latest state and status are used; inputs older than `stale_timeout_s` (steady clock) give a
 no-action and a diagnostic.
+
+A new episode starts on the sim's /gaitnet/episode number only. Every callback rejects what
+it cannot use (counted per cause in /diagnostics, one log line per cause per second):
+height maps must have the declared grid (`heightmap_rows` x `heightmap_cols`) and bounds,
+/cmd_vel is clamped to `cmd_vel_limits` (the thesis' A.3 ranges by default). Parameters
+are checked at start and read-only afterwards.
 """
 
 from __future__ import annotations
@@ -23,6 +29,15 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from gaitnet_common import ros_io
 from gaitnet_common.constants import NO_ACTION, NOMINAL_FOOT_XY, NUM_LEGS
+from gaitnet_common.guard import (
+    THESIS_COMMAND_LIMITS,
+    InputGuard,
+    check_heightmap,
+    check_limits,
+    check_positive,
+    clamp_command,
+    refuse_parameter_changes,
+)
 from gaitnet_common.rosutil import declare_config, run_node
 from gaitnet_common.types import FootstepAction
 from gaitnet_msgs.msg import ControllerStatus as ControllerStatusMsg
@@ -34,8 +49,8 @@ from geometry_msgs.msg import Point, Twist
 import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from std_msgs.msg import ColorRGBA
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import ColorRGBA, UInt64
 from visualization_msgs.msg import Marker, MarkerArray
 
 from gaitnet_planner.policies import Decision, PlannerConfig, make_policy
@@ -50,6 +65,9 @@ class PlannerNodeConfig:
     mode: str = 'realtime'  # 'realtime' | 'lockstep' (must match the sim)
     period_ticks: int = 40  # physics ticks per decision (1 kHz / 25 Hz); heightmap period
     publish_markers: bool = True  # /gaitnet/markers with candidates and the chosen step
+    cmd_vel_limits: tuple[float, ...] = THESIS_COMMAND_LIMITS  # |v_x|, |v_y| m/s, |w_z| rad/s
+    heightmap_rows: int = 25  # cells per leg patch along x (the sim's heightmap.rows)
+    heightmap_cols: int = 25  # cells per leg patch along y (the sim's heightmap.cols)
 
 
 class PlannerNode(Node):
@@ -58,10 +76,17 @@ class PlannerNode(Node):
         self.cfg = declare_config(self, PlannerNodeConfig())
         if self.cfg.mode not in ('realtime', 'lockstep'):
             raise ValueError(f"mode must be 'realtime' or 'lockstep', got {self.cfg.mode!r}")
+        check_positive(self.cfg, ('period_ticks', 'heightmap_rows', 'heightmap_cols'))
+        check_limits(self.cfg.cmd_vel_limits, 'cmd_vel_limits')
         # The policy's PlannerConfig fields are parameters too (policy, sample, top_k, ...).
         # Default policy: PlannerConfig's (the shipped acyclic GaitNet, as config/planner.yaml).
         self.planner_cfg = declare_config(self, PlannerConfig())
         self.policy = make_policy(self.planner_cfg)  # loads the checkpoints once
+        refuse_parameter_changes(self)
+        self.guard = InputGuard(self.get_logger().warn)
+        self.clamp_log = InputGuard(self.get_logger().warn, verb='clamped')
+        self.clamped_cmd_vel = 0
+        self.episode: int | None = None  # the sim's episode number last seen
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.states: dict[int, tuple[RobotStateMsg, float]] = {}
         self.latest_state: tuple[RobotStateMsg, float] | None = None
@@ -84,12 +109,19 @@ class PlannerNode(Node):
                                               'gaitnet/footstep_candidates', 10)
         self.pub_markers = self.create_publisher(MarkerArray, 'gaitnet/markers', 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
-        self.create_subscription(RobotStateMsg, 'gaitnet/robot_state', self.on_state, reliable)
-        self.create_subscription(HeightMapMsg, 'gaitnet/heightmap', self.on_heightmap,
+        g = self.guard.wrap
+        self.create_subscription(RobotStateMsg, 'gaitnet/robot_state',
+                                 g('robot_state', self.on_state), reliable)
+        self.create_subscription(HeightMapMsg, 'gaitnet/heightmap',
+                                 g('heightmap', self.on_heightmap),
                                  QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
         self.create_subscription(ControllerStatusMsg, 'gaitnet/controller_status',
-                                 self.on_status, reliable)
-        self.create_subscription(Twist, 'cmd_vel', self.on_cmd_vel, 10)
+                                 g('controller_status', self.on_status), reliable)
+        self.create_subscription(Twist, 'cmd_vel', g('cmd_vel', self.on_cmd_vel), 10)
+        self.create_subscription(
+            UInt64, 'gaitnet/episode', g('episode', self.on_episode),
+            QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                       reliability=ReliabilityPolicy.RELIABLE))
         self.create_timer(1.0, self.publish_diagnostics, clock=self.steady)
         self.get_logger().info(f'planner ready: policy {self.policy.name}, mode {self.cfg.mode}')
 
@@ -99,10 +131,28 @@ class PlannerNode(Node):
     # ---------------------------------------------------------------- inputs
     def on_cmd_vel(self, msg: Twist) -> None:
         u = np.array([msg.linear.x, msg.linear.y, msg.angular.z])
-        if np.all(np.isfinite(u)):
-            self.u = u
-        else:
-            self.skip(f'/cmd_vel {u.tolist()} is not finite: ignored')
+        if not np.all(np.isfinite(u)):
+            self.guard.reject('cmd_vel', f'{u.tolist()} is not finite: ignored')
+            return
+        self.u, changed = clamp_command(u, self.cfg.cmd_vel_limits)
+        if changed:
+            self.clamped_cmd_vel += 1
+            self.clamp_log.reject('cmd_vel', f'{u.tolist()} to {self.u.tolist()} '
+                                  f'(cmd_vel_limits {list(self.cfg.cmd_vel_limits)})')
+
+    def on_episode(self, msg: UInt64) -> None:
+        """The sim's episode number: a new one (after /gaitnet/reset) starts an episode."""
+        episode = int(msg.data)
+        if self.episode is not None and episode != self.episode:
+            self.get_logger().info(f'sim episode {episode}: planner reset')
+            self.last_decided = -1
+            self.swing_until[:] = 0.0
+            self.pending_hm.clear()
+            self.states.clear()
+            self.statuses.clear()
+            self.latest_state = self.latest_status = None
+            self.policy.reset()
+        self.episode = episode
 
     def on_state(self, msg: RobotStateMsg) -> None:
         entry = (msg, self.now())
@@ -121,12 +171,14 @@ class PlannerNode(Node):
 
     def on_heightmap(self, msg: HeightMapMsg) -> None:
         tick = int(msg.tick)
-        if tick == 0 and self.last_decided > 0:  # the sim was reset: a new episode
-            self.last_decided = -1
-            self.swing_until[:] = 0.0
-            self.pending_hm.clear()
-            self.states.clear()
-            self.policy.reset()
+        try:
+            why = check_heightmap(ros_io.msg_to_heightmap(msg), self.cfg.heightmap_rows,
+                                  self.cfg.heightmap_cols)
+        except ros_io.MessageError as exc:
+            why = str(exc)
+        if why:
+            self.guard.reject('heightmap', why)
+            return
         if tick <= self.last_decided or any(int(h.tick) == tick for h in self.pending_hm):
             # A lockstep re-send: decide nothing twice, repeat the decision in case the
             # controller missed it.
@@ -289,6 +341,11 @@ class PlannerNode(Node):
         status.message = self.last_skip or 'planning'
         values = {'policy': self.policy.name, 'decisions': str(self.decisions),
                   'steps': str(self.steps), 'skipped': str(self.skipped),
+                  'rejected_inputs': str(self.guard.total),
+                  'last_rejected_input': self.guard.last_reason,
+                  **{f'rejected_{c}': str(n) for c, n in sorted(self.guard.counts.items())},
+                  'cmd_vel_clamped': str(self.clamped_cmd_vel),
+                  'episode': str(self.episode),
                   'latency_ms_p50': f'{np.percentile(lat, 50):.3f}',
                   'latency_ms_p99': f'{np.percentile(lat, 99):.3f}'}
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
+import secrets
 import sys
 import threading
 import time
@@ -28,6 +29,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from gaitnet_common import ros_io
 from gaitnet_common.constants import JOINT_NAMES
+from gaitnet_common.guard import InputGuard, check_positive, refuse_parameter_changes
 from gaitnet_common.rosutil import declare_config
 from gaitnet_common.types import JointCommand
 from gaitnet_msgs.msg import HeightMap as HeightMapMsg
@@ -42,6 +44,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import UInt64
 from visualization_msgs.msg import MarkerArray
 
 from gaitnet_sim.markers import terrain_markers
@@ -79,6 +82,11 @@ class SimNode(Node):
         self.sim_cfg = declare_config(self, SimConfig())
         if self.cfg.mode not in ('realtime', 'lockstep'):
             raise ValueError(f"mode must be 'realtime' or 'lockstep', got {self.cfg.mode!r}")
+        check_positive(self.cfg, ('state_rate', 'heightmap_rate', 'clock_rate', 'tools_rate',
+                                  'diagnostics_rate', 'lockstep_republish'))
+        if not 0.0 <= self.cfg.max_duration < float('inf'):
+            raise ValueError(f'max_duration must be finite and >= 0, got {self.cfg.max_duration}')
+        refuse_parameter_changes(self)
         c, dt = self.cfg, self.sim_cfg.physics_dt
         self.every_state = c.decimation(c.state_rate, 'state_rate', dt)
         self.every_hm = c.decimation(c.heightmap_rate, 'heightmap_rate', dt)
@@ -110,7 +118,18 @@ class SimNode(Node):
         self.pub_odom = self.create_publisher(Odometry, 'odom', 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
         self.pub_markers = self.create_publisher(MarkerArray, 'gaitnet/markers', latched)
-        self.create_subscription(JointCommandMsg, 'gaitnet/joint_command', self.on_command,
+        # The episode id (latched): random per sim process (a restarted sim is a new
+        # episode too), + 1 after each /gaitnet/reset; the one signal on which the
+        # controller and the planner start a new episode.
+        self.episode = secrets.randbits(40) << 16
+        self.pub_episode = self.create_publisher(
+            UInt64, 'gaitnet/episode',
+            QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                       reliability=ReliabilityPolicy.RELIABLE))
+        self.pub_episode.publish(UInt64(data=self.episode))
+        self.guard = InputGuard(self.get_logger().warn)
+        self.create_subscription(JointCommandMsg, 'gaitnet/joint_command',
+                                 self.guard.wrap('joint_command', self.on_command),
                                  QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
         self.create_service(ResetSim, 'gaitnet/reset', self.on_reset)
         self.pub_markers.publish(terrain_markers(self.sim.terrain))
@@ -155,7 +174,11 @@ class SimNode(Node):
                 self.sim.reset(terrain=terrain)
                 self.pending.clear()
                 self.last_command = None
+                self.last_hm = self.last_hm_state = None  # no re-send of the old episode's
                 self.termination_reason = ''
+                self.episode += 1
+                self.pub_episode.publish(UInt64(data=self.episode))  # before tick 0's state
+                self.command_arrived.notify_all()  # a lockstep wait for the old tick ends
             self.pub_markers.publish(terrain_markers(self.sim.terrain))
             resp.success = True
             resp.message = (f'reset: {terrain.kind}, {terrain.void_density:.0%} voids, '
@@ -219,9 +242,10 @@ class SimNode(Node):
                                                      if timed_out else 'running')
         values = {'mode': self.cfg.mode, 'sim_time': f'{self.sim.time:.3f}',
                   'tick': str(self.sim.tick), 'real_time_factor': f'{self.rtf:.3f}',
-                  'rejected_commands': str(self.rejected),
+                  'rejected_commands': str(self.rejected + self.guard.total),
                   'last_rejection': self.last_rejection,
                   'termination': self.termination_reason,
+                  'episode': str(self.episode),
                   'command_timeouts': str(self.sim.command_timeouts),
                   'last_command_tick': str(self.sim.command_tick),
                   'stale_commands': str(self.sim.stale_commands),
@@ -255,8 +279,11 @@ class SimNode(Node):
             if self.cfg.max_duration > 0 and self.sim.time >= self.cfg.max_duration - 1e-9:
                 break
             if lockstep:
-                if not self.wait_for_command(k):
+                episode = self.episode
+                if not self.wait_for_command(k, episode):
                     break
+                if self.episode != episode:
+                    continue  # reset while waiting: publish the new episode's tick 0
             else:
                 t_next += dt
                 delay = t_next - time.perf_counter()
@@ -284,9 +311,10 @@ class SimNode(Node):
             f'sim stopped at t = {self.sim.time:.3f} s (real-time factor {self.rtf:.2f})')
         return 0
 
-    def wait_for_command(self, k: int) -> bool:
+    def wait_for_command(self, k: int, episode: int | None = None) -> bool:
+        """Wait for the command of tick k; True when it is in (or a reset ended the wait)."""
         with self.command_arrived:
-            while k not in self.pending:
+            while k not in self.pending and (episode is None or episode == self.episode):
                 if not rclpy.ok(context=self.context):
                     return False
                 if not self.command_arrived.wait(timeout=self.cfg.lockstep_republish):

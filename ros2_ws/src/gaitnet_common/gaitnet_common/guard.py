@@ -1,0 +1,134 @@
+"""Input guards of the node shells: counted, rate-limited rejection of bad messages, the
+bounds a height map and a velocity command must meet, and read-only ROS parameters.
+
+`InputGuard` and the checks are ROS-free (unit-tested without rclpy); `guard_callback` and
+`refuse_parameter_changes` are the small rclpy glue the nodes use.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from gaitnet_common.types import HeightMap
+
+# |v_x|, |v_y| (m/s), |w_z| (rad/s): the thesis' command ranges (A.3, UniformVelocityCommand),
+# the default limits of /cmd_vel in the controller and the planner.
+THESIS_COMMAND_LIMITS: tuple[float, float, float] = (0.2, 0.2, 0.4)
+# Height-map resolution accepted by the nodes, m per cell (the sim scans at 0.015 m).
+HEIGHTMAP_RESOLUTION_RANGE: tuple[float, float] = (1e-3, 0.1)
+# Largest |height| of a height-map cell, m (voids read -0.5 m; the terrain is within 1 m).
+HEIGHTMAP_MAX_ABS_HEIGHT = 10.0
+
+
+class InputGuard:
+    """Counts rejected inputs per cause; logs one line per cause per `period` seconds.
+
+    warn: the logging function (a node's `get_logger().warn`); clock: seconds, monotonic;
+    verb: the log line's first word.
+    """
+
+    def __init__(self, warn: Callable[[str], Any], period: float = 1.0,
+                 clock: Callable[[], float] = time.monotonic, verb: str = 'rejected') -> None:
+        self.warn = warn
+        self.verb = verb
+        self.period = period
+        self.clock = clock
+        self.counts: dict[str, int] = {}
+        self.last_reason = ''
+        self._logged_at: dict[str, float] = {}
+        self._suppressed: dict[str, int] = {}
+
+    @property
+    def total(self) -> int:
+        return sum(self.counts.values())
+
+    def reject(self, cause: str, reason: str) -> None:
+        """Count one rejection of `cause` (e.g. 'heightmap'); log it unless one was logged
+        for this cause less than `period` ago (those are counted and summarised)."""
+        self.counts[cause] = self.counts.get(cause, 0) + 1
+        self.last_reason = f'{cause}: {reason}'
+        now = self.clock()
+        last = self._logged_at.get(cause)
+        if last is not None and now - last < self.period:
+            self._suppressed[cause] = self._suppressed.get(cause, 0) + 1
+            return
+        more = self._suppressed.pop(cause, 0)
+        self._logged_at[cause] = now
+        self.warn(f'{self.verb} {cause}: {reason}'
+                  + (f' (and {more} more since the last line)' if more else ''))
+
+    def call(self, cause: str, fn: Callable[[Any], Any], msg: Any) -> Any:
+        """fn(msg); an exception from it is a rejection of `cause`, never raised."""
+        try:
+            return fn(msg)
+        except Exception as exc:  # noqa: BLE001 - any bad message, by design
+            self.reject(cause, f'{type(exc).__name__}: {exc}')
+            return None
+
+    def wrap(self, cause: str, fn: Callable[[Any], Any]) -> Callable[[Any], Any]:
+        """A subscription callback that calls fn and rejects what it raises."""
+        return lambda msg: self.call(cause, fn, msg)
+
+
+def check_heightmap(hm: HeightMap, rows: int, cols: int,
+                    resolution: tuple[float, float] = HEIGHTMAP_RESOLUTION_RANGE) -> str:
+    """'' if the map has the declared grid and bounds, else why not."""
+    if hm.heights.shape[1:] != (rows, cols):
+        return (f'grid {hm.heights.shape[1]}x{hm.heights.shape[2]}, expected {rows}x{cols} '
+                '(heightmap.rows/cols)')
+    if not resolution[0] <= hm.resolution <= resolution[1]:
+        return (f'resolution {hm.resolution:g} m outside [{resolution[0]:g}, '
+                f'{resolution[1]:g}] m')
+    if not np.all(np.abs(hm.heights) <= HEIGHTMAP_MAX_ABS_HEIGHT):
+        return f'a height beyond +-{HEIGHTMAP_MAX_ABS_HEIGHT:g} m'
+    if not np.all(np.abs(hm.centers) <= 1e4) or not abs(hm.yaw) <= 1e3:
+        return 'centers beyond 10 km or yaw beyond 1000 rad'
+    return ''
+
+
+def clamp_command(u: np.ndarray, limits: tuple[float, ...]) -> tuple[np.ndarray, bool]:
+    """u clamped to +-limits per component, and whether it had to be; u must be finite."""
+    lim = np.asarray(limits, dtype=np.float64)
+    out = np.clip(np.asarray(u, dtype=np.float64), -lim, lim)
+    return out, bool(np.any(out != u))
+
+
+def check_limits(limits: tuple[float, ...], name: str) -> None:
+    """ValueError unless `limits` are three finite numbers >= 0."""
+    if len(limits) != 3 or not all(math.isfinite(v) and v >= 0 for v in limits):
+        raise ValueError(f'{name} must be 3 finite numbers >= 0 (|v_x| m/s, |v_y| m/s, '
+                         f'|w_z| rad/s), got {list(limits)}')
+
+
+def check_positive(cfg: object, names: tuple[str, ...]) -> None:
+    """ValueError naming the first of `names` on `cfg` that is not a finite number > 0."""
+    for name in names:
+        value = getattr(cfg, name)
+        if isinstance(value, bool) or not (isinstance(value, (int, float))
+                                           and math.isfinite(value) and value > 0):
+            raise ValueError(f'parameter {name} must be a finite number > 0, got {value!r}')
+
+
+# ----------------------------------------------------------------------------- rclpy glue
+
+
+def refuse_parameter_changes(node: Any, allowed: tuple[str, ...] = ('use_sim_time',)) -> None:
+    """Make the node's parameters read-only after start: `ros2 param set` gets a failure
+    with the reason instead of a success that changes nothing."""
+    from rcl_interfaces.msg import SetParametersResult
+
+    def on_set(params: list[Any]) -> SetParametersResult:
+        fixed = [p.name for p in params if p.name not in allowed]
+        if fixed:
+            return SetParametersResult(
+                successful=False,
+                reason=f'{", ".join(fixed)}: read-only while the node runs (set it at start: '
+                       '--ros-args -p name:=value)')
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(on_set)
