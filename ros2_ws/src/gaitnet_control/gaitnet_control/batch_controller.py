@@ -82,6 +82,11 @@ _ROW_ARRAYS = ('mode', 'mode_time', 'entry_q', 'entry_set', 'tick', 'mpc_countdo
                'foot_pos', 'foot_vel', 'leg_jac', 'leg_gravity', 'rot', 'rpy')
 
 
+def _sel(rows: np.ndarray, n: int) -> np.ndarray | slice:
+    """Index of robots `rows` (ascending) of n: a slice when they are all (cheaper)."""
+    return slice(None) if rows.size == n else rows
+
+
 @dataclass
 class ControllerSnapshot:
     """Everything of one robot's controller that evolves, to continue it later
@@ -381,50 +386,64 @@ class BatchController:
         if act.shape != (n,) or age.shape != (n,):
             raise ValueError(f'active and state_age need shape ({n},)')
         self.tick[act] += 1
-        total = np.zeros(n)
+        total = np.array(states.time, dtype=float)
         for name in _FINITE_ARRAYS:  # NaN/inf propagate through a sum
-            total += getattr(states, name).reshape(n, -1).sum(axis=1)
-        finite = np.isfinite(total) & np.isfinite(states.time) & np.isfinite(age)
+            total += np.add.reduce(getattr(states, name).reshape(n, -1), axis=1)
+        finite = np.isfinite(total) & np.isfinite(age)
         damp = np.zeros(n, dtype=bool)
-        for i in np.flatnonzero(act & ~finite):
-            self.input_rejects[i] += 1
-            self._enter(i, DAMPING, 'state contains NaN or inf')
-            damp[i] = True
         go = act & finite
-        for i in np.flatnonzero(go & (age > cfg.stale_timeout)):
-            self._enter(i, DAMPING, f'state stale ({age[i]:.3f} s)')
-            damp[i] = True
-            go[i] = False
-        for i in np.flatnonzero(go & (self.mode == DAMPING)):
-            if self.mode_reason[i].startswith('tilt'):
+        if not go.all():
+            for i in np.flatnonzero(act & ~finite):
+                self.input_rejects[i] += 1
+                self._enter(i, DAMPING, 'state contains NaN or inf')
                 damp[i] = True
-                go[i] = False
-            else:
-                self._enter(i, STANDUP, 'state resumed')
+        stale = go & (age > cfg.stale_timeout)
+        if stale.any():
+            for i in np.flatnonzero(stale):
+                self._enter(i, DAMPING, f'state stale ({age[i]:.3f} s)')
+                damp[i] = True
+            go &= ~stale
+        resumed = go & (self.mode == DAMPING)
+        if resumed.any():
+            for i in np.flatnonzero(resumed):
+                if self.mode_reason[i].startswith('tilt'):
+                    damp[i] = True
+                    go[i] = False
+                else:
+                    self._enter(i, STANDUP, 'state resumed')
         rows = np.flatnonzero(go)
         self._update_kinematics(rows, states)
         roll, pitch = self.rpy[rows, 0], self.rpy[rows, 1]
         tilted = np.maximum(np.abs(roll), np.abs(pitch)) > cfg.tilt_limit
-        for k in np.flatnonzero(tilted):
-            i = rows[k]
-            self._enter(i, DAMPING, f'tilt roll {roll[k]:.2f} pitch {pitch[k]:.2f} rad')
-            damp[i] = True
-        rows = rows[~tilted]
+        if tilted.any():
+            for k in np.flatnonzero(tilted):
+                i = rows[k]
+                self._enter(i, DAMPING, f'tilt roll {roll[k]:.2f} pitch {pitch[k]:.2f} rad')
+                damp[i] = True
+            rows = rows[~tilted]
         self.mode_time[rows] += cfg.control_dt
         up = self.mode[rows] == STANDUP
-        self._standup(rows[up], states)
-        rows_b = rows[~up]
-        for i in rows_b[(self.mode[rows_b] == STAND)
-                        & (self.mode_time[rows_b] >= cfg.walk_settle_time)]:
-            self._enter(i, WALK, 'stand settled')
+        if up.any():
+            self._standup(rows[up], states)
+            rows_b = rows[~up]
+        else:
+            rows_b = rows
+        settled = (self.mode[rows_b] == STAND) & (self.mode_time[rows_b] >= cfg.walk_settle_time)
+        if settled.any():
+            for i in rows_b[settled]:
+                self._enter(i, WALK, 'stand settled')
         self._balance(rows_b, states)
-        self.cmd_tau[rows] = np.clip(self.cmd_tau[rows], -self.torque_limit, self.torque_limit)
-        out = (self.cmd_tau[rows].sum(axis=1) + self.cmd_q[rows].sum(axis=1)
-               + self.cmd_qd[rows].sum(axis=1))
-        for i in rows[~np.isfinite(out)]:
-            self._enter(i, DAMPING, 'non-finite command')
-            damp[i] = True
-        self._damp(np.flatnonzero(damp))
+        sl = _sel(rows, n)
+        self.cmd_tau[sl] = np.clip(self.cmd_tau[sl], -self.torque_limit, self.torque_limit)
+        out = (self.cmd_tau[sl].sum(axis=1) + self.cmd_q[sl].sum(axis=1)
+               + self.cmd_qd[sl].sum(axis=1))
+        bad = ~np.isfinite(out)
+        if bad.any():
+            for i in rows[bad]:
+                self._enter(i, DAMPING, 'non-finite command')
+                damp[i] = True
+        if damp.any():
+            self._damp(np.flatnonzero(damp))
         return JointCommandBatch(self.cmd_q.copy(), self.cmd_qd.copy(), self.cmd_kp.copy(),
                                  self.cmd_kd.copy(), self.cmd_tau.copy())
 
@@ -470,20 +489,21 @@ class BatchController:
         self.cmd_tau[rows] = 0.0
 
     def _standup(self, rows: np.ndarray, states: RobotStateBatch) -> None:
+        sl = _sel(rows, self.n)
         if rows.size == 0:
             return
         cfg = self.cfg
-        fresh = rows[~self.entry_set[rows]]
+        fresh = rows[~self.entry_set[sl]]
         self.entry_q[fresh] = states.q[fresh]
         self.entry_set[fresh] = True
-        s = np.minimum(self.mode_time[rows] / cfg.standup_duration, 1.0)
+        s = np.minimum(self.mode_time[sl] / cfg.standup_duration, 1.0)
         blend = s * s * (3.0 - 2.0 * s)
-        entry = self.entry_q[rows]
-        self.cmd_q[rows] = entry + (self._stand_q - entry) * blend[:, None]
-        self.cmd_qd[rows] = 0.0
-        self.cmd_kp[rows] = cfg.standup_kp
-        self.cmd_kd[rows] = cfg.standup_kd
-        self.cmd_tau[rows] = 0.0
+        entry = self.entry_q[sl]
+        self.cmd_q[sl] = entry + (self._stand_q - entry) * blend[:, None]
+        self.cmd_qd[sl] = 0.0
+        self.cmd_kp[sl] = cfg.standup_kp
+        self.cmd_kd[sl] = cfg.standup_kd
+        self.cmd_tau[sl] = 0.0
         for i in rows[s >= 1.0]:
             self._enter(i, STAND, 'stand-up done')
 
@@ -535,41 +555,43 @@ class BatchController:
         return float(np.mean(stance_feet[:, 2])) - FOOT_RADIUS + self.cfg.contact_sink
 
     def _balance(self, rows: np.ndarray, states: RobotStateBatch) -> None:
+        sl = _sel(rows, self.n)
         if rows.size == 0:
             return
         cfg = self.cfg
-        walking = self.mode[rows] == WALK
+        walking = self.mode[sl] == WALK
         changed = np.zeros(rows.size, dtype=bool)
         for k in np.flatnonzero(walking):
             if self.pending[rows[k]]:
                 changed[k] = self._start_pending(rows[k], states)
-        contact = states.foot_contact[rows].astype(bool)
-        ended, _ = self.legs.advance(rows, cfg.control_dt, contact, self.foot_pos[rows],
-                                     states.time[rows])
+        contact = states.foot_contact[sl].astype(bool)
+        ended, _ = self.legs.advance(rows, cfg.control_dt, contact, self.foot_pos[sl],
+                                     states.time[sl])
         changed |= ended
         changed |= self._update_unloaded(rows, contact)
         self._advance_targets(rows, states, walking)
-        self.mpc_countdown[rows] -= 1
-        due = (self.mpc_countdown[rows] <= 0) | changed
+        self.mpc_countdown[sl] -= 1
+        due = (self.mpc_countdown[sl] <= 0) | changed
         self.solve_mpc(rows[due], states)
         self.mpc_countdown[rows[due]] = cfg.mpc_period_ticks
         self._leg_torques(rows, states)
 
     def _leg_torques(self, rows: np.ndarray, states: RobotStateBatch) -> None:
         """Stance and swing torques of robots `rows` (STAND/WALK) into the command arrays."""
+        sl = _sel(rows, self.n)
         cfg = self.cfg
         k = rows.size
-        jac = self.leg_jac[rows]  # (k, 4, 3, 3)
+        jac = self.leg_jac[sl]  # (k, 4, 3, 3)
         jac_t = jac.transpose(0, 1, 3, 2)
-        foot, foot_vel = self.foot_pos[rows], self.foot_vel[rows]
-        swing = self.legs.in_swing[rows]
+        foot, foot_vel = self.foot_pos[sl], self.foot_vel[sl]
+        swing = self.legs.in_swing[sl]
         stance = ~swing
-        hold = self.hold[rows]
+        hold = self.hold[sl]
         take = stance & ~np.isfinite(hold[..., 0])
         hold[take] = foot[take]
         hold[swing] = np.nan
-        self.hold[rows] = hold
-        tau = ((-jac_t) @ self.forces[rows][..., None])[..., 0]
+        self.hold[sl] = hold
+        tau = ((-jac_t) @ self.forces[sl][..., None])[..., 0]
         kd = np.where(stance, cfg.stance_joint_kd, 0.0)
         if cfg.stance_hold_kp > 0.0 or cfg.stance_hold_kd > 0.0:
             pull = np.zeros((k, NUM_LEGS, 3))
@@ -580,31 +602,31 @@ class BatchController:
             legs = self.legs
             sj, sjt = jac[swing], jac_t[swing]  # (m, 3, 3)
             pos, vel, _ = swing_reference(
-                legs.start_pos[rows][swing], legs.target[rows][swing], cfg.swing_height,
-                np.minimum(legs.elapsed[rows][swing] / legs.duration[rows][swing], 1.0),
-                legs.duration[rows][swing])
+                legs.start_pos[sl][swing], legs.target[sl][swing], cfg.swing_height,
+                np.minimum(legs.elapsed[sl][swing] / legs.duration[sl][swing], 1.0),
+                legs.duration[sl][swing])
             force = swing_force(self.swing_gains, pos, vel, foot[swing], foot_vel[swing])
             # Joint velocity that realises the desired foot velocity, given the part of the
             # foot's velocity that comes from the moving base.
-            qd = states.qd[rows].reshape(k, NUM_LEGS, JOINTS_PER_LEG)[swing]
+            qd = states.qd[sl].reshape(k, NUM_LEGS, JOINTS_PER_LEG)[swing]
             from_base = foot_vel[swing] - (sj @ qd[..., None])[..., 0]
             qd_des = np.linalg.solve(sjt @ sj + 1e-4 * np.eye(3),
                                      sjt @ (vel - from_base)[..., None])[..., 0]
             damping = np.broadcast_to(self._leg_damping, (k, NUM_LEGS, 3))[swing]
-            tau[swing] = ((sjt @ force[..., None])[..., 0] + self.leg_gravity[rows][swing]
+            tau[swing] = ((sjt @ force[..., None])[..., 0] + self.leg_gravity[sl][swing]
                           + damping * qd_des)
         if cfg.contact_loss_replan:  # unloaded stance feet: to their spot, down
-            for r, leg in zip(*np.nonzero(stance & self.unloaded[rows]), strict=True):
+            for r, leg in zip(*np.nonzero(stance & self.unloaded[sl]), strict=True):
                 i = rows[r]
                 force = swing_force(self.swing_gains, self._reach_target(i, leg), np.zeros(3),
                                     foot[r, leg], foot_vel[r, leg])
                 tau[r, leg] = jac_t[r, leg] @ force + self.leg_gravity[i, leg]
                 kd[r, leg] = 0.0
-        self.cmd_q[rows] = 0.0
-        self.cmd_qd[rows] = 0.0
-        self.cmd_kp[rows] = 0.0
-        self.cmd_kd[rows] = np.repeat(kd, JOINTS_PER_LEG, axis=1)
-        self.cmd_tau[rows] = tau.reshape(k, NUM_JOINTS)
+        self.cmd_q[sl] = 0.0
+        self.cmd_qd[sl] = 0.0
+        self.cmd_kp[sl] = 0.0
+        self.cmd_kd[sl] = np.repeat(kd, JOINTS_PER_LEG, axis=1)
+        self.cmd_tau[sl] = tau.reshape(k, NUM_JOINTS)
 
     def _reach_target(self, i: int, leg: int) -> np.ndarray:
         """Where robot i's unloaded stance foot is held: its stance spot, lowered to
@@ -620,12 +642,13 @@ class BatchController:
     def _update_unloaded(self, rows: np.ndarray, contact: np.ndarray) -> np.ndarray:
         """Track stance feet without contact (see contact_loss_time); (k,) True where the
         set changed and the MPC must re-plan (contact_loss_replan). Off, nothing is tracked."""
+        sl = _sel(rows, self.n)
         cfg = self.cfg
         if cfg.contact_loss_time <= 0.0:
             return np.zeros(rows.size, dtype=bool)  # unloaded stays all False
-        swing = self.legs.in_swing[rows]
-        no_contact = np.where(contact | swing, 0.0, self.no_contact[rows] + cfg.control_dt)
-        self.no_contact[rows] = no_contact
+        swing = self.legs.in_swing[sl]
+        no_contact = np.where(contact | swing, 0.0, self.no_contact[sl] + cfg.control_dt)
+        self.no_contact[sl] = no_contact
         unloaded = ~swing & (no_contact >= cfg.contact_loss_time - 1e-9)
         loaded = np.count_nonzero(~swing & ~unloaded, axis=1)
         for k in np.flatnonzero(loaded < cfg.min_stance_legs):  # keep the longest-touching
@@ -636,27 +659,29 @@ class BatchController:
                 if unloaded[k, leg]:
                     unloaded[k, leg] = False
                     count += 1
-        changed = np.any(unloaded != self.unloaded[rows], axis=1)
-        self.unloaded[rows] = unloaded
+        changed = np.any(unloaded != self.unloaded[sl], axis=1)
+        self.unloaded[sl] = unloaded
         return changed & cfg.contact_loss_replan
 
     def _advance_targets(self, rows: np.ndarray, states: RobotStateBatch,
                          walking: np.ndarray) -> None:
         """Integrate the commanded xy/yaw targets, bounded to lead the body a little."""
+        sl = _sel(rows, self.n)
         cfg = self.cfg
         dt = cfg.control_dt
-        yaw = self.rpy[rows, 2]
-        base = states.base_pos[rows, :2]
-        fresh = ~self.p_des_set[rows]
+        yaw = self.rpy[sl, 2]
+        base = states.base_pos[sl, :2]
+        fresh = ~self.p_des_set[sl]
         if fresh.any():
             self.p_des[rows[fresh]] = base[fresh]
             self.yaw_des[rows[fresh]] = yaw[fresh]
             self.p_des_set[rows[fresh]] = True
-        u = np.where(walking[:, None], self.u[rows], 0.0)
-        yaw_des = self.yaw_des[rows]
+        u = np.where(walking[:, None], self.u[sl], 0.0)
+        yaw_des = self.yaw_des[sl]
         c, s = np.cos(yaw_des), np.sin(yaw_des)
-        rz = np.stack([np.stack([c, -s], axis=-1), np.stack([s, c], axis=-1)], axis=-2)
-        p_des = self.p_des[rows] + (rz @ u[:, :2, None])[..., 0] * dt
+        rz = np.empty((rows.size, 2, 2))
+        rz[:, 0, 0], rz[:, 0, 1], rz[:, 1, 0], rz[:, 1, 1] = c, -s, s, c
+        p_des = self.p_des[sl] + (rz @ u[:, :2, None])[..., 0] * dt
         yaw_des = yaw_des + u[:, 2] * dt
         lim = cfg.position_lead_limit
         lead = p_des - base
@@ -669,10 +694,10 @@ class BatchController:
         # for idle_hold_time, the target may lead the centroid of the feet by
         # support_lead_limit only and the MPC's velocity reference is zero (the robot
         # stands) until steps come again. While stepping, the command is tracked as is.
-        idle = np.where(self.legs.in_swing[rows].any(axis=1), 0.0, self.idle[rows] + dt)
-        self.idle[rows] = idle
+        idle = np.where(self.legs.in_swing[sl].any(axis=1), 0.0, self.idle[sl] + dt)
+        self.idle[sl] = idle
         held = idle >= cfg.idle_hold_time
-        self.held[rows] = held
+        self.held[sl] = held
         if held.any():
             centroid = self.foot_pos[rows[held], :, :2].mean(axis=1)
             support = p_des[held] - centroid
@@ -683,8 +708,8 @@ class BatchController:
                 moved[far] = centroid[far] + support[far] * (
                     cfg.support_lead_limit / dist[far])[:, None]
                 p_des[held] = moved
-        self.p_des[rows] = p_des
-        self.yaw_des[rows] = yaw_des
+        self.p_des[sl] = p_des
+        self.yaw_des[sl] = yaw_des
 
     # ------------------------------------------------------------------ the MPC
 

@@ -31,6 +31,13 @@ import mujoco
 import numpy as np
 
 
+def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
+    """A slice for consecutive ascending indices, else the indices."""
+    if idx.size and np.all(np.diff(idx) == 1):
+        return slice(int(idx[0]), int(idx[-1]) + 1)
+    return idx
+
+
 def quat_to_mat(quat: np.ndarray) -> np.ndarray:
     """Rotation matrix (base -> world) of a unit quaternion (w, x, y, z)."""
     w, x, y, z = quat / np.linalg.norm(quat)
@@ -79,8 +86,15 @@ class Kinematics:
         self._qpos_adr = np.array([m.jnt_qposadr[j] for j in joint_ids])
         self._dof_adr = np.array([m.jnt_dofadr[j] for j in joint_ids])
         self._leg_dofs = self._dof_adr.reshape(NUM_LEGS, JOINTS_PER_LEG)
+        # Slices where the addresses are consecutive (they are in the Go1 MJCF): cheaper.
+        self._qpos_idx = _as_slice(self._qpos_adr)
+        self._dof_idx = _as_slice(self._dof_adr)
+        self._site_idx = _as_slice(np.array(self._site_ids))
         self._trunk_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, BASE_BODY)
-        self._jacp = np.zeros((3, m.nv))
+        self._jacs = np.zeros((NUM_LEGS, 3, m.nv))  # foot site Jacobians
+        # Index of each leg's own 3 joint columns in _jacs: (4, 3, 3).
+        self._leg_jac_idx = (np.arange(NUM_LEGS)[:, None, None], np.arange(3)[None, :, None],
+                             self._leg_dofs[:, None, :])
         self._qvel = np.zeros(m.nv)
         self._bias = np.zeros(m.nv)
         # Outputs of the last update().
@@ -122,7 +136,7 @@ class Kinematics:
         m, d = self.model, self.data
         d.qpos[0:3] = base_pos
         d.qpos[3:7] = base_quat
-        d.qpos[self._qpos_adr] = q
+        d.qpos[self._qpos_idx] = q
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
         self.rot = d.xmat[self._trunk_id].reshape(3, 3).copy()  # MuJoCo normalises the quat
@@ -130,12 +144,13 @@ class Kinematics:
         # Free joint velocity: linear in world, angular in the body frame.
         self._qvel[0:3] = self.rot @ base_lin_vel
         self._qvel[3:6] = base_ang_vel
-        self._qvel[self._dof_adr] = qd
+        self._qvel[self._dof_idx] = qd
+        jacs = self._jacs
         for leg, site in enumerate(self._site_ids):
-            mujoco.mj_jacSite(m, d, self._jacp, None, site)
-            self.foot_pos[leg] = d.site_xpos[site]
-            self.foot_vel[leg] = self._jacp @ self._qvel
-            self.leg_jac[leg] = self._jacp[:, self._leg_dofs[leg]]
+            mujoco.mj_jacSite(m, d, jacs[leg], None, site)
+        self.foot_pos[:] = d.site_xpos[self._site_idx]
+        self.foot_vel[:] = jacs @ self._qvel
+        self.leg_jac[:] = jacs[self._leg_jac_idx]
         # Gravity only: zero velocity, no acceleration.
         d.qvel[:] = 0.0
         mujoco.mj_rne(m, d, 0, self._bias)

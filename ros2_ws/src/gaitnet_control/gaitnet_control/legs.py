@@ -168,12 +168,13 @@ class LegBatch:
         contact (k, 4) bool, foot_pos (k, 4, 3) world, now (k,) state times. Returns (k,)
         whether a swing of that robot ended, and the touchdowns as (robot, Touchdown).
         """
-        swing = self.in_swing[rows]
+        sl = slice(None) if len(rows) == self.n else rows  # a slice is cheaper
+        swing = self.in_swing[sl]
         if not swing.any():
             return np.zeros(len(rows), dtype=bool), []
-        elapsed = np.where(swing, self.elapsed[rows] + dt, self.elapsed[rows])
-        self.elapsed[rows] = elapsed
-        duration = self.duration[rows]
+        elapsed = np.where(swing, self.elapsed[sl] + dt, self.elapsed[sl])
+        self.elapsed[sl] = elapsed
+        duration = self.duration[sl]
         timer_done = swing & (elapsed >= duration - 1e-9)
         phase = np.minimum(elapsed / duration, 1.0)
         early = swing & ~timer_done & contact & (phase >= self.cfg.early_contact_phase)
