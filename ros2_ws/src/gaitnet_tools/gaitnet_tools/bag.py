@@ -119,6 +119,10 @@ def build_parser() -> argparse.ArgumentParser:
 def _run(args: argparse.Namespace) -> int:
     if args.verb == 'info':
         print(info_text(args.bag_path))
+        problems = BagReader(args.bag_path).corrupt_chunks()
+        if problems:
+            raise BagError(f'{len(problems)} corrupt chunk(s); messages in them are lost:\n  '
+                           + '\n  '.join(problems))
         return 0
     if args.verb == 'record':
         from gaitnet_tools.bag_record import record

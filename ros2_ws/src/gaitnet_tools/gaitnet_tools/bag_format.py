@@ -28,7 +28,8 @@ from typing import Any, BinaryIO
 import mcap
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from mcap.records import Channel, Schema, Statistics
+from mcap.records import Channel, Chunk, Schema, Statistics
+from mcap.stream_reader import StreamReader, get_chunk_data_stream
 from mcap.writer import CompressionType, Writer
 import yaml
 
@@ -524,10 +525,39 @@ class BagReader:
 
     def _file_messages(self, index: int, topics: list[str] | None, start_ns: int | None,
                        end_ns: int | None) -> Iterator[RawMessage]:
-        with open(self.files[index], 'rb') as stream:
+        path = self.files[index]
+        with open(path, 'rb') as stream:
             reader = make_reader(stream)
-            for schema, channel, message in reader.iter_messages(
-                    topics=topics, starting_at=start_ns, ending_before=end_ns,
-                    log_time_order=True):
+            messages = reader.iter_messages(topics=topics, starting_at=start_ns,
+                                            ending_before=end_ns, log_time_order=True)
+            while True:
+                try:
+                    schema, channel, message = next(messages)
+                except StopIteration:
+                    return
+                except Exception as exc:  # zstd, CRC, truncated records: a corrupt file
+                    raise BagError(f"'{path}': corrupt data near byte offset {stream.tell()} "
+                                   f'({type(exc).__name__}: {exc}); `ros2 bag info {path}` '
+                                   'lists the corrupt chunks') from None
                 yield RawMessage(channel.topic, schema.name if schema else '',
                                  message.log_time, message.publish_time, message.data)
+
+    def corrupt_chunks(self) -> list[str]:
+        """Every chunk that does not decompress or fails its CRC: 'file: offset N: why'."""
+        problems = []
+        for path in self.files:
+            with open(path, 'rb') as stream:
+                summary = make_reader(stream).get_summary()
+                for index in summary.chunk_indexes if summary else []:
+                    offset = index.chunk_start_offset
+                    try:
+                        stream.seek(offset)
+                        reader = StreamReader(stream, skip_magic=True, emit_chunks=True)
+                        record = next(reader.records)
+                        if not isinstance(record, Chunk):
+                            raise ValueError(f'a {type(record).__name__} record, not a chunk')
+                        get_chunk_data_stream(record, validate_crc=True)
+                    except Exception as exc:  # any failure is a corrupt chunk
+                        problems.append(f'{path}: chunk at byte offset {offset}: '
+                                        f'{type(exc).__name__}: {exc}')
+        return problems
