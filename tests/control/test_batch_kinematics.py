@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from control_harness import make_sim, run_closed_loop
 from gaitnet_common.constants import FOOT_NAMES, JOINT_NAMES, go1_xml_path
-from gaitnet_control.batch_kinematics import BatchKinematics
+from gaitnet_control.batch_kinematics import BatchKinematics, mat_to_rpy_batch, quat_to_mat_batch
 from gaitnet_control.controller import Controller
-from gaitnet_control.kinematics import Kinematics
+from gaitnet_control.kinematics import Kinematics, mat_to_rpy, quat_to_mat
 from gaitnet_control.scripted import ScriptedConfig, ScriptedPlanner
 import mujoco
 import numpy as np
@@ -207,3 +207,24 @@ def test_rigid_body_and_damping_are_the_kinematics_ones(model: mujoco.MjModel) -
     assert np.array_equal(batch.joint_damping, kin.joint_damping)
     assert batch.rigid_body.mass == kin.rigid_body.mass
     assert np.array_equal(batch.rigid_body.inertia_base, kin.rigid_body.inertia_base)
+
+
+def test_disabled_gravity_gives_no_gravity_torques(model: mujoco.MjModel) -> None:
+    spec = mujoco.MjSpec.from_file(str(go1_xml_path()))
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_GRAVITY
+    weightless = spec.compile()
+    states = _random_states(weightless, 16, seed=8)
+    worst = _worst_errors(BatchKinematics(16, weightless), Kinematics(weightless), states)
+    assert all(err < TOL for err in worst.values()), worst
+    batch = BatchKinematics(16, weightless)
+    batch.update(*states)
+    assert np.abs(batch.leg_gravity).max() < TOL
+
+
+def test_rotation_helpers_match_the_single_robot_ones(model: mujoco.MjModel) -> None:
+    _, quat, *_ = _tilted_states(model, 50, seed=4)
+    rot = quat_to_mat_batch(2.0 * quat)
+    rpy = mat_to_rpy_batch(rot)
+    for i in range(50):
+        assert np.abs(rot[i] - quat_to_mat(quat[i])).max() < 1e-15
+        assert np.abs(rpy[i] - mat_to_rpy(rot[i])).max() < 1e-15

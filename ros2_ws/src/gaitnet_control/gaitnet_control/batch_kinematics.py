@@ -10,7 +10,15 @@ joint, and per leg hip -> thigh -> calf bodies, each with one hinge joint (JOINT
 the foot site on the calf. Bodies without joints are folded into their nearest jointed
 ancestor (mass and centre of mass), as they move rigidly with it. Every offset, axis, mass
 and centre of mass comes from the model (body_pos, body_quat, jnt_pos, jnt_axis, qpos0,
-site_pos, body_mass, body_ipos, opt.gravity).
+site_pos, body_mass, body_ipos, body_iquat, opt.gravity).
+
+Method. A hinge turning by t = qpos - qpos0 moves its body by a transform that is affine in
+(sin t, cos t) (Rodrigues), so a leg's transforms, relative to the trunk, are linear in the 27
+products of (1, sin t, cos t) over its three joints; so are the foot site, the Jacobian (the
+derivative of a product is again such a product) and the derivative of the leg's first
+moment of mass, whose component along -g is the gravity torque of each joint. All four legs of
+all robots then take one matrix product with constants built here, one rotation into world
+per robot, and a few elementwise operations.
 
 Frames: world (z up) unless a name says otherwise; `rot` rotates base-frame vectors into
 world. The free joint's velocity is linear in world and angular in the base frame, as in
@@ -18,6 +26,8 @@ MuJoCo's qvel.
 """
 
 from __future__ import annotations
+
+import itertools
 
 from gaitnet_common.constants import (
     BASE_BODY,
@@ -33,6 +43,13 @@ import numpy as np
 from gaitnet_control.kinematics import Kinematics, RigidBodyModel
 
 _MIN_QUAT_NORM = mujoco.mjMINVAL  # below it MuJoCo reads a quaternion as the identity
+_IDENTITY_QQ = np.outer([1.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]).reshape(16)
+_RPY_Y = np.array([7, 6, 3])  # atan2 numerators: R21 (roll), R20 (replaced), R10 (yaw)
+_RPY_X = np.array([8, 8, 0])  # denominators: R22, R22, R00
+_TERMS = 3 ** JOINTS_PER_LEG  # products of (1, sin, cos) over a leg's joints
+# Columns per leg of the linear map: foot site (1), Jacobian columns (3), first-moment
+# derivatives (3), each a 3-vector in the trunk frame.
+_FOOT, _JAC, _DMOM, _VECS = 0, 1, 4, 7
 
 
 def quat_to_mat_batch(quat: np.ndarray, normalise: bool = True) -> np.ndarray:
@@ -65,30 +82,21 @@ def quat_to_mat_batch(quat: np.ndarray, normalise: bool = True) -> np.ndarray:
 
 def mat_to_rpy_batch(rot: np.ndarray) -> np.ndarray:
     """(M, 3) ZYX Euler angles (roll, pitch, yaw) of (M, 3, 3) rotations, as mat_to_rpy."""
-    flat = rot.reshape(rot.shape[0], 9)
-    out = np.arctan2(flat[:, _RPY_Y], flat[:, _RPY_X])  # roll, (placeholder), yaw
-    out[:, 1] = -np.arcsin(np.minimum(np.maximum(flat[:, 6], -1.0), 1.0))
+    return _rpy_of_flat(np.asarray(rot, dtype=float).reshape(-1, 9))
+
+
+def _rpy_of_flat(flat: np.ndarray) -> np.ndarray:
+    """mat_to_rpy_batch of rotations flattened row-major in the first 9 columns of flat."""
+    out = np.arctan2(flat[:, _RPY_Y], flat[:, _RPY_X])
+    np.negative(np.arcsin(np.minimum(np.maximum(flat[:, 6], -1.0), 1.0)), out=out[:, 1])
     return out
-
-
-_RPY_Y = np.array([7, 6, 3])  # atan2 numerators: R21 (roll), R20 (unused), R10 (yaw)
-_RPY_X = np.array([8, 8, 0])  # denominators: R22, R22, R00
-_IDENTITY_QQ = np.outer([1.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]).reshape(16)
-_LEVI_CIVITA = np.zeros((3, 3, 3))
-for _i, _j, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
-    _LEVI_CIVITA[_i, _j, _k], _LEVI_CIVITA[_i, _k, _j] = 1.0, -1.0
-_CROSS = _LEVI_CIVITA.transpose(1, 2, 0).reshape(9, 3)  # (a outer b) @ _CROSS = a x b
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b over the last axis (broadcasting), in two array operations (np.cross's
-    per-call overhead is large for small arrays)."""
-    outer = a[..., :, None] * b[..., None, :]
-    return outer.reshape(*outer.shape[:-2], 9) @ _CROSS
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+_SKEW = np.array([_skew(e).reshape(9) for e in np.eye(3)])  # w @ _SKEW = skew(w), flattened
 
 
 def _quat_mat(quat: np.ndarray) -> np.ndarray:
@@ -97,12 +105,23 @@ def _quat_mat(quat: np.ndarray) -> np.ndarray:
     return mat.reshape(3, 3)
 
 
+def _derivative(coef: np.ndarray, joint: int) -> np.ndarray:
+    """Coefficients (3, 3, 3, ...) over the products of (1, sin t_j, cos t_j) of a function's
+    derivative in t_joint: d sin = cos, d cos = -sin, d 1 = 0."""
+    c = np.moveaxis(coef, joint, 0)
+    out = np.zeros_like(c)
+    out[2] = c[1]
+    out[1] = -c[2]
+    return np.moveaxis(out, 0, joint)
+
+
 class BatchKinematics:
     """Forward kinematics, Jacobians and leg gravity torques of N Go1 robots, vectorised.
 
     Outputs (row i = robot i), written in place by update() for the rows it is given:
     rot (N, 3, 3), rpy (N, 3), foot_pos (N, 4, 3), foot_vel (N, 4, 3),
     leg_jac (N, 4, 3, 3) (column k: joint k of the leg), leg_gravity (N, 4, 3).
+    update() reuses work arrays per row count: one instance serves one thread.
     """
 
     def __init__(self, n: int, model: mujoco.MjModel | None = None) -> None:
@@ -178,87 +197,90 @@ class BatchKinematics:
                      f'{m.body(chain[leg, -1]).name!r}')
         joints = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n)
                            for n in JOINT_NAMES]).reshape(NUM_LEGS, JOINTS_PER_LEG)
-
-        # Per joint, the homogeneous transform from the parent's frame to the body's frame
-        # after the hinge turns by t = qpos - qpos0 about `axis` through the anchor `p` (body
-        # frame): R = Bq (I + sin(t) K + (1 - cos(t)) K^2) (Rodrigues, K = skew(axis), Bq the
-        # body's quat in its parent) and origin body_pos + Bq p - R p, both linear in
-        # (sin t, cos t): T = T0 + sin(t) T1 + cos(t) T2.
-        const = np.zeros((NUM_LEGS, JOINTS_PER_LEG, 4, 4))
-        trig = np.zeros((NUM_LEGS, JOINTS_PER_LEG, 2, 4, 4))
-        for leg in range(NUM_LEGS):
-            for k in range(JOINTS_PER_LEG):
-                b, j = chain[leg, k], joints[leg, k]
-                bq = _quat_mat(m.body_quat[b])
-                axis = m.jnt_axis[j] / np.linalg.norm(m.jnt_axis[j])
-                bk = bq @ _skew(axis)
-                bk2 = bk @ _skew(axis)
-                p = m.jnt_pos[j]
-                const[leg, k, :3, :3] = bq + bk2
-                const[leg, k, :3, 3] = m.body_pos[b] - bk2 @ p
-                const[leg, k, 3, 3] = 1.0
-                trig[leg, k, 0, :3, :3] = bk
-                trig[leg, k, 0, :3, 3] = -bk @ p
-                trig[leg, k, 1, :3, :3] = -bk2
-                trig[leg, k, 1, :3, 3] = bk2 @ p
-        self._local_const = const.reshape(NUM_LEGS, JOINTS_PER_LEG, 1, 16)
-        self._local_trig = trig.reshape(NUM_LEGS, JOINTS_PER_LEG, 2, 16)
-        self._qpos0 = m.qpos0[m.jnt_qposadr[joints]]  # (4, 3)
         sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, n) for n in FOOT_NAMES]
+        self._qpos0 = m.qpos0[m.jnt_qposadr[joints]]  # (4, 3)
 
         # Mass and first moment (mass * centre of mass, in the jointed body's frame) of each
         # leg body together with the jointless bodies that move rigidly with it.
         level = {int(chain[leg, k]): (leg, k) for leg in range(NUM_LEGS)
                  for k in range(JOINTS_PER_LEG)}
-        self._mass = np.zeros((NUM_LEGS, JOINTS_PER_LEG))
-        self._moment = np.zeros((NUM_LEGS, JOINTS_PER_LEG, 3))
+        mass = np.zeros((NUM_LEGS, JOINTS_PER_LEG))
+        moment = np.zeros((NUM_LEGS, JOINTS_PER_LEG, 3))
         for b in range(1, m.nbody):
-            pos, rot, a = m.body_ipos[b].copy(), _quat_mat(m.body_iquat[b]), b
+            pos, a = m.body_ipos[b].copy(), b
             while m.body_jntnum[a] == 0 and a != 0:  # rigidly attached: pose in the parent
-                prot = _quat_mat(m.body_quat[a])
-                pos, rot = m.body_pos[a] + prot @ pos, prot @ rot
+                pos = m.body_pos[a] + _quat_mat(m.body_quat[a]) @ pos
                 a = m.body_parentid[a]
             if a in level:
                 leg, k = level[a]
-                self._mass[leg, k] += m.body_mass[b]
-                self._moment[leg, k] += m.body_mass[b] * pos
-        # Homogeneous columns each body's transform maps to world: joint axis (direction),
-        # first moment (mass * COM, weight mass), joint anchor (point), foot site (point; the
-        # calf only).
-        cols = np.zeros((NUM_LEGS, JOINTS_PER_LEG, 4, 4))
-        for leg in range(NUM_LEGS):
-            for k in range(JOINTS_PER_LEG):
-                j = joints[leg, k]
-                cols[leg, k, :3, 0] = m.jnt_axis[j] / np.linalg.norm(m.jnt_axis[j])
-                cols[leg, k, :3, 1] = self._moment[leg, k]
-                cols[leg, k, 3, 1] = self._mass[leg, k]
-                cols[leg, k, :3, 2] = m.jnt_pos[j]
-                cols[leg, k, 3, 2] = 1.0
-            cols[leg, -1, :3, 3] = m.site_pos[sites[leg]]
-            cols[leg, -1, 3, 3] = 1.0
-        self._cols = cols
-        # Subtree mass below (and including) each joint's body, and the sum over a joint's
-        # subtree as a matrix over the joint axis.
-        self._sub_mass = np.cumsum(self._mass[:, ::-1], axis=1)[:, ::-1, None].copy()
-        self._subtree = np.triu(np.ones((JOINTS_PER_LEG, JOINTS_PER_LEG)))
+                mass[leg, k] += m.body_mass[b]
+                moment[leg, k] += m.body_mass[b] * pos
+
+        # Per joint, the homogeneous transform from the parent's frame to the body's frame
+        # after the hinge turns by t about `axis` through the anchor `p` (body frame):
+        # R = Bq (I + sin(t) K + (1 - cos(t)) K^2) (K = skew(axis), Bq the body's quat in its
+        # parent) and origin body_pos + Bq p - R p: T = T[0] + sin(t) T[1] + cos(t) T[2].
+        local = np.zeros((NUM_LEGS, JOINTS_PER_LEG, 3, 4, 4))
+        for leg, k in itertools.product(range(NUM_LEGS), range(JOINTS_PER_LEG)):
+            b, j = chain[leg, k], joints[leg, k]
+            bq = _quat_mat(m.body_quat[b])
+            skew = _skew(m.jnt_axis[j] / np.linalg.norm(m.jnt_axis[j]))
+            bk, bk2 = bq @ skew, bq @ skew @ skew
+            p = m.jnt_pos[j]
+            local[leg, k, 0, :3, :3] = bq + bk2
+            local[leg, k, 0, :3, 3] = m.body_pos[b] - bk2 @ p
+            local[leg, k, 0, 3, 3] = 1.0
+            local[leg, k, 1, :3, :3] = bk
+            local[leg, k, 1, :3, 3] = -bk @ p
+            local[leg, k, 2, :3, :3] = -bk2
+            local[leg, k, 2, :3, 3] = bk2 @ p
+        # Coefficients over the 27 products (a, b, c) of the leg's transforms (trunk frame) and
+        # of its foot site and first moment of mass (3-vectors, trunk frame).
+        foot = np.zeros((NUM_LEGS, 3, 3, 3, 3))
+        first = np.zeros((NUM_LEGS, 3, 3, 3, 3))
+        for leg, (a, b, c) in itertools.product(range(NUM_LEGS),
+                                                itertools.product(range(3), repeat=3)):
+            t0 = local[leg, 0, a]
+            t1 = t0 @ local[leg, 1, b]
+            t2 = t1 @ local[leg, 2, c]
+            foot[leg, a, b, c] = t2[:3] @ np.append(m.site_pos[sites[leg]], 1.0)
+            first[leg, a, b, c] = t2[:3] @ np.append(moment[leg, 2], mass[leg, 2])
+            if c == 0:  # (a, b, 1): the thigh, which does not depend on the calf joint
+                first[leg, a, b, c] += t1[:3] @ np.append(moment[leg, 1], mass[leg, 1])
+                if b == 0:
+                    first[leg, a, b, c] += t0[:3] @ np.append(moment[leg, 0], mass[leg, 0])
+        coef = np.zeros((NUM_LEGS, 3, 3, 3, 3, _VECS))  # (leg, a, b, c, xyz, vector)
+        coef[..., _FOOT] = foot
+        for j in range(JOINTS_PER_LEG):
+            coef[..., _JAC + j] = _derivative(foot, j + 1)
+            coef[..., _DMOM + j] = _derivative(first, j + 1)
+        self._coef = coef.reshape(NUM_LEGS, _TERMS, 3 * _VECS)
         gravity = m.opt.gravity.copy()
         if m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_GRAVITY:
             gravity[:] = 0.0
-        # Holding torque axis . (r x (-g)) = r . ((-g) x axis); for row vectors
-        # (-g) x axis = axis @ skew(-g).T.
-        self._lift_t = _skew(-gravity).T
-        # Homogeneous rotation [[R, 0], [0, 1]] (flattened) of a quaternion q:
+        # The holding torque of joint j is (-g) . d(first moment)/dt_j (world).
+        # Rotation matrix of a quaternion q, with the row lift^T R below it (flattened (4, 3)):
         # (q outer q) @ _quat_c / |q|^2, from the quadratic form of quat_to_mat_batch
-        # (symmetric in the cross terms); entry (3, 3) sums the squares, |q|^2.
+        # (symmetric in the cross terms).
         basis = np.eye(4)
         pair = basis[:, None, :] + basis[None, :, :]  # e_i + e_j
         diag = quat_to_mat_batch(basis, normalise=False)
         both = quat_to_mat_batch(pair.reshape(16, 4), normalise=False).reshape(4, 4, 3, 3)
-        quat_c = np.zeros((4, 4, 4, 4))
-        quat_c[:, :, :3, :3] = 0.5 * (both - diag[:, None] - diag[None, :])
-        quat_c[np.arange(4), np.arange(4), :3, :3] = diag
-        quat_c[np.arange(4), np.arange(4), 3, 3] = 1.0
-        self._quat_c = quat_c.reshape(16, 16)
+        quat_c = np.zeros((4, 4, 4, 3))
+        quat_c[:, :, :3] = 0.5 * (both - diag[:, None] - diag[None, :])
+        quat_c[np.arange(4), np.arange(4), :3] = diag
+        quat_c[:, :, 3] = np.einsum('i,abij->abj', -gravity, quat_c[:, :, :3])
+        self._quat_c = quat_c.reshape(16, 12)
+        self._scratch: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    def _buffers(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Work arrays for k rows: (1, sin, cos) of each joint, legs first, and the
+        base-frame vectors of each robot."""
+        if k not in self._scratch:
+            trig = np.empty((NUM_LEGS, k, JOINTS_PER_LEG, 3))
+            trig[..., 0] = 1.0
+            self._scratch[k] = trig, np.empty((k, 3, NUM_LEGS * _VECS + 2))
+        return self._scratch[k]
 
     # ------------------------------------------------------------------ update
 
@@ -288,50 +310,44 @@ class BatchKinematics:
                 raise ValueError(f'BatchKinematics.update: expected shape {(k, width)}, '
                                  f'got {a.shape}')
 
-        # Base rotation from the normalised quaternion (identity under mjMINVAL in norm), as a
-        # homogeneous transform without translation: the legs are evaluated relative to the
-        # base origin in world axes.
+        trig, body = self._buffers(k)
+        # Base rotation from the normalised quaternion (identity under mjMINVAL in norm), and
+        # below it the row (-g)^T R that turns a base-frame vector into its component along -g.
         qq = (quat[:, :, None] * quat[:, None, :]).reshape(k, 16)
         norm2 = qq[:, ::5].sum(axis=1)
         if norm2.min() < _MIN_QUAT_NORM ** 2:
             small = norm2 < _MIN_QUAT_NORM ** 2
             qq[small] = _IDENTITY_QQ
             norm2[small] = 1.0
-        turn = ((qq @ self._quat_c) / norm2[:, None]).reshape(k, 1, 4, 4)
-        rot = turn[:, 0, :3, :3]
-        # Leg bodies: transforms down each chain (k, 4 legs, 3 bodies, 4, 4).
-        theta = q.reshape(k, NUM_LEGS, JOINTS_PER_LEG) - self._qpos0
-        trig = np.empty((k, NUM_LEGS, JOINTS_PER_LEG, 1, 2))
-        np.sin(theta, out=trig[..., 0, 0])
-        np.cos(theta, out=trig[..., 0, 1])
-        local = (trig @ self._local_trig + self._local_const).reshape(
-            k, NUM_LEGS, JOINTS_PER_LEG, 4, 4)
-        frames = np.empty_like(local)
-        np.matmul(turn, local[:, :, 0], out=frames[:, :, 0])
-        np.matmul(frames[:, :, 0], local[:, :, 1], out=frames[:, :, 1])
-        np.matmul(frames[:, :, 1], local[:, :, 2], out=frames[:, :, 2])
-        world = frames[..., :3, :] @ self._cols  # (k, 4, 3, 3, 4 columns)
-        axes = world[..., 0]  # (k, 4, 3 joints, 3) world joint axes
-        moments = world[..., 1]  # first moments (mass * COM) of the leg bodies
-        anchors = world[..., 2]  # joint anchors
-        foot = world[:, :, -1, :, 3]  # (k, 4, 3) foot sites (all relative to base_pos)
-
-        # Jacobian column j: axis_j x (foot - anchor_j).
-        jac = np.swapaxes(_cross(axes, foot[:, :, None, :] - anchors), -1, -2)
-        # Free joint: linear velocity in world, angular velocity in the base frame.
-        base_vel = np.concatenate((v_b[:, None], w_b[:, None]), axis=1) @ np.swapaxes(
-            rot, 1, 2)  # (k, 2, 3): world linear, world angular
-        vel = (_cross(base_vel[:, 1, None], foot) + base_vel[:, 0, None]
-               + (jac @ qd.reshape(k, NUM_LEGS, JOINTS_PER_LEG, 1))[..., 0])
-        # Gravity torque holding each joint's subtree: axis . ((S - M anchor) x (-g)), with
-        # S the subtree's first moment and M its mass.
-        lever = self._subtree @ moments - self._sub_mass * anchors
-        gravity = (lever * (axes @ self._lift_t)).sum(axis=-1)
-        foot = foot + pos[:, None]
+        flat = (qq @ self._quat_c) / norm2[:, None]  # (k, 12): R row-major, then the row
+        turn = flat.reshape(k, 4, 3)
+        rot = turn[:, :3]
+        # Legs, trunk frame: products of (1, sin, cos) over each leg's joints (legs first),
+        # then the linear map to foot sites, Jacobian columns and moment derivatives.
+        theta = (q.reshape(k, NUM_LEGS, JOINTS_PER_LEG) - self._qpos0).transpose(1, 0, 2)
+        np.sin(theta, out=trig[..., 1])
+        np.cos(theta, out=trig[..., 2])
+        pair = trig[:, :, 0, :, None] * trig[:, :, 1, None, :]
+        terms = (pair[..., None] * trig[:, :, 2, None, None, :]).reshape(NUM_LEGS, k, _TERMS)
+        vecs = terms @ self._coef  # (4, k, 3 xyz * 7 vectors)
+        # Into world: the 28 leg vectors of each robot and its base velocities in one product.
+        body[:, :, :-2].reshape(k, 3, NUM_LEGS, _VECS)[:] = vecs.reshape(
+            NUM_LEGS, k, 3, _VECS).transpose(1, 2, 0, 3)
+        body[:, :, -2] = v_b
+        body[:, :, -1] = w_b
+        world = turn @ body  # (k, 3 xyz + lift, 30)
+        legs = world[:, :, :-2].reshape(k, 4, NUM_LEGS, _VECS)
+        foot = legs[:, :3, :, _FOOT]  # (k, 3, 4) foot sites relative to base_pos
+        jac = legs[:, :3, :, _JAC:_DMOM]  # (k, 3 xyz, 4, 3 joints)
+        # Foot velocity: base linear (world) + base angular x foot + leg joints.
+        spin = (world[:, :3, -1] @ _SKEW).reshape(k, 3, 3)
+        vel = (world[:, :3, -2, None] + spin @ foot
+               + (jac * qd.reshape(k, 1, NUM_LEGS, JOINTS_PER_LEG)).sum(axis=-1))
+        gravity = legs[:, 3, :, _DMOM:]  # (k, 4, 3)
 
         self.rot[sel] = rot
-        self.rpy[sel] = mat_to_rpy_batch(rot)
-        self.foot_pos[sel] = foot
-        self.foot_vel[sel] = vel
-        self.leg_jac[sel] = jac
+        self.rpy[sel] = _rpy_of_flat(flat)
+        self.foot_pos[sel] = foot.transpose(0, 2, 1) + pos[:, None]
+        self.foot_vel[sel] = vel.transpose(0, 2, 1)
+        self.leg_jac[sel] = jac.transpose(0, 2, 1, 3)
         self.leg_gravity[sel] = gravity
