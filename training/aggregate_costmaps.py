@@ -9,9 +9,10 @@ first, so the baseline steps the rear legs until it tips over (~18 s on flat at 
 This script runs a policy (default the single-leg baseline with the current
 models/costmap.pt) on flat ground and, every `label_every` planner ticks with no leg in
 swing, labels the visited state exactly as collect_costmaps.py labels a tree node
-(run_iteration: 4 legs x 25 cells, same rollouts, factors and normalisation) and writes it
-as a sample to the same dataset folder, so `train_costmap.py --data DIR` trains on both.
-Then the episode continues from the restored state. Commands: half the episodes the
+(run_iteration on a collect_costmaps.Collector: 4 legs x 25 cells, same rollouts, factors
+and normalisation, from a snapshot of the state) and writes it as a sample to the same
+dataset folder, so `train_costmap.py --data DIR` trains on both. The rollouts run on the
+collector's own sims, so the episode continues undisturbed. Commands: half the episodes the
 evaluation's forward commands U(0.05, 0.2) m/s, half the thesis' random commands.
 
     python training/aggregate_costmaps.py --data data/costmaps --budget-minutes 40
@@ -82,6 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     st = cc.load_or_init_state(out, a.worker, rollout_args)
     policy = make_policy(PlannerConfig(policy=a.policy, costmap_model=a.costmap))
     sim = Go1Sim(SimConfig(terrain=TerrainConfig(kind='flat'), episode_duration=a.duration))
+    col = cc.Collector()  # the labelling rollouts' engine (the policy's sim is not touched)
     writer = cc.ShardWriter(out, st)
     stop = {'flag': False}
     signal.signal(signal.SIGTERM, lambda *_: stop.update(flag=True))
@@ -105,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
 
         def label(k: int, state: Any, hm: Any, status: Any) -> bool:
             """Label the policy's state at this planner tick when it is due (WALK, all feet
-            down): the tree's rollouts from a snapshot, then back to the snapshot."""
+            down): the tree's rollouts from a snapshot of it, on the collector's engine."""
             nonlocal last_label, new
             if done():  # a signal or the budget since the last planner tick: no more labels
                 return True
@@ -117,8 +119,7 @@ def main(argv: list[str] | None = None) -> int:
                 snap = cc.snapshot(sim, ctrl)
                 node = cc.Node(st.next_node, episode, -1, tick, -1, u.copy(), snap)
                 st.next_node += 1
-                sample, _ = cc.run_iteration(sim, ctrl, st, node, rollout_args)
-                cc.restore(sim, ctrl, snap)
+                sample, _ = cc.run_iteration(col, st, node, rollout_args)
                 st.iterations += 1
                 if sample is None:
                     st.dropped += 1

@@ -5,21 +5,33 @@
     python training/collect_costmaps.py --out /tmp/cm --smoke
 
 One *iteration* expands one tree node (a saved sim + controller state and a command u): for
-each leg and each cell of its 5x5 grid (0.075 m pitch around the nominal foot) the state is
-restored, that single footstep (0.2 s swing) is executed at 1 kHz, and the rollout runs on
+each leg and each cell of its 5x5 grid (0.075 m pitch around the nominal foot) that single
+footstep (0.2 s swing) is executed at 1 kHz from the node's state and the rollout runs on
 for a short settle; the seven cost factors of training/costs.py are measured. This is the
-thesis' 100 parallel robots in 4 groups of 25, run one after another from one MuJoCo state
-(mj_getState/mj_setState) and one controller snapshot. Costs -> per-leg maps normalised to
-[0, 1] (failed -> 1) -> one sample. The 10 best non-failed outcomes (of the 100) become
-child nodes; random leaves are expanded; u is resampled from
-(-0.2, 0.2) x (-0.2, 0.2) x (-0.4, 0.4) every `resample_every` tree levels; an iteration in
-which more than half the rollouts fell is dropped and the samples of its parent and
-grandparent are discarded (their subtree leaves leave the frontier). A tree is restarted
-from a fresh stand after `tree_iterations` iterations or when its frontier is empty.
+thesis' 100 parallel robots in 4 groups of 25: the 100 rollouts run as one batch (`--batch`
+robots at a time, default all 100) on the rollout engine (training/rollout.py: a Collector
+holds `batch` flat-terrain Go1Sims and one BatchController). Each robot is restored from
+the node's Snapshot (Go1Sim.snapshot + BatchController.snapshot, through their public
+restore, with fresh MPC solvers), so an outcome depends on the node, u and the footstep
+alone: not on the batch size, the robot's row or the rollouts run before (tested). The
+integrated factors (vz^2, roll/pitch rate, tau^2, qacc^2, tracking error) are summed per
+tick over the batch. A rollout has fallen when its sim reports a failure or its controller
+enters DAMPING (the engine ends it there, checked every tick); the collector's sims check
+failures only, no time-out or out-of-bounds (collector_sim_config), so a tree can run past
+any episode length. Costs -> per-leg maps normalised to [0, 1] (failed -> 1) -> one
+sample. The 10 best non-failed outcomes (of the 100) become child nodes; random leaves are
+expanded; u is resampled from (-0.2, 0.2) x (-0.2, 0.2) x (-0.4, 0.4) every
+`resample_every` tree levels; an iteration in which more than half the rollouts fell is
+dropped and the samples of its parent and grandparent are discarded (their subtree leaves
+leave the frontier). A tree is restarted from a fresh stand (on the engine's robot 0)
+after `tree_iterations` iterations or when its frontier is empty.
 
 Output: OUT/w<worker>_s<shard>/ rosbag2 MCAP bag folders (gaitnet_tools.bag_format), closed
 every `shard_iterations` iterations, plus OUT/w<worker>_state.pkl (the search state) written
 right after each shard closes, so a kill loses at most one shard and `--resume` continues.
+The state is a pickle of project and numpy types only, read back by read_state through a
+restricted unpickler (StateUnpickler) that refuses any other global, so a crafted file
+cannot run code; train_costmap.py reads it the same way.
 
 Topic /costmap/sample, std_msgs/msg/Float32MultiArray, one message per sample. The layout's
 dims are consecutive segments of `data` (label, size; stride = size), SAMPLE_SEGMENTS:
@@ -35,8 +47,7 @@ samples are withdrawn (layout dim 'discarded_nodes').
 from __future__ import annotations
 
 import argparse
-import copy
-from dataclasses import MISSING, asdict, dataclass, field, fields
+from dataclasses import MISSING, asdict, dataclass, field, fields, replace
 import math
 import os
 from pathlib import Path
@@ -50,13 +61,20 @@ from typing import Any
 import costs
 from gaitnet_common.constants import NOMINAL_FOOT_XY, NUM_LEGS
 from gaitnet_common.types import FootstepAction
+from gaitnet_control.batch_controller import BatchController, ControllerSnapshot
 from gaitnet_control.controller import Controller, ControllerConfig
 from gaitnet_planner.observations import build_xc
-from gaitnet_sim.sim import Go1Sim, SimConfig
+from gaitnet_sim.sim import Go1Sim, SimConfig, SimSnapshot
+from gaitnet_sim.terminations import (
+    BAD_ORIENTATION,
+    FOOT_IN_VOID,
+    ROOT_HEIGHT,
+    TerminationConfig,
+)
 from gaitnet_sim.terrain import TerrainConfig
 from gaitnet_tools.bag_format import BagWriter
-import mujoco
 import numpy as np
+from rollout import Rollout
 from tqdm import tqdm
 
 GRID = 5
@@ -70,7 +88,6 @@ SAMPLE_SEGMENTS: tuple[tuple[str, int], ...] = (
 )
 META_FIELDS: tuple[str, ...] = ('worker', 'tree', 'node', 'parent', 'depth', 'fallen', 'branch')
 U_RANGE = np.array([0.2, 0.2, 0.4])
-SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
 @dataclass
@@ -105,8 +122,12 @@ class Args:
     """an iteration with more than this share of fallen rollouts is dropped"""
     shard_iterations: int = 8
     """iterations per bag shard (= checkpoint period)"""
-    fall_check_ticks: int = 10
-    """control ticks between fall checks inside a rollout"""
+    batch: int = 100
+    """robots the engine steps together (an iteration's 100 rollouts run in
+    ceil(100 / batch) batches; the factors do not depend on it)"""
+    mpc_solver: str = ''
+    """QP solver of the rollouts' MPC (gaitnet_control.mpc.SOLVERS; '' = the controller's
+    default, ControllerConfig.mpc_solver, the one the planner is deployed with)"""
 
 
 def parse_args(cls: type, argv: list[str] | None = None) -> Any:
@@ -140,58 +161,183 @@ def _field_docs(cls: type) -> dict[str, str]:
     return docs
 
 
-# ----------------------------------------------------------------------------- snapshots
+# ----------------------------------------------------------------------------- the engine
+
+# The collector's sims end a rollout on failures only: on flat ground a time-out (a tree
+# can run past any episode_duration) or leaving the terrain's task area is no fall, and
+# the engine stops every robot whose sim reports done.
+FAILURE_TERMS: tuple[str, ...] = (BAD_ORIENTATION, ROOT_HEIGHT, FOOT_IN_VOID)
+ROLLOUTS = NUM_LEGS * GRID * GRID  # rollouts per iteration
+
+
+def collector_sim_config() -> SimConfig:
+    """Flat terrain; only the failure terms end an episode (see FAILURE_TERMS)."""
+    return SimConfig(terrain=TerrainConfig(kind='flat'),
+                     termination=TerminationConfig(enabled=FAILURE_TERMS))
 
 
 @dataclass
 class Snapshot:
-    """Everything needed to continue a robot: MuJoCo integration state + sim command fields
-    + the controller's state (its kinematics model and OSQP solvers are recomputed or
-    re-warm-started every tick, so they are shared, not copied)."""
+    """A robot to continue: its sim (Go1Sim.snapshot) and controller (BatchController
+    .snapshot of its row); restored into any row of a Collector with fresh MPC solvers."""
 
-    physics: np.ndarray
-    tick: int
-    command: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
-    has_command: bool
-    controller: dict[str, Any]
-
-
-_SHARED_CONTROLLER_FIELDS = ('kin', 'mpc')
+    sim: SimSnapshot
+    controller: ControllerSnapshot
 
 
 def snapshot(sim: Go1Sim, ctrl: Controller) -> Snapshot:
-    physics = np.empty(mujoco.mj_stateSize(sim.model, SPEC))
-    mujoco.mj_getState(sim.model, sim.data, physics, SPEC)
-    command = (sim._kp.copy(), sim._kd.copy(), sim._offset.copy(), sim._tau.copy())
-    state = {k: v for k, v in ctrl.__dict__.items() if k not in _SHARED_CONTROLLER_FIELDS}
-    return Snapshot(physics, sim.tick, command, sim.has_command, copy.deepcopy(state))
+    """The state of a single-robot pair (e.g. a policy's episode) as a node snapshot."""
+    return Snapshot(sim.snapshot(), ctrl.snapshot())
 
 
-def restore(sim: Go1Sim, ctrl: Controller, snap: Snapshot) -> None:
-    mujoco.mj_setState(sim.model, sim.data, snap.physics, SPEC)
-    sim.forward()
-    sim.tick = snap.tick
-    sim._kp, sim._kd, sim._offset = (a.copy() for a in snap.command[:3])
-    sim._tau = snap.command[3].copy()
-    sim.has_command = snap.has_command
-    ctrl.__dict__.update(copy.deepcopy(snap.controller))
-    reset_solvers(ctrl)
+@dataclass
+class Outcome:
+    factors: np.ndarray  # (NUM_FACTORS,), nan when failed
+    failed: bool
+    fell: bool
+    end: Snapshot | None
 
 
-def reset_solvers(ctrl: Controller) -> None:
-    """The controller's OSQP solvers to one start (zero warm start, initial rho), so that a
-    rollout from a snapshot does not depend on the rollouts run before it. Only the sizes
-    with at most one leg in swing are used here (one footstep at a time): ~1 ms each."""
-    mpc = ctrl.mpc
-    smallest = 3 * (NUM_LEGS - 1) * mpc.cfg.horizon
-    for n, slot in mpc._slots.items():
-        if n < smallest:
-            continue
-        slot.solver.update_settings(rho=mpc.cfg.rho)
-        slot.solver.warm_start(x=np.zeros(n), y=np.zeros(5 * n // 3))
+class Collector:
+    """`batch` flat-terrain sims and one BatchController on the rollout engine
+    (training/rollout.py), which steps the single-footstep rollouts of a node together.
+
+    Every rollout starts from the node's snapshot restored with fresh MPC solvers, so its
+    outcome depends on the snapshot, the command and the footstep alone (not on the batch
+    size, its row, or the rollouts run before it). Footsteps are submitted as a ROS message
+    carries them (Rollout.submit: float32 fields). Falls: the engine ends a robot whose
+    sim reports a failure or whose controller enters DAMPING (damping_ends), every tick.
+    """
+
+    def __init__(self, batch: int = ROLLOUTS, cfg: ControllerConfig | None = None) -> None:
+        if isinstance(batch, bool) or not isinstance(batch, (int, np.integer)) or batch < 1:
+            raise ValueError(f'batch must be a positive integer, got {batch!r}')
+        cfg = cfg or ControllerConfig()
+        self.n = int(batch)
+        self.sims = [Go1Sim(collector_sim_config()) for _ in range(self.n)]
+        self.ctrl = BatchController(self.n, cfg)
+        self.eng = Rollout(self.sims, self.ctrl, damping_ends=True, on_tick=self._measure)
+        self.fresh = BatchController(1, cfg).snapshot(0)  # a just-constructed controller
+        self.u = np.zeros((self.n, 3))
+        self.acc = np.zeros((self.n, 5))  # per-tick sums of the five integrated factors
+        self._vj = [sim.index.qvel_joints for sim in self.sims]
+
+    def _measure(self, eng: Rollout, rows: np.ndarray) -> None:
+        """Add the state after each physics step to the sums (called after control of every
+        tick with the state read at its start; the start state, tick 0, is not counted)."""
+        rows = rows[eng.ticks_of[rows] > 0]
+        if rows.size == 0:
+            return
+        s, u = eng.states, self.u[rows]
+        v, w, tau = s.base_lin_vel[rows], s.base_ang_vel[rows], s.tau[rows]
+        qdd = np.stack([self.sims[i].data.qacc[self._vj[i]] for i in rows])
+        acc = self.acc
+        acc[rows, 0] += v[:, 2] * v[:, 2]
+        acc[rows, 1] += w[:, 0] * w[:, 0] + w[:, 1] * w[:, 1]
+        acc[rows, 2] += (tau * tau).sum(axis=1)
+        acc[rows, 3] += (qdd * qdd).sum(axis=1)
+        acc[rows, 4] += ((u[:, 0] - v[:, 0]) ** 2 + (u[:, 1] - v[:, 1]) ** 2
+                         + (u[:, 2] - w[:, 2]) ** 2)
+
+    def restore(self, i: int, snap: Snapshot) -> None:
+        """Row i continues from `snap` (sim + controller, fresh MPC solvers)."""
+        self.sims[i].restore(snap.sim)
+        self.ctrl.restore(i, snap.controller, fresh_solvers=True)
+
+    def rollouts(self, start: Snapshot, u: np.ndarray, steps: list[tuple[int, float, float]],
+                 args: Args, keep_end: bool = True) -> list[Outcome]:
+        """One footstep (leg, dx, dy) per robot from `start` at command u, all stepped
+        together: swing_duration + settle s; factors measured over those ticks."""
+        if not 0 < len(steps) <= self.n:
+            raise ValueError(f'{len(steps)} rollouts for a batch of {self.n}')
+        nan = np.full(costs.NUM_FACTORS, np.nan)
+        out: list[Outcome | None] = [None] * len(steps)
+        go = []
+        for i, (leg, dx, dy) in enumerate(steps):
+            self.restore(i, start)
+            self.ctrl.set_command(i, u)
+            self.u[i] = u
+            ok, _ = self.eng.submit(i, FootstepAction(leg, float(dx), float(dy),
+                                                      args.swing_duration))
+            if ok:
+                go.append(i)
+            else:
+                out[i] = Outcome(nan, True, False, None)
+        rows = np.array(go, dtype=np.int64)
+        ticks = int(round((args.swing_duration + args.settle) / self.sims[0].cfg.physics_dt))
+        if rows.size:
+            self.acc[rows] = 0.0
+            self.eng.start(rows)  # read + control of tick 1 (the footstep starts there)
+            self.eng.advance(ticks, rows, final=True)
+            live = rows[self.eng.active[rows]]
+            if live.size:  # the state after the last physics step
+                self.eng.read(live)
+                self._measure(self.eng, live)
+        states = self.eng.states
+        for i in rows:
+            term = self.eng.term[i]
+            if term.done:
+                if not term.terminated:
+                    raise RuntimeError(f'rollout ended by {term.reason}, which '
+                                       'collector_sim_config disables')
+                out[i] = Outcome(nan, True, True, None)
+                continue
+            leg = steps[i][0]
+            contact = np.asarray(states.foot_contact[i], dtype=bool)
+            if self.ctrl.in_swing[i, leg] or not contact[leg] or contact.sum() < 3:
+                out[i] = Outcome(nan, True, False, None)
+                continue
+            sim = self.sims[i]
+            com = sim.data.subtree_com[sim.index.base_body][:2]
+            feet_world = sim.data.site_xpos[sim.index.foot_sites][:, :2]
+            factors = np.empty(costs.NUM_FACTORS)
+            factors[:5] = self.acc[i] / ticks
+            factors[5] = costs.inscribed_circle_radius(com, feet_world[contact])
+            factors[6] = costs.foot_hip_distance(states.foot_pos_base[i, :, :2],
+                                                 np.array(NOMINAL_FOOT_XY))
+            end = Snapshot(sim.snapshot(), self.ctrl.snapshot(i)) if keep_end else None
+            out[i] = Outcome(factors, False, False, end)
+        return out  # type: ignore[return-value]
+
+    def stand(self, settle: float) -> Snapshot:
+        """A fresh stand on row 0: reset, stand up, then `settle` s in WALK at u = 0."""
+        sim, ctrl, eng = self.sims[0], self.ctrl, self.eng
+        sim.reset(seed=0)
+        ctrl.restore(0, self.fresh, fresh_solvers=True)
+        ctrl.set_command(0, np.zeros(3))
+        row = np.array([0])
+        walk_ticks = int(round(settle / sim.cfg.physics_dt))
+        eng.start(row, observe=walk_ticks > 0)
+        walked = 0
+        while walked < walk_ticks:
+            walked += ctrl.mode_of(0).value == 'WALK'
+            eng.advance(1, row, final=walked >= walk_ticks)
+            if not eng.active[0]:
+                raise RuntimeError(f'the robot fell while standing up ({eng.term[0].reason})')
+            if sim.tick > 10000:
+                raise RuntimeError('controller did not reach WALK in 10 s')
+        return Snapshot(sim.snapshot(), ctrl.snapshot(0))
 
 
-# ----------------------------------------------------------------------------- rollouts
+def controller_config(args: Args) -> ControllerConfig:
+    """The rollouts' controller: the default one, with --mpc-solver if given."""
+    cfg = ControllerConfig()
+    if args.mpc_solver:
+        cfg = replace(cfg, mpc_solver=args.mpc_solver)  # validated (ValueError)
+    return cfg
+
+
+def grid_offsets() -> np.ndarray:
+    """(GRID, GRID, 2) dx, dy of each cell: row -> dx, column -> dy."""
+    c = (np.arange(GRID) - (GRID - 1) / 2) * PITCH
+    return np.stack(np.meshgrid(c, c, indexing='ij'), axis=-1)
+
+
+def grid_steps() -> list[tuple[int, float, float]]:
+    """The ROLLOUTS footsteps of an iteration, (leg, dx, dy) in [leg, row, col] order."""
+    offsets = grid_offsets()
+    return [(leg, float(offsets[i, j, 0]), float(offsets[i, j, 1]))
+            for leg in range(NUM_LEGS) for i in range(GRID) for j in range(GRID)]
 
 
 @dataclass
@@ -202,67 +348,7 @@ class Node:
     depth: int
     branch: int  # the depth-1 ancestor (its own id at depth 1, -1 for a root)
     u: np.ndarray
-    snap: Snapshot
-
-
-@dataclass
-class Rollout:
-    factors: np.ndarray  # (NUM_FACTORS,), nan when failed
-    failed: bool
-    fell: bool
-    end: Snapshot | None
-
-
-def grid_offsets() -> np.ndarray:
-    """(GRID, GRID, 2) dx, dy of each cell: row -> dx, column -> dy."""
-    c = (np.arange(GRID) - (GRID - 1) / 2) * PITCH
-    return np.stack(np.meshgrid(c, c, indexing='ij'), axis=-1)
-
-
-def fell(sim: Go1Sim, ctrl: Controller) -> bool:
-    term = sim.termination()
-    return bool(term.terminated) or ctrl.mode.value == 'DAMPING'
-
-
-def rollout(sim: Go1Sim, ctrl: Controller, start: Snapshot, u: np.ndarray, leg: int,
-            dx: float, dy: float, args: Args, keep_end: bool) -> Rollout:
-    """One footstep from `start`; factors measured over swing + settle."""
-    restore(sim, ctrl, start)
-    nan = np.full(costs.NUM_FACTORS, np.nan)
-    ctrl.set_command(u)
-    ok, _ = ctrl.submit_action(FootstepAction(leg, float(dx), float(dy),
-                                              args.swing_duration))
-    if not ok:
-        return Rollout(nan, True, False, None)
-    ticks = int(round((args.swing_duration + args.settle) / sim.cfg.physics_dt))
-    vj = sim._vj
-    acc = np.zeros(5)
-    state = sim.state()
-    for t in range(ticks):
-        sim.step(ctrl.step(state))
-        state = sim.state()
-        v, w = state.base_lin_vel, state.base_ang_vel
-        acc[0] += v[2] * v[2]
-        acc[1] += w[0] * w[0] + w[1] * w[1]
-        acc[2] += float(state.tau @ state.tau)
-        qdd = sim.data.qacc[vj]
-        acc[3] += float(qdd @ qdd)
-        acc[4] += (u[0] - v[0]) ** 2 + (u[1] - v[1]) ** 2 + (u[2] - w[2]) ** 2
-        if (t + 1) % args.fall_check_ticks == 0 and fell(sim, ctrl):
-            return Rollout(nan, True, True, None)
-    if fell(sim, ctrl):
-        return Rollout(nan, True, True, None)
-    contact = np.asarray(state.foot_contact, dtype=bool)
-    if ctrl.legs.swings[leg] is not None or not contact[leg] or contact.sum() < 3:
-        return Rollout(nan, True, False, None)
-    d = sim.data
-    com = d.subtree_com[sim.index.base_body][:2]
-    feet_world = d.site_xpos[sim.index.foot_sites][:, :2]
-    factors = np.empty(costs.NUM_FACTORS)
-    factors[:5] = acc / ticks
-    factors[5] = costs.inscribed_circle_radius(com, feet_world[contact])
-    factors[6] = costs.foot_hip_distance(state.foot_pos_base[:, :2], np.array(NOMINAL_FOOT_XY))
-    return Rollout(factors, False, False, snapshot(sim, ctrl) if keep_end else None)
+    snap: Snapshot  # the sim + controller state to expand
 
 
 # ----------------------------------------------------------------------------- search state
@@ -290,20 +376,10 @@ def random_u(rng: np.random.Generator) -> np.ndarray:
     return rng.uniform(-U_RANGE, U_RANGE)
 
 
-def new_root(sim: Go1Sim, ctrl: Controller, st: SearchState, args: Args) -> Node:
-    """A fresh stand: reset, stand up, WALK for root_settle s at u = 0."""
-    sim.reset(seed=0)
-    ctrl.reset()
-    ctrl.set_command(np.zeros(3))
-    state = sim.state()
-    walk_ticks = 0
-    while walk_ticks < int(round(args.root_settle / sim.cfg.physics_dt)):
-        sim.step(ctrl.step(state))
-        state = sim.state()
-        walk_ticks += ctrl.mode.value == 'WALK'
-        if sim.tick > 10000:
-            raise RuntimeError('controller did not reach WALK in 10 s')
-    node = Node(st.next_node, st.next_tree, -1, 0, -1, random_u(st.rng), snapshot(sim, ctrl))
+def new_root(col: Collector, st: SearchState, args: Args) -> Node:
+    """A fresh stand (Collector.stand: reset, stand up, WALK for root_settle s at u = 0)."""
+    node = Node(st.next_node, st.next_tree, -1, 0, -1, random_u(st.rng),
+                col.stand(args.root_settle))
     st.parents[node.id] = -1
     st.next_node += 1
     st.next_tree += 1
@@ -391,6 +467,62 @@ def state_path(out: Path, worker: int) -> Path:
     return out / f'w{worker}_state.pkl'
 
 
+# What a search state may contain: classes of these modules and the numpy reconstructors
+# below. Anything else (os.system, eval, ...) is refused.
+_STATE_MODULES = ('collect_costmaps', 'gaitnet_common', 'gaitnet_control', 'gaitnet_sim',
+                  'gaitnet_planner', 'numpy', 'collections')
+_STATE_FUNCTIONS = {
+    ('numpy._core.multiarray', 'scalar'), ('numpy.core.multiarray', 'scalar'),
+    ('numpy._core.multiarray', '_reconstruct'), ('numpy.core.multiarray', '_reconstruct'),
+    ('numpy._core.numeric', '_frombuffer'), ('numpy.core.numeric', '_frombuffer'),
+    ('numpy.random._pickle', '__generator_ctor'),
+    ('numpy.random._pickle', '__bit_generator_ctor'),
+    ('numpy.random._pickle', '__randomstate_ctor'),
+    ('numpy.random.bit_generator', '__pyx_unpickle_SeedSequence'),
+    ('copyreg', '_reconstructor'),
+}
+_STATE_BUILTINS = {'dict', 'list', 'tuple', 'set', 'frozenset', 'int', 'float', 'complex',
+                   'bool', 'str', 'bytes', 'bytearray', 'slice', 'range', 'object'}
+
+
+class StateUnpickler(pickle.Unpickler):
+    """A restricted unpickler for search states (`w*_state.pkl`).
+
+    Only the classes of the project's and numpy's modules, the numpy reconstructors and
+    plain builtin types load; any other global raises pickle.UnpicklingError, so a crafted
+    file cannot run code. States pickled by an older collector run as a script name its
+    classes `__main__.X`: they resolve in the collect_costmaps module.
+    """
+
+    def find_class(self, module: str, name: str) -> Any:
+        if module == '__main__':
+            module = 'collect_costmaps'
+        if module == 'builtins' and name in _STATE_BUILTINS:
+            return super().find_class(module, name)
+        if (module, name) in _STATE_FUNCTIONS:
+            return super().find_class(module, name)
+        if module.split('.')[0] in _STATE_MODULES:
+            obj = super().find_class(module, name)
+            if isinstance(obj, type):
+                return obj
+        raise pickle.UnpicklingError(f'refusing to load {module}.{name} from a search state')
+
+
+def read_state(path: Path) -> SearchState:
+    """A search state file through StateUnpickler; ValueError if it is not one."""
+    try:
+        with open(path, 'rb') as f:
+            st = StateUnpickler(f).load()
+    except (pickle.UnpicklingError, EOFError, AttributeError, ValueError, TypeError,
+            ImportError, IndexError) as exc:
+        raise ValueError(f'{path} is not a collect_costmaps.py search state '
+                         f'({type(exc).__name__}: {exc})') from None
+    if type(st).__name__ != 'SearchState' or not hasattr(st, 'collect_seconds'):
+        raise ValueError(f'{path} is not a collect_costmaps.py search state '
+                         f'(it holds a {type(st).__name__})')
+    return st
+
+
 def save_state(out: Path, st: SearchState) -> None:
     tmp = state_path(out, st.worker).with_suffix('.tmp')
     with open(tmp, 'wb') as f:
@@ -403,8 +535,17 @@ def load_or_init_state(out: Path, worker: int, args: Args) -> SearchState:
     if path.exists() and not args.resume:
         raise SystemExit(f'{path} exists: pass --resume to continue, or use another --out')
     if path.exists():
-        with open(path, 'rb') as f:
-            st: SearchState = pickle.load(f)
+        try:
+            st = read_state(path)
+        except ValueError as exc:
+            raise SystemExit(f'collect_costmaps: error: {exc}') from None
+        if not all(isinstance(n.snap, Snapshot) and isinstance(n.snap.__dict__.get('sim'),
+                                                               SimSnapshot)
+                   and isinstance(n.snap.__dict__.get('controller'), ControllerSnapshot)
+                   for n in st.frontier):
+            raise SystemExit(f'collect_costmaps: error: {path} holds node snapshots of '
+                             'another form (an older collector): continue it with that '
+                             'version, or collect into another --out')
     else:
         st = SearchState(worker, np.random.default_rng([args.seed, worker]))
     # Shards not covered by the saved state (killed mid-shard) are removed: the state
@@ -418,29 +559,25 @@ def load_or_init_state(out: Path, worker: int, args: Args) -> SearchState:
 # ----------------------------------------------------------------------------- the search
 
 
-def run_iteration(sim: Go1Sim, ctrl: Controller, st: SearchState, node: Node,
-                  args: Args) -> tuple[dict[str, Any] | None, list[tuple[float, Rollout, int]]]:
-    """All 4 x 25 rollouts from `node`. Returns (sample or None if dropped, ranked outcomes)."""
-    restore(sim, ctrl, node.snap)
-    xc = build_xc(sim.state(), node.u)
-    offsets = grid_offsets()
-    factors = np.full((costs.NUM_FACTORS, NUM_LEGS, GRID, GRID), np.nan)
-    failed = np.zeros((NUM_LEGS, GRID, GRID), dtype=bool)
-    n_fell = 0
-    outcomes: list[tuple[float, Rollout, int]] = []
-    for leg in range(NUM_LEGS):
-        for i in range(GRID):
-            for j in range(GRID):
-                r = rollout(sim, ctrl, node.snap, node.u, leg, *offsets[i, j], args, True)
-                st.rollouts += 1
-                factors[:, leg, i, j] = r.factors
-                failed[leg, i, j] = r.failed
-                n_fell += r.fell
-                if not r.failed:
-                    cost = float(costs.combine(r.factors))
-                    outcomes.append((cost, r, leg))
-    if n_fell > args.fall_fraction * NUM_LEGS * GRID * GRID:
+def run_iteration(col: Collector, st: SearchState, node: Node, args: Args
+                  ) -> tuple[dict[str, Any] | None, list[tuple[float, Outcome, int]]]:
+    """All 4 x 25 rollouts from `node` on the engine, `col.n` robots at a time. Returns
+    (sample or None if dropped, the keep_best ranked outcomes (cost, outcome, leg))."""
+    col.sims[0].restore(node.snap.sim)
+    xc = build_xc(col.sims[0].state(), node.u)
+    steps = grid_steps()
+    outs: list[Outcome] = []
+    for k in range(0, ROLLOUTS, col.n):
+        outs += col.rollouts(node.snap, node.u, steps[k:k + col.n], args)
+    st.rollouts += len(outs)
+    factors = np.stack([o.factors for o in outs], axis=1).reshape(
+        costs.NUM_FACTORS, NUM_LEGS, GRID, GRID)
+    failed = np.array([o.failed for o in outs]).reshape(NUM_LEGS, GRID, GRID)
+    n_fell = sum(o.fell for o in outs)
+    if n_fell > args.fall_fraction * ROLLOUTS:
         return None, []
+    outcomes = [(float(costs.combine(o.factors)), o, steps[k][0])
+                for k, o in enumerate(outs) if not o.failed]
     raw = costs.combine(np.moveaxis(factors, 0, -1), failed)
     maps = costs.normalize_maps(raw)
     outcomes.sort(key=lambda o: o[0])
@@ -454,8 +591,7 @@ def worker_main(worker: int, args: Args) -> dict[str, Any]:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     st = load_or_init_state(out, worker, args)
-    sim = Go1Sim(SimConfig(terrain=TerrainConfig(kind='flat')))
-    ctrl = Controller(ControllerConfig())
+    col = Collector(args.batch, controller_config(args))
     writer = ShardWriter(out, st)
     stop = {'flag': False}
 
@@ -474,9 +610,9 @@ def worker_main(worker: int, args: Args) -> dict[str, Any]:
             and not (args.iterations and done_here >= args.iterations):
         t_it = time.monotonic()
         if not st.frontier or st.tree_done >= args.tree_iterations:
-            st.frontier = [new_root(sim, ctrl, st, args)]
+            st.frontier = [new_root(col, st, args)]
         node = st.frontier.pop(int(st.rng.integers(len(st.frontier))))
-        sample, best = run_iteration(sim, ctrl, st, node, args)
+        sample, best = run_iteration(col, st, node, args)
         st.iterations += 1
         st.tree_done += 1
         done_here += 1
@@ -534,6 +670,12 @@ def main(argv: list[str] | None = None) -> int:
         args.budget_minutes = min(args.budget_minutes, 2.0)
     if args.workers < 1:
         raise SystemExit('--workers must be >= 1')
+    if not 1 <= args.batch <= ROLLOUTS:
+        raise SystemExit(f'--batch must be in 1..{ROLLOUTS}')
+    try:
+        controller_config(args)
+    except ValueError as exc:
+        raise SystemExit(f'collect_costmaps: error: {exc}') from None
     print(f'collect_costmaps: {asdict(args)}', flush=True)
     if args.workers == 1:
         summaries = [worker_main(0, args)]
@@ -551,4 +693,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    # Run as the importable module, so that the classes in a search state are named
+    # collect_costmaps.X (the name every reader unpickles them by), not __main__.X.
+    import collect_costmaps
+    sys.exit(collect_costmaps.main())

@@ -29,7 +29,6 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 import json
 from pathlib import Path
-import pickle
 import sys
 import time
 from typing import Any
@@ -40,8 +39,8 @@ from collect_costmaps import (
     GRID,
     PITCH,
     SAMPLE_TOPIC,
-    SearchState,
     parse_args,
+    read_state,
     unpack_sample,
 )
 from costs import normalize_joint
@@ -120,56 +119,12 @@ def shard_folders(data: Path) -> list[Path]:
     return sorted(p for p in data.glob('w*_s*') if (p / 'metadata.yaml').is_file())
 
 
-# What a collect_costmaps.py search state may contain: classes of these modules and the
-# numpy reconstructors below. Anything else (os.system, eval, ...) is refused.
-_STATE_MODULES = ('collect_costmaps', 'gaitnet_common', 'gaitnet_control', 'gaitnet_sim',
-                  'gaitnet_planner', 'numpy', 'collections')
-_STATE_FUNCTIONS = {
-    ('numpy._core.multiarray', 'scalar'), ('numpy.core.multiarray', 'scalar'),
-    ('numpy._core.multiarray', '_reconstruct'), ('numpy.core.multiarray', '_reconstruct'),
-    ('numpy._core.numeric', '_frombuffer'), ('numpy.core.numeric', '_frombuffer'),
-    ('numpy.random._pickle', '__generator_ctor'),
-    ('numpy.random._pickle', '__bit_generator_ctor'),
-    ('numpy.random._pickle', '__randomstate_ctor'),
-    ('numpy.random.bit_generator', '__pyx_unpickle_SeedSequence'),
-    ('copyreg', '_reconstructor'),
-}
-_STATE_BUILTINS = {'dict', 'list', 'tuple', 'set', 'frozenset', 'int', 'float', 'complex',
-                   'bool', 'str', 'bytes', 'bytearray', 'slice', 'range', 'object'}
-
-
-class _CollectorUnpickler(pickle.Unpickler):
-    """A restricted unpickler for collect_costmaps.py search states (`w*_state.pkl`).
-
-    Only the classes of the project's and numpy's modules, the numpy reconstructors and
-    plain builtin types load; any other global raises pickle.UnpicklingError, so a crafted
-    file cannot run code. States pickled by collect_costmaps.py run as a script name its
-    classes `__main__.X`: they resolve in the collect_costmaps module.
-    """
-
-    def find_class(self, module: str, name: str) -> Any:
-        if module == '__main__':
-            module = 'collect_costmaps'
-        if module == 'builtins' and name in _STATE_BUILTINS:
-            return super().find_class(module, name)
-        if (module, name) in _STATE_FUNCTIONS:
-            return super().find_class(module, name)
-        if module.split('.')[0] in _STATE_MODULES:
-            obj = super().find_class(module, name)
-            if isinstance(obj, type):
-                return obj
-        raise pickle.UnpicklingError(f'refusing to load {module}.{name} from a search state')
-
-
 def collect_seconds(path: Path) -> float:
     """The collection wall time recorded in a collect_costmaps.py search state."""
     try:
-        with open(path, 'rb') as f:
-            st: SearchState = _CollectorUnpickler(f).load()
-        return float(st.collect_seconds)
-    except (pickle.UnpicklingError, EOFError, AttributeError, ValueError, TypeError) as exc:
-        raise SystemExit(f'train_costmap: error: {path} is not a collect_costmaps.py search '
-                         f'state ({type(exc).__name__}: {exc})') from None
+        return float(read_state(path).collect_seconds)
+    except ValueError as exc:  # read_state's restricted unpickler refused or failed
+        raise SystemExit(f'train_costmap: error: {exc}') from None
 
 
 def load_dataset(data: Path) -> Dataset:

@@ -1,0 +1,103 @@
+"""Cost-map collection throughput: search iterations (= samples) per core-minute of
+training/collect_costmaps.py, the new collector on the batched rollout engine against the
+old one, side by side in one run.
+
+Each collector runs in its own process (bench/costmap_rate.py) for ITERATIONS iterations of
+the same seeded search (a fresh tree: its root, then its nodes), timed in process CPU
+seconds of new_root + run_iteration (the engine's set-up, e.g. building its sims, is
+reported apart as setup_cpu_s):
+- the old collector: training/collect_costmaps.py of commit OLD_COMMIT (100 rollouts one
+  after another on one Go1Sim + Controller), from a temporary git worktree whose
+  gaitnet_control, gaitnet_sim and gaitnet_planner come first on PYTHONPATH;
+- the new one at --batch 100 and 25 with the default controller (OSQP MPC);
+- the new one with --mpc-solver daqp (the MPC's other solver; not the planner's default);
+then the ratios new / old (target >= 5x) and how far the first sample's factors of each
+new run are from the old one's (same root, same footsteps).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+
+from bench.harness import Results, summarize
+
+ROOT = Path(__file__).resolve().parents[1]
+OLD_COMMIT = '971c442'  # main before the batched engine: one rollout after another
+ITERATIONS = 3  # search iterations per collector (the first one expands the root)
+SEED = 0
+NEW_RUNS = {'new, batch 100': ['--batch', '100'],
+            'new, batch 25': ['--batch', '25'],
+            'new, batch 100, daqp': ['--batch', '100', '--mpc-solver', 'daqp']}
+RATE_TIMEOUT_S = 1800  # one costmap_rate run
+
+
+def run(results: Results) -> None:
+    old = _old_rate()
+    if old is not None:
+        _report(results, f'costmaps (old {OLD_COMMIT})', old)
+    for name, extra in NEW_RUNS.items():
+        new = _rate(ROOT, extra)
+        _report(results, f'costmaps ({name})', new)
+        if old is not None:
+            results.add(summarize(f'costmaps: {name} vs old, per core-minute',
+                                  np.array([new['per_core_min'] / old['per_core_min']]), 'x',
+                                  target='>= 5x',
+                                  first_factors_max_rel=_max_rel(new, old)))
+
+
+def _report(results: Results, name: str, r: dict) -> None:
+    results.add(summarize(name, np.array([r['per_core_min']]), '1/min',
+                          iterations=r['iterations'], samples=r['samples'],
+                          cpu_s=round(r['cpu_s'], 1), setup_cpu_s=round(r['setup_cpu_s'], 1),
+                          factors_sha=r['factors_sha']))
+
+
+def _max_rel(a: dict, b: dict) -> str:
+    """Largest relative difference of two runs' first-sample factors (and failure match)."""
+    fa = np.array([np.nan if v is None else v for v in a['first_factors']])
+    fb = np.array([np.nan if v is None else v for v in b['first_factors']])
+    if fa.shape != fb.shape or fa.size == 0:
+        return 'n/a'
+    same_failed = bool(np.array_equal(np.isnan(fa), np.isnan(fb)))
+    ok = ~np.isnan(fa) & ~np.isnan(fb)
+    rel = np.abs(fa[ok] - fb[ok]) / np.maximum(np.abs(fb[ok]), 1e-12)
+    worst = float(rel.max()) if rel.size else 0.0
+    return f'{worst:.1e}' + ('' if same_failed else ' (failed cells differ)')
+
+
+def _rate(root: Path, extra: list[str], env: dict | None = None) -> dict:
+    cmd = [sys.executable, str(ROOT / 'bench' / 'costmap_rate.py'), '--training',
+           str(root / 'training'), '--iterations', str(ITERATIONS), '--seed', str(SEED)]
+    if extra:
+        cmd += ['--', *extra]
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env,
+                         timeout=RATE_TIMEOUT_S)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _old_rate() -> dict | None:
+    """The old collector's rate, from a temporary worktree of OLD_COMMIT (None without git)."""
+    with tempfile.TemporaryDirectory(prefix='gaitnet-old-') as tmp:
+        tree = Path(tmp) / 'tree'
+        add = subprocess.run(['git', '-C', str(ROOT), 'worktree', 'add', '--detach', str(tree),
+                              OLD_COMMIT], capture_output=True, text=True)
+        if add.returncode != 0:
+            print(f'old path skipped: git worktree add {OLD_COMMIT} failed: '
+                  f'{add.stderr.strip()}', flush=True)
+            return None
+        try:
+            src = tree / 'ros2_ws' / 'src'
+            env = dict(os.environ)
+            pkgs = [str(src / p) for p in ('gaitnet_control', 'gaitnet_sim', 'gaitnet_planner')]
+            env['PYTHONPATH'] = os.pathsep.join(pkgs + [env.get('PYTHONPATH', '')])
+            return _rate(tree, [], env=env)
+        finally:
+            subprocess.run(['git', '-C', str(ROOT), 'worktree', 'remove', '--force', str(tree)],
+                           capture_output=True)
