@@ -76,6 +76,7 @@ class Recorder:
         self.recorded: set[str] = set()
         self.skipped: set[str] = set()
         self.late_clock_warned = False
+        self.error: OSError | None = None  # a write failed (disk full): recording stops
         self.start = time.monotonic()
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.discovery_timer = node.create_timer(DISCOVERY_PERIOD_S, self.discover, clock=steady)
@@ -142,6 +143,20 @@ class Recorder:
             self.overflow += 1
 
     def on_message(self, topic: str, data: bytes, publish_ns: int) -> None:
+        if self.error is not None:
+            return
+        try:
+            self._on_message(topic, data, publish_ns)
+        except OSError as exc:
+            self.fail(exc)
+
+    def fail(self, exc: OSError) -> None:
+        """A write failed (e.g. ENOSPC): stop writing; record() ends with the error."""
+        if self.error is None:
+            self.error = exc
+            self.log.error(f"Writing '{self.writer.uri}' failed: {exc}: recording stops")
+
+    def _on_message(self, topic: str, data: bytes, publish_ns: int) -> None:
         arrival = time.time_ns()
         if topic == '/clock' and self.mode != 'wall':
             self._on_clock(data)
@@ -198,7 +213,11 @@ class Recorder:
             self.mode = 'wall'
             self._forget_held()
             self.log.info(f'No /clock within {AUTO_SWITCH_S:g} s: log times use the system clock')
-        self.writer.flush_if_due()
+        if self.error is None:
+            try:
+                self.writer.flush_if_due()
+            except OSError as exc:
+                self.fail(exc)
 
     def finish(self) -> None:
         """Write what is still held (no /clock ever came: arrival times) and warn of drops."""
@@ -209,6 +228,14 @@ class Recorder:
             self._write_held(None)
             if self.overflow:
                 self.log.warn(f'{self.overflow} messages were dropped while waiting for /clock')
+
+
+def _close_after_failure(writer: BagWriter) -> None:
+    """Close the bag if the disk lets us (summary, metadata.yaml); else leave the chunks."""
+    try:
+        writer.close()
+    except OSError:
+        pass  # the complete chunks on disk stay readable through `ros2 bag reindex`
 
 
 def record(output: str, topics: Sequence[str] | None, max_duration: float | None,
@@ -237,20 +264,26 @@ def record(output: str, topics: Sequence[str] | None, max_duration: float | None
         spinner = threading.Thread(target=executor.spin, name='bag_record_spin', daemon=True)
         spinner.start()
         deadline = None if not max_duration else time.monotonic() + max_duration
-        while not stop.is_set():
+        while not stop.is_set() and recorder.error is None:
             remaining = None if deadline is None else deadline - time.monotonic()
             if remaining is not None and remaining <= 0:
                 break
             stop.wait(0.2 if remaining is None else min(0.2, remaining))
         executor.shutdown(timeout_sec=5.0)
         spinner.join(timeout=5.0)
+        if recorder.error is not None:
+            _close_after_failure(writer)
+            raise BagError(f"recording stopped: writing '{writer.uri}' failed "
+                           f'({recorder.error}); the chunks written before are kept (if '
+                           f'the bag has no metadata.yaml: ros2 bag reindex {writer.uri})',
+                           code=1)
         recorder.finish()
         info = writer.close()
         node.get_logger().info(f"Recording stopped: {info['message_count']} messages on "
                                f"{len(recorder.recorded)} topics in '{writer.uri}'")
     finally:
         if not writer.closed:
-            writer.close()
+            _close_after_failure(writer)
         node.destroy_node()
         rclpy.try_shutdown(context=context)
         for sig, handler in previous.items():
