@@ -120,4 +120,4 @@ def test_cost_footholds_label_the_cheapest_candidate_of_the_teachers_leg(
         assert cand[i, label[i], 6] == cand[i, leg_rows, 6].min()
     assert json.loads((out / 'episodes.json').read_text())[0]['foothold'] == 'cost'
     with pytest.raises(SystemExit, match='foothold'):  # one kind of label per folder
-        pretrain_bc.main(['--smoke', '--costmap', str(costmap), '--out', str(out)])
+        pretrain_bc.main(['--smoke', '--costmap', str(costmap), '--out', str(out), '--force'])
