@@ -4,7 +4,10 @@ from __future__ import annotations
 
 from control_harness import make_sim, run_closed_loop
 from gaitnet_common.constants import FOOT_NAMES, JOINT_NAMES, go1_xml_path
+from gaitnet_common.types import RobotState, RobotStateBatch
+from gaitnet_control.batch_controller import BatchController
 from gaitnet_control.batch_kinematics import BatchKinematics, mat_to_rpy_batch, quat_to_mat_batch
+from gaitnet_control.config import ControllerConfig, Mode
 from gaitnet_control.controller import Controller
 from gaitnet_control.kinematics import Kinematics, mat_to_rpy, quat_to_mat
 from gaitnet_control.scripted import ScriptedConfig, ScriptedPlanner
@@ -228,3 +231,60 @@ def test_rotation_helpers_match_the_single_robot_ones(model: mujoco.MjModel) -> 
     for i in range(50):
         assert np.abs(rot[i] - quat_to_mat(quat[i])).max() < 1e-15
         assert np.abs(rpy[i] - mat_to_rpy(rot[i])).max() < 1e-15
+
+
+class _BatchKinematicsController(BatchController):
+    """BatchController wired to BatchKinematics as the report describes: its output arrays
+    are the controller's (so every Kinematics' views still read them) and
+    _update_kinematics is one call."""
+
+    def __init__(self, n: int, cfg: ControllerConfig) -> None:
+        super().__init__(n, cfg)
+        self.batch_kin = BatchKinematics(n, self.kins[0].model)
+        for name in OUTPUTS:
+            setattr(self, name, getattr(self.batch_kin, name))
+        for i, kin in enumerate(self.kins):
+            kin.foot_pos, kin.foot_vel = self.foot_pos[i], self.foot_vel[i]
+            kin.leg_jac, kin.leg_gravity = self.leg_jac[i], self.leg_gravity[i]
+
+    def _update_kinematics(self, rows: np.ndarray, states: RobotStateBatch) -> None:
+        self.batch_kin.update(states.base_pos, states.base_quat, states.q,
+                              states.base_lin_vel, states.base_ang_vel, states.qd, rows=rows)
+
+
+def test_the_controller_on_batch_kinematics_commands_as_on_kinematics() -> None:
+    """Two robots (crawl; diagonal pairs with a NaN state at tick 1200, so one tick updates
+    a subset of rows) driven by the stock BatchController; the one on BatchKinematics gets
+    the same states and actions, and its commands agree at every tick."""
+    cfg = ControllerConfig(mpc_prepare_solvers=False)
+    stock, batched = BatchController(2, cfg), _BatchKinematicsController(2, cfg)
+    sims = [make_sim('flat'), make_sim('flat')]
+    planners = [ScriptedPlanner(ScriptedConfig(pattern=p, swing_duration=0.2))
+                for p in ('crawl', 'diagonal')]
+    u = np.array([0.15, 0.0, 0.0])
+    robots = [sim.reset(0) for sim in sims]
+    for ctrl in (stock, batched):
+        for i in range(2):
+            ctrl.set_command(i, u)
+    states = RobotStateBatch.empty(2)
+    worst = 0.0
+    for tick in range(1500):
+        for i in range(2):
+            state = robots[i]
+            if tick % 40 == 0:
+                action = planners[i](state, u, stock.status(i))
+                for ctrl in (stock, batched):
+                    ctrl.submit_action(i, action)
+            if i == 1 and tick == 1200:
+                state = RobotState(**{**state.__dict__, 'qd': np.full(12, np.nan)})
+            states.set_row(i, state)
+        cmds, other = stock.step(states), batched.step(states)
+        for a, b in zip((cmds.q, cmds.qd, cmds.kp, cmds.kd, cmds.tau),
+                        (other.q, other.qd, other.kp, other.kd, other.tau), strict=True):
+            worst = max(worst, float(np.abs(a - b).max()))
+        for i in range(2):
+            sims[i].step(cmds.row(i))
+            robots[i] = sims[i].state()
+    assert [stock.mode_of(i) for i in range(2)] == [Mode.WALK, Mode.STANDUP]  # NaN: restart
+    assert stock.mpc_solves.min() > 0
+    assert worst < 1e-6, worst
