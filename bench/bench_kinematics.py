@@ -1,6 +1,6 @@
 """Kinematics cost per robot: the loop over Kinematics.update (MuJoCo per robot, as
 BatchController._update_kinematics does it) against one BatchKinematics.update over the batch,
-at N = 1, 16 and 64, side by side in one run.
+at N = 1, 4, 16 and 64, side by side in one run.
 
 Inputs are random in-range states (the cost does not depend on them), passed as full-batch
 arrays with every row selected, as the controller's tick passes them. The two variants
@@ -20,7 +20,7 @@ import numpy as np
 
 from bench.harness import Results, summarize
 
-SIZES = (1, 16, 64)
+SIZES = (1, 4, 16, 64)
 ROUNDS = 40
 CALLS_PER_ROUND = 1024  # robot updates per round (calls = this / N)
 

@@ -144,6 +144,15 @@ def test_rows_updates_only_those_rows(model: mujoco.MjModel) -> None:
         assert np.allclose(out[rows], getattr(expected, name)[rows], rtol=0.0, atol=1e-12)
     batch.update(*first, rows=np.array([], dtype=int))
     assert np.array_equal(batch.foot_pos[rows], expected.foot_pos[rows])
+    mask = np.zeros(n, dtype=bool)
+    mask[rows] = True
+    masked = BatchKinematics(n, model)
+    masked.update(*first)
+    masked.update(*second, rows=mask)
+    for name in OUTPUTS:
+        assert np.array_equal(getattr(masked, name), getattr(batch, name)), name
+    with pytest.raises(ValueError, match='row mask'):
+        masked.update(*second, rows=mask[:5])
 
 
 def test_a_general_tree_matches_mujoco() -> None:

@@ -82,13 +82,14 @@ def quat_to_mat_batch(quat: np.ndarray, normalise: bool = True) -> np.ndarray:
 
 def mat_to_rpy_batch(rot: np.ndarray) -> np.ndarray:
     """(M, 3) ZYX Euler angles (roll, pitch, yaw) of (M, 3, 3) rotations, as mat_to_rpy."""
-    return _rpy_of_flat(np.asarray(rot, dtype=float).reshape(-1, 9))
+    flat = np.asarray(rot, dtype=float).reshape(-1, 9)
+    return _rpy(flat[:, _RPY_Y], flat[:, _RPY_X])
 
 
-def _rpy_of_flat(flat: np.ndarray) -> np.ndarray:
-    """mat_to_rpy_batch of rotations flattened row-major in the first 9 columns of flat."""
-    out = np.arctan2(flat[:, _RPY_Y], flat[:, _RPY_X])
-    np.negative(np.arcsin(np.minimum(np.maximum(flat[:, 6], -1.0), 1.0)), out=out[:, 1])
+def _rpy(num: np.ndarray, den: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw from (R21, R20, R10) and (R22, R22, R00), each (M, 3)."""
+    out = np.arctan2(num, den)
+    np.negative(np.arcsin(np.minimum(np.maximum(num[:, 1], -1.0), 1.0)), out=out[:, 1])
     return out
 
 
@@ -249,17 +250,18 @@ class BatchKinematics:
                 first[leg, a, b, c] += t1[:3] @ np.append(moment[leg, 1], mass[leg, 1])
                 if b == 0:
                     first[leg, a, b, c] += t0[:3] @ np.append(moment[leg, 0], mass[leg, 0])
-        coef = np.zeros((NUM_LEGS, 3, 3, 3, 3, _VECS))  # (leg, a, b, c, xyz, vector)
-        coef[..., _FOOT] = foot
+        coef = np.zeros((NUM_LEGS, 3, 3, 3, _VECS, 3))  # (leg, a, b, c, vector, xyz)
+        coef[..., _FOOT, :] = foot
         for j in range(JOINTS_PER_LEG):
-            coef[..., _JAC + j] = _derivative(foot, j + 1)
-            coef[..., _DMOM + j] = _derivative(first, j + 1)
-        self._coef = coef.reshape(NUM_LEGS, _TERMS, 3 * _VECS)
+            coef[..., _JAC + j, :] = _derivative(foot, j + 1)
+            coef[..., _DMOM + j, :] = _derivative(first, j + 1)
+        self._coef = coef.reshape(NUM_LEGS, _TERMS, _VECS * 3)
         gravity = m.opt.gravity.copy()
         if m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_GRAVITY:
             gravity[:] = 0.0
         # The holding torque of joint j is (-g) . d(first moment)/dt_j (world).
-        # Rotation matrix of a quaternion q, with the row lift^T R below it (flattened (4, 3)):
+        # Rotation matrix of a quaternion q, with the row (-g)^T R below it (flattened (4, 3)),
+        # then the entries R21, R20, R10 and R22, R22, R00 that roll, pitch and yaw read:
         # (q outer q) @ _quat_c / |q|^2, from the quadratic form of quat_to_mat_batch
         # (symmetric in the cross terms).
         basis = np.eye(4)
@@ -270,7 +272,8 @@ class BatchKinematics:
         quat_c[:, :, :3] = 0.5 * (both - diag[:, None] - diag[None, :])
         quat_c[np.arange(4), np.arange(4), :3] = diag
         quat_c[:, :, 3] = np.einsum('i,abij->abj', -gravity, quat_c[:, :, :3])
-        self._quat_c = quat_c.reshape(16, 12)
+        flat = quat_c.reshape(16, 12)
+        self._quat_c = np.concatenate((flat, flat[:, _RPY_Y], flat[:, _RPY_X]), axis=1)
         self._scratch: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
     def _buffers(self, k: int) -> tuple[np.ndarray, np.ndarray]:
@@ -279,7 +282,7 @@ class BatchKinematics:
         if k not in self._scratch:
             trig = np.empty((NUM_LEGS, k, JOINTS_PER_LEG, 3))
             trig[..., 0] = 1.0
-            self._scratch[k] = trig, np.empty((k, 3, NUM_LEGS * _VECS + 2))
+            self._scratch[k] = trig, np.empty((k, NUM_LEGS * _VECS + 2, 3))
         return self._scratch[k]
 
     # ------------------------------------------------------------------ update
@@ -290,14 +293,20 @@ class BatchKinematics:
         """Refresh the outputs of `rows` (all when None) from full-batch states.
 
         base_pos (N, 3) world, base_quat (N, 4) w, x, y, z (any norm > 0), q (N, 12),
-        base_lin_vel (N, 3) and base_ang_vel (N, 3) in the base frame, qd (N, 12); only the
-        given rows are read and written.
+        base_lin_vel (N, 3) and base_ang_vel (N, 3) in the base frame, qd (N, 12); rows:
+        indices or an (N,) bool mask. Only the given rows are read and written.
         """
         if rows is None:
             sel: slice | np.ndarray = slice(None)
             arrays = (base_pos, base_quat, q, base_lin_vel, base_ang_vel, qd)
         else:
-            sel = np.asarray(rows, dtype=np.intp).reshape(-1)
+            sel = np.asarray(rows)
+            if sel.dtype == bool:
+                if sel.shape != (self.n,):
+                    raise ValueError(f'BatchKinematics.update: a row mask needs shape '
+                                     f'({self.n},), got {sel.shape}')
+                sel = np.flatnonzero(sel)
+            sel = sel.astype(np.intp, copy=False).reshape(-1)
             if sel.size == 0:
                 return
             arrays = tuple(np.asarray(a)[sel] for a in
@@ -319,8 +328,8 @@ class BatchKinematics:
             small = norm2 < _MIN_QUAT_NORM ** 2
             qq[small] = _IDENTITY_QQ
             norm2[small] = 1.0
-        flat = (qq @ self._quat_c) / norm2[:, None]  # (k, 12): R row-major, then the row
-        turn = flat.reshape(k, 4, 3)
+        flat = (qq @ self._quat_c) / norm2[:, None]  # (k, 18): R row-major, the row, angles
+        turn = flat[:, :12].reshape(k, 4, 3)
         rot = turn[:, :3]
         # Legs, trunk frame: products of (1, sin, cos) over each leg's joints (legs first),
         # then the linear map to foot sites, Jacobian columns and moment derivatives.
@@ -329,25 +338,25 @@ class BatchKinematics:
         np.cos(theta, out=trig[..., 2])
         pair = trig[:, :, 0, :, None] * trig[:, :, 1, None, :]
         terms = (pair[..., None] * trig[:, :, 2, None, None, :]).reshape(NUM_LEGS, k, _TERMS)
-        vecs = terms @ self._coef  # (4, k, 3 xyz * 7 vectors)
+        vecs = terms @ self._coef  # (4, k, 7 vectors * 3 xyz)
         # Into world: the 28 leg vectors of each robot and its base velocities in one product.
-        body[:, :, :-2].reshape(k, 3, NUM_LEGS, _VECS)[:] = vecs.reshape(
-            NUM_LEGS, k, 3, _VECS).transpose(1, 2, 0, 3)
-        body[:, :, -2] = v_b
-        body[:, :, -1] = w_b
-        world = turn @ body  # (k, 3 xyz + lift, 30)
-        legs = world[:, :, :-2].reshape(k, 4, NUM_LEGS, _VECS)
-        foot = legs[:, :3, :, _FOOT]  # (k, 3, 4) foot sites relative to base_pos
-        jac = legs[:, :3, :, _JAC:_DMOM]  # (k, 3 xyz, 4, 3 joints)
+        body[:, :-2].reshape(k, NUM_LEGS, _VECS, 3)[:] = vecs.reshape(
+            NUM_LEGS, k, _VECS, 3).transpose(1, 0, 2, 3)
+        body[:, -2] = v_b
+        body[:, -1] = w_b
+        world = body @ turn.transpose(0, 2, 1)  # (k, 30, 3 xyz + lift)
+        legs = world[:, :-2].reshape(k, NUM_LEGS, _VECS, 4)
+        foot = legs[:, :, _FOOT, :3]  # (k, 4, 3) foot sites relative to base_pos
+        jac_cols = legs[:, :, _JAC:_DMOM, :3]  # (k, 4, 3 joints, 3 xyz)
         # Foot velocity: base linear (world) + base angular x foot + leg joints.
-        spin = (world[:, :3, -1] @ _SKEW).reshape(k, 3, 3)
-        vel = (world[:, :3, -2, None] + spin @ foot
-               + (jac * qd.reshape(k, 1, NUM_LEGS, JOINTS_PER_LEG)).sum(axis=-1))
-        gravity = legs[:, 3, :, _DMOM:]  # (k, 4, 3)
+        spin = (world[:, -1, :3] @ _SKEW).reshape(k, 3, 3)
+        vel = (world[:, -2, None, :3] - foot @ spin
+               + (jac_cols * qd.reshape(k, NUM_LEGS, JOINTS_PER_LEG, 1)).sum(axis=2))
+        gravity = legs[:, :, _DMOM:, 3]  # (k, 4, 3)
 
         self.rot[sel] = rot
-        self.rpy[sel] = _rpy_of_flat(flat)
-        self.foot_pos[sel] = foot.transpose(0, 2, 1) + pos[:, None]
-        self.foot_vel[sel] = vel.transpose(0, 2, 1)
-        self.leg_jac[sel] = jac.transpose(0, 2, 1, 3)
+        self.rpy[sel] = _rpy(flat[:, 12:15], flat[:, 15:18])
+        self.foot_pos[sel] = foot + pos[:, None]
+        self.foot_vel[sel] = vel
+        self.leg_jac[sel] = jac_cols.transpose(0, 1, 3, 2)
         self.leg_gravity[sel] = gravity
