@@ -10,7 +10,7 @@ joint, and per leg hip -> thigh -> calf bodies, each with one hinge joint (JOINT
 the foot site on the calf. Bodies without joints are folded into their nearest jointed
 ancestor (mass and centre of mass), as they move rigidly with it. Every offset, axis, mass
 and centre of mass comes from the model (body_pos, body_quat, jnt_pos, jnt_axis, qpos0,
-site_pos, body_mass, body_ipos, body_iquat, opt.gravity).
+site_pos, body_mass, body_ipos, opt.gravity and its disable flag).
 
 Method. A hinge turning by t = qpos - qpos0 moves its body by a transform that is affine in
 (sin t, cos t) (Rodrigues), so a leg's transforms, relative to the trunk, are linear in the 27
@@ -259,9 +259,9 @@ class BatchKinematics:
         gravity = m.opt.gravity.copy()
         if m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_GRAVITY:
             gravity[:] = 0.0
-        # The holding torque of joint j is (-g) . d(first moment)/dt_j (world).
-        # Rotation matrix of a quaternion q, with the row (-g)^T R below it (flattened (4, 3)),
-        # then the entries R21, R20, R10 and R22, R22, R00 that roll, pitch and yaw read:
+        # Rotation matrix of a quaternion q, with the row (-g)^T R below it (flattened (4, 3);
+        # the holding torque of joint j is (-g)^T R d(first moment)/dt_j), then the entries
+        # R21, R20, R10 and R22, R22, R00 that roll, pitch and yaw read:
         # (q outer q) @ _quat_c / |q|^2, from the quadratic form of quat_to_mat_batch
         # (symmetric in the cross terms).
         basis = np.eye(4)
