@@ -153,6 +153,10 @@ def test_rows_updates_only_those_rows(model: mujoco.MjModel) -> None:
         assert np.array_equal(getattr(masked, name), getattr(batch, name)), name
     with pytest.raises(ValueError, match='row mask'):
         masked.update(*second, rows=mask[:5])
+    for every in (np.arange(n), np.arange(n)[::-1]):  # all rows, in order and permuted
+        batch.update(*first, rows=every)
+        for name in OUTPUTS:
+            assert np.allclose(getattr(batch, name), before[name], rtol=0.0, atol=1e-12), name
 
 
 def test_a_general_tree_matches_mujoco() -> None:

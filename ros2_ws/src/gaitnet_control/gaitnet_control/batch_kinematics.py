@@ -47,9 +47,10 @@ _IDENTITY_QQ = np.outer([1.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]).reshape(16)
 _RPY_Y = np.array([7, 6, 3])  # atan2 numerators: R21 (roll), R20 (replaced), R10 (yaw)
 _RPY_X = np.array([8, 8, 0])  # denominators: R22, R22, R00
 _TERMS = 3 ** JOINTS_PER_LEG  # products of (1, sin, cos) over a leg's joints
-# Columns per leg of the linear map: foot site (1), Jacobian columns (3), first-moment
-# derivatives (3), each a 3-vector in the trunk frame.
-_FOOT, _JAC, _DMOM, _VECS = 0, 1, 4, 7
+# Vectors per leg of the linear map, each a 3-vector in the trunk frame: foot site (1), its
+# derivatives in the leg joints (the Jacobian columns, 3) and in base rotations about the
+# base axes (3), derivatives of the leg's first moment of mass in the leg joints (3).
+_FOOT, _JAC, _SPIN, _DMOM, _VECS = 0, 1, 4, 7, 10
 
 
 def quat_to_mat_batch(quat: np.ndarray, normalise: bool = True) -> np.ndarray:
@@ -255,6 +256,8 @@ class BatchKinematics:
         for j in range(JOINTS_PER_LEG):
             coef[..., _JAC + j, :] = _derivative(foot, j + 1)
             coef[..., _DMOM + j, :] = _derivative(first, j + 1)
+        for i, axis in enumerate(np.eye(3)):
+            coef[..., _SPIN + i, :] = np.cross(axis, foot)
         self._coef = coef.reshape(NUM_LEGS, _TERMS, _VECS * 3)
         gravity = m.opt.gravity.copy()
         if m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_GRAVITY:
@@ -274,15 +277,18 @@ class BatchKinematics:
         quat_c[:, :, 3] = np.einsum('i,abij->abj', -gravity, quat_c[:, :, :3])
         flat = quat_c.reshape(16, 12)
         self._quat_c = np.concatenate((flat, flat[:, _RPY_Y], flat[:, _RPY_X]), axis=1)
-        self._scratch: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._scratch: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._all_rows = np.arange(self.n)
 
-    def _buffers(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """Work arrays for k rows: (1, sin, cos) of each joint, legs first, and the
-        base-frame vectors of each robot."""
+    def _buffers(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Work arrays for k rows: (1, sin, cos) of each joint, legs first; the base-frame
+        vectors of each robot; the joint and base angular velocities that weigh the foot's
+        derivatives."""
         if k not in self._scratch:
             trig = np.empty((NUM_LEGS, k, JOINTS_PER_LEG, 3))
             trig[..., 0] = 1.0
-            self._scratch[k] = trig, np.empty((k, NUM_LEGS * _VECS + 2, 3))
+            self._scratch[k] = (trig, np.empty((k, NUM_LEGS * _VECS + 1, 3)),
+                                np.empty((k, NUM_LEGS, _DMOM - _JAC, 1)))
         return self._scratch[k]
 
     # ------------------------------------------------------------------ update
@@ -309,17 +315,20 @@ class BatchKinematics:
             sel = sel.astype(np.intp, copy=False).reshape(-1)
             if sel.size == 0:
                 return
-            arrays = tuple(np.asarray(a)[sel] for a in
-                           (base_pos, base_quat, q, base_lin_vel, base_ang_vel, qd))
+            arrays = (base_pos, base_quat, q, base_lin_vel, base_ang_vel, qd)
+            if sel.size == self.n and (sel == self._all_rows).all():
+                sel = slice(None)
+            else:
+                arrays = tuple(np.asarray(a)[sel] for a in arrays)
         pos, quat, q, v_b, w_b, qd = (np.asarray(a, dtype=float) for a in arrays)
-        k = pos.shape[0] if rows is not None else self.n
+        k = self.n if isinstance(sel, slice) else sel.size
         shapes = ((pos, 3), (quat, 4), (q, NUM_JOINTS), (v_b, 3), (w_b, 3), (qd, NUM_JOINTS))
         for a, width in shapes:
             if a.shape != (k, width):
                 raise ValueError(f'BatchKinematics.update: expected shape {(k, width)}, '
                                  f'got {a.shape}')
 
-        trig, body = self._buffers(k)
+        trig, body, rates = self._buffers(k)
         # Base rotation from the normalised quaternion (identity under mjMINVAL in norm), and
         # below it the row (-g)^T R that turns a base-frame vector into its component along -g.
         qq = (quat[:, :, None] * quat[:, None, :]).reshape(k, 16)
@@ -338,25 +347,24 @@ class BatchKinematics:
         np.cos(theta, out=trig[..., 2])
         pair = trig[:, :, 0, :, None] * trig[:, :, 1, None, :]
         terms = (pair[..., None] * trig[:, :, 2, None, None, :]).reshape(NUM_LEGS, k, _TERMS)
-        vecs = terms @ self._coef  # (4, k, 7 vectors * 3 xyz)
-        # Into world: the 28 leg vectors of each robot and its base velocities in one product.
-        body[:, :-2].reshape(k, NUM_LEGS, _VECS, 3)[:] = vecs.reshape(
+        vecs = terms @ self._coef  # (4, k, 10 vectors * 3 xyz)
+        # Into world: the 40 leg vectors of each robot and its base velocity in one product.
+        body[:, :-1].reshape(k, NUM_LEGS, _VECS, 3)[:] = vecs.reshape(
             NUM_LEGS, k, _VECS, 3).transpose(1, 0, 2, 3)
-        body[:, -2] = v_b
-        body[:, -1] = w_b
-        world = body @ turn.transpose(0, 2, 1)  # (k, 30, 3 xyz + lift)
-        legs = world[:, :-2].reshape(k, NUM_LEGS, _VECS, 4)
+        body[:, -1] = v_b
+        world = body @ turn.transpose(0, 2, 1)  # (k, 41, 3 xyz + lift)
+        legs = world[:, :-1].reshape(k, NUM_LEGS, _VECS, 4)
         foot = legs[:, :, _FOOT, :3]  # (k, 4, 3) foot sites relative to base_pos
-        jac_cols = legs[:, :, _JAC:_DMOM, :3]  # (k, 4, 3 joints, 3 xyz)
-        # Foot velocity: base linear (world) + base angular x foot + leg joints.
-        spin = (world[:, -1, :3] @ _SKEW).reshape(k, 3, 3)
-        vel = (world[:, -2, None, :3] - foot @ spin
-               + (jac_cols * qd.reshape(k, NUM_LEGS, JOINTS_PER_LEG, 1)).sum(axis=2))
+        # Foot velocity: base linear (world) + the foot's derivatives in the leg joints and
+        # the base rotations, weighed by qd and the base angular velocity.
+        rates[:, :, :JOINTS_PER_LEG, 0] = qd.reshape(k, NUM_LEGS, JOINTS_PER_LEG)
+        rates[:, :, JOINTS_PER_LEG:, 0] = w_b[:, None]
+        vel = world[:, -1, None, :3] + (legs[:, :, _JAC:_DMOM, :3] * rates).sum(axis=2)
         gravity = legs[:, :, _DMOM:, 3]  # (k, 4, 3)
 
         self.rot[sel] = rot
         self.rpy[sel] = _rpy(flat[:, 12:15], flat[:, 15:18])
         self.foot_pos[sel] = foot + pos[:, None]
         self.foot_vel[sel] = vel
-        self.leg_jac[sel] = jac_cols.transpose(0, 1, 3, 2)
+        self.leg_jac[sel] = legs[:, :, _JAC:_SPIN, :3].transpose(0, 1, 3, 2)
         self.leg_gravity[sel] = gravity
