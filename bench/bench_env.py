@@ -9,6 +9,7 @@ Reported, side by side in one run (each in its own process, bench/env_rate.py):
 - for N = 1, 16 and 64 robots in one process: decisions per second, the stage shares, and
   the ratio to the physics floor of the same sims (physics + state readout only, from the
   states the env reached);
+- the largest N again with the MPC on DAQP (EnvConfig.mpc_solver, train_ppo --mpc-solver);
 - 64 robots in 2 worker processes;
 - the old per-robot path (the env of commit OLD_COMMIT, checked out into a temporary git
   worktree) at OLD_ROBOTS robots, with its floor, and the new path's ratio to it;
@@ -41,6 +42,7 @@ from ppo import PPO, PPOConfig, RolloutStorage  # noqa: E402
 
 BATCHES = {1: 40, 16: 8, 64: 4}  # robots in one process -> timed decision steps
 WORKER_RUN = (64, 2, 4)  # robots, worker processes, timed steps
+ALT_SOLVER = 'daqp'  # EnvConfig.mpc_solver of one more run at the largest N
 OLD_COMMIT = '971c442'  # main before the batched engine: one Controller per robot
 OLD_ROBOTS, OLD_STEPS = 16, 8
 NUM_ENVS = 8  # robots collecting the observations of the update benchmark
@@ -55,6 +57,9 @@ def run(results: Results) -> None:
     for n, steps in BATCHES.items():
         new[n] = _rate(ROOT, n, steps, floor=True)
         _report(results, f'ppo env (new): {n} robots, 1 process', new[n])
+    n = max(BATCHES)
+    fast = _rate(ROOT, n, BATCHES[n], floor=True, solver=ALT_SOLVER)
+    _report(results, f'ppo env (new, mpc {ALT_SOLVER}): {n} robots, 1 process', fast)
     robots, workers, steps = WORKER_RUN
     par = _rate(ROOT, robots, steps, workers=workers)
     one = new.get(robots)
@@ -81,10 +86,12 @@ def _report(results: Results, name: str, r: dict) -> None:
 
 
 def _rate(root: Path, robots: int, steps: int, workers: int = 1, floor: bool = False,
-          env: dict | None = None) -> dict:
+          env: dict | None = None, solver: str = '') -> dict:
     cmd = [sys.executable, str(ROOT / 'bench' / 'env_rate.py'), '--training',
            str(root / 'training'), '--robots', str(robots), '--steps', str(steps),
            '--workers', str(workers)] + (['--floor'] if floor else [])
+    if solver:
+        cmd += ['--mpc-solver', solver]
     out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env,
                          timeout=RATE_TIMEOUT_S)
     return json.loads(out.stdout.strip().splitlines()[-1])

@@ -34,6 +34,7 @@ def main(argv: list[str]) -> int:
     p.add_argument('--warmup', type=int, default=3, help='untimed decision steps first')
     p.add_argument('--workers', type=int, default=1, help='env worker processes')
     p.add_argument('--floor', action='store_true', help='also time the physics floor')
+    p.add_argument('--mpc-solver', default='', help="EnvConfig.mpc_solver ('' = default)")
     a = p.parse_args(argv)
     if a.robots < 1 or a.steps < 1 or a.warmup < 0 or a.workers < 1:
         p.error('--robots, --steps and --workers must be >= 1, --warmup >= 0')
@@ -49,6 +50,8 @@ def main(argv: list[str]) -> int:
     cfg = EnvConfig(num_envs=a.robots, seed=0, top_k=model.cfg.top_k, workers=a.workers,
                     commands=FORWARD_COMMANDS)
     cfg.curriculum.start_level = 3
+    if a.mpc_solver:
+        cfg.mpc_solver = a.mpc_solver
     env = GaitNetVecEnv(cfg, load_costmap(default_model_path('costmap')))
     gen = torch.Generator().manual_seed(0)
     obs = env.reset()

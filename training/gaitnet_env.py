@@ -169,6 +169,9 @@ class EnvConfig:
     # no second leg lifts while one is in swing below this commanded planar speed; 0 = off.
     overlap_min_speed: float = PlannerConfig.overlap_min_speed
     workers: int = 1  # processes running the robots (1: in this process)
+    # The controller's MPC QP solver (ControllerConfig.mpc_solver): 'osqp', the deployed
+    # default, or 'daqp' (faster; agrees within tests/control/test_mpc_solvers.py's bounds).
+    mpc_solver: str = 'osqp'
     rewards: RewardWeights = field(default_factory=RewardWeights)  # reward weights
     commands: CommandConfig = field(default_factory=CommandConfig)  # command sampling
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)  # terrain levels
@@ -360,7 +363,8 @@ class RobotGroup:
         sims = [Go1Sim(SimConfig(physics_dt=cfg.physics_dt,
                                  episode_duration=cfg.episode_duration,
                                  terrain=cfg.terrain_config(r.level))) for r in self.robots]
-        ctrl = BatchController(len(sims), ControllerConfig(control_dt=cfg.physics_dt))
+        ctrl = BatchController(len(sims), ControllerConfig(control_dt=cfg.physics_dt,
+                                                           mpc_solver=cfg.mpc_solver))
         self.eng = Rollout(sims, ctrl, damping_ends=True)
 
     def _take_timing(self) -> dict[str, float]:

@@ -50,6 +50,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from gaitnet_control.mpc import SOLVERS as MPC_SOLVERS  # noqa: E402
 from gaitnet_env import (  # noqa: E402
     FORWARD_COMMANDS,
     REWARD_TERMS,
@@ -103,7 +104,7 @@ TERRAIN_DESCRIPTIONS = {'curriculum': 'Curriculum void-grid tiles (4 x 4 m, thes
                                  "curriculum levels' void densities (not the thesis)"}
 # Flags a run must resume with (the env it trained in), with the value of older runs that
 # did not record them.
-RESUME_FIXED = {'overlap_min_speed': 0.0, 'terrain': 'curriculum'}
+RESUME_FIXED = {'overlap_min_speed': 0.0, 'terrain': 'curriculum', 'mpc_solver': 'osqp'}
 THESIS_DECISIONS = 700 * 100 * 500  # the thesis' budget: iterations x agents x decisions
 
 
@@ -153,6 +154,10 @@ class Args:
     terrain: str = field(default='curriculum', metadata={
         'help': "'curriculum' (the thesis' 4 x 4 m void tiles) or 'strip' (the evaluation's "
                 '1 m wide strip; the curriculum level sets its void density)'})
+    mpc_solver: str = field(default='osqp', metadata={
+        'help': "the controller's MPC QP solver in the env: 'osqp' (the deployed controller's "
+                "default) or 'daqp' (dense, faster here; agrees with OSQP within the "
+                'tolerance of tests/control/test_mpc_solvers.py); recorded, fixed on resume'})
     start_level: int = field(default=0, metadata={'help': 'initial curriculum level (0-9)'})
     episode_duration: float = field(default=20.0, metadata={'help': 'episode length, s'})
     top_k: int = field(default=8, metadata={'help': 'candidates per leg'})
@@ -214,6 +219,8 @@ def parse_args(argv: list[str] | None = None) -> Args:
         parser.error(f'--commands must be one of {sorted(COMMAND_PRESETS)}')
     if args.terrain not in TERRAIN_CHOICES:
         parser.error(f'--terrain must be one of {list(TERRAIN_CHOICES)}')
+    if args.mpc_solver not in MPC_SOLVERS:
+        parser.error(f'--mpc-solver must be one of {list(MPC_SOLVERS)}')
     if args.anchor_coef < 0 or (args.anchor_coef > 0 and not args.init):
         parser.error('--anchor-coef needs --init (the policy to stay near) and must be >= 0')
     if args.critic_warmup < 0:
@@ -268,7 +275,8 @@ def make_configs(args: Args) -> tuple[EnvConfig, GaitNetConfig, PPOConfig]:
     env_cfg = EnvConfig(num_envs=args.num_envs, seed=args.seed,
                         episode_duration=args.episode_duration, top_k=args.top_k,
                         noise_std=args.noise_std, workers=args.workers,
-                        overlap_min_speed=args.overlap_min_speed, terrain=args.terrain)
+                        overlap_min_speed=args.overlap_min_speed, terrain=args.terrain,
+                        mpc_solver=args.mpc_solver)
     env_cfg.curriculum.start_level = args.start_level
     env_cfg.commands = replace(COMMAND_PRESETS[args.commands])  # a copy per run
     net_cfg = GaitNetConfig(top_k=args.top_k, ablate_cost=args.ablate_cost,
