@@ -264,9 +264,9 @@ class BatchKinematics:
             gravity[:] = 0.0
         # Rotation matrix of a quaternion q, with the row (-g)^T R below it (flattened (4, 3);
         # the holding torque of joint j is (-g)^T R d(first moment)/dt_j), then the entries
-        # R21, R20, R10 and R22, R22, R00 that roll, pitch and yaw read:
-        # (q outer q) @ _quat_c / |q|^2, from the quadratic form of quat_to_mat_batch
-        # (symmetric in the cross terms).
+        # R21, R20, R10 and R22, R22, R00 that roll, pitch and yaw read, each times |q|^2:
+        # (q outer q) @ _quat_c, from the quadratic form of quat_to_mat_batch (symmetric in
+        # the cross terms); the last column is |q|^2.
         basis = np.eye(4)
         pair = basis[:, None, :] + basis[None, :, :]  # e_i + e_j
         diag = quat_to_mat_batch(basis, normalise=False)
@@ -276,7 +276,9 @@ class BatchKinematics:
         quat_c[np.arange(4), np.arange(4), :3] = diag
         quat_c[:, :, 3] = np.einsum('i,abij->abj', -gravity, quat_c[:, :, :3])
         flat = quat_c.reshape(16, 12)
-        self._quat_c = np.concatenate((flat, flat[:, _RPY_Y], flat[:, _RPY_X]), axis=1)
+        self._quat_c = np.concatenate(
+            (flat, flat[:, _RPY_Y], flat[:, _RPY_X], np.eye(4).reshape(16, 1)), axis=1)
+        self._turns_joints = bool(np.any(self._qpos0 != 0.0))
         self._scratch: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._all_rows = np.arange(self.n)
 
@@ -332,17 +334,19 @@ class BatchKinematics:
         # Base rotation from the normalised quaternion (identity under mjMINVAL in norm), and
         # below it the row (-g)^T R that turns a base-frame vector into its component along -g.
         qq = (quat[:, :, None] * quat[:, None, :]).reshape(k, 16)
-        norm2 = qq[:, ::5].sum(axis=1)
-        if norm2.min() < _MIN_QUAT_NORM ** 2:
-            small = norm2 < _MIN_QUAT_NORM ** 2
-            qq[small] = _IDENTITY_QQ
-            norm2[small] = 1.0
-        flat = (qq @ self._quat_c) / norm2[:, None]  # (k, 18): R row-major, the row, angles
+        scaled = qq @ self._quat_c  # (k, 19): R row-major, the row, angles, each * |q|^2; |q|^2
+        if scaled[:, -1].min() < _MIN_QUAT_NORM ** 2:
+            qq[scaled[:, -1] < _MIN_QUAT_NORM ** 2] = _IDENTITY_QQ
+            scaled = qq @ self._quat_c
+        flat = scaled / scaled[:, -1:]
         turn = flat[:, :12].reshape(k, 4, 3)
         rot = turn[:, :3]
         # Legs, trunk frame: products of (1, sin, cos) over each leg's joints (legs first),
         # then the linear map to foot sites, Jacobian columns and moment derivatives.
-        theta = (q.reshape(k, NUM_LEGS, JOINTS_PER_LEG) - self._qpos0).transpose(1, 0, 2)
+        theta = q.reshape(k, NUM_LEGS, JOINTS_PER_LEG)
+        if self._turns_joints:
+            theta = theta - self._qpos0
+        theta = theta.transpose(1, 0, 2)
         np.sin(theta, out=trig[..., 1])
         np.cos(theta, out=trig[..., 2])
         pair = trig[:, :, 0, :, None] * trig[:, :, 1, None, :]
