@@ -14,9 +14,10 @@ site_pos, body_mass, body_ipos, opt.gravity and its disable flag).
 
 Method. A hinge turning by t = qpos - qpos0 moves its body by a transform that is affine in
 (sin t, cos t) (Rodrigues), so a leg's transforms, relative to the trunk, are linear in the 27
-products of (1, sin t, cos t) over its three joints; so are the foot site, the Jacobian (the
-derivative of a product is again such a product) and the derivative of the leg's first
-moment of mass, whose component along -g is the gravity torque of each joint. All four legs of
+products of (1, sin t, cos t) over its three joints; so are the foot site, its derivatives in
+the joints (the Jacobian: the derivative of such a product is again one) and in base
+rotations (for the foot velocity), and the derivative of the leg's first moment of mass,
+whose component along -g is the gravity torque of each joint. All four legs of
 all robots then take one matrix product with constants built here, one rotation into world
 per robot, and a few elementwise operations.
 
