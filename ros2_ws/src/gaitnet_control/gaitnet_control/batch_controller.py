@@ -434,7 +434,8 @@ class BatchController:
                 self._enter(i, WALK, 'stand settled')
         self._balance(rows_b, states)
         sl = _sel(rows, n)
-        self.cmd_tau[sl] = np.clip(self.cmd_tau[sl], -self.torque_limit, self.torque_limit)
+        self.cmd_tau[sl] = np.minimum(np.maximum(self.cmd_tau[sl], -self.torque_limit),
+                                      self.torque_limit)
         out = (self.cmd_tau[sl].sum(axis=1) + self.cmd_q[sl].sum(axis=1)
                + self.cmd_qd[sl].sum(axis=1))
         bad = ~np.isfinite(out)
@@ -612,7 +613,7 @@ class BatchController:
             from_base = foot_vel[swing] - (sj @ qd[..., None])[..., 0]
             qd_des = np.linalg.solve(sjt @ sj + 1e-4 * np.eye(3),
                                      sjt @ (vel - from_base)[..., None])[..., 0]
-            damping = np.broadcast_to(self._leg_damping, (k, NUM_LEGS, 3))[swing]
+            damping = self._leg_damping[np.nonzero(swing)[1]]
             tau[swing] = ((sjt @ force[..., None])[..., 0] + self.leg_gravity[sl][swing]
                           + damping * qd_des)
         if cfg.contact_loss_replan:  # unloaded stance feet: to their spot, down

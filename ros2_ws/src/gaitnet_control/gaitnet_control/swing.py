@@ -27,7 +27,7 @@ class SwingGains:
 
 def _bezier(s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Cubic Bezier blend with zero end slopes: value, d/ds, d2/ds2 at s in [0, 1]."""
-    s = np.clip(s, 0.0, 1.0)
+    s = np.minimum(np.maximum(s, 0.0), 1.0)
     return s * s * (3.0 - 2.0 * s), 6.0 * s * (1.0 - s), 6.0 - 12.0 * s
 
 
@@ -42,7 +42,7 @@ def swing_reference(p0: np.ndarray, pf: np.ndarray, apex_height: float,
     """
     p0 = np.asarray(p0, dtype=float)
     pf = np.asarray(pf, dtype=float)
-    phase = np.clip(np.asarray(phase, dtype=float), 0.0, 1.0)
+    phase = np.minimum(np.maximum(np.asarray(phase, dtype=float), 0.0), 1.0)
     duration = np.asarray(duration, dtype=float)
     b, db, ddb = _bezier(phase)
     delta = pf - p0
