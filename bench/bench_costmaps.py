@@ -53,8 +53,10 @@ def run(results: Results) -> None:
 
 
 def _report(results: Results, name: str, r: dict) -> None:
+    print(f'{name}: ' + json.dumps({k: v for k, v in r.items() if k != 'first_factors'}),
+          flush=True)
     results.add(summarize(name, np.array([r['per_core_min']]), '1/min',
-                          iterations=r['iterations'], samples=r['samples'],
+                          iterations=r['iterations'], n_samples=r['samples'],
                           cpu_s=round(r['cpu_s'], 1), setup_cpu_s=round(r['setup_cpu_s'], 1),
                           factors_sha=r['factors_sha']))
 
