@@ -62,6 +62,7 @@ from gaitnet_common.types import (
 )
 import numpy as np
 
+from gaitnet_control.batch_kinematics import BatchKinematics
 from gaitnet_control.config import ControllerConfig, ControllerStatus, Mode
 from gaitnet_control.kinematics import Kinematics, lift_keeps_support, yaw_rotation
 from gaitnet_control.legs import LegBatch
@@ -133,15 +134,16 @@ class BatchController:
         self._joint_damping = first.joint_damping * cfg.swing_damping_compensation
         self._leg_damping = self._joint_damping.reshape(NUM_LEGS, JOINTS_PER_LEG)
         # Kinematics outputs, written in place by each robot's Kinematics.update().
-        self.foot_pos = np.zeros((n, NUM_LEGS, 3))
-        self.foot_vel = np.zeros((n, NUM_LEGS, 3))
-        self.leg_jac = np.zeros((n, NUM_LEGS, 3, 3))
-        self.leg_gravity = np.zeros((n, NUM_LEGS, 3))
-        self.rot = np.tile(np.eye(3), (n, 1, 1))
-        self.rpy = np.zeros((n, 3))
+        # Kinematics outputs, written for every robot by the closed-form BatchKinematics
+        # (equal to MuJoCo's to 1e-9, tests/control/test_batch_kinematics.py); each robot's
+        # Kinematics object views its rows (Controller.kin) and gives the rigid-body model.
+        self.batch_kin = bk = BatchKinematics(n, first.model)
+        self.foot_pos, self.foot_vel, self.leg_jac = bk.foot_pos, bk.foot_vel, bk.leg_jac
+        self.leg_gravity, self.rot, self.rpy = bk.leg_gravity, bk.rot, bk.rpy
         for i, kin in enumerate(self.kins):
             kin.foot_pos, kin.foot_vel = self.foot_pos[i], self.foot_vel[i]
             kin.leg_jac, kin.leg_gravity = self.leg_jac[i], self.leg_gravity[i]
+            kin.rot, kin.rpy = self.rot[i], self.rpy[i]
         # Controller state.
         self.mode = np.zeros(n, dtype=np.int8)
         self.mode_reason = ['reset'] * n
@@ -453,12 +455,8 @@ class BatchController:
                             self.cmd_kd[i].copy(), self.cmd_tau[i].copy())
 
     def _update_kinematics(self, rows: np.ndarray, states: RobotStateBatch) -> None:
-        for i in rows:
-            kin = self.kins[i]
-            kin.update(states.base_pos[i], states.base_quat[i], states.q[i],
-                       states.base_lin_vel[i], states.base_ang_vel[i], states.qd[i])
-            self.rot[i] = kin.rot
-            self.rpy[i] = kin.rpy
+        self.batch_kin.update(states.base_pos, states.base_quat, states.q,
+                              states.base_lin_vel, states.base_ang_vel, states.qd, rows=rows)
 
     def _enter(self, i: int, mode: int, reason: str) -> None:
         current, why = self.mode[i], self.mode_reason[i]

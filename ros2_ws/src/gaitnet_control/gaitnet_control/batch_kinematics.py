@@ -118,6 +118,15 @@ def _derivative(coef: np.ndarray, joint: int) -> np.ndarray:
     return np.moveaxis(out, 0, joint)
 
 
+def _rowwise(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a @ b for rows a (k, m) and b (m, p), or a (l, k, m) and b (l, m, p), each row's
+    result independent of k (a BLAS product's rounding depends on the matrix size, so a
+    robot's outputs would depend on the batch it is in; einsum's own loops do not)."""
+    if b.ndim == 3:
+        return np.einsum('lkm,lmp->lkp', a, b)
+    return np.einsum('km,mp->kp', a, b)
+
+
 class BatchKinematics:
     """Forward kinematics, Jacobians and leg gravity torques of N Go1 robots, vectorised.
 
@@ -335,10 +344,11 @@ class BatchKinematics:
         # Base rotation from the normalised quaternion (identity under mjMINVAL in norm), and
         # below it the row (-g)^T R that turns a base-frame vector into its component along -g.
         qq = (quat[:, :, None] * quat[:, None, :]).reshape(k, 16)
-        scaled = qq @ self._quat_c  # (k, 19): R row-major, the row, angles, each * |q|^2; |q|^2
+        # (k, 19): R row-major, the row, angles, each * |q|^2; then |q|^2
+        scaled = _rowwise(qq, self._quat_c)
         if scaled[:, -1].min() < _MIN_QUAT_NORM ** 2:
             qq[scaled[:, -1] < _MIN_QUAT_NORM ** 2] = _IDENTITY_QQ
-            scaled = qq @ self._quat_c
+            scaled = _rowwise(qq, self._quat_c)
         flat = scaled / scaled[:, -1:]
         turn = flat[:, :12].reshape(k, 4, 3)
         rot = turn[:, :3]
@@ -352,7 +362,7 @@ class BatchKinematics:
         np.cos(theta, out=trig[..., 2])
         pair = trig[:, :, 0, :, None] * trig[:, :, 1, None, :]
         terms = (pair[..., None] * trig[:, :, 2, None, None, :]).reshape(NUM_LEGS, k, _TERMS)
-        vecs = terms @ self._coef  # (4, k, 10 vectors * 3 xyz)
+        vecs = _rowwise(terms, self._coef)  # (4, k, 10 vectors * 3 xyz)
         # Into world: the 40 leg vectors of each robot and its base velocity in one product.
         body[:, :-1].reshape(k, NUM_LEGS, _VECS, 3)[:] = vecs.reshape(
             NUM_LEGS, k, _VECS, 3).transpose(1, 0, 2, 3)
