@@ -3,9 +3,10 @@
     source env.sh && python bags/make_samples.py [--out bags] [--duration 2.0]
 
 `sample_all_types/`: every gaitnet_msgs message type on the graph's topics plus /clock,
-/cmd_vel, /joint_states, /odom, /diagnostics and /gaitnet/markers at the graph's rates,
-written with gaitnet_tools.bag_format.BagWriter (the recorder's writer) on a sim-time base
-(log time = header stamp = tick * 1 ms). `make_message` is also used by tests/bags.
+/cmd_vel, /joint_states, /odom, /diagnostics, /gaitnet/terrain_markers (transient local) and
+/gaitnet/planner_markers at the graph's rates, written with gaitnet_tools.bag_format.BagWriter
+(the recorder's writer) on a sim-time base (log time = header stamp = tick * 1 ms).
+`make_message` is also used by tests/bags.
 """
 
 from __future__ import annotations
@@ -32,7 +33,8 @@ SAMPLE_TOPICS = [
     ('/joint_states', 'sensor_msgs/msg/JointState', 100.0),
     ('/odom', 'nav_msgs/msg/Odometry', 100.0),
     ('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 1.0),
-    ('/gaitnet/markers', 'visualization_msgs/msg/MarkerArray', 5.0),
+    ('/gaitnet/terrain_markers', 'visualization_msgs/msg/MarkerArray', 5.0),
+    ('/gaitnet/planner_markers', 'visualization_msgs/msg/MarkerArray', 25.0),
 ]
 
 
@@ -258,7 +260,7 @@ def write_sample_bag(folder: Path, duration_s: float = 2.0,
     reliable = qos_to_dict(QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
     best_effort = qos_to_dict(QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
     latched = qos_to_dict(QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
-    qos = {'/clock': best_effort, '/gaitnet/markers': latched}
+    qos = {'/clock': best_effort, '/gaitnet/terrain_markers': latched}
     writer = BagWriter(folder)
     for topic, type_name, _ in topics:
         writer.add_topic(topic, type_name, [qos.get(topic, reliable)])

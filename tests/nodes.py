@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 import os
 from pathlib import Path
@@ -12,12 +12,17 @@ import time
 
 
 @contextmanager
-def ros2_run(package: str, exe: str, params: dict[str, object], log: Path) -> Iterator[
-        subprocess.Popen]:
-    """`ros2 run package exe --ros-args -p k:=v ...`, stopped with SIGINT on exit."""
+def ros2_run(package: str, exe: str, params: dict[str, object], log: Path,
+             remaps: Sequence[str] = ()) -> Iterator[subprocess.Popen]:
+    """`ros2 run package exe --ros-args -p k:=v ... -r r ...`, stopped with SIGINT on exit.
+
+    remaps: `-r` arguments, e.g. `__ns:=/robot1`.
+    """
     args = ['ros2', 'run', package, exe, '--ros-args']
     for k, v in params.items():
         args += ['-p', f'{k}:={v}']
+    for r in remaps:
+        args += ['-r', r]
     out = log.open('w')
     proc = subprocess.Popen(args, stdout=out, stderr=subprocess.STDOUT,
                             env=dict(os.environ, PYTHONUNBUFFERED='1'))

@@ -5,7 +5,7 @@ rosbag2_bagfile_information:
     nanoseconds: 1999000000
   starting_time:
     nanoseconds_since_epoch: 1000000
-  message_count: 6691
+  message_count: 6742
   topics_with_message_count:
   - topic_metadata:
       name: /clock
@@ -74,7 +74,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       offered_qos_profiles:
       - *id001
-      type_description_hash: RIHS01_2a153a94c03795e79bb1b34349d142176091cefaa7bb525f06114c685c9923d8
+      type_description_hash: RIHS01_9378e3bea405c52c4f91868829cc8fb63fbdd3c018312ba85e92ef28445a76c7
     message_count: 51
   - topic_metadata:
       name: /gaitnet/footstep_candidates
@@ -125,7 +125,7 @@ rosbag2_bagfile_information:
       type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
     message_count: 3
   - topic_metadata:
-      name: /gaitnet/markers
+      name: /gaitnet/terrain_markers
       type: visualization_msgs/msg/MarkerArray
       serialization_format: cdr
       offered_qos_profiles:
@@ -146,6 +146,14 @@ rosbag2_bagfile_information:
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf
     message_count: 11
+  - topic_metadata:
+      name: /gaitnet/planner_markers
+      type: visualization_msgs/msg/MarkerArray
+      serialization_format: cdr
+      offered_qos_profiles:
+      - *id001
+      type_description_hash: RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf
+    message_count: 51
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -156,6 +164,6 @@ rosbag2_bagfile_information:
       nanoseconds_since_epoch: 1000000
     duration:
       nanoseconds: 1999000000
-    message_count: 6691
+    message_count: 6742
   custom_data: null
   ros_distro: jazzy

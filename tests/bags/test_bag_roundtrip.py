@@ -171,8 +171,10 @@ def test_playback_qos_follows_the_recorded_profiles(sample_bag: Path) -> None:
     topics = BagReader(sample_bag).topics
     clock = playback_qos(topics['/clock'].offered_qos_profiles)
     assert clock.reliability == ReliabilityPolicy.BEST_EFFORT
-    markers = playback_qos(topics['/gaitnet/markers'].offered_qos_profiles)
-    assert markers.durability == DurabilityPolicy.TRANSIENT_LOCAL
+    terrain = playback_qos(topics['/gaitnet/terrain_markers'].offered_qos_profiles)
+    assert terrain.durability == DurabilityPolicy.TRANSIENT_LOCAL
+    planner = playback_qos(topics['/gaitnet/planner_markers'].offered_qos_profiles)
+    assert planner.durability == DurabilityPolicy.VOLATILE
     state = playback_qos(topics['/gaitnet/robot_state'].offered_qos_profiles)
     assert state.reliability == ReliabilityPolicy.RELIABLE
     assert state.durability == DurabilityPolicy.VOLATILE

@@ -28,7 +28,8 @@ DURATION = 6.0
 GRAPH_TOPICS = ('/clock', '/cmd_vel', '/joint_states', '/odom', '/diagnostics',
                 '/gaitnet/robot_state', '/gaitnet/heightmap', '/gaitnet/joint_command',
                 '/gaitnet/footstep_action', '/gaitnet/footstep_candidates',
-                '/gaitnet/controller_status', '/gaitnet/markers')
+                '/gaitnet/controller_status', '/gaitnet/terrain_markers',
+                '/gaitnet/planner_markers')
 
 
 @pytest.fixture(scope='module')
@@ -99,7 +100,7 @@ def test_replayed_bag_reproduces_the_planner_decisions(demo_bag, tmp_path) -> No
         # decision is published before the probe can receive it (volatile: none would be
         # re-sent to a subscription matched later). This replaces a fixed 1 s sleep.
         node.create_subscription(
-            DiagnosticArray, 'diagnostics',
+            DiagnosticArray, '/diagnostics',
             lambda m: planner_diags.append(m) if any(
                 st.name == 'gaitnet_planner' for st in m.status) else None, 10)
         params = {'mode': 'lockstep', 'policy': 'single_leg', 'seed': 1}

@@ -55,7 +55,7 @@ def test_forged_inputs_are_rejected_and_the_robot_stays_up(tmp_path) -> None:
         node.create_subscription(RobotState, 'gaitnet/robot_state', states.append, reliable)
         node.create_subscription(ControllerStatus, 'gaitnet/controller_status',
                                  statuses.append, reliable)
-        node.create_subscription(DiagnosticArray, 'diagnostics', diags.append, 100)
+        node.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 100)
         forge = node.create_publisher(RobotState, 'gaitnet/robot_state', reliable)
         hm_pub = node.create_publisher(HeightMapMsg, 'gaitnet/heightmap', 10)
         vel = node.create_publisher(Twist, 'cmd_vel', 10)

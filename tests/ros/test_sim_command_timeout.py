@@ -40,7 +40,7 @@ def test_controller_sigkill_gives_damping_within_50_ms_of_sim_time(tmp_path) -> 
     with spinning_node('timeout_probe') as node:
         node.create_subscription(RobotState, 'gaitnet/robot_state', states.append, deep)
         node.create_subscription(JointCommand, 'gaitnet/joint_command', commands.append, deep)
-        node.create_subscription(DiagnosticArray, 'diagnostics', diags.append, 10)
+        node.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 10)
         with ros2_run('gaitnet_sim', 'sim', sim_params, sim_log), \
                 ros2_run('gaitnet_control', 'controller', {'mode': 'realtime'},
                          ctrl_log) as ctrl:

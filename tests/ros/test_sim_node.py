@@ -63,7 +63,7 @@ def test_malformed_commands_rejected_previous_stays_and_reset_works(tmp_path) ->
     diags: list[DiagnosticArray] = []
     with spinning_node('sim_fault_probe') as node:
         node.create_subscription(RobotState, 'gaitnet/robot_state', states.append, 10)
-        node.create_subscription(DiagnosticArray, 'diagnostics', diags.append, 10)
+        node.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 10)
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         pub = node.create_publisher(JointCommandMsg, 'gaitnet/joint_command', reliable)
         reset = node.create_client(ResetSim, 'gaitnet/reset')

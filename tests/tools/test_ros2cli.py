@@ -110,7 +110,7 @@ def test_topic_list_and_hz_with_the_sim_node_running(tmp_path) -> None:
         wait_log(log, 'sim ready', 60)
         listed = ros2('topic', 'list')
         for topic in ('/clock', '/gaitnet/robot_state', '/gaitnet/heightmap', '/joint_states',
-                      '/odom', '/gaitnet/markers', '/diagnostics'):
+                      '/odom', '/gaitnet/terrain_markers', '/diagnostics'):
             assert topic in listed.stdout.splitlines(), listed.stdout
         hz = ros2('topic', 'hz', '/gaitnet/heightmap', '--use-sim-time', '--count', '3',
                   timeout=60)

@@ -120,7 +120,7 @@ class ControllerNode(Node):
         self.pub_cmd = self.create_publisher(JointCommandMsg, 'gaitnet/joint_command', reliable)
         self.pub_status = self.create_publisher(ControllerStatusMsg,
                                                 'gaitnet/controller_status', reliable)
-        self.pub_diag = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         # Realtime answers the newest state only (a queue of old states would put every
         # command behind by the queue's length when the node falls behind); lockstep
         # needs every state.

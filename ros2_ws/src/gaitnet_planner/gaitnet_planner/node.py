@@ -64,7 +64,7 @@ class PlannerNodeConfig:
 
     mode: str = 'realtime'  # 'realtime' | 'lockstep' (must match the sim)
     period_ticks: int = 40  # physics ticks per decision (1 kHz / 25 Hz); heightmap period
-    publish_markers: bool = True  # /gaitnet/markers with candidates and the chosen step
+    publish_markers: bool = True  # /gaitnet/planner_markers: candidates and the chosen step
     cmd_vel_limits: tuple[float, ...] = THESIS_COMMAND_LIMITS  # |v_x|, |v_y| m/s, |w_z| rad/s
     heightmap_rows: int = 25  # cells per leg patch along x (the sim's heightmap.rows)
     heightmap_cols: int = 25  # cells per leg patch along y (the sim's heightmap.cols)
@@ -107,8 +107,10 @@ class PlannerNode(Node):
                                                 reliable)
         self.pub_cand = self.create_publisher(FootstepCandidatesMsg,
                                               'gaitnet/footstep_candidates', 10)
-        self.pub_markers = self.create_publisher(MarkerArray, 'gaitnet/markers', 10)
-        self.pub_diag = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
+        self.pub_markers = self.create_publisher(
+            MarkerArray, 'gaitnet/planner_markers',
+            QoSProfile(depth=10, durability=DurabilityPolicy.VOLATILE))
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         g = self.guard.wrap
         self.create_subscription(RobotStateMsg, 'gaitnet/robot_state',
                                  g('robot_state', self.on_state), reliable)

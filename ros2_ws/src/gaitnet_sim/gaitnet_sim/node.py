@@ -113,11 +113,12 @@ class SimNode(Node):
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.pub_state = self.create_publisher(RobotStateMsg, 'gaitnet/robot_state', state_qos)
         self.pub_hm = self.create_publisher(HeightMapMsg, 'gaitnet/heightmap', 10)
-        self.pub_clock = self.create_publisher(Clock, 'clock', 10)
+        self.pub_clock = self.create_publisher(Clock, '/clock', 10)
         self.pub_joints = self.create_publisher(JointState, 'joint_states', 10)
         self.pub_odom = self.create_publisher(Odometry, 'odom', 10)
-        self.pub_diag = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
-        self.pub_markers = self.create_publisher(MarkerArray, 'gaitnet/markers', latched)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.pub_markers = self.create_publisher(MarkerArray, 'gaitnet/terrain_markers',
+                                                latched)
         # The episode id (latched): random per sim process (a restarted sim is a new
         # episode too), + 1 after each /gaitnet/reset; the one signal on which the
         # controller and the planner start a new episode.

@@ -80,7 +80,7 @@ class Monitor(CommandNode):
         self.node.create_subscription(RobotState, 'gaitnet/robot_state', self.on_state, 100)
         self.node.create_subscription(ControllerStatus, 'gaitnet/controller_status',
                                       self.on_status, 10)
-        self.node.create_subscription(DiagnosticArray, 'diagnostics', self.on_diag, 10)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self.on_diag, 10)
         self.spin()
 
     def on_state(self, m) -> None:
