@@ -8,6 +8,7 @@
   <license>BSD-3-Clause</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>gaitnet_msgs</exec_depend>
   <exec_depend>gaitnet_common</exec_depend>
   <exec_depend>gaitnet_control</exec_depend>
@@ -15,6 +16,8 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-torch-pip</exec_depend>
 
   <export>
     <build_type>ament_python</build_type>
