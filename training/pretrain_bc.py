@@ -23,7 +23,9 @@ Episodes: the evaluation's strip terrain with void densities U{0..0.4} and forwa
 U(0.05, 0.2) m/s, seeds from --seed (disjoint from evaluate.py's episode seeds, which are
 hashes of the grid point). Collection is resumable: episodes already in OUT/demos.npz are
 kept and skipped. An existing checkpoint (OUT/<name>.pt, its card) or --export file is
-not overwritten without --force; the check runs before any collection.
+not overwritten without --force; the check runs before any collection. Progress bars over
+the collection episodes and the training epochs draw on stderr when it is a terminal
+(--no-progress: none); the per-episode and per-epoch log lines go to stdout either way.
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from loop import run_episode  # noqa: E402
 from outputs import atomic_write_text, refuse_existing  # noqa: E402
+from progress import progress_bar, say  # noqa: E402
 
 DENSITIES = tuple(round(0.05 * i, 2) for i in range(9))
 
@@ -241,6 +244,7 @@ def collect(args: BCArgs, out: Path) -> dict[str, Any]:
                              f'{args.foothold!r}')
     todo = [p for p in episode_plan(args) if p[0] not in done]
     t0 = time.perf_counter()
+    bar = progress_bar(no_progress(args), total=len(todo), unit='ep', desc='collect')
     if args.workers > 1:
         pool = mp.get_context('spawn').Pool(args.workers, _init_collector, (args,))
         results = pool.imap(collect_episode, todo)
@@ -256,17 +260,19 @@ def collect(args: BCArgs, out: Path) -> dict[str, Any]:
                 for k, v in arrays.items():
                     data[k].append(v)
             log.append(entry)
-            print(f'episode {entry["seed"]}: density {entry["void_density"]:.2f} speed '
-                  f'{entry["speed"]:.3f} -> {entry["reason"]} at {entry["time"]:.1f} s, '
-                  f'{entry["steps"]} steps, match {entry["match_median_m"]:.3f} m', flush=True)
+            say(bar, f'episode {entry["seed"]}: density {entry["void_density"]:.2f} speed '
+                     f'{entry["speed"]:.3f} -> {entry["reason"]} at {entry["time"]:.1f} s, '
+                     f'{entry["steps"]} steps, match {entry["match_median_m"]:.3f} m')
             np.savez_compressed(path.with_suffix('.tmp.npz'),
                                 **{k: np.concatenate(v) for k, v in data.items()})
             path.with_suffix('.tmp.npz').replace(path)
             atomic_write_text(out / 'episodes.json', json.dumps(log, indent=1))
+            bar.update()
             if args.max_minutes > 0 and time.perf_counter() - t0 > 60 * args.max_minutes:
-                print('collection: wall budget reached; rerun to resume', file=sys.stderr)
+                bar.write('collection: wall budget reached; rerun to resume', file=sys.stderr)
                 break
     finally:
+        bar.close()
         if pool is not None:
             pool.terminate()
     return dict(log_stats(log), decisions=int(sum(e['decisions'] for e in log)))
@@ -329,6 +335,7 @@ def train(args: BCArgs, out: Path, stats: dict[str, Any]) -> Path:
     val_idx = torch.nonzero(is_val).squeeze(1)
     best = (math.inf, None, {})
     history = []
+    bar = progress_bar(no_progress(args), total=args.epochs, unit='epoch', desc='train')
     for epoch in range(args.epochs):
         model.train()
         perm = train_idx[torch.randperm(len(train_idx))]
@@ -351,9 +358,11 @@ def train(args: BCArgs, out: Path, stats: dict[str, Any]) -> Path:
         history.append(m)
         if float(ce) < best[0]:
             best = (float(ce), {k: v.clone() for k, v in model.state_dict().items()}, m)
-        print(f'epoch {epoch + 1}: val ce {float(ce):.3f} acc {float(acc.mean()):.3f} '
-              f'(steps {step_acc:.3f}, no-action {noact_acc:.3f}) duration rmse '
-              f'{float(mse.sqrt()):.4f} s', flush=True)
+        say(bar, f'epoch {epoch + 1}: val ce {float(ce):.3f} acc {float(acc.mean()):.3f} '
+                 f'(steps {step_acc:.3f}, no-action {noact_acc:.3f}) duration rmse '
+                 f'{float(mse.sqrt()):.4f} s')
+        bar.update()
+    bar.close()
     model.load_state_dict(best[1])
     atomic_write_text(out / 'bc_history.json', json.dumps(history, indent=1))
     costmap_path = Path(args.costmap or default_model_path('costmap'))
@@ -479,10 +488,14 @@ def parse(argv: list[str] | None) -> BCArgs:
     p.add_argument('--smoke', action='store_true', help='2 short episodes, 2 epochs')
     p.add_argument('--force', action='store_true',
                    help='overwrite an existing OUT/<name>.pt and --export file (and cards)')
+    p.add_argument('--no-progress', action='store_true',
+                   help='no progress bars over the collection episodes and the epochs (none '
+                        'either when stderr is not a terminal)')
     ns = vars(p.parse_args(argv))
-    force = ns.pop('force')
+    force, quiet = ns.pop('force'), ns.pop('no_progress')
     a = BCArgs(**ns)
     a.force = force  # type: ignore[attr-defined]  # not a training setting: not in bc_args
+    a.no_progress = quiet  # type: ignore[attr-defined]  # nor is this
     if a.smoke:
         a.episodes, a.duration, a.epochs = 2, 2.5, 2
     if a.student and not Path(a.student).is_file():
@@ -493,6 +506,11 @@ def parse(argv: list[str] | None) -> BCArgs:
                                                       'duration_weight', 'max_minutes')):
         p.error('--duration, --lr, --noise-std, --duration-weight, --max-minutes must be finite')
     return a
+
+
+def no_progress(args: BCArgs) -> bool:
+    """--no-progress (set by parse; not a BCArgs field, so not recorded in bc_args)."""
+    return bool(getattr(args, 'no_progress', False))
 
 
 def checkpoint_name(args: BCArgs) -> str:

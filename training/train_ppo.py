@@ -15,6 +15,8 @@ decisions of the initial policy (those decisions are not trained on, they are co
 the budget). --iterations is the total to reach: --resume continues from OUT/checkpoint.pt
 (model, optimizer, iteration, curriculum levels, RNG states; robots start fresh episodes)
 up to it. --max-minutes stops early at an iteration boundary (the run stays resumable).
+A progress bar over the iterations draws on stderr when it is a terminal (--no-progress:
+none); the per-iteration log lines go to stdout either way.
 
 Output safety: an OUT that holds a run (checkpoint.pt, metrics.csv or args.json) is
 refused without --resume (continue it) or --force (start a new run there; the old
@@ -87,6 +89,7 @@ from outputs import (  # noqa: E402
     smoke_folder,
 )
 from ppo import PPO, PPOConfig, RolloutStorage  # noqa: E402
+from progress import progress_bar, say  # noqa: E402
 
 RANDOM_COSTMAP = 'random'  # --costmap value: a freshly initialised (untrained) cost-map net
 END_REASONS = ('time_out', 'terrain_out_of_bounds', 'bad_orientation',
@@ -183,6 +186,9 @@ class Args:
         'help': 'first iterations that train only the critic (actor frozen); meant for '
                 '--init, whose critic is untrained'})
     no_tensorboard: bool = field(default=False, metadata={'help': 'skip TensorBoard logs'})
+    no_progress: bool = field(default=False, metadata={
+        'help': 'no progress bar over the iterations (none either when stderr is not a '
+                'terminal)'})
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
@@ -638,9 +644,11 @@ def train(args: Args) -> dict[str, Any]:
              f'decisions / iteration')
     if totals['iteration'] < args.iterations:
         training_args = asdict(args)
+    bar = progress_bar(args.no_progress, total=args.iterations,
+                       initial=int(totals['iteration']), unit='it', desc=Path(args.out).name)
     while totals['iteration'] < args.iterations:
         if args.max_minutes > 0 and time.perf_counter() - wall0 > 60 * args.max_minutes:
-            print('--max-minutes reached: stopping (resumable)', flush=True)
+            say(bar, '--max-minutes reached: stopping (resumable)')
             break
         t_iter = time.perf_counter()
         cpu0 = time.process_time()
@@ -703,12 +711,16 @@ def train(args: Args) -> dict[str, Any]:
         torch.save({'model': model.state_dict(), 'totals': dict(totals)}, snap.with_suffix('.tmp'))
         snap.with_suffix('.tmp').replace(snap)
         plot_curves(read_metrics(logger.path), out / 'ppo_curves.png', title)
-        print(f"it {row['iteration']:4d} dec {row['decisions']:8d} "
-              f"r {row['mean_reward']:+.4f} len {row['ep_length']:6.1f} "
-              f"surv {row['survival']:.2f} lvl {row['level_mean']:.2f} "
-              f"act {row['action_rate']:.2f} swing {row['swing_mean']:.3f} "
-              f"corr {row['negcost_logit_corr']:+.2f} {row['decisions_per_s']:.1f} dec/s "
-              f"kl {upd.get('approx_kl', math.nan):.4f}", flush=True)
+        say(bar, f"it {row['iteration']:4d} dec {row['decisions']:8d} "
+                 f"r {row['mean_reward']:+.4f} len {row['ep_length']:6.1f} "
+                 f"surv {row['survival']:.2f} lvl {row['level_mean']:.2f} "
+                 f"act {row['action_rate']:.2f} swing {row['swing_mean']:.3f} "
+                 f"corr {row['negcost_logit_corr']:+.2f} {row['decisions_per_s']:.1f} dec/s "
+                 f"kl {upd.get('approx_kl', math.nan):.4f}")
+        bar.set_postfix(surv=f"{row['survival']:.2f}", lvl=f"{row['level_mean']:.2f}",
+                        refresh=False)
+        bar.update()
+    bar.close()
     logger.close()
     env.close()
     result: dict[str, Any] = {'totals': totals, 'out': str(out)}

@@ -6,8 +6,10 @@ plumbing is tested, not the cost maps)."""
 from __future__ import annotations
 
 import csv
+import io
 import os
 from pathlib import Path
+import sys
 
 from gaitnet_planner.checkpoints import checkpoint_meta, load_gaitnet, save_checkpoint
 from gaitnet_planner.networks import CostMapModel
@@ -27,12 +29,23 @@ def _untrained_costmap(tmp_path: Path) -> Path:
     return save_checkpoint(tmp_path / 'costmap.pt', CostMapModel(), data='untrained test net')
 
 
-def test_smoke_resume_and_export(tmp_path: Path) -> None:
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:  # a stderr tqdm would draw on
+        return True
+
+
+def test_smoke_resume_and_export(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                 capsys: pytest.CaptureFixture[str]) -> None:
     costmap = _untrained_costmap(tmp_path)
     out = tmp_path / 'run'
     export = tmp_path / 'gaitnet.pt'
     base = ['--smoke', '--costmap', str(costmap), '--out', str(out), '--no-tensorboard']
-    assert train_ppo.main(base + ['--export', str(export)]) == 0
+    quiet = _Terminal()
+    monkeypatch.setattr(sys, 'stderr', quiet)
+    assert train_ppo.main(base + ['--export', str(export), '--no-progress']) == 0
+    assert quiet.getvalue() == ''  # no bar, even on a terminal
+    assert [ln[:7] for ln in capsys.readouterr().out.splitlines()
+            if ln.startswith('it ')] == ['it    1', 'it    2']
     rows = _rows(out)
     assert [int(r['iteration']) for r in rows] == [1, 2]
     assert int(rows[-1]['decisions']) == 2 * 2 * 6
@@ -45,7 +58,12 @@ def test_smoke_resume_and_export(tmp_path: Path) -> None:
     card = export.with_suffix('.md').read_text()
     assert 'training_decisions' in card and 'thesis' in card
 
+    drawn = _Terminal()
+    monkeypatch.setattr(sys, 'stderr', drawn)
     assert train_ppo.main(base + ['--resume', '--iterations', '3']) == 0
+    monkeypatch.undo()
+    assert '3/3' in drawn.getvalue()  # the bar starts at the resumed iteration
+    assert 'it    3 dec' in capsys.readouterr().out
     rows = _rows(out)
     assert [int(r['iteration']) for r in rows] == [1, 2, 3]
     assert int(rows[-1]['decisions']) == 36
@@ -80,7 +98,7 @@ def test_help_lists_the_flags(capsys: pytest.CaptureFixture[str]) -> None:
     text = capsys.readouterr().out
     for flag in ('--num-envs', '--steps-per-env', '--iterations', '--ablate-cost',
                  '--fixed-duration', '--costmap', '--resume', '--smoke', '--workers',
-                 '--export'):
+                 '--export', '--no-progress'):
         assert flag in text
 
 

@@ -4,8 +4,10 @@
 
 from __future__ import annotations
 
+import io
 import json
 from pathlib import Path
+import sys
 
 from gaitnet_planner.checkpoints import checkpoint_meta, load_gaitnet, save_checkpoint
 from gaitnet_planner.networks import CostMapModel
@@ -47,14 +49,36 @@ def test_labels_are_candidates_of_the_teachers_leg(smoke: Path) -> None:
     assert np.all(d['duration'][~step] == 0.0)
 
 
-def test_resume_skips_recorded_episodes(smoke: Path, costmap: Path) -> None:
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:  # a stderr tqdm would draw on
+        return True
+
+
+def test_resume_skips_recorded_episodes(smoke: Path, costmap: Path,
+                                        monkeypatch: pytest.MonkeyPatch,
+                                        capsys: pytest.CaptureFixture[str]) -> None:
     before = np.load(smoke / 'demos.npz')['label'].size
     with pytest.raises(SystemExit) as exc:  # bc.pt exists: retraining needs --force
         pretrain_bc.main(['--smoke', '--costmap', str(costmap), '--out', str(smoke)])
     assert exc.value.code == 2
+    capsys.readouterr()
+    # Retrained with --no-progress on a terminal: no bar, the epoch log lines stay.
+    err = _Terminal()
+    monkeypatch.setattr(sys, 'stderr', err)
     assert pretrain_bc.main(['--smoke', '--costmap', str(costmap), '--out', str(smoke),
-                             '--force']) == 0
+                             '--force', '--no-progress']) == 0
+    monkeypatch.undo()
+    assert err.getvalue() == ''
+    out = capsys.readouterr().out
+    assert 'epoch 1: val ce' in out and 'epoch 2: val ce' in out
     assert np.load(smoke / 'demos.npz')['label'].size == before
+
+
+def test_no_progress_is_not_a_training_setting(tmp_path: Path) -> None:
+    args = pretrain_bc.parse(['--out', str(tmp_path), '--no-progress'])
+    assert pretrain_bc.no_progress(args)
+    assert not pretrain_bc.no_progress(pretrain_bc.parse(['--out', str(tmp_path)]))
+    assert 'no_progress' not in pretrain_bc.asdict(args)  # not recorded in bc_args
 
 
 def test_checkpoint_loads_and_ppo_starts_from_it(smoke: Path, costmap: Path,
