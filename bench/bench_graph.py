@@ -28,7 +28,7 @@ def _run(mode: str, seconds: float, policy: str) -> dict[str, dict[str, str]]:
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     node = rclpy.create_node('bench_graph', context=ctx)
-    node.create_subscription(DiagnosticArray, 'diagnostics', lambda m: diag.update(
+    node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: diag.update(
         {s.name: {kv.key: kv.value for kv in s.values} for s in m.status}), 10)
     pub = node.create_publisher(Twist, 'cmd_vel', 10)
     twist = Twist()
