@@ -1,10 +1,11 @@
 """Parity of the controller with an older version of it, over closed-loop episodes.
 
 `python -m bench.parity_controller [--old-src PATH] [--duration S] [--policy NAME]` runs the
-same episodes (training/loop.py run_episode, evaluate.py's strip terrain and episode seeds,
-5 void densities x 4 speeds) twice, in two processes: once with the gaitnet_control package
-at --old-src (default /tmp/oldctrl/ros2_ws/src/gaitnet_control, a worktree of commit 971c442:
-`git worktree add /tmp/oldctrl 971c442`) first on PYTHONPATH, once with this tree's. With
+same episodes (run_episode, evaluate.py's strip terrain and episode seeds, 5 void densities
+x 4 speeds) twice, in two processes: once with the gaitnet_control package at --old-src
+(default /tmp/oldctrl/ros2_ws/src/gaitnet_control, a worktree of commit 971c442:
+`git worktree add /tmp/oldctrl 971c442`) first on PYTHONPATH and that worktree's per-robot
+training/loop.py, once with this tree's (the batched engine at N = 1). With
 `--mpc current` (the default) the old package runs with this tree's mpc.py, so that only the
 controller differs; `--mpc old` runs the old package as it is. It prints per episode whether
 survival, termination reason and footstep counts agree, and the largest qpos difference over
@@ -29,16 +30,16 @@ VELOCITIES = (0.05, 0.1, 0.15, 0.2)
 EARLY_TICKS = 2000  # 2 s at 1 kHz, compared tick by tick
 
 
-def _worker(out: Path, duration: float, policy_name: str) -> None:
+def _worker(out: Path, duration: float, policy_name: str, training: Path) -> None:
+    sys.path.insert(0, str(training))
+    from evaluate import episode_seed
     import gaitnet_control
     from gaitnet_control.controller import Controller
     from gaitnet_planner.policies import PlannerConfig, make_policy
     from gaitnet_sim.sim import Go1Sim, SimConfig
     from gaitnet_sim.terrain import TerrainConfig
+    from loop import run_episode
     import torch
-
-    from training.evaluate import episode_seed
-    from training.loop import run_episode
 
     torch.set_num_threads(1)
     print(f'controller package: {Path(gaitnet_control.__file__).parent}', flush=True)
@@ -65,10 +66,14 @@ def _worker(out: Path, duration: float, policy_name: str) -> None:
 
 def _launch(which: str, out: Path, args: argparse.Namespace, old_src: Path) -> subprocess.Popen:
     env = dict(os.environ)
+    training = Path(__file__).parents[1] / 'training'
     if which == 'old':
         env['PYTHONPATH'] = f'{old_src}{os.pathsep}{env.get("PYTHONPATH", "")}'
+        # The old per-robot loop (and its evaluate.py seeds) beside the old controller.
+        training = Path(args.old_src).parents[2] / 'training'
     cmd = [sys.executable, '-m', 'bench.parity_controller', '--worker', str(out),
-           '--duration', str(args.duration), '--policy', args.policy]
+           '--duration', str(args.duration), '--policy', args.policy, '--training',
+           str(training)]
     log = open(out.with_suffix('.log'), 'w')  # noqa: SIM115 (closed with the process)
     return subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
                             cwd=Path(__file__).parents[1])
@@ -83,9 +88,10 @@ def main(argv: list[str]) -> int:
     p.add_argument('--mpc', choices=('current', 'old'), default='current',
                    help="the old controller with this tree's mpc.py (current) or its own")
     p.add_argument('--worker', default='', help=argparse.SUPPRESS)
+    p.add_argument('--training', default='', help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.worker:
-        _worker(Path(args.worker), args.duration, args.policy)
+        _worker(Path(args.worker), args.duration, args.policy, Path(args.training))
         return 0
     if not (Path(args.old_src) / 'gaitnet_control' / 'controller.py').exists():
         print(f'no old gaitnet_control under {args.old_src} (git worktree add /tmp/oldctrl '
