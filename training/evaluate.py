@@ -14,9 +14,11 @@ not finishing the trial.
 Episode seeds come from (--seed, void density, velocity, trial), so a run is deterministic
 and a larger grid or more trials keep the seeds of the episodes already run. Episodes are
 appended to DIR/results.csv as they finish: a rerun with the same DIR skips them (resume).
-Parallel over processes (--workers); in each, --batch episodes run side by side on the
-batched rollout engine (training/rollout.py), one sim and policy per robot and a fresh
-controller per batch, so the rows do not depend on --workers or --batch.
+Parallel over processes (--workers); in each, up to --batch episodes run side by side on
+the batched rollout engine (training/rollout.py), one sim and policy per robot and a fresh
+controller per batch, so the rows do not depend on --workers or --batch. A batch's rows
+are written when the whole batch ends: a stop (signal, --max-wall-minutes) loses the
+episodes of the batches still running.
 Ctrl-C or SIGTERM (`kill PID`, also for a `nohup ... &` background job) stops a run
 cleanly: finished episodes are kept, the summary and plots are written, and the exit status
 is 130 / 143; --max-wall-minutes stops it the same way with status 0.
@@ -349,8 +351,8 @@ def _run_task(task: Task) -> dict[str, Any]:
 def run_task_batch(tasks: list[Task]) -> list[EpisodeResult]:
     """Episodes of the grid side by side on the batched engine (loop.run_episodes), in this
     (initialised) worker: the same results as run_task_episode one by one (fresh
-    controllers, one sim and policy per robot); each result's wall_time is the batch's
-    wall time divided by its size."""
+    controllers, one sim and policy per robot); each result's wall_time is its share of the
+    batch's (see loop.run_episodes)."""
     from gaitnet_control.batch_controller import BatchController
     from gaitnet_sim.sim import Go1Sim, SimConfig
     from gaitnet_sim.terrain import TerrainConfig
@@ -366,8 +368,6 @@ def run_task_batch(tasks: list[Task]) -> list[EpisodeResult]:
     ctrl = BatchController(n, WORKER['controller_config'])
     results = run_episodes(sims[:n], ctrl, policies[:n], [t.velocity for t in tasks],
                            [t.seed for t in tasks], WORKER['duration'], terrains=terrains)
-    for r in results:
-        r.wall_time /= n
     return results
 
 
@@ -399,8 +399,8 @@ def episode_row(task: Task, r: EpisodeResult) -> dict[str, Any]:
 def read_rows(path: Path) -> list[dict[str, str]]:
     """The complete episode rows of a results.csv.
 
-    A run killed while writing can leave a partial last line, and two runs on one folder
-    (before the folder lock existed) could write an episode twice: a repaired copy with
+    A run killed while writing can leave a partial last line, and a folder written without
+    the folder lock (by hand, or by another tool) can hold an episode twice: a repaired copy with
     the complete rows only, each episode once (the first; episodes are deterministic),
     then replaces the file by rename (a warning names what was dropped), so that the
     resumed run appends cleanly. The file is never edited in place.
@@ -845,6 +845,9 @@ def _execute(tasks: list[Task], spec: PolicySpec, duration: float, workers: int,
     from tqdm import tqdm
     bar = tqdm(total=len(tasks), disable=not progress or not tasks, unit='ep',
                desc=spec.name, file=sys.stderr)
+    # No more robots per process than keep every worker busy: 16 tasks on 8 workers are 8
+    # batches of 2, not 2 of 8.
+    batch = max(1, min(batch, math.ceil(len(tasks) / max(workers, 1))))
     chunks = [tasks[i:i + batch] for i in range(0, len(tasks), batch)]
     try:
         if workers == 1 or len(chunks) <= 1:

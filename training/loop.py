@@ -90,7 +90,7 @@ class EpisodeResult:
     rejected_not_walking: int  # actions rejected because the controller was not in WALK
     swings: list[SwingRecord]  # completed swings
     landing_errors: list[float]  # m, horizontal touchdown errors of the episode
-    wall_time: float  # s of wall-clock time
+    wall_time: float  # s of wall-clock time (run side by side: the batch's / its size)
     ticks: int  # physics ticks run
     trajectory: np.ndarray | None = None  # (T, nq) qpos every record_every ticks
     trajectory_dt: float = 0.0  # s between trajectory rows
@@ -250,6 +250,7 @@ def run_episodes(sims: Sequence[Go1Sim], ctrl: Any, policies: Sequence[EpisodePo
         k += n_ticks
         if final:
             break
+    wall = time.perf_counter() - wall0
     results = []
     for i, sim in enumerate(sims):
         term = eng.term[i]
@@ -271,7 +272,7 @@ def run_episodes(sims: Sequence[Go1Sim], ctrl: Any, policies: Sequence[EpisodePo
             decisions=int(decisions[i]), rejected=dict(rejected[i]),
             rejected_not_walking=rejected[i].get(NOT_WALKING, 0), swings=tracker.records[i],
             landing_errors=[float(e) for e in ctrl.landing_errors(i)],
-            wall_time=time.perf_counter() - wall0, ticks=int(eng.ticks_of[i]),
+            wall_time=wall / n, ticks=int(eng.ticks_of[i]),
             trajectory=np.array(frames[i]) if record else None,
             trajectory_dt=record_every * dt if record else 0.0))
     return results

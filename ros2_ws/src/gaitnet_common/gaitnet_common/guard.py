@@ -1,8 +1,9 @@
 """Input guards of the node shells: counted, rate-limited rejection of bad messages, the
 bounds a height map and a velocity command must meet, and read-only ROS parameters.
 
-`InputGuard` and the checks are ROS-free (unit-tested without rclpy); `guard_callback` and
-`refuse_parameter_changes` are the small rclpy glue the nodes use.
+`InputGuard` (whose `wrap` guards a subscription callback) and the checks are ROS-free
+(unit-tested without rclpy); `refuse_parameter_changes` is the small rclpy glue the nodes
+use.
 """
 
 from __future__ import annotations
@@ -67,7 +68,13 @@ class InputGuard:
         try:
             return fn(msg)
         except Exception as exc:  # noqa: BLE001 - any bad message, by design
-            self.reject(cause, f'{type(exc).__name__}: {exc}')
+            # Where it was raised, so that a bug in the node (not the message) shows too.
+            tb = exc.__traceback__
+            while tb is not None and tb.tb_next is not None:
+                tb = tb.tb_next
+            where = (f' at {tb.tb_frame.f_code.co_filename.rsplit("/", 1)[-1]}:{tb.tb_lineno}'
+                     if tb is not None else '')
+            self.reject(cause, f'{type(exc).__name__}: {exc}{where}')
             return None
 
     def wrap(self, cause: str, fn: Callable[[Any], Any]) -> Callable[[Any], Any]:

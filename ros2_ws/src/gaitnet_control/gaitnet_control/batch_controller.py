@@ -133,7 +133,6 @@ class BatchController:
         # The MJCF's passive joint damping, cancelled along the swing (feed-forward).
         self._joint_damping = first.joint_damping * cfg.swing_damping_compensation
         self._leg_damping = self._joint_damping.reshape(NUM_LEGS, JOINTS_PER_LEG)
-        # Kinematics outputs, written in place by each robot's Kinematics.update().
         # Kinematics outputs, written for every robot by the closed-form BatchKinematics
         # (equal to MuJoCo's to 1e-9, tests/control/test_batch_kinematics.py); each robot's
         # Kinematics object views its rows (Controller.kin) and gives the rigid-body model.

@@ -152,6 +152,14 @@ class SimNode(Node):
                                    'the previous command stays in force',
                                    throttle_duration_sec=1.0)
         with self.command_arrived:
+            if int(msg.tick) > self.sim.tick:
+                # It answers a state this episode has not produced: one from before a
+                # reset (or forged). Applying it would step the new episode on it.
+                self.sim.stale_commands += 1
+                self.get_logger().warn(f'ignored JointCommand for tick {msg.tick}: the sim is '
+                                       f'at tick {self.sim.tick} (a command from before a '
+                                       'reset?)', throttle_duration_sec=1.0)
+                return
             if cmd is not None:
                 self.last_command = (cmd, int(msg.tick))
                 self.command_age.append(self.sim.tick - int(msg.tick))

@@ -181,6 +181,18 @@ def yaw_of(quat: np.ndarray) -> float:
 _SNAPSHOT_STATE = int(mujoco.mjtState.mjSTATE_INTEGRATION)
 
 
+def usable(total: float | np.ndarray, min_gain: float | np.ndarray) -> bool | np.ndarray:
+    """Whether a command can be applied: the sum of its fields is finite (a sum is finite
+    only if every term is) and no gain is negative. Elementwise over a batch."""
+    return np.isfinite(total) & (np.asarray(min_gain) >= 0.0)
+
+
+def pd_offset(q_ref: np.ndarray, qd_ref: np.ndarray, kp: np.ndarray, kd: np.ndarray,
+              tau_ff: np.ndarray) -> np.ndarray:
+    """The constant part of the PD law for a command: kp q* + kd qd* + tau_ff."""
+    return kp * q_ref + kd * qd_ref + tau_ff
+
+
 def pd_torque(offset: np.ndarray, kp: np.ndarray, kd: np.ndarray, q: np.ndarray,
               qd: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
     """The joint PD law: tau = offset - kp q - kd qd, clamped to [low, high] (the actuator
@@ -328,29 +340,35 @@ class Go1Sim:
             packed = None
         if packed is None or packed.shape != (5, NUM_JOINTS):
             reason = cmd.validate() or 'malformed command'
-        elif not math.isfinite(packed.sum()):  # a sum is finite only if every term is
-            reason = 'command contains NaN or inf'
-        elif packed[2:4].min() < 0.0:
-            reason = 'negative gain'
-        elif self._timeout_ticks and age >= self._timeout_ticks:
-            self.stale_commands += 1  # valid, but it answers a state older than the timeout
+        elif not usable(packed.sum(), packed[2:4].min()):
+            reason = ('command contains NaN or inf' if not math.isfinite(packed.sum())
+                      else 'negative gain')
+        elif age < 0 or (self._timeout_ticks and age >= self._timeout_ticks):
+            # valid, but it answers a state older than the timeout, or one this episode has
+            # not reached (a command from before a reset)
+            self.stale_commands += 1
             return False
         else:
-            self._set_command(packed)
-            self.has_command = True
-            self.command_timed_out = False
-            self._command_tick = self.tick - max(int(age), 0)
+            q_ref, qd_ref, kp, kd, tau_ff = packed
+            self._take(kp, kd, pd_offset(q_ref, qd_ref, kp, kd, tau_ff), age)
             return True
         self.rejected_commands += 1
         self.last_rejection = reason
         return False
+
+    def _take(self, kp: np.ndarray, kd: np.ndarray, offset: np.ndarray, age: int = 0) -> None:
+        """A valid command takes effect (from _accept, or SimBatch.step for its rows)."""
+        self._kp, self._kd, self._offset = kp, kd, offset
+        self.has_command = True
+        self.command_timed_out = False
+        self._command_tick = self.tick - max(int(age), 0)
 
     def _set_command(self, packed: np.ndarray) -> None:
         """Precompute the constant part of the PD law: tau = offset - kp q - kd qd."""
         q_ref, qd_ref, kp, kd, tau_ff = packed
         self._kp = kp
         self._kd = kd
-        self._offset = kp * q_ref + kd * qd_ref + tau_ff
+        self._offset = pd_offset(q_ref, qd_ref, kp, kd, tau_ff)
 
     def step(self, cmd: JointCommand | None = None, age: int = 0) -> None:
         """Advance one physics tick under `cmd`.
@@ -453,6 +471,15 @@ class Go1Sim:
         return bool(w[_BADQPOS].number or w[_BADQVEL].number or w[_BADQACC].number)
 
 
+def _layout(sim: Go1Sim) -> tuple:
+    """What SimBatch reads from sims[0] for every sim: sizes, addresses, actuator range."""
+    ix = sim.index
+    return (sim.model.nq, sim.model.nv, sim.model.nsensordata, ix.qpos_base, ix.qvel_base,
+            ix.base_body, str(sim._qj), str(sim._vj), str(sim._act), ix.lin_vel_adr,
+            ix.foot_pos_adr, tuple(ix.contact_adr), tuple(ix.foot_sites),
+            tuple(ix.ctrl_low), tuple(ix.ctrl_high))
+
+
 class SimBatch:
     """N Go1Sims (each its own terrain and MjModel) read, stepped and checked together.
 
@@ -469,10 +496,7 @@ class SimBatch:
             raise ValueError('a SimBatch needs at least one sim')
         first = self.sims[0]
         for sim in self.sims[1:]:
-            if (sim.model.nq, sim.model.nv, sim.model.nsensordata) != (
-                    first.model.nq, first.model.nv, first.model.nsensordata) or (
-                    sim.index.qpos_base, sim.index.qvel_base) != (
-                    first.index.qpos_base, first.index.qvel_base):
+            if _layout(sim) != _layout(first):
                 raise ValueError('the sims of a SimBatch must share the robot model layout')
             if sim.cfg.termination != first.cfg.termination:
                 raise ValueError('the sims of a SimBatch must share the termination config')
@@ -545,13 +569,13 @@ class SimBatch:
         kp, kd = cmds.kp[rows], cmds.kd[rows]
         total = (cmds.q[rows].sum(axis=1) + cmds.qd[rows].sum(axis=1) + kp.sum(axis=1)
                  + kd.sum(axis=1) + cmds.tau[rows].sum(axis=1))
-        valid = np.isfinite(total) & (np.minimum(kp.min(axis=1), kd.min(axis=1)) >= 0.0)
+        valid = usable(total, np.minimum(kp.min(axis=1), kd.min(axis=1)))
         for i in rows[~valid]:
             self.sims[i].step(cmds.row(i))
         rows, kp, kd = rows[valid], kp[valid], kd[valid]
         if rows.size == 0:
             return
-        offset = kp * cmds.q[rows] + kd * cmds.qd[rows] + cmds.tau[rows]
+        offset = pd_offset(cmds.q[rows], cmds.qd[rows], kp, kd, cmds.tau[rows])
         sim0 = self.sims[0]
         qj, vj = sim0._qj, sim0._vj
         q = np.empty_like(kp)
@@ -563,10 +587,8 @@ class SimBatch:
         tau = pd_torque(offset, kp, kd, q, qd, sim0.index.ctrl_low, sim0.index.ctrl_high)
         for k, i in enumerate(rows):
             sim = self.sims[i]
-            sim._kp, sim._kd, sim._offset, sim._tau = kp[k], kd[k], offset[k], tau[k]
-            sim.has_command = True
-            sim.command_timed_out = False
-            sim._command_tick = sim.tick
+            sim._take(kp[k], kd[k], offset[k])
+            sim._tau = tau[k]
             d = sim.data
             d.ctrl[sim._act] = tau[k]
             mujoco.mj_step2(sim.model, d)
@@ -595,9 +617,7 @@ class SimBatch:
             elapsed[k] = sim.tick >= sim.cfg.episode_ticks
             out[k] = sim.terrain.out_of_bounds(float(base_pos[k, 0]), float(base_pos[k, 1]),
                                                sim.cfg.termination.out_of_bounds_buffer)
-            w = d.warning
-            unstable[k] = bool(w[_BADQPOS].number or w[_BADQVEL].number
-                               or w[_BADQACC].number)
+            unstable[k] = sim.unstable
         codes = terminations.check_batch(self.sims[0].cfg.termination, elapsed, base_pos,
                                          gravity, foot_z, out, unstable)
         return [terminations.termination_of(c) for c in codes]
