@@ -50,6 +50,7 @@ STEPS = 16  # decision steps collected for it (x NUM_ENVS)
 UPDATE_DECISIONS = 1024  # rollout size of the timed PPO update (the fine-tune's 16 x 64)
 UPDATE_REPEATS = 3  # timed updates per thread count
 RATE_TIMEOUT_S = 1800  # one env_rate run
+WARMUP = 12  # untimed decision steps of each env_rate run (OSQP set-ups at first use)
 
 
 def run(results: Results) -> None:
@@ -89,7 +90,7 @@ def _rate(root: Path, robots: int, steps: int, workers: int = 1, floor: bool = F
           env: dict | None = None, solver: str = '') -> dict:
     cmd = [sys.executable, str(ROOT / 'bench' / 'env_rate.py'), '--training',
            str(root / 'training'), '--robots', str(robots), '--steps', str(steps),
-           '--workers', str(workers)] + (['--floor'] if floor else [])
+           '--workers', str(workers), '--warmup', str(WARMUP)] + (['--floor'] if floor else [])
     if solver:
         cmd += ['--mpc-solver', solver]
     out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env,

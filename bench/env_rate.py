@@ -31,7 +31,10 @@ def main(argv: list[str]) -> int:
     p.add_argument('--training', type=Path, required=True, help='the training/ folder to time')
     p.add_argument('--robots', type=int, required=True, help='robots in the env')
     p.add_argument('--steps', type=int, required=True, help='timed decision steps')
-    p.add_argument('--warmup', type=int, default=3, help='untimed decision steps first')
+    p.add_argument('--warmup', type=int, default=12,
+                   help='untimed decision steps first (a batch sets up its OSQP solvers at '
+                        "each problem size's first use: 3 steps left ~40 %% of the 16-robot "
+                        'rate in set-ups)')
     p.add_argument('--workers', type=int, default=1, help='env worker processes')
     p.add_argument('--floor', action='store_true', help='also time the physics floor')
     p.add_argument('--mpc-solver', default='', help="EnvConfig.mpc_solver ('' = default)")

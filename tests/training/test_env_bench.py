@@ -12,7 +12,7 @@ from bench.harness import Results
 @pytest.mark.slow
 def test_bench_env_runs(monkeypatch: pytest.MonkeyPatch) -> None:
     for name, value in (('BATCHES', {2: 1}), ('WORKER_RUN', (2, 2, 1)), ('OLD_ROBOTS', 1),
-                        ('OLD_STEPS', 1), ('NUM_ENVS', 2), ('STEPS', 2),
+                        ('OLD_STEPS', 1), ('WARMUP', 1), ('NUM_ENVS', 2), ('STEPS', 2),
                         ('UPDATE_DECISIONS', 4), ('UPDATE_REPEATS', 1)):
         monkeypatch.setattr(bench_env, name, value)
     results = Results()
