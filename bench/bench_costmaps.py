@@ -18,15 +18,13 @@ new run are from the old one's (same root, same footsteps).
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 import subprocess
 import sys
-import tempfile
 
 import numpy as np
 
-from bench.harness import Results, summarize
+from bench.harness import Results, old_checkout, summarize
 
 ROOT = Path(__file__).resolve().parents[1]
 OLD_COMMIT = '971c442'  # main before the batched engine: one rollout after another
@@ -86,20 +84,8 @@ def _rate(root: Path, extra: list[str], env: dict | None = None) -> dict:
 
 def _old_rate() -> dict | None:
     """The old collector's rate, from a temporary worktree of OLD_COMMIT (None without git)."""
-    with tempfile.TemporaryDirectory(prefix='gaitnet-old-') as tmp:
-        tree = Path(tmp) / 'tree'
-        add = subprocess.run(['git', '-C', str(ROOT), 'worktree', 'add', '--detach', str(tree),
-                              OLD_COMMIT], capture_output=True, text=True)
-        if add.returncode != 0:
-            print(f'old path skipped: git worktree add {OLD_COMMIT} failed: '
-                  f'{add.stderr.strip()}', flush=True)
+    with old_checkout(ROOT, OLD_COMMIT) as old:
+        if old is None:
             return None
-        try:
-            src = tree / 'ros2_ws' / 'src'
-            env = dict(os.environ)
-            pkgs = [str(src / p) for p in ('gaitnet_control', 'gaitnet_sim', 'gaitnet_planner')]
-            env['PYTHONPATH'] = os.pathsep.join(pkgs + [env.get('PYTHONPATH', '')])
-            return _rate(tree, [], env=env)
-        finally:
-            subprocess.run(['git', '-C', str(ROOT), 'worktree', 'remove', '--force', str(tree)],
-                           capture_output=True)
+        tree, env = old
+        return _rate(tree, [], env=env)

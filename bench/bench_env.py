@@ -21,18 +21,16 @@ share of an iteration at the measured 64-robot rate.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 import subprocess
 import sys
-import tempfile
 import time
 
 from gaitnet_planner.checkpoints import default_model_path, load_costmap, load_gaitnet
 import numpy as np
 import torch
 
-from bench.harness import Results, summarize
+from bench.harness import Results, old_checkout, summarize
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / 'training'))
@@ -100,23 +98,11 @@ def _rate(root: Path, robots: int, steps: int, workers: int = 1, floor: bool = F
 
 def _old_rate() -> dict | None:
     """The old path's rate, from a temporary worktree of OLD_COMMIT (None without git)."""
-    with tempfile.TemporaryDirectory(prefix='gaitnet-old-') as tmp:
-        tree = Path(tmp) / 'tree'
-        add = subprocess.run(['git', '-C', str(ROOT), 'worktree', 'add', '--detach', str(tree),
-                              OLD_COMMIT], capture_output=True, text=True)
-        if add.returncode != 0:
-            print(f'old path skipped: git worktree add {OLD_COMMIT} failed: '
-                  f'{add.stderr.strip()}', flush=True)
+    with old_checkout(ROOT, OLD_COMMIT) as old:
+        if old is None:
             return None
-        try:
-            src = tree / 'ros2_ws' / 'src'
-            env = dict(os.environ)
-            pkgs = [str(src / p) for p in ('gaitnet_control', 'gaitnet_sim', 'gaitnet_planner')]
-            env['PYTHONPATH'] = os.pathsep.join(pkgs + [env.get('PYTHONPATH', '')])
-            return _rate(tree, OLD_ROBOTS, OLD_STEPS, floor=True, env=env)
-        finally:
-            subprocess.run(['git', '-C', str(ROOT), 'worktree', 'remove', '--force', str(tree)],
-                           capture_output=True)
+        tree, env = old
+        return _rate(tree, OLD_ROBOTS, OLD_STEPS, floor=True, env=env)
 
 
 def _collect() -> tuple[torch.nn.Module, list]:

@@ -7,12 +7,15 @@ Each component adds a `bench_<component>.py` module with a `run(results: Results
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+import contextlib
 from dataclasses import asdict, dataclass, field
 import json
 import os
 from pathlib import Path
 import platform
+import subprocess
+import tempfile
 import time
 
 import numpy as np
@@ -72,3 +75,29 @@ def format_row(m: Measurement) -> str:
     extra = ' '.join(f'{k}={v}' for k, v in m.extra.items())
     return (f'{m.name:<48} n={m.n:<7d} p50={m.p50:10.2f} p90={m.p90:10.2f} '
             f'p99={m.p99:10.2f} {m.unit:<3} {extra}')
+
+
+@contextlib.contextmanager
+def old_checkout(root: Path, commit: str) -> Iterator[tuple[Path, dict] | None]:
+    """A temporary git worktree of `commit` and the environment that runs its code: its
+    gaitnet_control, gaitnet_sim and gaitnet_planner first on PYTHONPATH (the messages and
+    the rest come from this tree's install). Yields (tree, env), or None when the worktree
+    cannot be made (no git history); removed afterwards. For "old path vs new" benches."""
+    with tempfile.TemporaryDirectory(prefix='gaitnet-old-') as tmp:
+        tree = Path(tmp) / 'tree'
+        add = subprocess.run(['git', '-C', str(root), 'worktree', 'add', '--detach', str(tree),
+                              commit], capture_output=True, text=True)
+        if add.returncode != 0:
+            print(f'old path skipped: git worktree add {commit} failed: {add.stderr.strip()}',
+                  flush=True)
+            yield None
+            return
+        try:
+            src = tree / 'ros2_ws' / 'src'
+            env = dict(os.environ)
+            pkgs = [str(src / p) for p in ('gaitnet_control', 'gaitnet_sim', 'gaitnet_planner')]
+            env['PYTHONPATH'] = os.pathsep.join(pkgs + [env.get('PYTHONPATH', '')])
+            yield tree, env
+        finally:
+            subprocess.run(['git', '-C', str(root), 'worktree', 'remove', '--force', str(tree)],
+                           capture_output=True)
