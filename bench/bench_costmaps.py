@@ -19,12 +19,11 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-import subprocess
 import sys
 
 import numpy as np
 
-from bench.harness import Results, old_checkout, summarize
+from bench.harness import Results, old_checkout, run_json, summarize
 
 ROOT = Path(__file__).resolve().parents[1]
 OLD_COMMIT = '971c442'  # main before the batched engine: one rollout after another
@@ -77,9 +76,7 @@ def _rate(root: Path, extra: list[str], env: dict | None = None) -> dict:
            str(root / 'training'), '--iterations', str(ITERATIONS), '--seed', str(SEED)]
     if extra:
         cmd += ['--', *extra]
-    out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env,
-                         timeout=RATE_TIMEOUT_S)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return run_json(cmd, env, RATE_TIMEOUT_S)
 
 
 def _old_rate() -> dict | None:

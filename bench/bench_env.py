@@ -20,9 +20,7 @@ share of an iteration at the measured 64-robot rate.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
-import subprocess
 import sys
 import time
 
@@ -30,7 +28,7 @@ from gaitnet_planner.checkpoints import default_model_path, load_costmap, load_g
 import numpy as np
 import torch
 
-from bench.harness import Results, old_checkout, summarize
+from bench.harness import Results, old_checkout, run_json, summarize
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / 'training'))
@@ -91,9 +89,7 @@ def _rate(root: Path, robots: int, steps: int, workers: int = 1, floor: bool = F
            '--workers', str(workers), '--warmup', str(WARMUP)] + (['--floor'] if floor else [])
     if solver:
         cmd += ['--mpc-solver', solver]
-    out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env,
-                         timeout=RATE_TIMEOUT_S)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return run_json(cmd, env, RATE_TIMEOUT_S)
 
 
 def _old_rate() -> dict | None:

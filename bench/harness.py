@@ -101,3 +101,11 @@ def old_checkout(root: Path, commit: str) -> Iterator[tuple[Path, dict] | None]:
         finally:
             subprocess.run(['git', '-C', str(root), 'worktree', 'remove', '--force', str(tree)],
                            capture_output=True)
+
+
+def run_json(cmd: list[str], env: dict | None, timeout: float) -> dict:
+    """Run a bench script (bench/env_rate.py, bench/costmap_rate.py) in its own process and
+    return the JSON object on the last line of its output."""
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env,
+                         timeout=timeout)
+    return json.loads(out.stdout.strip().splitlines()[-1])
