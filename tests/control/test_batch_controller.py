@@ -28,7 +28,7 @@ class Spec:
     u: tuple[float, float, float]
     pattern: str
     heights: str  # 'map': height maps at 25 Hz; 'function': the terrain's height_at
-    stale_at: int = -1  # tick whose state is reported 0.1 s old (DAMPING, then STANDUP)
+    stale_at: int = -1  # tick whose state is reported 0.3 s old (DAMPING, then STANDUP)
     nan_at: int = -1  # tick whose state holds a NaN
 
 
@@ -63,7 +63,7 @@ class _Robot:
             ctrl.submit_action(i, self.planner(self.state, self.u, ctrl.status(i)))
         state, age = self.state, 0.0
         if k == self.spec.stale_at:
-            age = 0.1
+            age = 0.3
         if k == self.spec.nan_at:
             state = RobotState(**{**state.__dict__, 'qd': np.full(12, np.nan)})
         return state, age
@@ -213,7 +213,7 @@ def test_batch_inputs_are_checked() -> None:
         BatchController(0)
     assert not ctrl.set_command(1, np.array([math.nan, 0.0, 0.0]))
     assert ctrl.input_rejects.tolist() == [0, 1]
-    cmd = ctrl.notify_stale(0, 0.2)
+    cmd = ctrl.notify_stale(0, 0.3)
     assert ctrl.mode_of(0) is Mode.DAMPING and ctrl.mode_of(1) is Mode.STANDUP
     assert np.all(cmd.kd == CFG.damping_kd) and np.all(cmd.tau == 0.0)
 

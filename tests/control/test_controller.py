@@ -88,10 +88,10 @@ def test_stale_state_damps_then_stands_again() -> None:
     ctrl = Controller()
     state = _steps(ctrl, sim, sim.reset(0), 1200)
     assert ctrl.mode is Mode.WALK
-    cmd = ctrl.step(state, state_age=0.1)
+    cmd = ctrl.step(state, state_age=0.3)  # past stale_timeout (0.25 s)
     assert ctrl.mode is Mode.DAMPING and 'stale' in ctrl.mode_reason
     assert np.all(cmd.tau == 0.0) and np.all(cmd.kp == 0.0) and np.all(cmd.kd > 0.0)
-    state = _steps(ctrl, sim, state, 100, age=0.1)
+    state = _steps(ctrl, sim, state, 100, age=0.3)
     assert ctrl.mode is Mode.DAMPING
     ctrl.step(state, state_age=0.0)
     assert ctrl.mode is Mode.STANDUP

@@ -71,7 +71,9 @@ controller:
     # s in STAND before WALK is entered automatically
     walk_settle_time: 0.5
     # s, state older than this -> DAMPING
-    stale_timeout: 0.05
+    hold_timeout: 0.02
+    stale_timeout: 0.25
+    stale_wall_timeout: 1.0
     # rad, |roll| or |pitch| beyond this -> DAMPING (latched)
     tilt_limit: 0.8
     # N*m*s/rad, joint damping in DAMPING mode

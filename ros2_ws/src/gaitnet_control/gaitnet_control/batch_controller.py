@@ -21,9 +21,22 @@ Modes, per robot (the same rules as for one):
   `walk_settle_time` the controller enters WALK by itself.
 - WALK: footstep actions accepted; the MPC tracks the velocity command.
 - DAMPING: no feed-forward, joint damping only. Entered on a stale state (age above
-  `stale_timeout`, or `notify_stale()`), a state with NaN/inf, or roll/pitch beyond
-  `tilt_limit`. Stale/NaN damping ends with the next fresh finite state (-> STANDUP);
-  tilt damping is latched until `reset()` (the robot has fallen).
+  `stale_timeout`, or `notify_stale()` that long), a state with NaN/inf, or roll/pitch
+  beyond `tilt_limit`. Stale/NaN damping ends with the next fresh finite state
+  (-> STANDUP); tilt damping is latched at once and until `reset()` (the robot has fallen).
+
+Staleness: the age of a state counts in sim time where the caller knows it (`sim_age`: the
+stream comes from a sim, and a frozen sim is a frozen world), else in wall time
+(`state_age`). A state older than `hold_timeout` on either clock is a HOLD: the robot's
+previous command (MPC forces, PD targets) stays, its controller does not advance, and a hold
+event is counted with its cause; older than `stale_timeout` it is DAMPING, as is a wall age
+above `stale_wall_timeout` with a sim age known. A fresh state ends a hold.
+
+MPC off the tick (`set_mpc_deferred(True)`, the realtime ROS node): a due solve is not run
+in step() but left as the robot's newest `MpcRequest` (its problem built at that tick);
+the caller solves it elsewhere with `solve_many([ctrl.mpcs[i]], [req.problem])` and hands
+the result back with `apply_mpc_result(req, result)`, which the next step uses. A result for
+an older episode or mode epoch (reset, DAMPING, STANDUP since the request) is dropped.
 
 Stance legs: tau = -J^T f with the MPC's world force (held between solves, Jacobian of the
 current tick), plus the stance hold: J^T of a horizontal spring-damper force towards the
@@ -40,7 +53,7 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable
 import copy
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 import math
 from typing import Any
 
@@ -66,7 +79,7 @@ from gaitnet_control.batch_kinematics import BatchKinematics
 from gaitnet_control.config import ControllerConfig, ControllerStatus, Mode
 from gaitnet_control.kinematics import Kinematics, lift_keeps_support, yaw_rotation
 from gaitnet_control.legs import LegBatch
-from gaitnet_control.mpc import NX, ConvexMpc, MpcProblem, MpcResult, solve_many
+from gaitnet_control.mpc import GRAVITY, NX, ConvexMpc, MpcProblem, MpcResult, solve_many
 from gaitnet_control.swing import SwingGains, swing_force, swing_reference
 
 MODES = (Mode.STANDUP, Mode.STAND, Mode.WALK, Mode.DAMPING)  # mode codes 0..3
@@ -80,7 +93,8 @@ _ROW_ARRAYS = ('mode', 'mode_time', 'entry_q', 'entry_set', 'tick', 'mpc_countdo
                'forces', 'hold', 'no_contact', 'unloaded', 'p_des', 'p_des_set', 'held',
                'idle', 'yaw_des', 'mpc_solve_ms', 'mpc_solves', 'mpc_failures',
                'input_rejects', 'cmd_q', 'cmd_qd', 'cmd_kp', 'cmd_kd', 'cmd_tau',
-               'foot_pos', 'foot_vel', 'leg_jac', 'leg_gravity', 'rot', 'rpy')
+               'foot_pos', 'foot_vel', 'leg_jac', 'leg_gravity', 'rot', 'rpy', 'holding',
+               'hold_events', 'damp_events', 'mpc_epoch')
 
 
 def _sel(rows: np.ndarray, n: int) -> np.ndarray | slice:
@@ -101,6 +115,17 @@ class ControllerSnapshot:
     touchdowns: list[Any]
     heightmap: HeightMap | None
     height_fn: Callable[[float, float], float] | None
+    event_causes: dict[str, int] = field(default_factory=dict)
+
+
+@dataclass
+class MpcRequest:
+    """A deferred MPC solve: robot `robot`'s problem built at its controller tick `tick`."""
+
+    robot: int
+    tick: int
+    epoch: int  # the robot's mpc_epoch at the request
+    problem: MpcProblem
 
 
 class BatchController:
@@ -176,6 +201,16 @@ class BatchController:
         self.cmd_kp = np.zeros((n, NUM_JOINTS))
         self.cmd_kd = np.zeros((n, NUM_JOINTS))
         self.cmd_tau = np.zeros((n, NUM_JOINTS))
+        # Staleness events (kept over reset(), like the action counters).
+        self.holding = np.zeros(n, dtype=bool)
+        self.hold_events = np.zeros(n, dtype=np.int64)
+        self.damp_events = np.zeros(n, dtype=np.int64)
+        self.event_causes: list[dict[str, int]] = [{} for _ in range(n)]
+        # Deferred MPC: the newest request per robot; the epoch bumps on reset and on
+        # DAMPING/STANDUP entry so that a late result of an earlier epoch is dropped.
+        self.mpc_deferred = False
+        self.mpc_requests: list[MpcRequest | None] = [None] * n
+        self.mpc_epoch = np.zeros(n, dtype=np.int64)
         self.reset()
 
     # ------------------------------------------------------------------ per-robot views
@@ -222,7 +257,9 @@ class BatchController:
             last_reject_reason=legs.last_reject_reason[i], touchdowns=len(errors),
             landing_error_median=float(np.median(errors)) if errors.size else math.nan,
             landing_error_p99=float(np.percentile(errors, 99)) if errors.size else math.nan,
-            stance_forces=self.forces[i].copy())
+            stance_forces=self.forces[i].copy(), holding=bool(self.holding[i]),
+            hold_events=int(self.hold_events[i]), damp_events=int(self.damp_events[i]),
+            event_causes=dict(self.event_causes[i]))
 
     # ------------------------------------------------------------------ inputs
 
@@ -266,6 +303,10 @@ class BatchController:
         self.mpc_solves[rows] = 0
         self.mpc_failures[rows] = 0
         self.input_rejects[rows] = 0
+        self.holding[rows] = False
+        self.mpc_epoch[rows] += 1
+        for i in rows:
+            self.mpc_requests[i] = None
 
     def set_command(self, i: int, u: np.ndarray) -> bool:
         """Velocity command [vx, vy, wz] in the yaw-aligned base frame; False if rejected."""
@@ -321,11 +362,55 @@ class BatchController:
                 f'{", ".join(LEG_NAMES[k] for k in feet) or "no foot"} loaded '
                 f'(unloaded: {", ".join(unloaded) or "none"})')
 
-    def notify_stale(self, i: int, age: float = math.inf) -> JointCommand:
-        """Tell robot i's controller no fresh state arrived; returns the damping command."""
-        self._enter(i, DAMPING, f'state stale ({age:.3f} s)')
-        self._damp(np.array([i]))
+    def notify_stale(self, i: int, age: float = math.inf,
+                     sim_age: float = math.nan) -> JointCommand:
+        """Tell robot i's controller no fresh state arrived for `age` s of wall time
+        (`sim_age` s of sim time, nan = unknown); returns the command to apply: the held
+        previous one or, past the stale timeout, damping (the staleness rules above)."""
+        hold, damp = self._staleness(np.array([float(age)]), np.array([float(sim_age)]))
+        if damp[0] is not None:
+            self._enter(i, DAMPING, damp[0][1], damp[0][0])
+            self._damp(np.array([i]))
+        elif hold[0] is not None:
+            self._hold(i, hold[0])
         return self._command_row(i)
+
+    def _staleness(self, age: np.ndarray, sim_age: np.ndarray | None
+                   ) -> tuple[list[str | None], list[tuple[str, str] | None]]:
+        """Per robot: the hold cause (None: no hold) and the damping (cause, reason) (None:
+        no damping) of states `age` s old on the wall clock and `sim_age` s in sim time
+        (None or nan: unknown)."""
+        cfg = self.cfg
+        n = age.size
+        holds: list[str | None] = [None] * n
+        damps: list[tuple[str, str] | None] = [None] * n
+        if sim_age is None:
+            sim_age = np.full(n, math.nan)
+        if not np.any((age > cfg.hold_timeout) | (sim_age > cfg.hold_timeout)):
+            return holds, damps  # the common case: every state fresh (nan compares False)
+        for i in range(n):
+            wall, sim = float(age[i]), float(sim_age[i])
+            known = not math.isnan(sim)
+            if known and sim > cfg.stale_timeout:
+                damps[i] = ('damp_stale_sim', f'state stale ({sim:.3f} s of sim time)')
+            elif wall > (cfg.stale_wall_timeout if known else cfg.stale_timeout):
+                damps[i] = ('damp_stale_wall', f'state stale ({wall:.3f} s)')
+            elif known and sim > cfg.hold_timeout:
+                holds[i] = 'hold_sim'
+            elif wall > cfg.hold_timeout:
+                holds[i] = 'hold_wall'
+        return holds, damps
+
+    def _hold(self, i: int, cause: str) -> None:
+        """Robot i holds its previous command (counted once per hold, by cause)."""
+        if not self.holding[i]:
+            self.holding[i] = True
+            self.hold_events[i] += 1
+            self._count(i, cause)
+
+    def _count(self, i: int, cause: str) -> None:
+        causes = self.event_causes[i]
+        causes[cause] = causes.get(cause, 0) + 1
 
     # ------------------------------------------------------------------ snapshots
 
@@ -339,7 +424,8 @@ class BatchController:
             last_reject_reason=self.legs.last_reject_reason[i],
             pending=[replace(a) for a in self.pending[i]],
             touchdowns=list(self.legs.touchdowns[i]),
-            heightmap=self.heightmaps[i], height_fn=self.height_fns[i])
+            heightmap=self.heightmaps[i], height_fn=self.height_fns[i],
+            event_causes=dict(self.event_causes[i]))
 
     def restore(self, i: int, snap: ControllerSnapshot, fresh_solvers: bool = False) -> None:
         """Robot i continues from `snap` (taken from any robot of any BatchController of the
@@ -358,6 +444,8 @@ class BatchController:
         self.legs.touchdowns[i].extend(snap.touchdowns)
         self.heightmaps[i] = snap.heightmap
         self.height_fns[i] = snap.height_fn
+        self.event_causes[i] = dict(snap.event_causes)
+        self.mpc_requests[i] = None
         if fresh_solvers:
             rb = self.rigid_body
             self.mpcs[i] = ConvexMpc(self.cfg.mpc_config(), rb.mass, rb.inertia_base)
@@ -369,23 +457,37 @@ class BatchController:
             leg_arrays={k: v.copy() for k, v in snap.leg_arrays.items()},
             mode_reason=snap.mode_reason, last_reject_reason=snap.last_reject_reason,
             pending=[replace(a) for a in snap.pending], touchdowns=copy.copy(snap.touchdowns),
-            heightmap=snap.heightmap, height_fn=snap.height_fn)
+            heightmap=snap.heightmap, height_fn=snap.height_fn,
+            event_causes=dict(snap.event_causes))
 
     # ------------------------------------------------------------------ the tick
 
     def step(self, states: RobotStateBatch, state_age: np.ndarray | None = None,
-             active: np.ndarray | None = None) -> JointCommandBatch:
+             active: np.ndarray | None = None,
+             sim_age: np.ndarray | None = None) -> JointCommandBatch:
         """One control tick of the robots in `active` ((N,) bool, default all): the joint
         commands to apply until their next tick. Rows of inactive robots are their previous
         commands and their controllers are untouched. state_age (N,): how old each state
-        is on the caller's steady clock (s), default 0."""
+        is on the caller's steady clock (s), default 0; sim_age (N,): how old in sim time
+        (s; nan or None: unknown). A robot whose state is old enough to hold keeps its
+        previous command and is not advanced either (the staleness rules above)."""
         n, cfg = self.n, self.cfg
         if len(states) != n:
             raise ValueError(f'states has {len(states)} robots, the controller {n}')
         act = np.ones(n, dtype=bool) if active is None else np.asarray(active, dtype=bool)
         age = np.zeros(n) if state_age is None else np.asarray(state_age, dtype=float)
-        if act.shape != (n,) or age.shape != (n,):
-            raise ValueError(f'active and state_age need shape ({n},)')
+        sim = None if sim_age is None else np.asarray(sim_age, dtype=float)
+        if act.shape != (n,) or age.shape != (n,) or (sim is not None and sim.shape != (n,)):
+            raise ValueError(f'active, state_age and sim_age need shape ({n},)')
+        if sim is not None and np.any(sim < 0):
+            raise ValueError(f'sim_age must be >= 0 or nan, got {sim.tolist()}')
+        holds, stale_damps = self._staleness(age, sim)
+        held = np.array([h is not None for h in holds]) & act & np.isfinite(age)
+        if held.any():
+            for i in np.flatnonzero(held):
+                self._hold(i, holds[i])
+            act = act & ~held
+        self.holding[act] = False
         self.tick[act] += 1
         total = np.array(states.time, dtype=float)
         for name in _FINITE_ARRAYS:  # NaN/inf propagate through a sum
@@ -396,12 +498,13 @@ class BatchController:
         if not go.all():
             for i in np.flatnonzero(act & ~finite):
                 self.input_rejects[i] += 1
-                self._enter(i, DAMPING, 'state contains NaN or inf')
+                self._enter(i, DAMPING, 'state contains NaN or inf', 'damp_nan_state')
                 damp[i] = True
-        stale = go & (age > cfg.stale_timeout)
+        stale = go & np.array([d is not None for d in stale_damps])
         if stale.any():
             for i in np.flatnonzero(stale):
-                self._enter(i, DAMPING, f'state stale ({age[i]:.3f} s)')
+                cause, reason = stale_damps[i]
+                self._enter(i, DAMPING, reason, cause)
                 damp[i] = True
             go &= ~stale
         resumed = go & (self.mode == DAMPING)
@@ -419,7 +522,8 @@ class BatchController:
         if tilted.any():
             for k in np.flatnonzero(tilted):
                 i = rows[k]
-                self._enter(i, DAMPING, f'tilt roll {roll[k]:.2f} pitch {pitch[k]:.2f} rad')
+                self._enter(i, DAMPING, f'tilt roll {roll[k]:.2f} pitch {pitch[k]:.2f} rad',
+                            'damp_tilt')
                 damp[i] = True
             rows = rows[~tilted]
         self.mode_time[rows] += cfg.control_dt
@@ -442,7 +546,7 @@ class BatchController:
         bad = ~np.isfinite(out)
         if bad.any():
             for i in rows[bad]:
-                self._enter(i, DAMPING, 'non-finite command')
+                self._enter(i, DAMPING, 'non-finite command', 'damp_nonfinite_command')
                 damp[i] = True
         if damp.any():
             self._damp(np.flatnonzero(damp))
@@ -457,12 +561,16 @@ class BatchController:
         self.batch_kin.update(states.base_pos, states.base_quat, states.q,
                               states.base_lin_vel, states.base_ang_vel, states.qd, rows=rows)
 
-    def _enter(self, i: int, mode: int, reason: str) -> None:
+    def _enter(self, i: int, mode: int, reason: str, cause: str = '') -> None:
+        """Robot i to `mode`; an entry into DAMPING is counted under `cause`."""
         current, why = self.mode[i], self.mode_reason[i]
         if mode == current and reason.split(' ')[0] == why.split(' ')[0]:
             return
         if current == DAMPING and why.startswith('tilt') and mode == DAMPING:
             return
+        if mode == DAMPING:
+            self.damp_events[i] += 1
+            self._count(i, cause or 'damp_other')
         self.mode[i] = mode
         self.mode_reason[i] = reason
         self.mode_time[i] = 0.0
@@ -474,8 +582,13 @@ class BatchController:
             self.no_contact[i] = 0.0
             self.unloaded[i] = False
             self.p_des_set[i] = False
+            self.mpc_epoch[i] += 1
+            self.mpc_requests[i] = None
         if mode == STAND:
             self.mpc_countdown[i] = 0
+            if self.mpc_deferred:  # until the first solve comes back: the static split
+                self.forces[i] = 0.0
+                self.forces[i, :, 2] = self.rigid_body.mass * GRAVITY / NUM_LEGS
 
     def _damp(self, rows: np.ndarray) -> None:
         """The safe command of `rows`: no feed-forward, joint damping only."""
@@ -570,7 +683,13 @@ class BatchController:
         self._advance_targets(rows, states, walking)
         self.mpc_countdown[sl] -= 1
         due = (self.mpc_countdown[sl] <= 0) | changed
-        self.solve_mpc(rows[due], states)
+        if self.mpc_deferred:
+            for i in rows[due]:
+                self.mpc_requests[i] = MpcRequest(int(i), int(self.tick[i]),
+                                                  int(self.mpc_epoch[i]),
+                                                  self.mpc_problem(i, states))
+        else:
+            self.solve_mpc(rows[due], states)
         self.mpc_countdown[rows[due]] = cfg.mpc_period_ticks
         self._leg_torques(rows, states)
 
@@ -766,3 +885,33 @@ class BatchController:
             self.mpc_solve_ms[i] = result.build_ms + result.solve_ms
             self.forces[i] = result.forces[0]
         return results
+
+    def set_mpc_deferred(self, deferred: bool) -> None:
+        """Defer due MPC solves to the caller (take_mpc_request / apply_mpc_result) instead
+        of solving them in step(); the robots' solvers are then the caller's to use."""
+        self.mpc_deferred = bool(deferred)
+        self.mpc_requests = [None] * self.n
+
+    def take_mpc_request(self, i: int) -> MpcRequest | None:
+        """Robot i's newest deferred MPC request (None if none is due); it is handed out
+        once."""
+        req, self.mpc_requests[i] = self.mpc_requests[i], None
+        return req
+
+    def solve_request(self, req: MpcRequest) -> MpcResult:
+        """Solve a deferred request with its robot's own solver. It reads and writes nothing
+        else of the controller, so it may run in another thread while step() runs."""
+        return solve_many([self.mpcs[req.robot]], [req.problem])[0]
+
+    def apply_mpc_result(self, req: MpcRequest, result: MpcResult) -> bool:
+        """The finished solve of `req` becomes robot `req.robot`'s stance forces from its
+        next step; False (dropped) when the robot was reset, damped or stood up again since
+        the request, or is not balancing."""
+        i = req.robot
+        if req.epoch != self.mpc_epoch[i] or self.mode[i] not in (STAND, WALK):
+            return False
+        self.mpc_solves[i] += 1
+        self.mpc_failures[i] += 0 if result.solved else 1
+        self.mpc_solve_ms[i] = result.build_ms + result.solve_ms
+        self.forces[i] = result.forces[0]
+        return True

@@ -78,7 +78,16 @@ class ControllerConfig:
     standup_kp: float = 100.0  # N*m/rad, joint PD during STANDUP
     standup_kd: float = 3.0  # N*m*s/rad, joint PD during STANDUP
     walk_settle_time: float = 0.5  # s in STAND before WALK is entered automatically
-    stale_timeout: float = 0.05  # s, state older than this -> DAMPING
+    # Staleness of the state (step(state_age, sim_age), notify_stale). The age that counts
+    # is the age in sim time where the caller knows it (the state stream comes from a sim:
+    # a frozen sim is a frozen world), else the wall age. Older than hold_timeout (either
+    # clock): HOLD, the last command (MPC forces, PD targets) stays and the controller does
+    # not advance. Older than stale_timeout: DAMPING (ros2_controllers' command timeouts
+    # are of this order). With a sim age known, a wall age above stale_wall_timeout damps
+    # too (the sim frozen that long, or gone).
+    hold_timeout: float = 0.02  # s
+    stale_timeout: float = 0.25  # s
+    stale_wall_timeout: float = 1.0  # s
     tilt_limit: float = 0.8  # rad, |roll| or |pitch| beyond this -> DAMPING (latched)
     damping_kd: float = 2.0  # N*m*s/rad, joint damping in DAMPING mode
     max_offset: float = 0.25  # m, largest |dx|, |dy| of a footstep action
@@ -129,6 +138,13 @@ class ControllerStatus:
     landing_error_median: float  # m, horizontal, over the recorded touchdowns (nan if none)
     landing_error_p99: float  # m
     stance_forces: np.ndarray = field(default_factory=lambda: np.zeros((NUM_LEGS, 3)))
+    holding: bool = False  # the last tick held the previous command (state too old)
+    hold_events: int = 0  # holds begun (a fresh state ends one)
+    damp_events: int = 0  # entries into DAMPING
+    # events per cause: 'hold_wall' / 'hold_sim' (the clock whose age passed hold_timeout),
+    # 'damp_stale_wall', 'damp_stale_sim', 'damp_nan_state', 'damp_tilt',
+    # 'damp_nonfinite_command'
+    event_causes: dict[str, int] = field(default_factory=dict)
 
 
 # Range rules of ControllerConfig: (fields, lowest, highest, whether lowest itself is allowed).
@@ -138,8 +154,8 @@ _NONNEGATIVE = ('mpc_alpha', 'contact_sink', 'position_lead_limit', 'yaw_lead_li
                 'stance_hold_kd', 'contact_loss_time', 'contact_reach', 'contact_reach_max',
                 'standup_kp', 'standup_kd', 'walk_settle_time', 'damping_kd', 'max_offset',
                 'early_contact_phase', 'f_min')
-_POSITIVE = ('control_dt', 'mu', 'body_height', 'standup_duration', 'stale_timeout',
-             'min_duration', 'torque_limit')
+_POSITIVE = ('control_dt', 'mu', 'body_height', 'standup_duration', 'hold_timeout',
+             'stale_timeout', 'stale_wall_timeout', 'min_duration', 'torque_limit')
 
 
 def _finite_number(value: object) -> bool:
@@ -167,6 +183,10 @@ def _check_config(cfg: ControllerConfig) -> None:
     if not _finite_number(cfg.default_ground_height):
         raise ValueError('default_ground_height must be finite, got '
                          f'{cfg.default_ground_height!r}')
+    if not cfg.hold_timeout < cfg.stale_timeout <= cfg.stale_wall_timeout:
+        raise ValueError('the staleness timeouts need hold_timeout < stale_timeout <= '
+                         f'stale_wall_timeout, got {cfg.hold_timeout!r}, '
+                         f'{cfg.stale_timeout!r}, {cfg.stale_wall_timeout!r}')
     if not 0.0 < cfg.tilt_limit < math.pi:
         raise ValueError(f'tilt_limit must be in (0, pi) rad, got {cfg.tilt_limit!r}')
     if not _finite_number(cfg.f_max) or cfg.f_max <= cfg.f_min:

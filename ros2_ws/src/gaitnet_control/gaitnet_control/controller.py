@@ -11,7 +11,11 @@ every control tick:
     cmd = ctrl.step(state, state_age)   # every tick; actions submitted before it start here
 
 `state_age` is how old `state` is on the caller's steady clock (s); the in-process loop
-passes 0. `snapshot()` / `restore(snap)` save and continue the controller's state.
+passes 0. `sim_age` is its age in sim time where the state comes from a sim (nan: unknown);
+it then decides hold and damping (batch_controller, "Staleness"). `snapshot()` /
+`restore(snap)` save and continue the controller's state. With `set_mpc_deferred(True)` the
+MPC is solved by the caller: `req = take_mpc_request()` after a step, `solve_request(req)`
+(any thread), `apply_mpc_result(req, result)` before a later step.
 """
 
 from __future__ import annotations
@@ -28,13 +32,14 @@ from gaitnet_common.types import (
 )
 import numpy as np
 
-from gaitnet_control.batch_controller import BatchController, ControllerSnapshot
+from gaitnet_control.batch_controller import BatchController, ControllerSnapshot, MpcRequest
 from gaitnet_control.config import ControllerConfig, ControllerStatus, Mode
 from gaitnet_control.kinematics import Kinematics
 from gaitnet_control.legs import LegStateMachine
-from gaitnet_control.mpc import ConvexMpc
+from gaitnet_control.mpc import ConvexMpc, MpcResult
 
-__all__ = ['Controller', 'ControllerConfig', 'ControllerSnapshot', 'ControllerStatus', 'Mode']
+__all__ = ['Controller', 'ControllerConfig', 'ControllerSnapshot', 'ControllerStatus', 'Mode',
+           'MpcRequest']
 
 
 class Controller:
@@ -48,6 +53,7 @@ class Controller:
         self.swing_gains = self.batch.swing_gains
         self._states = RobotStateBatch.empty(1)
         self._age = np.zeros(1)
+        self._sim_age = np.zeros(1)
 
     # ------------------------------------------------------------------ state, read-only
 
@@ -126,9 +132,33 @@ class Controller:
         """Validate a footstep action; a valid one starts at the next step()."""
         return self.batch.submit_action(0, action)
 
-    def notify_stale(self, age: float = math.inf) -> JointCommand:
-        """Tell the controller no fresh state arrived; returns the damping command."""
-        return self.batch.notify_stale(0, age)
+    def notify_stale(self, age: float = math.inf, sim_age: float = math.nan) -> JointCommand:
+        """Tell the controller no fresh state arrived for `age` s (wall) / `sim_age` s (sim
+        time, nan: unknown); returns the held command or, past the timeout, damping."""
+        return self.batch.notify_stale(0, age, sim_age)
+
+    @property
+    def holding(self) -> bool:
+        return bool(self.batch.holding[0])
+
+    # ------------------------------------------------------------------ deferred MPC
+
+    def set_mpc_deferred(self, deferred: bool) -> None:
+        """Solve the MPC outside step() (BatchController.set_mpc_deferred)."""
+        self.batch.set_mpc_deferred(deferred)
+
+    def take_mpc_request(self) -> MpcRequest | None:
+        """The newest MPC problem due, once (None if none)."""
+        return self.batch.take_mpc_request(0)
+
+    def solve_request(self, req: MpcRequest) -> MpcResult:
+        """Solve `req` with the controller's solver (safe beside step() in another thread)."""
+        return self.batch.solve_request(req)
+
+    def apply_mpc_result(self, req: MpcRequest, result: MpcResult) -> bool:
+        """A finished solve becomes the stance forces from the next step (False: dropped,
+        the controller was reset, damped or stood up since the request)."""
+        return self.batch.apply_mpc_result(req, result)
 
     def terrain_height(self, x: float, y: float) -> float:
         """Terrain height at world (x, y): height function, else height map, else default."""
@@ -144,11 +174,15 @@ class Controller:
 
     # ------------------------------------------------------------------ the tick
 
-    def step(self, state: RobotState, state_age: float = 0.0) -> JointCommand:
+    def step(self, state: RobotState, state_age: float = 0.0,
+             sim_age: float = math.nan) -> JointCommand:
         """One control tick: the joint command to apply until the next tick."""
         self._states.set_row(0, state)
         self._age[0] = state_age
-        return self.batch.step(self._states, self._age).row(0)
+        if math.isnan(sim_age):
+            return self.batch.step(self._states, self._age).row(0)
+        self._sim_age[0] = sim_age
+        return self.batch.step(self._states, self._age, sim_age=self._sim_age).row(0)
 
     def _solve_mpc(self, state: RobotState) -> None:
         """One MPC solve for `state` with the kinematics of the last step (benchmarks)."""
