@@ -8,7 +8,12 @@ rclpy executor (subscriptions, the reset service) spins in a second thread. Time
   wall time in case a late subscriber missed it). A run is a pure function of the seed
   and the inputs, however loaded the machine is.
 - realtime: physics paced to the wall clock; commands are applied when they arrive. The
-  real-time factor achieved is published in /diagnostics.
+  real-time factor achieved is published in /diagnostics. Lag bound (`max_command_lag`,
+  default 5 ticks): the sim never steps tick k while the newest command it received answers
+  a state older than k - max_command_lag; it waits for the controller instead (a hold:
+  counted, RTF < 1), up to `command_lag_wait` s of wall time, after which it runs on paced
+  to the wall clock until a command comes again (a dead controller then meets the command
+  timeout below).
 
 Command timeout (SimConfig.command_timeout, parameter `command_timeout`, default 0.05 s of
 sim time): a held command with no new valid JointCommand for that long is replaced by
@@ -65,6 +70,8 @@ class SimNodeConfig:
     lockstep_republish: float = 0.5  # s wall, re-send the waiting state in lockstep
     exit_on_termination: bool = False  # exit 0 when a termination term fires
     realtime_wait_for_command: bool = True  # realtime: start the clock at the first command
+    max_command_lag: int = 5  # ticks, realtime: the newest command's lag bound; 0 = off
+    command_lag_wait: float = 0.5  # s wall, realtime: longest wait at the lag bound
 
     def decimation(self, rate: float, name: str, physics_dt: float) -> int:
         physics_rate = 1.0 / physics_dt
@@ -83,7 +90,10 @@ class SimNode(Node):
         if self.cfg.mode not in ('realtime', 'lockstep'):
             raise ValueError(f"mode must be 'realtime' or 'lockstep', got {self.cfg.mode!r}")
         check_positive(self.cfg, ('state_rate', 'heightmap_rate', 'clock_rate', 'tools_rate',
-                                  'diagnostics_rate', 'lockstep_republish'))
+                                  'diagnostics_rate', 'lockstep_republish', 'command_lag_wait'))
+        if not 0 <= self.cfg.max_command_lag <= 1000:
+            raise ValueError(f'max_command_lag must be in 0..1000 ticks (0 = off), got '
+                             f'{self.cfg.max_command_lag}')
         if not 0.0 <= self.cfg.max_duration < float('inf'):
             raise ValueError(f'max_duration must be finite and >= 0, got {self.cfg.max_duration}')
         refuse_parameter_changes(self)
@@ -108,6 +118,17 @@ class SimNode(Node):
         self.last_hm_state: RobotStateMsg | None = None
         self.wall_start = time.monotonic()
         self.rtf = 0.0
+        # realtime lag bound: the state tick the newest valid command answers, the waits at
+        # the bound (s wall) and whether a wait ran out (released until the next command)
+        self.newest_command_tick = -1
+        self.lag_waits = 0
+        self.lag_wait_s = 0.0
+        self.lag_releases = 0
+        self.lag_released = False
+        self.step_lag: deque[int] = deque(maxlen=5000)  # ticks: k - newest_command_tick
+        self.tick_compute: deque[float] = deque(maxlen=5000)  # s per tick, without waits
+        self.overruns = 0  # ticks whose compute exceeded physics_dt
+        self.rtf_window: deque[tuple[float, float]] = deque(maxlen=11)  # (wall, sim time)
 
         state_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -163,6 +184,8 @@ class SimNode(Node):
             if cmd is not None:
                 self.last_command = (cmd, int(msg.tick))
                 self.command_age.append(self.sim.tick - int(msg.tick))
+                self.newest_command_tick = max(self.newest_command_tick, int(msg.tick))
+                self.lag_released = False
             self.pending[int(msg.tick)] = cmd
             self.command_arrived.notify_all()
 
@@ -183,6 +206,7 @@ class SimNode(Node):
                 self.sim.reset(terrain=terrain)
                 self.pending.clear()
                 self.last_command = None
+                self.newest_command_tick = -1
                 self.last_hm = self.last_hm_state = None  # no re-send of the old episode's
                 self.termination_reason = ''
                 self.episode += 1
