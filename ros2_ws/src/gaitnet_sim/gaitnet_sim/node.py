@@ -306,9 +306,11 @@ class SimNode(Node):
         self.wall_start = time.monotonic()
         t_next = time.perf_counter()
         while rclpy.ok(context=self.context):
+            t_tick = time.perf_counter()
             with self.lock:
                 self.publish_tick()
                 k = self.sim.tick
+            compute = time.perf_counter() - t_tick
             if self.cfg.max_duration > 0 and self.sim.time >= self.cfg.max_duration - 1e-9:
                 break
             if lockstep:
@@ -318,6 +320,8 @@ class SimNode(Node):
                 if self.episode != episode:
                     continue  # reset while waiting: publish the new episode's tick 0
             else:
+                if self.wait_for_lag(k):
+                    t_next = time.perf_counter()  # slowed down: no burst to catch up
                 t_next += dt
                 delay = t_next - time.perf_counter()
                 if delay > 0:
@@ -334,9 +338,16 @@ class SimNode(Node):
                     age = k - age if cmd is not None else 0
                     self.last_command = None
                     self.pending.clear()
+                t_step = time.perf_counter()
                 self.sim.step(cmd, age)
                 self.check_termination()
                 self.check_command_timeout()
+                compute += time.perf_counter() - t_step
+                if not lockstep and self.newest_command_tick >= 0:
+                    self.step_lag.append(k - self.newest_command_tick)
+            self.tick_compute.append(compute)
+            if compute > dt:
+                self.overruns += 1
             if self.cfg.exit_on_termination and self.termination_reason:
                 break
         self.publish_diagnostics()
@@ -358,6 +369,35 @@ class SimNode(Node):
                         self.pub_state.publish(self.last_hm_state)
                         self.pub_hm.publish(self.last_hm)
                     self.pub_state.publish(ros_io.state_to_msg(self.sim.state()))
+        return True
+
+    def wait_for_lag(self, k: int) -> bool:
+        """Realtime lag bound: before stepping tick k, wait until the newest command answers
+        a tick >= k - max_command_lag, at most command_lag_wait s (then run on until a
+        command comes again). True when it waited."""
+        bound = self.cfg.max_command_lag
+        if bound <= 0 or self.lag_released or self.newest_command_tick < 0:
+            return False
+        with self.command_arrived:
+            if k - self.newest_command_tick <= bound:
+                return False
+            episode = self.episode
+            t0 = time.monotonic()
+            deadline = t0 + self.cfg.command_lag_wait
+            while (k - self.newest_command_tick > bound and episode == self.episode
+                   and rclpy.ok(context=self.context)):
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    self.lag_released = True
+                    self.lag_releases += 1
+                    self.get_logger().warn(
+                        f'no JointCommand for tick >= {k - bound} within '
+                        f'{self.cfg.command_lag_wait:.2f} s: running on without the '
+                        'controller (the command timeout applies)', throttle_duration_sec=1.0)
+                    break
+                self.command_arrived.wait(timeout=remaining)
+            self.lag_waits += 1
+            self.lag_wait_s += time.monotonic() - t0
         return True
 
     def check_command_timeout(self) -> None:
