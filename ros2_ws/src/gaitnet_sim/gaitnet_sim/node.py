@@ -264,6 +264,39 @@ class SimNode(Node):
         ages = list(self.command_age)
         return float(np.percentile(ages, q)) * self.sim_cfg.physics_dt * 1e3 if ages else 0.0
 
+    def timing_values(self) -> dict[str, str]:
+        """RTF over the last ~10 diagnostics, tick compute, overruns, command latency and
+        lag in ticks, hold (lag-bound waits) and damping (command timeout) events."""
+        now = time.monotonic()
+        self.rtf_window.append((now, self.sim.time))
+        (w0, t0), (w1, t1) = self.rtf_window[0], self.rtf_window[-1]
+        recent = (t1 - t0) / (w1 - w0) if w1 > w0 and t1 >= t0 else self.rtf
+
+        def pct(values, q: float, scale: float = 1.0, fmt: str = '.0f') -> str:
+            return format(float(np.percentile(list(values), q)) * scale, fmt) if values \
+                else 'nan'
+
+        return {
+            'real_time_factor_recent': f'{recent:.3f}',
+            'tick_compute_ms_p50': pct(self.tick_compute, 50, 1e3, '.3f'),
+            'tick_compute_ms_p99': pct(self.tick_compute, 99, 1e3, '.3f'),
+            'overruns': str(self.overruns),
+            # sim tick when a command arrived minus the tick of the state it answers
+            'command_latency_ticks_p50': pct(self.command_age, 50),
+            'command_latency_ticks_p99': pct(self.command_age, 99),
+            # at each step: sim tick minus the tick the newest command answers (realtime)
+            'command_lag_ticks_p50': pct(self.step_lag, 50),
+            'command_lag_ticks_p99': pct(self.step_lag, 99),
+            'command_lag_ticks_max': pct(self.step_lag, 100),
+            'max_command_lag': str(self.cfg.max_command_lag),
+            'hold_events': str(self.lag_waits),
+            'events_hold_lag_bound': str(self.lag_waits),
+            'lag_wait_s': f'{self.lag_wait_s:.3f}',
+            'lag_releases': str(self.lag_releases),
+            'damp_events': str(self.sim.command_timeouts),
+            'events_damp_command_timeout': str(self.sim.command_timeouts),
+        }
+
     def publish_diagnostics(self) -> None:
         wall = time.monotonic() - self.wall_start
         self.rtf = self.sim.time / wall if wall > 0 else 0.0
@@ -285,7 +318,8 @@ class SimNode(Node):
                   # how old the answered state is when its command arrives, ms of sim time
                   'command_age_ms_p50': f'{self._age_ms(50):.1f}',
                   'command_age_ms_max': f'{self._age_ms(100):.1f}',
-                  'command_timed_out': str(timed_out).lower()}
+                  'command_timed_out': str(timed_out).lower(),
+                  **self.timing_values()}
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = ros_io.stamp(self.sim.time)
