@@ -1,11 +1,12 @@
-"""Ray-cast height patches agree with the terrain generator's own grid."""
+"""Height patches agree with the terrain generator's own grid; the grid trace equals
+MuJoCo's ray casts."""
 
 from __future__ import annotations
 
 from gaitnet_common.constants import NOMINAL_FOOT_XY
-from gaitnet_sim.heightmap import HeightmapConfig
+from gaitnet_sim.heightmap import HeightmapConfig, HeightScanner
 from gaitnet_sim.sim import Go1Sim, SimConfig
-from gaitnet_sim.terrain import TerrainConfig
+from gaitnet_sim.terrain import Terrain, TerrainConfig
 import numpy as np
 import pytest
 
@@ -74,3 +75,32 @@ def test_heightmap_layout_is_configurable() -> None:
     assert hm.heights.shape == (4, 5, 7) and hm.resolution == 0.05
     with pytest.raises(ValueError, match='resolution'):
         HeightmapConfig(resolution=0.0).validate()
+
+
+@pytest.mark.parametrize('source_height', [1000.0, 1.5])
+@pytest.mark.parametrize('kind', ['strip', 'curriculum'])
+def test_grid_trace_equals_mujoco_rays(kind: str, source_height: float) -> None:
+    """'grid' gives MuJoCo's ray heights cell for cell, wall hits included (a low source
+    makes the rays into holes drift far enough to meet many walls, some after two lines)."""
+    terrain = Terrain(TerrainConfig(kind=kind, void_density=0.4, level=6, seed=3))
+    grid = HeightScanner(HeightmapConfig(method='grid', source_height=source_height), terrain)
+    rays = HeightScanner(HeightmapConfig(method='rays', source_height=source_height), terrain)
+    rng = np.random.default_rng(7)
+    x0, x1, y0, y1 = terrain.grid_bounds
+    walls = 0
+    for _ in range(12):  # bases over the grid and past its edges
+        base = np.array([rng.uniform(x0 - 0.2, x1 + 0.2), rng.uniform(y0 - 0.3, y1 + 0.3),
+                         rng.uniform(0.1, 0.4)])
+        yaw = rng.uniform(-np.pi, np.pi)
+        a, b = grid.scan(base, yaw, tick=3), rays.scan(base, yaw, tick=3)
+        np.testing.assert_allclose(a.heights, b.heights, rtol=0, atol=1e-9)
+        np.testing.assert_array_equal(a.valid, b.valid)
+        np.testing.assert_array_equal(a.centers, b.centers)
+        walls += int(((a.heights < -1e-6) & (a.heights > -terrain.void_depth + 1e-6)).sum())
+    if source_height < 10:
+        assert walls > 100  # the wall case is exercised
+
+
+def test_unknown_method_is_rejected() -> None:
+    with pytest.raises(ValueError, match='method'):
+        HeightmapConfig(method='lidar').validate()

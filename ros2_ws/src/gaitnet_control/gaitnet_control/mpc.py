@@ -184,6 +184,7 @@ class ConvexMpc:
         self._upper = np.array([0.0, 0.0, 0.0, 0.0, cfg.f_max])
         self._lower = np.array([-DAQP_INF] * 4 + [cfg.f_min])
         self._slots: dict[int, _SolverSlot] = {}
+        self._scratch = np.empty((0, h * NU, h * NU))  # build_batch's work stack
 
     def prepare(self) -> None:
         """Set up what the solver needs for every problem size now, not at first use."""
@@ -220,8 +221,17 @@ class ConvexMpc:
         wc = wmat.transpose(0, 3, 1, 2, 4).reshape(m, 3, h * NU)
         wc_t = wc.transpose(0, 2, 1)
         q_rpy_world = (rz * self._q_rpy[None, None, :]) @ rz.transpose(0, 2, 1)
-        p_mat = self._s2 * (wc_t @ (q_rpy_world @ wc))
-        p_mat += self._s0 * (wc_t @ (self._q_w[None, :, None] * wc))
+        # In place, with one scratch stack kept for the largest batch so far: (M, 12H, 12H)
+        # temporaries are megabytes, and fresh ones cost more in page faults than in
+        # arithmetic.
+        p_mat = wc_t @ (q_rpy_world @ wc)
+        p_mat *= self._s2
+        if self._scratch.shape[0] < m:
+            self._scratch = np.empty_like(p_mat)
+        scratch = self._scratch[:m]
+        np.matmul(wc_t, self._q_w[None, :, None] * wc, out=scratch)
+        scratch *= self._s0
+        p_mat += scratch
         p_mat += self._p_const
         # Free response x_{k+1} = A_d^(k+1) x0 in closed form, and its error to the reference.
         t = self._t[None, :, None]
@@ -249,36 +259,39 @@ class ConvexMpc:
 
     def solve(self, p: MpcProblem) -> MpcResult:
         """Build and solve; on failure fall back to an equal static weight split."""
-        t0 = time.perf_counter()
-        p_full, q_full, mask = self.build_batch([p])
-        build_ms = (time.perf_counter() - t0) * 1e3
-        return self.solve_built(p_full[0], q_full[0], mask[0], p.contact, build_ms)
+        return solve_many([self], [p])[0]
 
     def solve_built(self, p_full: np.ndarray, q_full: np.ndarray, mask: np.ndarray,
                     contact: np.ndarray, build_ms: float) -> MpcResult:
         """Solve one QP from build_batch (full size, with its stance mask)."""
-        h = self.cfg.horizon
+        if self.cfg.solver == 'daqp':
+            return self.solve_daqp_many(p_full[None], q_full[None], mask[None], [contact],
+                                        build_ms)[0]
         t1 = time.perf_counter()
         p_mat, q_vec, mask = _reduce(p_full, q_full, mask)
         n = int(mask.sum())
-        forces = np.zeros(h * NU)
-        solved, status, iters = True, 'no stance forces', 0
+        x, solved, status, iters = None, True, 'no stance forces', 0
         if n > 0:
-            if self.cfg.solver == 'daqp':
-                x, solved, status, iters = self._solve_daqp(p_mat, q_vec)
-            else:
-                x, solved, status, iters = self._solve_osqp(p_mat, q_vec, n)
-            if solved and np.all(np.isfinite(x)):
-                forces[mask] = x
-            else:
-                solved = False
-                n_stance = np.maximum(contact.sum(axis=1, keepdims=True), 1)
-                static = np.zeros((h, NUM_LEGS, 3))
-                static[..., 2] = self.mass * GRAVITY / n_stance * contact
-                forces = static.reshape(-1)
-        t2 = time.perf_counter()
+            x, solved, status, iters = self._solve_osqp(p_mat, q_vec, n)
+        return self._result(x, solved, status, iters, mask, contact, build_ms,
+                            (time.perf_counter() - t1) * 1e3)
+
+    def _result(self, x: np.ndarray | None, solved: bool, status: str, iters: int,
+                mask: np.ndarray, contact: np.ndarray, build_ms: float,
+                solve_ms: float) -> MpcResult:
+        """The forces of a solve, or the static split where it failed or was not finite."""
+        h = self.cfg.horizon
+        forces = np.zeros(h * NU)
+        if x is not None and solved and np.all(np.isfinite(x)):
+            forces[mask] = x
+        elif x is not None or not solved:
+            solved = False
+            n_stance = np.maximum(contact.sum(axis=1, keepdims=True), 1)
+            static = np.zeros((h, NUM_LEGS, 3))
+            static[..., 2] = self.mass * GRAVITY / n_stance * contact
+            forces = static.reshape(-1)
         return MpcResult(forces.reshape(h, NUM_LEGS, 3), solved, status, iters, build_ms,
-                         (t2 - t1) * 1e3)
+                         solve_ms)
 
     def _solve_osqp(self, p_mat: np.ndarray, q_vec: np.ndarray,
                     n: int) -> tuple[np.ndarray, bool, str, int]:
@@ -293,19 +306,19 @@ class ConvexMpc:
             slot.solver.warm_start(x=np.zeros(n), y=np.zeros(5 * n // 3))
         return res.x, solved, str(res.info.status), int(res.info.iter)
 
-    def _solve_daqp(self, p_mat: np.ndarray,
-                    q_vec: np.ndarray) -> tuple[np.ndarray, bool, str, int]:
-        n = q_vec.size
-        n_f = n // 3
+    def _factor(self, p_mat: np.ndarray, q_vec: np.ndarray
+                ) -> tuple[np.ndarray | None, np.ndarray, str]:
+        """Cholesky factor of P and the unconstrained minimiser -P^-1 q (None on failure)."""
         chol, info = lapack.dpotrf(p_mat, lower=1, clean=1)
         if info != 0:
-            return np.zeros(n), False, f'Hessian not positive definite (dpotrf {info})', 0
-        # Unconstrained minimiser x = -P^-1 q.
-        x_unc = -lapack.dpotrs(chol, q_vec, lower=1)[0]
-        rows_x = (x_unc.reshape(n_f, 3) @ self._rows.T)  # (n_f, 5)
-        if np.all(rows_x <= self._upper + FEAS_TOL) and np.all(rows_x >= self._lower - FEAS_TOL):
-            return x_unc, True, 'solved (unconstrained)', 0
-        # Least-distance form: x = x_unc + L^-T u, rows G x = G L^-T u + G x_unc.
+            return None, q_vec, f'Hessian not positive definite (dpotrf {info})'
+        return chol, -lapack.dpotrs(chol, q_vec, lower=1)[0], ''
+
+    def _solve_ld(self, chol: np.ndarray, x_unc: np.ndarray,
+                  rows_x: np.ndarray) -> tuple[np.ndarray, bool, str, int]:
+        """DAQP on the least-distance form: x = x_unc + L^-T u, rows G L^-T u + G x_unc."""
+        n = x_unc.size
+        n_f = n // 3
         linv_t = lapack.dtrtri(chol, lower=1)[0].T  # L^-T, rows by variable
         by_var = linv_t.reshape(n_f, 3, n)
         m_rows = (self._rows @ by_var).reshape(n_f * ROWS_PER_FORCE, n)
@@ -318,6 +331,50 @@ class ConvexMpc:
         if exitflag < 1:
             return np.zeros(n), False, f'daqp exitflag {exitflag}', iters
         return x_unc + linv_t @ u, True, 'solved', iters
+
+    def solve_daqp_many(self, p_full: np.ndarray, q_full: np.ndarray, mask: np.ndarray,
+                        contacts: Sequence[np.ndarray], build_ms: float) -> list[MpcResult]:
+        """DAQP over M QPs from build_batch: factor each, test every unconstrained
+        minimiser against its rows in one array operation, and run DAQP only where one
+        breaks a row. Robot i's result is the one `solve_built` gives it alone."""
+        m = len(contacts)
+        n_full = q_full.shape[1]
+        factors: list[np.ndarray | None] = [None] * m
+        statuses = [''] * m
+        x_all = np.zeros((m, n_full))
+        solve_ms = np.zeros(m)
+        for i in range(m):
+            t0 = time.perf_counter()
+            idx = np.flatnonzero(mask[i])
+            if idx.size:
+                factors[i], x, statuses[i] = self._factor(p_full[i][idx][:, idx], q_full[i][idx])
+                if factors[i] is not None:
+                    x_all[i, idx] = x
+            solve_ms[i] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        # (M, 4H, 5) rows of every force (0 for swing feet); einsum, not BLAS, so that a
+        # robot's rows do not depend on the batch.
+        rows_x = np.einsum('mfa,ra->mfr', x_all.reshape(m, -1, 3), self._rows)
+        ok = np.all((rows_x <= self._upper + FEAS_TOL) & (rows_x >= self._lower - FEAS_TOL),
+                    axis=(1, 2))
+        shared = (time.perf_counter() - t0) / m
+        out = []
+        for i in range(m):
+            t0 = time.perf_counter()
+            idx = np.flatnonzero(mask[i])
+            x, solved, status, iters = None, True, 'no stance forces', 0
+            if idx.size:
+                if factors[i] is None:
+                    solved, status = False, statuses[i]
+                elif ok[i]:
+                    x, status = x_all[i, idx], 'solved (unconstrained)'
+                else:
+                    x, solved, status, iters = self._solve_ld(
+                        factors[i], x_all[i, idx], rows_x[i][mask[i, ::3]])
+            ms = (solve_ms[i] + shared + time.perf_counter() - t0) * 1e3
+            out.append(self._result(x, solved, status, iters, mask[i], contacts[i], build_ms,
+                                    ms))
+        return out
 
 
 def _reduce(p_full: np.ndarray, q_full: np.ndarray,
@@ -345,5 +402,8 @@ def solve_many(mpcs: Sequence[ConvexMpc], problems: Sequence[MpcProblem]) -> lis
     t0 = time.perf_counter()
     p_full, q_full, mask = first.build_batch(problems)
     build_ms = (time.perf_counter() - t0) * 1e3 / len(problems)
-    return [m.solve_built(p_full[i], q_full[i], mask[i], prob.contact, build_ms)
-            for i, (m, prob) in enumerate(zip(mpcs, problems, strict=True))]
+    contacts = [prob.contact for prob in problems]
+    if first.cfg.solver == 'daqp':  # no solver state: one ConvexMpc solves them all
+        return first.solve_daqp_many(p_full, q_full, mask, contacts, build_ms)
+    return [m.solve_built(p_full[i], q_full[i], mask[i], c, build_ms)
+            for i, (m, c) in enumerate(zip(mpcs, contacts, strict=True))]

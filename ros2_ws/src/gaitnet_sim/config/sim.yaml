@@ -34,6 +34,7 @@ sim:
       cols: 25                     # cells along yaw-aligned base y
       resolution: 0.015            # m per cell
       source_height: 1000.0        # m, ray origin above the base
+      method: grid                 # rays traced through the terrain grid, or 'rays' (MuJoCo)
     termination:
       max_tilt: 1.0                # rad, bad_orientation above this base tilt
       min_base_height: 0.12        # m, root_height_below_minimum below this base z

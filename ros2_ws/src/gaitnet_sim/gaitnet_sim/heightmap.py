@@ -1,19 +1,25 @@
-"""Per-leg terrain height patches measured with MuJoCo ray casts (the thesis' height scanner).
+"""Per-leg terrain height patches: the thesis' height scanner, cast as rays.
 
 Each leg's patch is `rows x cols` cells of `resolution` m centred on the leg's nominal foot
 position (constants.NOMINAL_FOOT_XY) in the yaw-aligned base frame. Cell (r, c) of leg l lies
 at centre_l + R(yaw) ((r - (rows-1)/2) res, (c - (cols-1)/2) res): rows along the yaw-aligned
 x axis, columns along y (the convention of types.HeightMap and msg/HeightMap.msg).
 
-All rays of one scan leave a single point high above the robot (mujoco.mj_multiRay casts from
-one point) towards each cell at z = 0. From that height a ray into a hole drifts sideways by
-under 0.1 mm before it reaches the hole floor, so it hits the floor (height -void_depth,
-valid False) unless the cell lies within that distance of a wall.
+All rays of one scan leave a single point S high above the robot towards each cell at z = 0.
+A ray over a solid square hits its top (height 0). A ray into a hole goes on down, drifting
+sideways by depth * |cell - S| / S_z (under 1 mm from 1000 m up), and hits the hole floor
+(-void_depth, valid False) unless it meets a wall of a neighbouring solid square first (then
+the height of that point on the wall). The robot is never in the scene, so it never occludes.
 
-mj_multiRay costs about 7 ns per ray and geom, so the rays are not cast in the simulation
-model: the scanner keeps small terrain-only MuJoCo models, one per `region_size` square of
-the terrain, each holding the terrain boxes within reach of a scan whose base is in that
-square (built on first use, then cached). The robot is never in them, so it never occludes.
+Two ways to cast them (HeightmapConfig.method), tested to agree:
+- 'grid' (default): the rays traced through the terrain's own solid/void grid in closed form
+  (top, or the first wall crossing, or the floor), for all cells at once in numpy.
+- 'rays': MuJoCo's mj_multiRay (one origin, all directions) against terrain-only MuJoCo
+  models, one per `region_size` square of the terrain, each holding the terrain boxes within
+  reach of a scan whose base is in that square (built on first use, then cached).
+  mj_multiRay costs about 7 ns per ray and geom.
+The two agree to 1e-9 m: on a top MuJoCo's ray distance is 1 within rounding, where 'grid'
+gives 0 exactly.
 """
 
 from __future__ import annotations
@@ -26,6 +32,8 @@ import mujoco
 import numpy as np
 
 from gaitnet_sim.terrain import Terrain
+
+METHODS = ('grid', 'rays')  # HeightmapConfig.method
 
 
 @dataclass
@@ -40,6 +48,8 @@ class HeightmapConfig:
     """Cell pitch, m (a 0.36 m square patch per leg)."""
     source_height: float = 1000.0
     """Height of the common ray origin above the base, m; higher = more vertical rays."""
+    method: str = 'grid'
+    """How the rays are cast: 'grid' (traced through the terrain grid) or 'rays' (MuJoCo)."""
 
     def validate(self) -> None:
         if self.rows < 1 or self.cols < 1:
@@ -48,6 +58,9 @@ class HeightmapConfig:
             raise ValueError(f'heightmap resolution {self.resolution} must be > 0')
         if not self.source_height > 1.0:
             raise ValueError(f'heightmap source_height {self.source_height} must be > 1 m')
+        if self.method not in METHODS:
+            raise ValueError(f'heightmap method {self.method!r} unknown; choices: '
+                             f'{", ".join(METHODS)}')
 
     def cell_offsets(self) -> np.ndarray:
         """(rows, cols, 2) offsets of the cells from the patch centre, yaw-aligned frame, m."""
@@ -71,9 +84,7 @@ class HeightScanner:
         self.n = self.local.shape[0]
         # Farthest a cell can be from the base, whatever the yaw, plus a cell of margin.
         self.reach = float(np.linalg.norm(self.local, axis=1).max()) + terrain.cell_size
-        boxes = terrain.boxes()
-        self._box_center = np.array([b.center for b in boxes]).reshape(-1, 3)
-        self._box_half = np.array([b.half_size for b in boxes]).reshape(-1, 3)
+        self._boxes: tuple[np.ndarray, np.ndarray] | None = None  # 'rays': centres, halves
         self._regions: dict[tuple[int, int], tuple[mujoco.MjModel, mujoco.MjData]] = {}
         self.vec = np.zeros((self.n, 3))
         self.geomid = np.zeros(self.n, dtype=np.int32)
@@ -85,10 +96,15 @@ class HeightScanner:
         if key not in self._regions:
             lo = np.array(key, dtype=float) * self.region_size - self.reach
             hi = lo + self.region_size + 2 * self.reach
-            c, h = self._box_center[:, :2], self._box_half[:, :2]
+            if self._boxes is None:
+                boxes = self.terrain.boxes()
+                self._boxes = (np.array([b.center for b in boxes]).reshape(-1, 3),
+                               np.array([b.half_size for b in boxes]).reshape(-1, 3))
+            box_center, box_half = self._boxes
+            c, h = box_center[:, :2], box_half[:, :2]
             near = np.all((c + h >= lo) & (c - h <= hi), axis=1)
             spec = mujoco.MjSpec()
-            for center, half in zip(self._box_center[near], self._box_half[near]):
+            for center, half in zip(box_center[near], box_half[near]):
                 spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, pos=center.tolist(),
                                         size=half.tolist())
             # Size 0: an unbounded plane for ray casts (a sized plane ends at its edges).
@@ -107,6 +123,20 @@ class HeightScanner:
         rot = np.array([[c, -s], [s, c]])
         xy = base_pos[:2] + self.local @ rot.T  # world xy of each cell
         source = np.array([base_pos[0], base_pos[1], base_pos[2] + cfg.source_height])
+        depth = self.terrain.void_depth
+        if cfg.method == 'grid':
+            z = self._trace(xy, source)
+        else:
+            z = self._cast(xy, source, base_pos)
+        shape = (NUM_LEGS, cfg.rows, cfg.cols)
+        heights = z.astype(np.float32).reshape(shape)
+        valid = (z > -depth / 2).reshape(shape)
+        centers = base_pos[:2] + self.nominal @ rot.T
+        return HeightMap(heights=heights, valid=valid, centers=centers, yaw=float(yaw),
+                         resolution=cfg.resolution, tick=tick)
+
+    def _cast(self, xy: np.ndarray, source: np.ndarray, base_pos: np.ndarray) -> np.ndarray:
+        """Heights of the rays from `source` to the cells `xy` (at z = 0), by MuJoCo."""
         # Unnormalised directions: dist is then in units of the vector, hit = source + dist*vec.
         self.vec[:, 0:2] = xy - source[:2]
         self.vec[:, 2] = -source[2]
@@ -114,11 +144,53 @@ class HeightScanner:
         mujoco.mj_multiRay(model, data, source, self.vec.reshape(-1), None, True, -1,
                            self.geomid, self.dist, None, self.n, mujoco.mjMAXVAL)
         hit = self.geomid >= 0
-        depth = self.terrain.void_depth
-        z = np.where(hit, source[2] + self.dist * self.vec[:, 2], -depth)
-        shape = (NUM_LEGS, cfg.rows, cfg.cols)
-        heights = z.astype(np.float32).reshape(shape)
-        valid = (hit & (z > -depth / 2)).reshape(shape)
-        centers = base_pos[:2] + self.nominal @ rot.T
-        return HeightMap(heights=heights, valid=valid, centers=centers, yaw=float(yaw),
-                         resolution=cfg.resolution, tick=tick)
+        return np.where(hit, source[2] + self.dist * self.vec[:, 2], -self.terrain.void_depth)
+
+    def _trace(self, xy: np.ndarray, source: np.ndarray) -> np.ndarray:
+        """Heights of the same rays traced through the terrain grid.
+
+        Below z = 0 a ray is at xy + s d (d = xy - source xy) when it is at z = -s S_z; it
+        reaches the floor at s_end = depth / S_z. Between, it crosses grid lines: at the
+        first crossing into a solid square it hits that square's wall, at z = -s S_z.
+        """
+        terrain = self.terrain
+        cs, depth, sz = terrain.cell_size, terrain.void_depth, source[2]
+        nx, ny = terrain.shape
+        z = np.zeros(xy.shape[0])
+        i, j, inside = terrain.cell_index(xy[:, 0], xy[:, 1])
+        solid = np.zeros(xy.shape[0], dtype=bool)
+        solid[inside] = terrain.solid[i[inside], j[inside]]
+        falling = np.flatnonzero(~solid)  # rays that go on below z = 0
+        z[falling] = -depth
+        if falling.size == 0:
+            return z
+        d = xy[falling] - source[:2]
+        p = xy[falling]
+        ci, cj = i[falling], j[falling]
+        s_end = depth / sz
+        step_i, step_j = np.sign(d[:, 0]).astype(np.int64), np.sign(d[:, 1]).astype(np.int64)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            # s of the next x and y grid line along the ray, and the s between two lines.
+            x_line = terrain.origin[0] + (ci + (step_i > 0)) * cs
+            y_line = terrain.origin[1] + (cj + (step_j > 0)) * cs
+            s_x = np.where(step_i != 0, (x_line - p[:, 0]) / d[:, 0], np.inf)
+            s_y = np.where(step_j != 0, (y_line - p[:, 1]) / d[:, 1], np.inf)
+            ds_x = np.where(step_i != 0, cs / np.abs(d[:, 0]), np.inf)
+            ds_y = np.where(step_j != 0, cs / np.abs(d[:, 1]), np.inf)
+        live = np.ones(falling.size, dtype=bool)
+        while True:
+            live &= np.minimum(s_x, s_y) < s_end
+            if not live.any():
+                return z
+            k = np.flatnonzero(live)
+            across_x = s_x[k] <= s_y[k]
+            s_cross = np.where(across_x, s_x[k], s_y[k])
+            ci[k] += np.where(across_x, step_i[k], 0)
+            cj[k] += np.where(across_x, 0, step_j[k])
+            s_x[k] += np.where(across_x, ds_x[k], 0.0)
+            s_y[k] += np.where(across_x, 0.0, ds_y[k])
+            ok = (ci[k] >= 0) & (ci[k] < nx) & (cj[k] >= 0) & (cj[k] < ny)
+            hit = np.zeros(k.size, dtype=bool)
+            hit[ok] = terrain.solid[ci[k][ok], cj[k][ok]]
+            z[falling[k[hit]]] = -s_cross[hit] * sz
+            live[k[hit]] = False
