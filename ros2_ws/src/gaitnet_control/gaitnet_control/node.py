@@ -52,6 +52,7 @@ from gaitnet_msgs.msg import JointCommand as JointCommandMsg
 from gaitnet_msgs.msg import RobotState as RobotStateMsg
 from geometry_msgs.msg import Twist
 import numpy as np
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -95,6 +96,10 @@ class ControllerNode(Node):
         # The core's ControllerConfig fields are parameters too (mpc_horizon, mu, ...);
         # the core checks their ranges.
         self.core_cfg = declare_config(self, ControllerConfig())
+        self.set_descriptor('torque_limit', ParameterDescriptor(
+            type=ParameterType.PARAMETER_DOUBLE, read_only=True, additional_constraints='> 0',
+            description='N m, |tau| clamp on every joint (also capped by the MJCF ctrlrange)',
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=math.inf)]))
         self.core = Controller(self.core_cfg)
         refuse_parameter_changes(self)
         self.guard = InputGuard(self.get_logger().warn)
