@@ -2,22 +2,44 @@
 
 Runs sim + controller + planner (scripted policy, so no checkpoint is needed) through the
 bring-up in realtime for GRAPH_SECONDS of sim time and in lockstep for a shorter run, and
-reads the nodes' own /diagnostics. Set GAITNET_BENCH_GRAPH_S to change the realtime length
-(the issue asks for 60 s).
+reads the nodes' own /diagnostics: real-time factor, tick compute, overruns, command latency
+and lag in ticks, hold and damping events with their causes, and whether the robot fell.
+
+Environment: GAITNET_BENCH_GRAPH_S (realtime length, s of sim time, default 60);
+GAITNET_BENCH_GRAPH_HOG (s: a busy-loop process on one core for that long from the start of
+the realtime run, 0 = none); GAITNET_BENCH_GRAPH_OLD=1 also runs realtime on the old path
+(MPC inline, no lag bound, wall-clock staleness damping after 50 ms) in the same bench, for a
+side-by-side comparison.
 """
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
+import subprocess
+import sys
 import tempfile
 import threading
 import time
 
 from bench.harness import Measurement, Results
 
+# The old realtime path, as node overrides: MPC in the tick, no lag bound, damping 50 ms
+# after the last state on the wall clock.
+OLD_PATH = {'sim': ['max_command_lag:=0'],
+            'controller': ['mpc_worker:=false', "sim_clock_topic:=''", 'hold_timeout:=0.02',
+                           'stale_timeout:=0.05']}
 
-def _run(mode: str, seconds: float, policy: str) -> dict[str, dict[str, str]]:
+
+def _hog(seconds: float) -> subprocess.Popen:
+    """A busy loop on one core for `seconds` of wall time."""
+    return subprocess.Popen([sys.executable, '-c',
+                             f'import time\nend = time.monotonic() + {seconds}\n'
+                             'while time.monotonic() < end: pass'])
+
+
+def _run(mode: str, seconds: float, policy: str, extra: dict[str, list[str]] | None = None,
+         hog_s: float = 0.0) -> dict[str, dict[str, str]]:
     from diagnostic_msgs.msg import DiagnosticArray
     from gaitnet_tools.bringup import Graph, GraphConfig
     from geometry_msgs.msg import Twist
@@ -40,19 +62,25 @@ def _run(mode: str, seconds: float, policy: str) -> dict[str, dict[str, str]]:
     spin.start()
     logs = Path(tempfile.mkdtemp(prefix=f'bench_graph_{mode}_'))
     graph = Graph(GraphConfig(mode=mode, terrain='flat', void_density=0.0, duration=seconds,
-                              policy=policy, log_dir=logs))
+                              policy=policy, log_dir=logs, extra=dict(extra or {})))
     t0 = time.monotonic()
+    hog = None
     try:
         graph.start()
+        if hog_s > 0:
+            hog = _hog(hog_s)
         graph.wait(timeout=seconds * 20 + 120)
         time.sleep(1.5)  # the last 1 Hz diagnostics
     finally:
+        if hog is not None:
+            hog.kill()
+            hog.wait()
         graph.stop()
         ex.shutdown()
         spin.join(timeout=5)
         node.destroy_node()
         rclpy.shutdown(context=ctx)
-    diag['wall'] = {'seconds': f'{time.monotonic() - t0:.1f}'}
+    diag['wall'] = {'seconds': f'{time.monotonic() - t0:.1f}', 'logs': str(logs)}
     return diag
 
 
@@ -63,17 +91,49 @@ def _num(d: dict[str, dict[str, str]], name: str, key: str) -> float:
         return float('nan')
 
 
+def _events(d: dict[str, str]) -> dict[str, str]:
+    return {k: v for k, v in d.items() if k.startswith('events_') and v != '0'}
+
+
+def _report(results: Results, label: str, length: float, d: dict[str, dict[str, str]]) -> None:
+    sim, ctrl = d.get('gaitnet_sim', {}), d.get('gaitnet_control', {})
+    rtf = _num(d, 'gaitnet_sim', 'real_time_factor')
+    results.add(Measurement(
+        f'graph {label}: sim real-time factor', 'x', 1, rtf, rtf, rtf, rtf,
+        {'sim_s': length, 'wall_s': d['wall']['seconds'],
+         'recent': sim.get('real_time_factor_recent', '?'),
+         'termination': sim.get('termination', '?') or 'none',
+         'controller_mode': ctrl.get('mode', '?')}))
+    for key, unit in (('tick_compute_ms_p50', 'ms'), ('tick_compute_ms_p99', 'ms'),
+                      ('overruns', 'count'), ('command_latency_ticks_p50', 'ticks'),
+                      ('command_latency_ticks_p99', 'ticks'), ('command_lag_ticks_p99', 'ticks'),
+                      ('command_lag_ticks_max', 'ticks'), ('hold_events', 'count'),
+                      ('lag_wait_s', 's'), ('damp_events', 'count')):
+        v = _num(d, 'gaitnet_sim', key)
+        results.add(Measurement(f'graph {label}: sim {key}', unit, 1, v, v, v, v,
+                                _events(sim) if key.endswith('_events') else {}))
+    for key, unit in (('tick_ms_p50', 'ms'), ('tick_ms_p99', 'ms'), ('overruns', 'count'),
+                      ('mpc_solve_ms_p50', 'ms'), ('mpc_solve_ms_p99', 'ms'),
+                      ('mpc_latency_ticks_p50', 'ticks'), ('mpc_latency_ticks_p99', 'ticks'),
+                      ('state_gap_ticks_p99', 'ticks'), ('hold_events', 'count'),
+                      ('damp_events', 'count')):
+        v = _num(d, 'gaitnet_control', key)
+        results.add(Measurement(f'graph {label}: controller {key}', unit, 1, v, v, v, v,
+                                _events(ctrl) if key.endswith('_events') else {}))
+    for key in ('latency_ms_p50', 'latency_ms_p99'):
+        v = _num(d, 'gaitnet_planner', key)
+        results.add(Measurement(f'graph {label}: planner {key}', 'ms', 1, v, v, v, v))
+
+
 def run(results: Results) -> None:
     seconds = float(os.environ.get('GAITNET_BENCH_GRAPH_S', '60'))
-    for mode, length in (('realtime', seconds), ('lockstep', min(seconds, 10.0))):
-        d = _run(mode, length, 'scripted')
-        rtf = _num(d, 'gaitnet_sim', 'real_time_factor')
-        results.add(Measurement(
-            f'graph {mode}: sim real-time factor', 'x', 1, rtf, rtf, rtf, rtf,
-            {'sim_s': length, 'overruns': d.get('gaitnet_control', {}).get('overruns', '?')}))
-        for key in ('tick_ms_p50', 'tick_ms_p99', 'mpc_solve_ms_p50', 'mpc_solve_ms_p99'):
-            v = _num(d, 'gaitnet_control', key)
-            results.add(Measurement(f'graph {mode}: controller {key}', 'ms', 1, v, v, v, v))
-        for key in ('latency_ms_p50', 'latency_ms_p99'):
-            v = _num(d, 'gaitnet_planner', key)
-            results.add(Measurement(f'graph {mode}: planner {key}', 'ms', 1, v, v, v, v))
+    hog_s = float(os.environ.get('GAITNET_BENCH_GRAPH_HOG', '0'))
+    old = os.environ.get('GAITNET_BENCH_GRAPH_OLD', '') == '1'
+    hog = f' (hog {hog_s:.0f} s)' if hog_s > 0 else ''
+    runs = [(f'realtime{hog}', 'realtime', seconds, None)]
+    if old:
+        runs.append((f'realtime old path{hog}', 'realtime', seconds, OLD_PATH))
+    runs.append(('lockstep', 'lockstep', min(seconds, 10.0), None))
+    for label, mode, length, extra in runs:
+        d = _run(mode, length, 'scripted', extra, hog_s if mode == 'realtime' else 0.0)
+        _report(results, label, length, d)
