@@ -1,7 +1,9 @@
 """A subset of ros2cli for machines where it is not installable (ROS 2 from PyPI wheels).
 
 Same syntax and output style as ros2cli for: `ros2 run`, `ros2 topic list|echo|hz|info|pub`,
-`ros2 interface show`, `ros2 node list` and `ros2 bag record|play|info`. When a real ros2cli
+`ros2 interface show`, `ros2 node list|info`, `ros2 service list|call`,
+`ros2 param list|get|set|describe` (the last three in gaitnet_tools.ros2cli_graph) and
+`ros2 bag record|play|info`. When a real ros2cli
 is on PATH, the `ros2` entry point hands over to it (see `main`). Built on rclpy,
 ament_index_python and the installed interface definitions (share/<pkg>/msg/*.msg).
 """
@@ -20,7 +22,7 @@ from typing import Any
 
 import yaml
 
-SUPPORTED = ('run', 'topic', 'interface', 'node', 'bag')
+SUPPORTED = ('run', 'topic', 'interface', 'node', 'service', 'param', 'bag')
 DISCOVERY_S = 1.0  # how long graph queries wait for discovery
 ACK_TIMEOUT_S = 5.0  # s `topic pub` waits for its subscribers to acknowledge (heartbeat: 3 s)
 
@@ -475,6 +477,12 @@ def build_parser() -> argparse.ArgumentParser:
     node = verbs.add_parser('node', help='Various node related sub-commands')
     nv = node.add_subparsers(dest='node_verb')
     nv.add_parser('list', help='Output a list of available nodes')
+    ni = nv.add_parser('info', help='Output information about a node')
+    ni.add_argument('node_name')
+
+    from gaitnet_tools import ros2cli_graph
+
+    ros2cli_graph.add_parsers(verbs)
 
     verbs.add_parser('bag', help='Various rosbag related sub-commands', add_help=False)
     return p
@@ -513,6 +521,9 @@ def dispatch(argv: list[str]) -> int:
         ('topic', 'pub'): cmd_topic_pub, ('node', 'list'): cmd_node_list,
         ('interface', 'show'): cmd_interface_show,
     }
+    from gaitnet_tools import ros2cli_graph
+
+    table.update(ros2cli_graph.handlers())
     sub = getattr(args, f'{args.verb}_verb', None) if args.verb else None
     handler = table.get((args.verb, sub))
     if handler is None:
@@ -537,4 +548,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    # The package's module, not this __main__ copy: ros2cli_graph raises its CliError.
+    from gaitnet_tools.ros2cli import main as package_main
+
+    sys.exit(package_main())
