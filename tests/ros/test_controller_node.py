@@ -24,8 +24,11 @@ def test_stands_rejects_bad_actions_and_damps_on_stale_state(tmp_path) -> None:
         node.create_subscription(RobotState, 'gaitnet/robot_state', states.append, 10)
         pub = node.create_publisher(FootstepAction, 'gaitnet/footstep_action', reliable)
         # Lockstep, so the test holds however loaded the machine is; the watchdog is the
-        # realtime one, switched on for lockstep here.
-        ctrl_params = {'mode': 'lockstep', 'watchdog_in_lockstep': True}
+        # realtime one, switched on for lockstep here, on wall time alone (no sim clock: a
+        # frozen sim would otherwise be held, tests/ros/test_realtime_hold.py) with a
+        # stale timeout below the freeze.
+        ctrl_params = {'mode': 'lockstep', 'watchdog_in_lockstep': True,
+                       'sim_clock_topic': "''", 'stale_timeout': 0.1}
         with ros2_run('gaitnet_control', 'controller', ctrl_params, ctrl_log), \
                 ros2_run('gaitnet_sim', 'sim', {'mode': 'lockstep', 'terrain.kind': 'flat'},
                          sim_log) as sim:
