@@ -92,7 +92,7 @@ def test_workspace_has_the_packages() -> None:
     assert {'gaitnet_common', 'gaitnet_control', 'gaitnet_msgs', 'gaitnet_planner',
             'gaitnet_sim', 'gaitnet_tools'} <= GAITNET
     for pkg in PACKAGES:
-        if pkg.name != 'gaitnet_msgs':
+        if pkg.name not in ('gaitnet_msgs', 'tf2_msgs'):  # interface packages: no Python
             assert python_files(pkg), f'{pkg.name}: no Python files found'
 
 

@@ -50,10 +50,13 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import UInt64
+from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
+from gaitnet_sim.frames import FrameTree
 from gaitnet_sim.markers import terrain_markers
 from gaitnet_sim.sim import Go1Sim, SimConfig
+from gaitnet_sim.tf_io import tf_message
 
 
 @dataclass
@@ -66,6 +69,7 @@ class SimNodeConfig:
     heightmap_rate: float = 25.0  # Hz, /gaitnet/heightmap (the planner rate)
     clock_rate: float = 1000.0  # Hz, /clock
     tools_rate: float = 50.0  # Hz, /joint_states and /odom
+    tf_rate: float = 50.0  # Hz (sim time), /tf (gaitnet_sim.frames; /tf_static: latched)
     diagnostics_rate: float = 1.0  # Hz (sim time), /diagnostics
     lockstep_republish: float = 0.5  # s wall, re-send the waiting state in lockstep
     exit_on_termination: bool = False  # exit 0 when a termination term fires
@@ -102,6 +106,7 @@ class SimNode(Node):
         self.every_hm = c.decimation(c.heightmap_rate, 'heightmap_rate', dt)
         self.every_clock = c.decimation(c.clock_rate, 'clock_rate', dt)
         self.every_tools = c.decimation(c.tools_rate, 'tools_rate', dt)
+        self.every_tf = c.decimation(c.tf_rate, 'tf_rate', dt)
         self.every_diag = c.decimation(c.diagnostics_rate, 'diagnostics_rate', dt)
         self.sim = Go1Sim(self.sim_cfg)
         self.lock = threading.Lock()
@@ -138,6 +143,13 @@ class SimNode(Node):
         self.pub_joints = self.create_publisher(JointState, 'joint_states', 10)
         self.pub_odom = self.create_publisher(Odometry, 'odom', 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        # tf2's QoS: /tf reliable depth 100, /tf_static reliable and latched
+        self.frames = FrameTree(self.sim)
+        self.pub_tf = self.create_publisher(TFMessage, '/tf', 100)
+        self.pub_tf_static = self.create_publisher(TFMessage, '/tf_static', QoSProfile(
+            depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+            reliability=ReliabilityPolicy.RELIABLE))
+        self.pub_tf_static.publish(tf_message(self.frames.static(), self.sim.time))
         self.pub_markers = self.create_publisher(MarkerArray, 'gaitnet/terrain_markers',
                                                 latched)
         # The episode id (latched): random per sim process (a restarted sim is a new
@@ -238,6 +250,8 @@ class SimNode(Node):
             self.pub_hm.publish(self.last_hm)
         if k % self.every_tools == 0:
             self.publish_tools(state)
+        if k % self.every_tf == 0:
+            self.pub_tf.publish(tf_message(self.frames.dynamic(), t))
         if k % self.every_diag == 0:
             self.publish_diagnostics()
 
