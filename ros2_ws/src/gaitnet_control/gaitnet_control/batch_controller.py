@@ -94,7 +94,7 @@ _ROW_ARRAYS = ('mode', 'mode_time', 'entry_q', 'entry_set', 'tick', 'mpc_countdo
                'idle', 'yaw_des', 'mpc_solve_ms', 'mpc_solves', 'mpc_failures',
                'input_rejects', 'cmd_q', 'cmd_qd', 'cmd_kp', 'cmd_kd', 'cmd_tau',
                'foot_pos', 'foot_vel', 'leg_jac', 'leg_gravity', 'rot', 'rpy', 'holding',
-               'hold_events', 'damp_events', 'mpc_epoch')
+               'hold_events', 'damp_events', 'mpc_epoch', 'last_time')
 
 
 def _sel(rows: np.ndarray, n: int) -> np.ndarray | slice:
@@ -211,6 +211,13 @@ class BatchController:
         self.mpc_deferred = False
         self.mpc_requests: list[MpcRequest | None] = [None] * n
         self.mpc_epoch = np.zeros(n, dtype=np.int64)
+        # The time base follows the states: a step advances timers and targets by the ticks
+        # since the previous state (1 when every state is seen; at most hold_timeout's ticks),
+        # so a caller that skips states (a realtime node behind the sim) keeps sim time.
+        self.last_time = np.full(n, np.nan)  # time of the previous state stepped on
+        self.dt_ticks = np.ones(n, dtype=np.int64)
+        self.dt = np.full(n, cfg.control_dt)
+        self._max_dt_ticks = max(1, int(round(cfg.hold_timeout / cfg.control_dt)))
         self.reset()
 
     # ------------------------------------------------------------------ per-robot views
@@ -304,6 +311,7 @@ class BatchController:
         self.mpc_failures[rows] = 0
         self.input_rejects[rows] = 0
         self.holding[rows] = False
+        self.last_time[rows] = np.nan
         self.mpc_epoch[rows] += 1
         for i in rows:
             self.mpc_requests[i] = None
@@ -489,6 +497,11 @@ class BatchController:
             act = act & ~held
         self.holding[act] = False
         self.tick[act] += 1
+        gap = np.rint((states.time - self.last_time) / cfg.control_dt)  # nan where unknown
+        ticks = np.where(gap > 1, np.minimum(gap, self._max_dt_ticks), 1.0)
+        self.dt_ticks = np.where(act, ticks, 1).astype(np.int64)
+        self.dt = self.dt_ticks * cfg.control_dt
+        self.last_time[act] = states.time[act]
         total = np.array(states.time, dtype=float)
         for name in _FINITE_ARRAYS:  # NaN/inf propagate through a sum
             total += np.add.reduce(getattr(states, name).reshape(n, -1), axis=1)
@@ -526,7 +539,7 @@ class BatchController:
                             'damp_tilt')
                 damp[i] = True
             rows = rows[~tilted]
-        self.mode_time[rows] += cfg.control_dt
+        self.mode_time[rows] += self.dt[rows]
         up = self.mode[rows] == STANDUP
         if up.any():
             self._standup(rows[up], states)
@@ -641,28 +654,41 @@ class BatchController:
     def terrain_height(self, i: int, x: float, y: float) -> float:
         """Terrain height at world (x, y) for robot i: its height function, else its height
         map, else the default."""
+        return float(self.terrain_heights(i, np.array([[x, y]]))[0])
+
+    def terrain_heights(self, i: int, xy: np.ndarray) -> np.ndarray:
+        """terrain_height at each of the world points xy (K, 2), as an array (K,)."""
         fn = self.height_fns[i]
         if fn is not None:
-            return float(fn(x, y))
+            return np.array([float(fn(x, y)) for x, y in xy], dtype=float)
+        out = np.full(len(xy), float(self.cfg.default_ground_height))
         hm = self.heightmaps[i]
-        if hm is not None:
-            c, s = math.cos(hm.yaw), math.sin(hm.yaw)
-            rows, cols = hm.heights.shape[1:]
-            for leg in range(hm.heights.shape[0]):
-                dx, dy = x - hm.centers[leg, 0], y - hm.centers[leg, 1]
-                r = round((c * dx + s * dy) / hm.resolution + (rows - 1) / 2)
-                k = round((-s * dx + c * dy) / hm.resolution + (cols - 1) / 2)
-                if 0 <= r < rows and 0 <= k < cols:
-                    h = float(hm.heights[leg, r, k])
-                    if math.isfinite(h):
-                        return h
-        return self.cfg.default_ground_height
+        if hm is None:
+            return out
+        c, s = math.cos(hm.yaw), math.sin(hm.yaw)
+        legs, rows, cols = hm.heights.shape
+        # Each point's cell in every leg's patch (nearest cell centre); the first leg whose
+        # patch holds the point with a finite height gives it.
+        dx = xy[None, :, 0] - hm.centers[:legs, None, 0]
+        dy = xy[None, :, 1] - hm.centers[:legs, None, 1]
+        r = np.round((c * dx + s * dy) / hm.resolution + (rows - 1) / 2)
+        k = np.round((-s * dx + c * dy) / hm.resolution + (cols - 1) / 2)
+        inside = (r >= 0) & (r < rows) & (k >= 0) & (k < cols)
+        leg_idx = np.broadcast_to(np.arange(legs)[:, None], r.shape)
+        h = np.full(r.shape, np.nan)
+        h[inside] = hm.heights[leg_idx[inside], r[inside].astype(np.int64),
+                               k[inside].astype(np.int64)]
+        found = np.isfinite(h)
+        first = np.argmax(found, axis=0)
+        hit = found.any(axis=0)
+        out[hit] = h[first[hit], np.flatnonzero(hit)]
+        return out
 
     def _ground_height(self, i: int, stance_feet: np.ndarray) -> float:
         """Mean terrain height under robot i's stance feet (from the feet if no terrain is
         known)."""
         if self.height_fns[i] is not None or self.heightmaps[i] is not None:
-            return float(np.mean([self.terrain_height(i, x, y) for x, y in stance_feet[:, :2]]))
+            return float(np.mean(self.terrain_heights(i, stance_feet[:, :2])))
         return float(np.mean(stance_feet[:, 2])) - FOOT_RADIUS + self.cfg.contact_sink
 
     def _balance(self, rows: np.ndarray, states: RobotStateBatch) -> None:
@@ -676,12 +702,12 @@ class BatchController:
             if self.pending[rows[k]]:
                 changed[k] = self._start_pending(rows[k], states)
         contact = states.foot_contact[sl].astype(bool)
-        ended, _ = self.legs.advance(rows, cfg.control_dt, contact, self.foot_pos[sl],
+        ended, _ = self.legs.advance(rows, self.dt[sl][:, None], contact, self.foot_pos[sl],
                                      states.time[sl])
         changed |= ended
         changed |= self._update_unloaded(rows, contact)
         self._advance_targets(rows, states, walking)
-        self.mpc_countdown[sl] -= 1
+        self.mpc_countdown[sl] -= self.dt_ticks[sl]
         due = (self.mpc_countdown[sl] <= 0) | changed
         if self.mpc_deferred:
             for i in rows[due]:
@@ -764,7 +790,7 @@ class BatchController:
         if cfg.contact_loss_time <= 0.0:
             return np.zeros(rows.size, dtype=bool)  # unloaded stays all False
         swing = self.legs.in_swing[sl]
-        no_contact = np.where(contact | swing, 0.0, self.no_contact[sl] + cfg.control_dt)
+        no_contact = np.where(contact | swing, 0.0, self.no_contact[sl] + self.dt[sl][:, None])
         self.no_contact[sl] = no_contact
         unloaded = ~swing & (no_contact >= cfg.contact_loss_time - 1e-9)
         loaded = np.count_nonzero(~swing & ~unloaded, axis=1)
@@ -785,7 +811,7 @@ class BatchController:
         """Integrate the commanded xy/yaw targets, bounded to lead the body a little."""
         sl = _sel(rows, self.n)
         cfg = self.cfg
-        dt = cfg.control_dt
+        dt = self.dt[sl]
         yaw = self.rpy[sl, 2]
         base = states.base_pos[sl, :2]
         fresh = ~self.p_des_set[sl]
@@ -798,7 +824,7 @@ class BatchController:
         c, s = np.cos(yaw_des), np.sin(yaw_des)
         rz = np.empty((rows.size, 2, 2))
         rz[:, 0, 0], rz[:, 0, 1], rz[:, 1, 0], rz[:, 1, 1] = c, -s, s, c
-        p_des = self.p_des[sl] + (rz @ u[:, :2, None])[..., 0] * dt
+        p_des = self.p_des[sl] + (rz @ u[:, :2, None])[..., 0] * dt[:, None]
         yaw_des = yaw_des + u[:, 2] * dt
         lim = cfg.position_lead_limit
         lead = p_des - base
@@ -832,52 +858,64 @@ class BatchController:
 
     def mpc_problem(self, i: int, states: RobotStateBatch) -> MpcProblem:
         """Robot i's MPC problem at this tick (kinematics, legs and targets current)."""
+        return self.mpc_problems(np.array([i]), states)[0]
+
+    def mpc_problems(self, rows: np.ndarray, states: RobotStateBatch) -> list[MpcProblem]:
+        """The MPC problems of robots `rows` at this tick, computed over the rows at once
+        (row-wise products: a robot's problem does not depend on the others)."""
         cfg = self.cfg
         h, dt = cfg.mpc_horizon, cfg.mpc_dt
         rb = self.rigid_body
-        rot = self.rot[i].copy()
-        rpy = self.rpy[i].copy()
-        base_pos = states.base_pos[i]
-        com = base_pos + rot @ rb.com_offset_base
+        rows = np.asarray(rows, dtype=np.int64)
+        m = rows.size
+        rot = self.rot[rows]
+        rpy = self.rpy[rows]
+        com_off = np.einsum('mij,j->mi', rot, rb.com_offset_base)
+        com = states.base_pos[rows] + com_off
         legs = self.legs
-        in_swing = legs.in_swing[i].copy()
-        remaining = np.where(in_swing, np.maximum(legs.duration[i] - legs.elapsed[i], 0.0), 0.0)
+        in_swing = legs.in_swing[rows]
+        remaining = np.where(in_swing, np.maximum(legs.duration[rows] - legs.elapsed[rows], 0.0),
+                             0.0)
         step_start = np.arange(h) * dt
-        contact = ~in_swing[None, :] | (remaining[None, :] <= step_start[:, None] - 1e-9)
-        contact[0] = ~in_swing
+        contact = (~in_swing[:, None, :]
+                   | (remaining[:, None, :] <= step_start[None, :, None] - 1e-9))
+        contact[:, 0] = ~in_swing
         if cfg.contact_loss_replan:
-            contact[:, self.unloaded[i]] = False  # until they touch again or are stepped
-        feet = self.foot_pos[i].copy()
-        feet[in_swing] = legs.target[i][in_swing]
-        ground = self._ground_height(i, self.foot_pos[i][~in_swing])
-        u = self.u[i].copy() if self.mode[i] == WALK else np.zeros(3)
-        if self.held[i]:
-            u[:2] = 0.0  # no footsteps carry the body forward: hold it over the support
+            contact &= ~self.unloaded[rows][:, None, :]  # until they touch again or stepped
+        feet = self.foot_pos[rows]
+        feet[in_swing] = legs.target[rows][in_swing]
+        ground = np.array([self._ground_height(i, self.foot_pos[i][~in_swing[k]])
+                           for k, i in enumerate(rows)])
+        u = np.where((self.mode[rows] == WALK)[:, None], self.u[rows], 0.0)
+        u[self.held[rows], :2] = 0.0  # no footsteps carry the body: hold it over the support
         # Reference: yaw and xy integrate the command from the bounded targets.
         t = (np.arange(h) + 1) * dt
-        yaw_ref = self.yaw_des[i] + u[2] * t
+        yaw_ref = self.yaw_des[rows, None] + u[:, 2:3] * t
         c, s = np.cos(yaw_ref), np.sin(yaw_ref)
-        vel_ref = np.stack([c * u[0] - s * u[1], s * u[0] + c * u[1]], axis=1)
-        com_xy_off = (rot @ rb.com_offset_base)[:2]
-        pos_ref = self.p_des[i] + com_xy_off + np.cumsum(vel_ref * dt, axis=0)
-        x_ref = np.zeros((h, NX))
-        x_ref[:, 2] = rpy[2] + np.array([math.remainder(y - rpy[2], 2 * math.pi)
-                                         for y in yaw_ref])
-        x_ref[:, 3:5] = pos_ref
-        x_ref[:, 5] = ground + cfg.body_height + rb.com_offset_base[2]
-        x_ref[:, 8] = u[2]
-        x_ref[:, 9:11] = vel_ref
-        lin_vel = rot @ states.base_lin_vel[i]
-        com_traj = com + np.outer(step_start, lin_vel)
-        return MpcProblem(rpy=rpy, com_pos=com, ang_vel=rot @ states.base_ang_vel[i],
-                          lin_vel=lin_vel, foot_pos=np.repeat(feet[None], h, axis=0),
-                          contact=contact, x_ref=x_ref, rot=rot, com_traj=com_traj)
+        vel_ref = np.stack([c * u[:, :1] - s * u[:, 1:2], s * u[:, :1] + c * u[:, 1:2]], axis=2)
+        pos_ref = (self.p_des[rows, None] + com_off[:, None, :2]
+                   + np.cumsum(vel_ref * dt, axis=1))
+        yaw_err = yaw_ref - rpy[:, 2:3]
+        x_ref = np.zeros((m, h, NX))
+        # math.remainder(e, 2 pi) over the array: e minus the nearest multiple of 2 pi.
+        x_ref[..., 2] = rpy[:, 2:3] + (yaw_err - 2 * math.pi * np.round(yaw_err / (2 * math.pi)))
+        x_ref[..., 3:5] = pos_ref
+        x_ref[..., 5] = (ground + cfg.body_height + rb.com_offset_base[2])[:, None]
+        x_ref[..., 8] = u[:, 2:3]
+        x_ref[..., 9:11] = vel_ref
+        lin_vel = np.einsum('mij,mj->mi', rot, states.base_lin_vel[rows])
+        ang_vel = np.einsum('mij,mj->mi', rot, states.base_ang_vel[rows])
+        com_traj = com[:, None, :] + step_start[None, :, None] * lin_vel[:, None, :]
+        foot_pos = np.repeat(feet[:, None], h, axis=1)
+        return [MpcProblem(rpy=rpy[k], com_pos=com[k], ang_vel=ang_vel[k], lin_vel=lin_vel[k],
+                           foot_pos=foot_pos[k], contact=contact[k], x_ref=x_ref[k],
+                           rot=rot[k], com_traj=com_traj[k]) for k in range(m)]
 
     def solve_mpc(self, rows: np.ndarray, states: RobotStateBatch) -> list[MpcResult]:
         """Every MPC solve of a tick: the problems of robots `rows`, solved together."""
         if len(rows) == 0:
             return []
-        problems = [self.mpc_problem(i, states) for i in rows]
+        problems = self.mpc_problems(rows, states)
         results = solve_many([self.mpcs[i] for i in rows], problems)
         for i, result in zip(rows, results, strict=True):
             self.mpc_solves[i] += 1
