@@ -171,3 +171,44 @@ def test_deferred_mpc_walks_with_late_results() -> None:
     ctrl.reset()
     assert not ctrl.apply_mpc_result(req, result)
     assert ctrl.status().mpc_solves == 0
+
+
+def _crawl(skip: int, ticks: int = 6000) -> tuple[float, int, list[float]]:
+    """Crawl at 0.1 m/s (a leg every 0.3 s of sim time), the controller stepping on every
+    `skip`-th state only (the sim holds its command in between, as a realtime node behind
+    the sim does): distance walked, touchdowns and their sim times."""
+    ctrl = Controller()
+    sim = make_sim()
+    state = sim.reset(0)
+    next_t = x0 = None
+    sent = 0
+    cmd = None
+    for k in range(ticks):
+        if k % skip == 0:
+            if ctrl.mode is Mode.WALK and next_t is None:
+                next_t, x0 = state.time, state.base_pos[0]
+                ctrl.set_command(np.array([0.1, 0.0, 0.0]))
+            if next_t is not None and state.time >= next_t - 1e-9:
+                ok, why = ctrl.submit_action(FootstepAction(leg=(2, 0, 3, 1)[sent % 4],
+                                                            dx=0.072, duration=0.24))
+                assert ok, why
+                sent += 1
+                next_t += 0.3
+            cmd = ctrl.step(state)
+        sim.step(cmd)
+        state = sim.state()
+    assert ctrl.mode is Mode.WALK
+    tds = list(ctrl.batch.touchdowns(0))
+    return float(state.base_pos[0] - x0), len(tds), [td.time for td in tds]
+
+
+def test_skipped_states_keep_the_sim_time_base() -> None:
+    """Timers and targets advance by the ticks between the states stepped on, so a
+    controller that sees every 4th state walks as one that sees them all."""
+    dist_all, n_all, times_all = _crawl(1)
+    dist_4, n_4, times_4 = _crawl(4)
+    assert dist_all > 0.4
+    assert dist_4 == pytest.approx(dist_all, rel=0.05)
+    assert n_4 == n_all
+    # touchdowns at the same sim times, to the 4 ms the skipping allows
+    assert np.max(np.abs(np.array(times_4) - np.array(times_all))) <= 0.004 + 1e-9

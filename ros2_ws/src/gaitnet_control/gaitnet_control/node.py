@@ -9,9 +9,18 @@ planner tick) a ControllerStatus for exactly that tick is published.
 Lockstep: the state that follows a planner tick p is held until the HeightMap of tick p
 (and, with `wait_for_planner: true`, the planner's FootstepAction for tick p) has arrived,
 so both take effect at tick p + 1 exactly as in the in-process loop. The sim must publish
-its height map every `planner_period_ticks` ticks (its default heightmap_rate). A
-steady-clock watchdog (realtime only) switches to damping when states stop for longer than
-the stale timeout.
+its height map every `planner_period_ticks` ticks (its default heightmap_rate). The MPC is
+solved inline in the tick (deterministic).
+
+Realtime: with `mpc_worker` (default) the MPC runs in a worker thread: a tick hands the
+core's due problem to the worker and applies the newest finished solution at the start of a
+later tick; no tick waits for a solve. A steady-clock watchdog (realtime only) tells the
+core when states stop: it holds the last command first and damps after the stale timeout
+(ControllerConfig.hold_timeout / stale_timeout). Where the stream comes from a sim
+(`sim_clock_topic`, default /clock), the age in sim time decides: a frozen sim is a frozen
+world, so a descheduled sim holds rather than damps (up to `stale_wall_timeout`). The
+newest /clock is taken by the watchdog itself (a subscription on a second node that no
+executor spins: no 1 kHz callback).
 
 Input sanity: a robot_state is accepted only with a tick after the last accepted one and at
 most `max_tick_jump` ahead of it; out-of-order, duplicate and far-future states are rejected
@@ -30,6 +39,8 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass
 import math
+import sys
+import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -53,12 +64,15 @@ from gaitnet_msgs.msg import RobotState as RobotStateMsg
 from geometry_msgs.msg import Twist
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
+import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import UInt64
 
-from gaitnet_control.controller import Controller, ControllerConfig
+from gaitnet_control.controller import Controller, ControllerConfig, MpcRequest
+from gaitnet_control.mpc import MpcResult
 
 MODE_IDS = {'STANDUP': ControllerStatusMsg.MODE_STANDUP, 'STAND': ControllerStatusMsg.MODE_STAND,
             'WALK': ControllerStatusMsg.MODE_WALK, 'DAMPING': ControllerStatusMsg.MODE_DAMPING}
@@ -81,6 +95,58 @@ class ControllerNodeConfig:
     heightmap_cols: int = 25  # cells per leg patch along y (the sim's heightmap.cols)
     max_tick_jump: int = 1000  # ticks a robot_state may be ahead of the last accepted one
     resync_after: int = 50  # rejected robot_states in a row, then follow the stream again
+    mpc_worker: bool = True  # realtime: solve the MPC in a worker thread (lockstep: inline)
+    # s, the interpreter's thread switch interval with the worker on (Python's 5 ms default
+    # would let a solve hold the tick thread off for up to that long)
+    switch_interval: float = 0.0002
+    # The sim's clock, for ages in sim time ('' = wall time only, e.g. on hardware)
+    sim_clock_topic: str = '/clock'
+
+
+class MpcWorker:
+    """One thread solving the controller's deferred MPC problems, newest first: a request
+    replaces one not yet started; the finished result waits in one slot for the tick."""
+
+    def __init__(self, solve) -> None:
+        self._solve = solve
+        self._cv = threading.Condition()
+        self._request: MpcRequest | None = None
+        self._result: tuple[MpcRequest, MpcResult] | None = None
+        self._stop = False
+        self.replaced = 0  # requests replaced before they started (the worker was busy)
+        self.thread = threading.Thread(target=self._run, name='mpc_worker', daemon=True)
+        self.thread.start()
+
+    def submit(self, req: MpcRequest) -> None:
+        with self._cv:
+            if self._request is not None:
+                self.replaced += 1
+            self._request = req
+            self._cv.notify()
+
+    def take(self) -> tuple[MpcRequest, MpcResult] | None:
+        """The newest finished (request, result), once; never waits for a solve."""
+        with self._cv:
+            out, self._result = self._result, None
+        return out
+
+    def close(self) -> None:
+        with self._cv:
+            self._stop = True
+            self._cv.notify()
+        self.thread.join(timeout=2.0)
+
+    def _run(self) -> None:
+        while True:
+            with self._cv:
+                while self._request is None and not self._stop:
+                    self._cv.wait()
+                if self._stop:
+                    return
+                req, self._request = self._request, None
+            result = self._solve(req)
+            with self._cv:
+                self._result = (req, result)
 
 
 class ControllerNode(Node):
@@ -91,7 +157,10 @@ class ControllerNode(Node):
             raise ValueError(f"mode must be 'realtime' or 'lockstep', got {self.cfg.mode!r}")
         check_positive(self.cfg, ('planner_period_ticks', 'status_period_ticks',
                                   'watchdog_rate', 'heightmap_rows', 'heightmap_cols',
-                                  'max_tick_jump', 'resync_after'))
+                                  'max_tick_jump', 'resync_after', 'switch_interval'))
+        if self.cfg.switch_interval > 0.005:
+            raise ValueError(f'switch_interval must be in (0, 0.005] s, got '
+                             f'{self.cfg.switch_interval}')
         check_limits(self.cfg.cmd_vel_limits, 'cmd_vel_limits')
         # The core's ControllerConfig fields are parameters too (mpc_horizon, mu, ...);
         # the core checks their ranges.
@@ -120,6 +189,24 @@ class ControllerNode(Node):
         self.overruns = 0
         self.solve_ms: deque[float] = deque(maxlen=200)
         self.tick_ms: deque[float] = deque(maxlen=5000)
+        self.mpc_latency: deque[int] = deque(maxlen=200)  # ticks, request to applied
+        self.state_gap: deque[int] = deque(maxlen=5000)  # ticks between accepted states
+        self.last_state_time = math.nan  # sim time of the last accepted state
+        self.rtf_window: deque[tuple[float, float]] = deque(maxlen=11)  # (wall, sim time)
+        self.worker: MpcWorker | None = None
+        if self.cfg.mode == 'realtime' and self.cfg.mpc_worker:
+            sys.setswitchinterval(self.cfg.switch_interval)
+            self.core.set_mpc_deferred(True)
+            self.worker = MpcWorker(self.core.solve_request)
+        self.clock_node: Node | None = None
+        self.clock_sub = None
+        if self.cfg.sim_clock_topic:
+            # Not spun by any executor: the watchdog takes the newest /clock when it needs it.
+            self.clock_node = rclpy.create_node('_controller_sim_clock', context=self.context)
+            self.clock_sub = self.clock_node.create_subscription(
+                ClockMsg, self.cfg.sim_clock_topic, lambda _m: None,
+                QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        self.sim_now = math.nan  # newest sim time seen on the clock topic
 
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.pub_cmd = self.create_publisher(JointCommandMsg, 'gaitnet/joint_command', reliable)
@@ -160,8 +247,15 @@ class ControllerNode(Node):
             self.reset()
         self.episode = episode
 
+    def destroy_node(self) -> None:
+        if self.worker is not None:
+            self.worker.close()
+        if self.clock_node is not None:
+            self.clock_node.destroy_node()
+        super().destroy_node()
+
     def reset(self) -> None:
-        self.core.reset()
+        self.core.reset()  # a solve in flight belongs to the old episode: dropped
         self.last_tick = -1
         self.last_reply = None
         self.actions.clear()
@@ -245,6 +339,9 @@ class ControllerNode(Node):
             self.last_tick = tick - 1
         self.rejected_streak = 0
         self.last_state_wall = self.steady.now().nanoseconds * 1e-9
+        if self.last_tick >= 0:
+            self.state_gap.append(tick - self.last_tick)
+        self.last_state_time = ros_io.stamp_to_sec(msg.header.stamp)
         self.held.append(msg)
         self.drain()
 
@@ -287,6 +384,16 @@ class ControllerNode(Node):
             state = None
         if state is None:
             cmd = self.core.notify_stale()
+        elif self.worker is not None:
+            self.stale = False
+            done = self.worker.take()
+            if done is not None and self.core.apply_mpc_result(*done):
+                self.solve_ms.append(self.core.mpc_solve_ms)
+                self.mpc_latency.append(int(self.core.batch.tick[0]) - done[0].tick)
+            cmd = self.core.step(state)
+            req = self.core.take_mpc_request()
+            if req is not None:
+                self.worker.submit(req)
         else:
             self.stale = False
             solves = self.core.mpc_solves
@@ -305,16 +412,37 @@ class ControllerNode(Node):
         if elapsed > self.core_cfg.control_dt:
             self.overruns += 1
 
+    def sim_age(self) -> float:
+        """Sim time since the last accepted state (nan: no sim clock seen)."""
+        if self.clock_sub is not None:
+            with self.clock_sub.handle:
+                taken = self.clock_sub.handle.take_message(ClockMsg, False)
+            if taken is not None:
+                self.sim_now = ros_io.stamp_to_sec(taken[0].clock)
+        if math.isnan(self.sim_now) or math.isnan(self.last_state_time):
+            return math.nan
+        return max(self.sim_now - self.last_state_time, 0.0)
+
     def watchdog(self) -> None:
         if self.last_state_wall is None or self.stale:
             return
         age = self.steady.now().nanoseconds * 1e-9 - self.last_state_wall
-        if age > self.core_cfg.stale_timeout:
+        if age <= self.core_cfg.hold_timeout:
+            return
+        sim_age = self.sim_age()
+        holds, damps = int(self.core.batch.hold_events[0]), int(self.core.batch.damp_events[0])
+        cmd = self.core.notify_stale(age, sim_age)
+        sim_txt = 'unknown' if math.isnan(sim_age) else f'{sim_age * 1e3:.0f} ms'
+        if self.core.batch.damp_events[0] != damps:
             self.stale = True
-            cmd = self.core.notify_stale(age)
             self.pub_cmd.publish(ros_io.command_to_msg(cmd, self.last_tick, 0.0))
-            self.get_logger().warn(f'robot_state stale for {age * 1e3:.0f} ms: damping mode')
+            self.get_logger().warn(f'robot_state stale for {age * 1e3:.0f} ms (sim time '
+                                   f'{sim_txt}): damping mode ({self.core.mode_reason})')
             self.publish_status(self.last_tick, 0.0)
+        elif self.core.batch.hold_events[0] != holds:
+            self.get_logger().info(f'robot_state late by {age * 1e3:.0f} ms (sim time '
+                                   f'{sim_txt}): holding the last command',
+                                   throttle_duration_sec=1.0)
 
     # ---------------------------------------------------------------- outputs
     def publish_status(self, tick: int, t: float) -> None:
@@ -338,6 +466,12 @@ class ControllerNode(Node):
     def publish_diagnostics(self) -> None:
         s = self.core.status()
         ticks = np.array(self.tick_ms) if self.tick_ms else np.zeros(1)
+        # Real-time factor of the state stream over the last ~10 s (sim time per wall time).
+        self.rtf_window.append((self.steady.now().nanoseconds * 1e-9, self.last_state_time))
+        (w0, t0), (w1, t1) = self.rtf_window[0], self.rtf_window[-1]
+        rtf = (t1 - t0) / (w1 - w0) if w1 > w0 and math.isfinite(t1 - t0) else math.nan
+        gaps = np.array(self.state_gap) if self.state_gap else np.ones(1)
+        lat = np.array(self.mpc_latency) if self.mpc_latency else None
         status = DiagnosticStatus(name='gaitnet_control', hardware_id='go1')
         status.level = DiagnosticStatus.WARN if s.mode == 'DAMPING' else DiagnosticStatus.OK
         status.message = f'{s.mode}: {s.mode_reason}'
@@ -349,7 +483,23 @@ class ControllerNode(Node):
             if self.solve_ms else 'nan',
             'mpc_solve_ms_p99': f'{np.percentile(self.solve_ms, 99):.3f}'
             if self.solve_ms else 'nan',
-            'overruns': str(self.overruns), 'accepted_actions': str(s.accepted),
+            'overruns': str(self.overruns),
+            'real_time_factor': f'{rtf:.3f}',
+            # ticks between consecutive states (1 = none missed), the controller's side of
+            # the command latency
+            'state_gap_ticks_p50': f'{np.percentile(gaps, 50):.0f}',
+            'state_gap_ticks_p99': f'{np.percentile(gaps, 99):.0f}',
+            'mpc_in_worker': str(self.worker is not None).lower(),
+            # ticks from an MPC request to its solution in force (worker only)
+            'mpc_latency_ticks_p50': f'{np.percentile(lat, 50):.0f}' if lat is not None
+            else 'nan',
+            'mpc_latency_ticks_p99': f'{np.percentile(lat, 99):.0f}' if lat is not None
+            else 'nan',
+            'mpc_requests_replaced': str(self.worker.replaced if self.worker else 0),
+            'holding': str(s.holding).lower(),
+            'hold_events': str(s.hold_events), 'damp_events': str(s.damp_events),
+            **{f'events_{cause}': str(n) for cause, n in sorted(s.event_causes.items())},
+            'accepted_actions': str(s.accepted),
             'rejected_actions': str(s.rejected), 'last_reject_reason': s.last_reject_reason,
             'rejected_inputs': str(self.guard.total),
             'last_rejected_input': self.guard.last_reason,
