@@ -53,7 +53,7 @@ chmod +x "$venv/bin/ros2"
 # 4. colcon build (symlink install: Python edits need no rebuild), skipped when nothing changed.
 src_sha=$(cd ros2_ws/src && find . -type f \( -name '*.msg' -o -name '*.srv' -o -name 'CMakeLists.txt' \
   -o -name 'package.xml' -o -name 'setup.py' -o -name 'setup.cfg' -o -path '*/config/*' \
-  -o -path '*/launch/*' -o -path '*/resource/*' -o -path '*/models/*' \) -print0 | sort -z \
+  -o -path '*/launch/*' -o -path '*/layouts/*' -o -path '*/resource/*' -o -path '*/models/*' \) -print0 | sort -z \
   | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)
 if [ "$(cat ros2_ws/.build-sha 2>/dev/null)" != "$src_sha" ] || [ ! -f ros2_ws/install/setup.bash ]; then
   echo "setup: colcon build"

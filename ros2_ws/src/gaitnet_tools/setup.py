@@ -13,6 +13,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*')),
         ('share/' + package_name + '/launch', glob('launch/*')),
+        ('share/' + package_name + '/layouts', glob('layouts/*')),
     ],
     package_data={package_name: ['py.typed']},
     install_requires=['setuptools'],
@@ -28,6 +29,7 @@ setup(
         'console_scripts': [
             'bringup = gaitnet_tools.bringup:main',
             'demo = gaitnet_tools.demo:main',
+            'foxglove_bridge = gaitnet_tools.foxglove_bridge:main',
         ],
     },
 )
