@@ -1,7 +1,8 @@
 """Bring-up: start sim, controller and planner as separate processes and supervise them.
 
-`ros2 run gaitnet_tools bringup [--mode lockstep] [--policy gaitnet] ...` (the same graph
-as launch/gaitnet.launch.py on machines with a real ROS 2 install). Each node is started
+`ros2 run gaitnet_tools bringup [--mode lockstep] [--policy gaitnet] [--foxglove] ...` (the
+same graph as launch/gaitnet.launch.py on machines with a real ROS 2 install; `--foxglove`
+adds the Foxglove bridge on ws://127.0.0.1:8765). Each node is started
 with its package's params file (share/<pkg>/config/*.yaml) plus the overrides given here,
 the bring-up waits until every node has announced itself, then supervises: when the sim
 exits (max_duration reached) or any node dies, the others are stopped with SIGINT (then
@@ -23,6 +24,7 @@ NODES = {  # node name -> (package, executable, params file)
     'sim': ('gaitnet_sim', 'sim', 'sim.yaml'),
     'controller': ('gaitnet_control', 'controller', 'controller.yaml'),
     'planner': ('gaitnet_planner', 'planner', 'planner.yaml'),
+    'foxglove_bridge': ('gaitnet_tools', 'foxglove_bridge', ''),  # optional: --foxglove
 }
 READY_TEXT = 'ready'  # each node logs '<name> ready: ...' once it is up
 
@@ -40,6 +42,7 @@ class GraphConfig:
     policy: str = 'gaitnet_strip_ppo'  # the shipped GaitNet (docs/RESULTS.md)
     extra: dict[str, list[str]] = field(default_factory=dict)  # node -> ['name:=value', ...]
     log_dir: Path | None = None  # per-node stdout/stderr logs (None: inherit the terminal)
+    foxglove_port: int = 8765  # the bridge's WebSocket port (with 'foxglove_bridge' in nodes)
 
     def overrides(self, node: str) -> list[str]:
         lockstep = self.mode == 'lockstep'
@@ -64,6 +67,8 @@ def node_command(cfg: GraphConfig, node: str) -> list[str]:
 
     package, exe, params = NODES[node]
     path = Path(get_package_prefix(package)) / 'lib' / package / exe
+    if node == 'foxglove_bridge':
+        return [str(path), '--port', str(cfg.foxglove_port)]
     args = [str(path), '--ros-args']
     params_file = share_dir(package) / 'config' / params
     if params_file.is_file():
@@ -84,7 +89,8 @@ class Graph:
     def start(self, ready_timeout: float = 60.0) -> None:
         env = dict(os.environ, PYTHONUNBUFFERED='1')
         # The consumers first, so that the sim's first lockstep state finds them listening.
-        order = [n for n in ('planner', 'controller', 'sim') if n in self.cfg.nodes]
+        order = [n for n in ('foxglove_bridge', 'planner', 'controller', 'sim')
+                 if n in self.cfg.nodes]
         for node in order:
             out = subprocess.DEVNULL
             if self.cfg.log_dir is not None:
@@ -159,13 +165,20 @@ def parse_args(argv: list[str]) -> GraphConfig:
     p.add_argument('--duration', type=float, default=20.0, help='s of sim time (0 = forever)')
     p.add_argument('--policy', default='gaitnet_strip_ppo')
     p.add_argument('--log-dir', type=Path, default=None)
+    p.add_argument('--foxglove', action='store_true',
+                   help='also run the Foxglove bridge (gaitnet_tools foxglove_bridge)')
+    p.add_argument('--foxglove-port', type=int, default=8765,
+                   help='WebSocket port of the bridge (default 8765; 0 = any free port)')
     a = p.parse_args(argv)
     if not 0.0 <= a.void_density <= 0.4:
         p.error('--void-density must be in [0, 0.4]')
+    if not 0 <= a.foxglove_port <= 65535:
+        p.error('--foxglove-port must be a port number (0 = any free port)')
     nodes = ('sim', 'controller') if a.no_planner else ('sim', 'controller', 'planner')
+    nodes += ('foxglove_bridge',) if a.foxglove else ()
     return GraphConfig(mode=a.mode, nodes=nodes, terrain=a.terrain,
                        void_density=a.void_density, seed=a.seed, duration=a.duration,
-                       policy=a.policy, log_dir=a.log_dir)
+                       policy=a.policy, log_dir=a.log_dir, foxglove_port=a.foxglove_port)
 
 
 def main(argv: list[str] | None = None) -> int:

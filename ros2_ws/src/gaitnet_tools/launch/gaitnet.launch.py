@@ -1,7 +1,7 @@
 """The GaitNet graph for machines with a real ROS 2 Jazzy install (launch/launch_ros).
 
     ros2 launch gaitnet_tools gaitnet.launch.py mode:=lockstep policy:=single_leg \
-        void_density:=0.2 duration:=20.0
+        void_density:=0.2 duration:=20.0 foxglove:=true foxglove_port:=8765
 
 The same three processes as `ros2 run gaitnet_tools bringup` (which is what machines
 without launch use), with the packages' params files plus these overrides.
@@ -10,6 +10,7 @@ without launch use), with the packages' params files plus these overrides.
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler
+from launch.conditions import IfCondition
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration, PythonExpression
@@ -39,6 +40,10 @@ def generate_launch_description() -> LaunchDescription:
                    parameters=[params('gaitnet_planner', 'planner.yaml'),
                                {'mode': mode, 'policy': LaunchConfiguration('policy'),
                                 'seed': LaunchConfiguration('seed')}])
+    # optional: the graph live in Foxglove (ws://127.0.0.1:<foxglove_port>)
+    bridge = Node(package='gaitnet_tools', executable='foxglove_bridge', output='screen',
+                  arguments=['--port', LaunchConfiguration('foxglove_port')],
+                  condition=IfCondition(LaunchConfiguration('foxglove')))
     return LaunchDescription([
         DeclareLaunchArgument('mode', default_value='lockstep'),
         DeclareLaunchArgument('terrain', default_value='strip'),
@@ -46,7 +51,9 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument('seed', default_value='0'),
         DeclareLaunchArgument('duration', default_value='20.0'),
         DeclareLaunchArgument('policy', default_value='gaitnet_strip_ppo'),
-        planner, controller, sim,
+        DeclareLaunchArgument('foxglove', default_value='false'),
+        DeclareLaunchArgument('foxglove_port', default_value='8765'),
+        bridge, planner, controller, sim,
         RegisterEventHandler(OnProcessExit(target_action=sim,
                                            on_exit=[EmitEvent(event=Shutdown())])),
     ])
