@@ -129,3 +129,12 @@ def test_tf_matches_odom_and_the_foot_positions(tmp_path) -> None:
                 assert np.abs(fp - feet[i]).max() < 1e-6, (leg, fp, feet[i])
     assert matched >= 20, f'only {matched} /odom messages had a /tf of the same stamp'
     assert feet_matched >= 20, f'only {feet_matched} robot states had a /tf of the same stamp'
+
+
+def test_tf2_msgs_has_the_type_hash_of_a_real_ros2_install() -> None:
+    # The hash a Jazzy install (geometry2's tf2_msgs) announces for /tf: peers on a real ROS 2
+    # graph match the workspace's /tf only if the definitions agree.
+    from gaitnet_tools.bag_format import type_hash
+
+    assert type_hash('tf2_msgs/msg/TFMessage') == \
+        'RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087'
