@@ -75,18 +75,20 @@ async def receive(port: int, timeout: float) -> tuple[dict, dict[str, list]]:
                             {'id': sub, 'channelId': ch['id']}]}))
                 continue
             assert frame[0] == 0x01, f'opcode {frame[0]}'  # message data
-            sub, _log_ns = struct.unpack_from('<IQ', frame, 1)
+            sub, log_ns = struct.unpack_from('<IQ', frame, 1)
             topic, parse = by_sub[sub][1]
-            decoded[topic].append(parse(frame[13:]))
+            decoded[topic].append((log_ns, parse(frame[13:])))
     return channels, decoded
 
 
-def test_client_receives_decoded_robot_state_and_tf(tmp_path) -> None:
+@pytest.mark.parametrize('sim_time', [False, True], ids=['system_clock', 'sim_time'])
+def test_client_receives_decoded_robot_state_and_tf(tmp_path, sim_time: bool) -> None:
     sim_log, bridge_log = tmp_path / 'sim.log', tmp_path / 'bridge.log'
     params = {'mode': 'realtime', 'realtime_wait_for_command': False, 'terrain.kind': 'flat'}
     with ros2_run('gaitnet_sim', 'sim', params, sim_log):
         wait_log(sim_log, 'sim ready', 60)
-        bridge = start_bridge(bridge_log, '--port', '0')
+        bridge = start_bridge(bridge_log, '--port', '0',
+                              *(['--use-sim-time'] if sim_time else []))
         try:
             port = bridge_port(bridge_log)
             channels, decoded = asyncio.run(receive(port, 60))
@@ -100,18 +102,25 @@ def test_client_receives_decoded_robot_state_and_tf(tmp_path) -> None:
         assert (ch['encoding'], ch['schemaEncoding'], ch['schemaName']) == \
             ('cdr', 'ros2msg', type_name), ch
     assert 'MSG: geometry_msgs/Pose' in channels['/gaitnet/robot_state']['schema']
-    states = decoded['/gaitnet/robot_state']
+    log_times = [t for t, _ in decoded['/gaitnet/robot_state']]
+    states = [m for _, m in decoded['/gaitnet/robot_state']]
     assert len(states) >= 20, {t: len(v) for t, v in decoded.items()}
+    stamps = [s.header.stamp.sec * 10**9 + s.header.stamp.nanosec for s in states]
+    if sim_time:  # the latest /clock handled at arrival: at most a little behind the state
+        assert all(-500_000_000 < t - st <= 0 for t, st in zip(log_times, stamps)), \
+            list(zip(log_times, stamps))[:5]
+    else:
+        assert all(abs(t - time.time_ns()) < 120 * 10**9 for t in log_times)
     ticks = [s.tick for s in states]
     assert ticks == sorted(ticks) and ticks[-1] > ticks[0]
     assert all(s.header.frame_id == 'odom' and len(s.joint_position) == 12 for s in states)
     assert 0.0 < states[-1].base_pose.position.z < 0.5
-    tf = decoded['/tf'][-1]
+    tf = decoded['/tf'][-1][1]
     pairs = {(t.header.frame_id, t.child_frame_id) for t in tf.transforms}
     assert ('odom', 'base_link') in pairs and ('FL_calf', 'FL_thigh') not in pairs
     assert {('base_link', 'FL_hip'), ('FL_hip', 'FL_thigh'), ('RR_thigh', 'RR_calf')} <= pairs
     # /tf_static is latched: the bridge re-sends its message to the client that subscribes
-    static = {t.child_frame_id for t in decoded['/tf_static'][0].transforms}
+    static = {t.child_frame_id for t in decoded['/tf_static'][0][1].transforms}
     assert {'FL_foot', 'imu'} <= static
 
 

@@ -8,7 +8,9 @@ that appears later is served from then on; one whose type is not installed is sk
 a warning.
 
 Log times (Foxglove's "receive time"): the system clock at arrival; with `--use-sim-time`,
-the latest /clock (messages before the first /clock: the system clock). Latched topics
+the latest /clock the bridge has handled (messages before the first /clock: the system
+clock). /clock shares the executor with the 1 kHz state stream, so under load it trails a
+message's own header stamp by tens of ms: plots keyed on `headerStamp` are exact. Latched topics
 (all publishers transient local: /tf_static, /gaitnet/terrain_markers, /gaitnet/episode)
 re-send their last message to each client that subscribes, as a late ROS subscriber gets it.
 
