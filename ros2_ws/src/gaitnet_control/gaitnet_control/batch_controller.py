@@ -32,6 +32,11 @@ previous command (MPC forces, PD targets) stays, its controller does not advance
 event is counted with its cause; older than `stale_timeout` it is DAMPING, as is a wall age
 above `stale_wall_timeout` with a sim age known. A fresh state ends a hold.
 
+Time base: a step advances the robot's timers (mode time, swings, contact loss, idle hold),
+its commanded targets and its MPC countdown by the ticks between this state and the one it
+last stepped on (1 when it sees every state; at most hold_timeout's ticks), so a caller that
+skips states, such as a realtime node behind the sim, keeps to sim time.
+
 MPC off the tick (`set_mpc_deferred(True)`, the realtime ROS node): a due solve is not run
 in step() but left as the robot's newest `MpcRequest` (its problem built at that tick);
 the caller solves it elsewhere with `solve_many([ctrl.mpcs[i]], [req.problem])` and hands
