@@ -714,12 +714,11 @@ class BatchController:
         self._advance_targets(rows, states, walking)
         self.mpc_countdown[sl] -= self.dt_ticks[sl]
         due = (self.mpc_countdown[sl] <= 0) | changed
-        if self.mpc_deferred:
-            for i in rows[due]:
+        if self.mpc_deferred and due.any():
+            for i, problem in zip(rows[due], self.mpc_problems(rows[due], states), strict=True):
                 self.mpc_requests[i] = MpcRequest(int(i), int(self.tick[i]),
-                                                  int(self.mpc_epoch[i]),
-                                                  self.mpc_problem(i, states))
-        else:
+                                                  int(self.mpc_epoch[i]), problem)
+        elif not self.mpc_deferred:
             self.solve_mpc(rows[due], states)
         self.mpc_countdown[rows[due]] = cfg.mpc_period_ticks
         self._leg_torques(rows, states)
