@@ -32,8 +32,9 @@ import time
 
 from gaitnet_common.ros_io import as_float32
 from gaitnet_common.types import FootstepAction, HeightMap, JointCommandBatch, RobotStateBatch
+from gaitnet_control.batch_controller import DAMPING
 from gaitnet_sim.sim import Go1Sim, SimBatch
-from gaitnet_sim.terminations import RUNNING, Termination
+from gaitnet_sim.terminations import RUNNING, Termination, termination_of
 import numpy as np
 
 # The controller's latched safety stop (roll or pitch beyond its tilt_limit) as a failure
@@ -118,13 +119,16 @@ class Rollout:
         """Termination of the listed robots, whose state read() has just read; a done robot
         leaves `active`."""
         t0 = time.perf_counter()
-        terms = self.batch.terminations(rows, read=self.states)
-        for i, term in zip(rows, terms):
-            if not term.done and self.damping_ends and self.ctrl.mode_of(i).value == 'DAMPING':
-                term = CONTROLLER_DAMPING
-            if term.done:
-                self.term[i] = term
-                self.active[i] = False
+        codes = self.batch.termination_codes(rows, read=self.states)
+        damped = (codes == 0) & (self.ctrl.mode[rows] == DAMPING) if self.damping_ends else None
+        for k in np.flatnonzero(codes != 0):
+            self.term[rows[k]] = termination_of(codes[k])
+        if damped is not None:
+            for i in rows[damped]:
+                self.term[i] = CONTROLLER_DAMPING
+        self.active[rows[codes != 0]] = False
+        if damped is not None:
+            self.active[rows[damped]] = False
         self.timing['termination'] += time.perf_counter() - t0
 
     # -------------------------------------------------------------- episodes

@@ -505,7 +505,14 @@ class SimBatch:
         self._qvel = np.zeros((n, m.nv))
         self._sensors = np.zeros((n, m.nsensordata))
         self._base_mat = np.zeros((n, 9))
+        # What read() also takes for terminations(read=...): foot z (world), MuJoCo's
+        # instability, the episode clock; and each robot's task area, kept per terrain.
         self._foot_z = np.zeros((n, NUM_LEGS))
+        self._unstable = np.zeros(n, dtype=bool)
+        self._elapsed = np.zeros(n, dtype=bool)
+        self._terrains: list[Terrain | None] = [None] * n
+        self._bounds = np.zeros((n, 4))  # task_bounds (x0, x1, y0, y1), m
+        self._strip = np.zeros(n, dtype=bool)  # the strip checks x only
 
     @staticmethod
     def create(n: int, cfg: SimConfig | None = None,
@@ -538,6 +545,8 @@ class SimBatch:
         """The states of the listed robots (default all) into rows of `out` (as state())."""
         rows = self._rows(rows)
         qpos, qvel, sensors, base_mat = self._qpos, self._qvel, self._sensors, self._base_mat
+        foot_z, unstable, elapsed = self._foot_z, self._unstable, self._elapsed
+        feet = self.sims[0].index.foot_sites
         for i in rows:
             sim = self.sims[i]
             d = sim.data
@@ -545,6 +554,14 @@ class SimBatch:
             qvel[i] = d.qvel
             sensors[i] = d.sensordata
             base_mat[i] = d.xmat[sim.index.base_body]
+            foot_z[i] = d.site_xpos[feet, 2]
+            w = d.warning
+            unstable[i] = w[_BADQPOS].number or w[_BADQVEL].number or w[_BADQACC].number
+            elapsed[i] = sim.tick >= sim.cfg.episode_ticks
+            if sim.terrain is not self._terrains[i]:
+                self._terrains[i] = sim.terrain
+                self._bounds[i] = sim.terrain.task_bounds
+                self._strip[i] = sim.terrain.cfg.kind == 'strip'
             out.tau[i] = sim._tau
             out.tick[i] = sim.tick
             out.time[i] = d.time
@@ -597,30 +614,27 @@ class SimBatch:
 
     def terminations(self, rows: Sequence[int] | np.ndarray | None = None,
                      read: RobotStateBatch | None = None) -> list[Termination]:
-        """Termination of the listed robots (default all), as Go1Sim.termination. read: a
-        RobotStateBatch those rows were just read into (saves reading the base again)."""
+        """Termination of the listed robots (default all), as Go1Sim.termination."""
+        return [terminations.termination_of(c) for c in self.termination_codes(rows, read)]
+
+    def termination_codes(self, rows: Sequence[int] | np.ndarray | None = None,
+                          read: RobotStateBatch | None = None) -> np.ndarray:
+        """terminations as check_batch codes (0 = running). read: the RobotStateBatch this
+        SimBatch has just read those rows into (their state is then not read again)."""
         rows = self._rows(rows)
-        n = rows.size
-        base_pos = np.empty((n, 3)) if read is None else read.base_pos[rows]
-        gravity = np.empty((n, 3)) if read is None else read.gravity_base[rows]
-        elapsed = np.empty(n, dtype=bool)
-        out = np.empty(n, dtype=bool)
-        unstable = np.empty(n, dtype=bool)
-        foot_z = self._foot_z[:n]
-        for k, i in enumerate(rows):
-            sim = self.sims[i]
-            d = sim.data
-            if read is None:
-                base_pos[k] = d.qpos[sim._b:sim._b + 3]
-                gravity[k] = -d.xmat[sim.index.base_body][6:9]
-            foot_z[k] = d.site_xpos[sim.index.foot_sites, 2]
-            elapsed[k] = sim.tick >= sim.cfg.episode_ticks
-            out[k] = sim.terrain.out_of_bounds(float(base_pos[k, 0]), float(base_pos[k, 1]),
-                                               sim.cfg.termination.out_of_bounds_buffer)
-            unstable[k] = sim.unstable
-        codes = terminations.check_batch(self.sims[0].cfg.termination, elapsed, base_pos,
-                                         gravity, foot_z, out, unstable)
-        return [terminations.termination_of(c) for c in codes]
+        if read is None:
+            read = RobotStateBatch.empty(len(self.sims))
+            self.read(read, rows)
+        base_pos = read.base_pos[rows]
+        cfg = self.sims[0].cfg.termination
+        buffer = cfg.out_of_bounds_buffer
+        x0, x1, y0, y1 = self._bounds[rows].T
+        x, y = base_pos[:, 0], base_pos[:, 1]
+        out = (~((x0 + buffer <= x) & (x <= x1 - buffer))
+               | (~self._strip[rows] & ~((y0 + buffer <= y) & (y <= y1 - buffer))))
+        return terminations.check_batch(cfg, self._elapsed[rows], base_pos,
+                                        read.gravity_base[rows], self._foot_z[rows], out,
+                                        self._unstable[rows])
 
     def states(self) -> list[RobotState]:
         return [sim.state() for sim in self.sims]
