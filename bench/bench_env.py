@@ -9,7 +9,8 @@ Reported, side by side in one run (each in its own process, bench/env_rate.py):
 - for N = 1, 16 and 64 robots in one process: decisions per second, the stage shares, and
   the ratio to the physics floor of the same sims (physics + state readout only, from the
   states the env reached);
-- the largest N again with the MPC on DAQP (EnvConfig.mpc_solver, train_ppo --mpc-solver);
+- the largest N again with the MPC on OSQP (EnvConfig.mpc_solver, train_ppo --mpc-solver;
+  the default is DAQP);
 - 64 robots in 2 worker processes;
 - the old per-robot path (the env of commit OLD_COMMIT, checked out into a temporary git
   worktree) at OLD_ROBOTS robots, with its floor, and the new path's ratio to it;
@@ -38,7 +39,7 @@ from ppo import PPO, PPOConfig, RolloutStorage  # noqa: E402
 
 BATCHES = {1: 40, 16: 8, 64: 4}  # robots in one process -> timed decision steps
 WORKER_RUN = (64, 2, 4)  # robots, worker processes, timed steps
-ALT_SOLVER = 'daqp'  # EnvConfig.mpc_solver of one more run at the largest N
+ALT_SOLVER = 'osqp'  # EnvConfig.mpc_solver of one more run at the largest N
 OLD_COMMIT = '971c442'  # main before the batched engine: one Controller per robot
 OLD_ROBOTS, OLD_STEPS = 16, 8
 NUM_ENVS = 8  # robots collecting the observations of the update benchmark
@@ -55,8 +56,8 @@ def run(results: Results) -> None:
         new[n] = _rate(ROOT, n, steps, floor=True)
         _report(results, f'ppo env (new): {n} robots, 1 process', new[n])
     n = max(BATCHES)
-    fast = _rate(ROOT, n, BATCHES[n], floor=True, solver=ALT_SOLVER)
-    _report(results, f'ppo env (new, mpc {ALT_SOLVER}): {n} robots, 1 process', fast)
+    alt = _rate(ROOT, n, BATCHES[n], floor=True, solver=ALT_SOLVER)
+    _report(results, f'ppo env (new, mpc {ALT_SOLVER}): {n} robots, 1 process', alt)
     robots, workers, steps = WORKER_RUN
     par = _rate(ROOT, robots, steps, workers=workers)
     one = new.get(robots)

@@ -169,9 +169,9 @@ class EnvConfig:
     # no second leg lifts while one is in swing below this commanded planar speed; 0 = off.
     overlap_min_speed: float = PlannerConfig.overlap_min_speed
     workers: int = 1  # processes running the robots (1: in this process)
-    # The controller's MPC QP solver (ControllerConfig.mpc_solver): 'osqp', the deployed
-    # default, or 'daqp' (faster; agrees within tests/control/test_mpc_solvers.py's bounds).
-    mpc_solver: str = 'osqp'
+    # The controller's MPC QP solver (ControllerConfig.mpc_solver): 'daqp', the deployed
+    # default, or 'osqp' (agrees within tests/control/test_mpc_solvers.py's bounds).
+    mpc_solver: str = 'daqp'
     rewards: RewardWeights = field(default_factory=RewardWeights)  # reward weights
     commands: CommandConfig = field(default_factory=CommandConfig)  # command sampling
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)  # terrain levels

@@ -157,10 +157,11 @@ class Args:
     terrain: str = field(default='curriculum', metadata={
         'help': "'curriculum' (the thesis' 4 x 4 m void tiles) or 'strip' (the evaluation's "
                 '1 m wide strip; the curriculum level sets its void density)'})
-    mpc_solver: str = field(default='osqp', metadata={
-        'help': "the controller's MPC QP solver in the env: 'osqp' (the deployed controller's "
-                "default) or 'daqp' (dense, faster here; agrees with OSQP within the "
-                'tolerance of tests/control/test_mpc_solvers.py); recorded, fixed on resume'})
+    mpc_solver: str = field(default='daqp', metadata={
+        'help': "the controller's MPC QP solver in the env: 'daqp' (the deployed controller's "
+                "default: dense, exact) or 'osqp' (sparse ADMM; agrees with DAQP within the "
+                'tolerance of tests/control/test_mpc_solvers.py); recorded, fixed on resume '
+                '(runs that did not record it used osqp)'})
     start_level: int = field(default=0, metadata={'help': 'initial curriculum level (0-9)'})
     episode_duration: float = field(default=20.0, metadata={'help': 'episode length, s'})
     top_k: int = field(default=8, metadata={'help': 'candidates per leg'})

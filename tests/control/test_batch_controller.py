@@ -247,4 +247,4 @@ def test_config_fields_are_range_checked(field: str, value: object, fragment: st
 
 def test_the_default_config_passes_its_checks() -> None:
     cfg = ControllerConfig()
-    assert cfg.mpc_config().solver == cfg.mpc_solver == 'osqp'
+    assert cfg.mpc_config().solver == cfg.mpc_solver == 'daqp'

@@ -80,7 +80,7 @@ def test_no_stance_leg_gives_zero_forces(rigid_body) -> None:
 
 
 def test_solver_slots_are_reused(rigid_body) -> None:
-    cfg = MpcConfig()
+    cfg = MpcConfig(solver='osqp')
     mpc = ConvexMpc(cfg, rigid_body.mass, rigid_body.inertia_base)
     contact = np.ones((cfg.horizon, 4), dtype=bool)
     mpc.solve(_problem(rigid_body, contact))

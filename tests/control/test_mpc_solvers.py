@@ -67,7 +67,7 @@ def replayed(recorded, model):
     cfg, mass, inertia = model
     out = []
     for ep in recorded:
-        osqp_mpc = ConvexMpc(cfg, mass, inertia)
+        osqp_mpc = ConvexMpc(dataclasses.replace(cfg, solver='osqp'), mass, inertia)
         daqp_mpc = ConvexMpc(dataclasses.replace(cfg, solver='daqp'), mass, inertia)
         for p in ep.problems:
             p_mat, q_vec, mask = osqp_mpc.build(p)

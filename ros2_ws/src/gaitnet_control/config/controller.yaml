@@ -16,7 +16,7 @@ controller:
     # set up all OSQP sizes at construction (no later stalls)
     mpc_prepare_solvers: true
     # QP solver of the MPC (gaitnet_control.mpc.SOLVERS)
-    mpc_solver: osqp
+    mpc_solver: daqp
     # friction coefficient of the MPC's friction pyramid
     mu: 0.4
     # N, minimum stance normal force

@@ -33,7 +33,7 @@ class ControllerConfig:
                                       0.1, 0.1, 0.3, 1.0, 1.0, 1.0)
     mpc_alpha: float = 1e-5  # force regularisation (about the equal weight split), 1/N^2
     mpc_prepare_solvers: bool = True  # set up all OSQP sizes at construction (no later stalls)
-    mpc_solver: str = 'osqp'  # QP solver of the MPC (mpc.SOLVERS)
+    mpc_solver: str = 'daqp'  # QP solver of the MPC (mpc.SOLVERS)
     mu: float = 0.4  # friction coefficient of the MPC's friction pyramid
     f_min: float = 0.0  # N, minimum stance normal force
     f_max: float = 150.0  # N, maximum stance normal force

@@ -77,7 +77,7 @@ class MpcConfig:
     eps: float = 1e-4  # OSQP absolute and relative tolerance
     max_iter: int = 400  # OSQP iteration limit
     rho: float = 0.01  # OSQP initial ADMM step (measured: fewer iterations than 0.1 here)
-    solver: str = 'osqp'  # QP solver, one of SOLVERS (see the module docstring)
+    solver: str = 'daqp'  # QP solver, one of SOLVERS (see the module docstring)
     daqp_iter_limit: int = 1000  # DAQP active-set iteration limit
 
     def __post_init__(self) -> None:
