@@ -50,8 +50,15 @@ def _run(mode: str, seconds: float, policy: str, extra: dict[str, list[str]] | N
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     node = rclpy.create_node('bench_graph', context=ctx)
-    node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: diag.update(
-        {s.name: {kv.key: kv.value for kv in s.values} for s in m.status}), 10)
+
+    def on_diag(m: DiagnosticArray) -> None:
+        diag.update({s.name: {kv.key: kv.value for kv in s.values} for s in m.status})
+        if any(s.name == 'gaitnet_sim' for s in m.status) and 'gaitnet_control' in diag:
+            # The controller as the sim last reported: once the sim has exited, the
+            # controller rightly damps (no state for stale_wall_timeout), after the run.
+            diag['controller_at_sim_end'] = dict(diag['gaitnet_control'])
+
+    node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
     pub = node.create_publisher(Twist, 'cmd_vel', 10)
     twist = Twist()
     twist.linear.x = 0.1
@@ -96,7 +103,9 @@ def _events(d: dict[str, str]) -> dict[str, str]:
 
 
 def _report(results: Results, label: str, length: float, d: dict[str, dict[str, str]]) -> None:
-    sim, ctrl = d.get('gaitnet_sim', {}), d.get('gaitnet_control', {})
+    sim = d.get('gaitnet_sim', {})
+    ctrl = d['controller_at_sim_end'] = d.get('controller_at_sim_end',
+                                              d.get('gaitnet_control', {}))
     rtf = _num(d, 'gaitnet_sim', 'real_time_factor')
     results.add(Measurement(
         f'graph {label}: sim real-time factor', 'x', 1, rtf, rtf, rtf, rtf,
@@ -117,7 +126,7 @@ def _report(results: Results, label: str, length: float, d: dict[str, dict[str, 
                       ('mpc_latency_ticks_p50', 'ticks'), ('mpc_latency_ticks_p99', 'ticks'),
                       ('state_gap_ticks_p99', 'ticks'), ('hold_events', 'count'),
                       ('damp_events', 'count')):
-        v = _num(d, 'gaitnet_control', key)
+        v = _num(d, 'controller_at_sim_end', key)
         results.add(Measurement(f'graph {label}: controller {key}', unit, 1, v, v, v, v,
                                 _events(ctrl) if key.endswith('_events') else {}))
     for key in ('latency_ms_p50', 'latency_ms_p99'):
