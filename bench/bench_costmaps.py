@@ -9,8 +9,8 @@ reported apart as setup_cpu_s):
 - the old collector: training/collect_costmaps.py of commit OLD_COMMIT (100 rollouts one
   after another on one Go1Sim + Controller), from a temporary git worktree whose
   gaitnet_control, gaitnet_sim and gaitnet_planner come first on PYTHONPATH;
-- the new one at --batch 100 and 25 with the default controller (OSQP MPC);
-- the new one with --mpc-solver daqp (the MPC's other solver; not the planner's default);
+- the new one at --batch 100 and 25 with the default controller (DAQP MPC);
+- the new one with --mpc-solver osqp (the MPC's other solver);
 then the ratios new / old (target >= 5x) and how far the first sample's factors of each
 new run are from the old one's (same root, same footsteps).
 """
@@ -31,7 +31,7 @@ ITERATIONS = 3  # search iterations per collector (the first one expands the roo
 SEED = 0
 NEW_RUNS = {'new, batch 100': ['--batch', '100'],
             'new, batch 25': ['--batch', '25'],
-            'new, batch 100, daqp': ['--batch', '100', '--mpc-solver', 'daqp']}
+            'new, batch 100, osqp': ['--batch', '100', '--mpc-solver', 'osqp']}
 RATE_TIMEOUT_S = 1800  # one costmap_rate run
 
 
