@@ -24,7 +24,7 @@ from gaitnet_common.types import RobotStateBatch
 from gaitnet_control.batch_controller import BatchController
 from gaitnet_control.config import ControllerConfig
 from gaitnet_control.controller import Controller
-from gaitnet_control.scripted import ScriptedConfig, ScriptedPlanner
+from gaitnet_planner.scripted import ScriptedConfig, ScriptedPlanner
 from gaitnet_sim.sim import Go1Sim, SimConfig
 from gaitnet_sim.terrain import TerrainConfig
 import numpy as np

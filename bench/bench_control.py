@@ -18,7 +18,7 @@ import time
 from gaitnet_control.controller import Controller, ControllerConfig
 from gaitnet_control.kinematics import Kinematics
 from gaitnet_control.mpc import SOLVERS, ConvexMpc, solve_many
-from gaitnet_control.scripted import ScriptedConfig, ScriptedPlanner
+from gaitnet_planner.scripted import ScriptedConfig, ScriptedPlanner
 from gaitnet_sim.sim import Go1Sim, SimConfig
 from gaitnet_sim.terrain import TerrainConfig
 import numpy as np

@@ -17,7 +17,7 @@ import sys
 from gaitnet_control import batch_controller
 from gaitnet_control.controller import Controller
 from gaitnet_control.mpc import MpcProblem, solve_many
-from gaitnet_control.scripted import ScriptedConfig
+from gaitnet_planner.scripted import ScriptedConfig
 from gaitnet_planner.scripted_policy import ScriptedPolicy
 from gaitnet_sim.sim import Go1Sim, SimConfig
 from gaitnet_sim.terrain import TerrainConfig

@@ -93,8 +93,8 @@ class Teacher:
 
     def __init__(self, costmap: Any, cand_cfg: Any, pattern: str = 'crawl',
                  student: Any | None = None, foothold: str = 'nearest') -> None:
-        from gaitnet_control.scripted import ScriptedConfig
         from gaitnet_planner.networks import CostMapInference, GaitNetActorInference
+        from gaitnet_planner.scripted import ScriptedConfig
         from gaitnet_planner.scripted_policy import ScriptedPolicy
 
         self.costmap = CostMapInference(costmap.eval())
@@ -472,7 +472,7 @@ def parse(argv: list[str] | None) -> BCArgs:
     p.add_argument('--workers', type=int, default=1, help='collection processes')
     p.add_argument('--teacher', choices=('crawl', 'free'), default='crawl',
                    help="scripted pattern to imitate: 'crawl' or 'free' (acyclic, two legs "
-                        'in swing at times; gaitnet_control.scripted)')
+                        'in swing at times; gaitnet_planner.scripted)')
     p.add_argument('--foothold', choices=('nearest', 'cost'), default='nearest',
                    help="the label among the teacher's leg's candidates: 'nearest' to its "
                         "own foothold or the lowest-'cost' one")

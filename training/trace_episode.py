@@ -87,7 +87,7 @@ class Tick:
 
 
 def make_tick(state, in_swing: np.ndarray, terrain, action: FootstepAction | None) -> Tick:
-    from gaitnet_control.kinematics import mat_to_rpy, quat_to_mat
+    from gaitnet_common.geometry import mat_to_rpy, quat_to_mat
 
     rot = quat_to_mat(state.base_quat)
     feet = state.base_pos + state.foot_pos_base @ rot.T

@@ -21,7 +21,7 @@ for _var in ('OMP_NUM_THREADS', 'OPENBLAS_NUM_THREADS'):
 from control_harness import make_sim, run_closed_loop, stiffen_feet, void_query  # noqa: E402
 from gaitnet_common.types import FootstepAction  # noqa: E402
 from gaitnet_control.controller import Controller, ControllerConfig, Mode  # noqa: E402
-from gaitnet_control.scripted import ScriptedConfig, ScriptedPlanner  # noqa: E402
+from gaitnet_planner.scripted import ScriptedConfig, ScriptedPlanner  # noqa: E402
 import numpy as np  # noqa: E402
 
 SCENARIOS = (  # name, pattern, swing s, u

@@ -20,9 +20,9 @@ from gaitnet_common.constants import (
     JOINT_NAMES,
     go1_xml_path,
 )
+from gaitnet_common.geometry import quat_to_mat
 from gaitnet_common.types import FootstepAction, JointCommand, RobotState
 from gaitnet_control.controller import Controller
-from gaitnet_control.kinematics import quat_to_mat
 import mujoco
 import numpy as np
 

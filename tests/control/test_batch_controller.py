@@ -11,7 +11,7 @@ from control_harness import make_sim
 from gaitnet_common.types import FootstepAction, RobotState, RobotStateBatch
 from gaitnet_control.batch_controller import BatchController
 from gaitnet_control.config import ControllerConfig, Mode
-from gaitnet_control.scripted import ScriptedConfig, ScriptedPlanner
+from gaitnet_planner.scripted import ScriptedConfig, ScriptedPlanner
 import numpy as np
 import pytest
 

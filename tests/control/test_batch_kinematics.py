@@ -4,13 +4,14 @@ from __future__ import annotations
 
 from control_harness import make_sim, run_closed_loop
 from gaitnet_common.constants import FOOT_NAMES, JOINT_NAMES, go1_xml_path
+from gaitnet_common.geometry import mat_to_rpy, quat_to_mat
 from gaitnet_common.types import RobotState, RobotStateBatch
 from gaitnet_control.batch_controller import BatchController
 from gaitnet_control.batch_kinematics import BatchKinematics, mat_to_rpy_batch, quat_to_mat_batch
 from gaitnet_control.config import ControllerConfig, Mode
 from gaitnet_control.controller import Controller
-from gaitnet_control.kinematics import Kinematics, mat_to_rpy, quat_to_mat
-from gaitnet_control.scripted import ScriptedConfig, ScriptedPlanner
+from gaitnet_control.kinematics import Kinematics
+from gaitnet_planner.scripted import ScriptedConfig, ScriptedPlanner
 import mujoco
 import numpy as np
 import pytest

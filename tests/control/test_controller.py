@@ -8,7 +8,7 @@ from control_harness import make_sim, run_closed_loop
 from gaitnet_common.constants import FOOT_RADIUS, NUM_JOINTS
 from gaitnet_common.types import FootstepAction, RobotState
 from gaitnet_control.controller import Controller, ControllerConfig, Mode
-from gaitnet_control.scripted import ScriptedConfig, ScriptedPlanner
+from gaitnet_planner.scripted import ScriptedConfig, ScriptedPlanner
 import numpy as np
 import pytest
 

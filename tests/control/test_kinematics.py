@@ -3,12 +3,8 @@
 from __future__ import annotations
 
 from gaitnet_common.constants import NOMINAL_FOOT_XY, STAND_JOINT_POS
-from gaitnet_control.kinematics import (
-    Kinematics,
-    lift_keeps_support,
-    mat_to_rpy,
-    quat_to_mat,
-)
+from gaitnet_common.geometry import mat_to_rpy, quat_to_mat
+from gaitnet_control.kinematics import Kinematics, lift_keeps_support
 import numpy as np
 import pytest
 

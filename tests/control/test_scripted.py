@@ -6,7 +6,7 @@ from types import SimpleNamespace
 
 from gaitnet_common.constants import FL, FOOT_RADIUS, FR, NOMINAL_FOOT_XY, RL, RR
 from gaitnet_common.types import HeightMap, RobotState
-from gaitnet_control.scripted import ScriptedConfig, ScriptedPlanner, heightmap_void_query
+from gaitnet_planner.scripted import ScriptedConfig, ScriptedPlanner, heightmap_void_query
 import numpy as np
 import pytest
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from gaitnet_common.geometry import support_margins
 from gaitnet_common.types import HeightMap
 from gaitnet_planner.candidates import (
     CandidateConfig,
@@ -9,7 +10,6 @@ from gaitnet_planner.candidates import (
     foothold_mask,
     make_candidates,
     make_candidates_batch,
-    support_margins,
     upsample,
 )
 import numpy as np

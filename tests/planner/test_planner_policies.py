@@ -28,6 +28,7 @@ from gaitnet_planner.policies import (
     make_policy,
     overlap_blocked,
 )
+from gaitnet_planner.registry import DEFAULT_POLICY
 import numpy as np
 import pytest
 import torch
@@ -255,11 +256,12 @@ def test_make_policy_checks_the_ablation_matches_the_policy(tmp_path: Path) -> N
 def test_planner_yaml_mirrors_the_config_defaults() -> None:
     params = yaml.safe_load(YAML.read_text())['planner']['ros__parameters']
     defaults = PlannerConfig().to_dict()
-    assert set(params) == {f.name for f in fields(PlannerConfig)}
-    assert PlannerConfig(**params).policy in POLICY_KINDS  # the deployment picks the policy
+    # The policy's default is the registry's only (gaitnet_planner.registry.DEFAULT_POLICY).
+    assert set(params) == {f.name for f in fields(PlannerConfig)} - {'policy'}
+    assert PlannerConfig(**params).policy == DEFAULT_POLICY
+    assert DEFAULT_POLICY in POLICY_KINDS
     for name, value in params.items():
-        if name != 'policy':
-            assert value == defaults[name], name
+        assert value == defaults[name], name
 
 
 def test_gaitnet_policy_matches_the_torch_actor() -> None:

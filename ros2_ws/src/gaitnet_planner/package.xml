@@ -11,7 +11,6 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>gaitnet_msgs</exec_depend>
   <exec_depend>gaitnet_common</exec_depend>
-  <exec_depend>gaitnet_control</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>

@@ -71,6 +71,7 @@ from gaitnet_common.constants import (
     NUM_LEGS,
     STAND_JOINT_POS,
 )
+from gaitnet_common.geometry import yaw_rotation
 from gaitnet_common.types import (
     FootstepAction,
     HeightMap,
@@ -82,7 +83,7 @@ import numpy as np
 
 from gaitnet_control.batch_kinematics import BatchKinematics
 from gaitnet_control.config import ControllerConfig, ControllerStatus, Mode
-from gaitnet_control.kinematics import Kinematics, lift_keeps_support, yaw_rotation
+from gaitnet_control.kinematics import Kinematics, lift_keeps_support
 from gaitnet_control.legs import LegBatch
 from gaitnet_control.mpc import GRAVITY, NX, ConvexMpc, MpcProblem, MpcResult, solve_many
 from gaitnet_control.swing import SwingGains, swing_force, swing_reference

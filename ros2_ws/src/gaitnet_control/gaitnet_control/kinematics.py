@@ -11,7 +11,6 @@ Frames: world (z up) unless a name says otherwise; `R` rotates base-frame vector
 from __future__ import annotations
 
 from dataclasses import dataclass
-import math
 
 from gaitnet_common.constants import (
     BASE_BODY,
@@ -20,13 +19,13 @@ from gaitnet_common.constants import (
     FR,
     JOINT_NAMES,
     JOINTS_PER_LEG,
-    NOMINAL_FOOT_XY,
     NUM_LEGS,
     RL,
     RR,
     STAND_JOINT_POS,
     go1_xml_path,
 )
+from gaitnet_common.geometry import mat_to_rpy, nominal_foot_world
 import mujoco
 import numpy as np
 
@@ -36,30 +35,6 @@ def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
     if idx.size and np.all(np.diff(idx) == 1):
         return slice(int(idx[0]), int(idx[-1]) + 1)
     return idx
-
-
-def quat_to_mat(quat: np.ndarray) -> np.ndarray:
-    """Rotation matrix (base -> world) of a unit quaternion (w, x, y, z)."""
-    w, x, y, z = quat / np.linalg.norm(quat)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
-
-
-def mat_to_rpy(rot: np.ndarray) -> np.ndarray:
-    """ZYX Euler angles (roll, pitch, yaw) of a rotation matrix, rad."""
-    pitch = -math.asin(min(max(float(rot[2, 0]), -1.0), 1.0))
-    roll = math.atan2(rot[2, 1], rot[2, 2])
-    yaw = math.atan2(rot[1, 0], rot[0, 0])
-    return np.array([roll, pitch, yaw])
-
-
-def yaw_rotation(yaw: float) -> np.ndarray:
-    """3x3 rotation about world z by `yaw`."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 @dataclass
@@ -157,40 +132,8 @@ class Kinematics:
         self.leg_gravity[:] = self._bias[self._leg_dofs]
 
     def nominal_foot_world(self, leg: int, base_pos: np.ndarray, yaw: float) -> np.ndarray:
-        """World xy of a leg's nominal foot position (constants.NOMINAL_FOOT_XY)."""
-        c, s = np.cos(yaw), np.sin(yaw)
-        nx, ny = NOMINAL_FOOT_XY[leg]
-        return np.array([base_pos[0] + c * nx - s * ny, base_pos[1] + s * nx + c * ny])
-
-
-def support_margins(base_xy: np.ndarray, feet_xy: np.ndarray) -> np.ndarray:
-    """Static stability of lifting each leg: (4,) signed distances, m.
-
-    Entry l is the distance from base_xy (the base origin's ground projection, a stand-in for
-    the centre of mass) to the nearest edge of the triangle of the other three feet
-    (feet_xy (4, 2), world): > 0 inside, < 0 outside. The crawl is dynamic (the MPC balances
-    with the COM a little outside: median +0.6 cm, 5th percentile -1.3 to -3 cm over the
-    liftoffs of surviving episodes here), but the balance losses that end most failed
-    episodes start with a liftoff far outside (docs/RESULTS.md, failure census).
-    """
-    p = np.asarray(base_xy, dtype=float)
-    feet = np.asarray(feet_xy, dtype=float)
-    out = np.empty(NUM_LEGS)
-    for leg in range(NUM_LEGS):
-        tri = feet[[i for i in range(NUM_LEGS) if i != leg]]
-        a, b, c = tri
-        if (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]) < 0:
-            b, c = c, b  # counter-clockwise, so the inward normal is the left one
-        dist = math.inf
-        for u, v in ((a, b), (b, c), (c, a)):
-            e = v - u
-            length = math.hypot(e[0], e[1])
-            if length < 1e-9:  # two feet on one spot: no triangle
-                dist = -math.inf
-                break
-            dist = min(dist, (-(p[0] - u[0]) * e[1] + (p[1] - u[1]) * e[0]) / length)
-        out[leg] = dist
-    return out
+        """World xy of a leg's nominal foot position (geometry.nominal_foot_world)."""
+        return nominal_foot_world(leg, base_pos, yaw)
 
 
 DIAGONAL_PAIRS = ((FL, RR), (FR, RL))  # two feet that can carry the body, as in a trot

@@ -2,9 +2,8 @@
 # mirror gaitnet_planner.policies.PlannerConfig; units are SI.
 planner:
   ros__parameters:
-    # gaitnet_dagger | gaitnet_dagger_ppo | gaitnet_strip_ppo | gaitnet_acyclic | gaitnet |
-    # gaitnet_ppo | gaitnet_cost_ablated | gaitnet_duration_ablated | single_leg | scripted
-    policy: gaitnet_strip_ppo   # the shipped GaitNet, PPO-trained (docs/RESULTS.md; models/)
+    # policy: not set here. Its default and the list of names are in
+    # gaitnet_planner/registry.py (DEFAULT_POLICY, POLICIES); pass -p policy:=<name> to choose.
     # Checkpoint paths; '' = the package's models/costmap.pt and models/<policy>.pt.
     costmap_model: ''
     gaitnet_model: ''
@@ -28,9 +27,7 @@ planner:
     seed: 0
     # s, the single_leg baseline's fixed swing duration.
     swing_duration: 0.2
-    # The scripted policy's pattern: crawl | diagonal | free (acyclic; gaitnet_control.scripted).
+    # The scripted policy's pattern: crawl | diagonal | free (acyclic; gaitnet_planner.scripted).
     scripted_pattern: crawl
-    # Decisions per second (the thesis' 25 Hz observation rate).
-    decision_rate_hz: 25.0
     # s, RobotState/HeightMap older than this -> no decision (thesis code: 0.5 s).
     stale_timeout_s: 0.5

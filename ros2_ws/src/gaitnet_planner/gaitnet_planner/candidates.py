@@ -24,9 +24,16 @@ from functools import lru_cache
 import math
 from typing import Any
 
-from gaitnet_common.constants import FOOT_RADIUS, NO_ACTION, NUM_LEGS
+from gaitnet_common.constants import (
+    COSTMAP_GRID,
+    COSTMAP_PITCH,
+    FOOT_RADIUS,
+    MAX_SWING_LEGS,
+    NO_ACTION,
+    NUM_LEGS,
+)
+from gaitnet_common.geometry import support_margins
 from gaitnet_common.types import HeightMap
-from gaitnet_control.kinematics import support_margins
 import numpy as np
 
 __all__ = ['CandidateConfig', 'Candidates', 'dilate', 'foothold_mask', 'make_candidates',
@@ -44,9 +51,9 @@ class CandidateConfig:
     edge_margin: float = FOOT_RADIUS  # m, keep footholds this far from voids and edges
     extra_margin: float = 0.0  # m, added to edge_margin (a safety buffer)
     unknown_is_void: bool = True  # treat terrain beyond the patch border as a void
-    max_swing_legs: int = 2  # with this many legs in swing, every footstep is masked
-    grid_size: int = 5  # cost-map cells per side
-    grid_pitch: float = 0.075  # m between cost-map cells
+    max_swing_legs: int = MAX_SWING_LEGS  # legs in swing that mask every footstep
+    grid_size: int = COSTMAP_GRID  # cost-map cells per side
+    grid_pitch: float = COSTMAP_PITCH  # m between cost-map cells
 
     def __post_init__(self) -> None:
         if self.top_k < 1 or self.num_noaction < 1:
@@ -118,7 +125,7 @@ def _interp_matrix(n: int, resolution: float, grid_size: int, pitch: float) -> n
 
 
 def upsample(cost_maps: np.ndarray, rows: int, cols: int, resolution: float,
-             pitch: float = 0.075) -> np.ndarray:
+             pitch: float = COSTMAP_PITCH) -> np.ndarray:
     """Bilinear upsampling of (..., g, g) maps onto (..., rows, cols) heightmap cells."""
     g = cost_maps.shape[-1]
     wr = _interp_matrix(rows, float(resolution), g, float(pitch))

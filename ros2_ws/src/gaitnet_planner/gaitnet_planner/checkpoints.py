@@ -22,6 +22,8 @@ import torch
 from torch import nn
 
 from gaitnet_planner.networks import CostMapConfig, CostMapModel, GaitNetActorCritic, GaitNetConfig
+from gaitnet_planner.registry import COSTMAP_CHECKPOINT, POLICIES
+from gaitnet_planner.registry import KIND_GAITNET as REGISTRY_GAITNET
 
 FORMAT = 'gaitnet-checkpoint'
 VERSION = 1
@@ -29,17 +31,11 @@ KIND_COSTMAP = 'costmap'
 KIND_GAITNET = 'gaitnet'
 PACKAGE = 'gaitnet_planner'
 
-# Default checkpoint file per planner policy, inside the package's models/ directory.
+# Default checkpoint file per model, inside the package's models/ directory: the cost-map
+# net and each GaitNet policy of the registry.
 DEFAULT_MODEL_FILES: dict[str, str] = {
-    'costmap': 'costmap.pt',
-    'gaitnet': 'gaitnet.pt',
-    'gaitnet_acyclic': 'gaitnet_acyclic.pt',
-    'gaitnet_dagger': 'gaitnet_dagger.pt',
-    'gaitnet_dagger_ppo': 'gaitnet_dagger_ppo.pt',
-    'gaitnet_strip_ppo': 'gaitnet_strip_ppo.pt',
-    'gaitnet_ppo': 'gaitnet_ppo.pt',
-    'gaitnet_cost_ablated': 'gaitnet_cost_ablated.pt',
-    'gaitnet_duration_ablated': 'gaitnet_duration_ablated.pt',
+    'costmap': COSTMAP_CHECKPOINT,
+    **{e.name: e.checkpoint for e in POLICIES.values() if e.kind == REGISTRY_GAITNET},
 }
 
 

@@ -20,7 +20,14 @@ from dataclasses import asdict, dataclass, fields
 import math
 from typing import Any, NamedTuple
 
-from gaitnet_common.constants import NUM_LEGS, XC_DIM, XG_DIM
+from gaitnet_common.constants import (
+    COSTMAP_GRID,
+    COSTMAP_PITCH,
+    NUM_LEGS,
+    SWING_DURATION_RANGE,
+    XC_DIM,
+    XG_DIM,
+)
 import numpy as np
 import torch
 from torch import nn
@@ -51,8 +58,8 @@ class CostMapConfig:
     input_dim: int = XC_DIM  # x_c size
     hidden: int = 64  # width of both FC layers; a square number, reshaped to 8x8
     conv_channels: int = 2  # output channels of the 3x3 convolution
-    grid_size: int = 5  # the cost map is grid_size x grid_size per leg
-    grid_pitch: float = 0.075  # m between cost-map cells (metadata for post-processing)
+    grid_size: int = COSTMAP_GRID  # the cost map is grid_size x grid_size per leg
+    grid_pitch: float = COSTMAP_PITCH  # m between cost-map cells (metadata for post-processing)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -121,8 +128,8 @@ class GaitNetConfig:
     critic_hidden: tuple[int, ...] = (64, 64)  # value MLP over the K critic logits
     top_k: int = 8  # candidates per leg (thesis text 8, its code 16)
     num_noaction: int = 1  # trailing no-action rows beyond the 4 * top_k leg slots
-    duration_min: float = 0.1  # s, lower end of the duration head's range
-    duration_max: float = 0.3  # s, upper end of the duration head's range
+    duration_min: float = SWING_DURATION_RANGE[0]  # s, lower end of the duration head's range
+    duration_max: float = SWING_DURATION_RANGE[1]  # s, upper end of the duration head's range
     duration_std: float = 0.01  # s, fixed std of the duration normal
     duration_init: float = 0.24  # s, duration the untrained head starts at (thesis mean)
     offset_scale: float = 0.15  # m, dx and dy are divided by this (cost-map half span)

@@ -23,12 +23,12 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
-import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from gaitnet_common import ros_io
-from gaitnet_common.constants import NO_ACTION, NOMINAL_FOOT_XY, NUM_LEGS
+from gaitnet_common.constants import COSTMAP_PITCH, NO_ACTION, NUM_LEGS, PLANNER_PERIOD_TICKS
+from gaitnet_common.geometry import nominal_foot_world, yaw_of
 from gaitnet_common.guard import (
     THESIS_COMMAND_LIMITS,
     InputGuard,
@@ -63,7 +63,7 @@ class PlannerNodeConfig:
     """Parameters of the planner node (ROS parameters of the same names)."""
 
     mode: str = 'realtime'  # 'realtime' | 'lockstep' (must match the sim)
-    period_ticks: int = 40  # physics ticks per decision (1 kHz / 25 Hz); heightmap period
+    period_ticks: int = PLANNER_PERIOD_TICKS  # physics ticks per decision; heightmap period
     publish_markers: bool = True  # /gaitnet/planner_markers: candidates and the chosen step
     cmd_vel_limits: tuple[float, ...] = THESIS_COMMAND_LIMITS  # |v_x|, |v_y| m/s, |w_z| rad/s
     heightmap_rows: int = 25  # cells per leg patch along x (the sim's heightmap.rows)
@@ -79,7 +79,7 @@ class PlannerNode(Node):
         check_positive(self.cfg, ('period_ticks', 'heightmap_rows', 'heightmap_cols'))
         check_limits(self.cfg.cmd_vel_limits, 'cmd_vel_limits')
         # The policy's PlannerConfig fields are parameters too (policy, sample, top_k, ...).
-        # Default policy: PlannerConfig's (the shipped acyclic GaitNet, as config/planner.yaml).
+        # Default policy: PlannerConfig's (gaitnet_planner.registry.DEFAULT_POLICY).
         self.planner_cfg = declare_config(self, PlannerConfig())
         self.policy = make_policy(self.planner_cfg)  # loads the checkpoints once
         refuse_parameter_changes(self)
@@ -275,13 +275,9 @@ class PlannerNode(Node):
     def world_target(state, action: FootstepAction) -> tuple[float, float, float]:
         if action.leg == NO_ACTION:
             return (0.0, 0.0, 0.0)
-        w, x, y, z = state.base_quat
-        yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-        nx, ny = NOMINAL_FOOT_XY[action.leg]
-        bx, by = nx + action.dx, ny + action.dy
-        c, s = math.cos(yaw), math.sin(yaw)
-        return (float(state.base_pos[0] + c * bx - s * by),
-                float(state.base_pos[1] + s * bx + c * by), 0.0)
+        x, y = nominal_foot_world(action.leg, state.base_pos, yaw_of(state.base_quat),
+                                  (action.dx, action.dy))
+        return (float(x), float(y), 0.0)
 
     # ---------------------------------------------------------------- outputs
     @staticmethod
@@ -291,7 +287,7 @@ class PlannerNode(Node):
         m.header.frame_id = ros_io.WORLD_FRAME
         m.tick = tick
         m.grid_size = int(d.cost_maps.shape[-1])
-        m.grid_pitch = 0.075
+        m.grid_pitch = COSTMAP_PITCH
         m.cost_maps = np.asarray(d.cost_maps, dtype=np.float32).reshape(-1)
         c = d.candidates
         m.leg = np.asarray(c.legs, dtype=np.int8).tolist()

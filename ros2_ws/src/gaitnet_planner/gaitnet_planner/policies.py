@@ -21,7 +21,8 @@ from pathlib import Path
 import re
 from typing import Any, Protocol
 
-from gaitnet_common.constants import NO_ACTION, NUM_LEGS, XC_DIM
+from gaitnet_common.constants import NO_ACTION, NUM_LEGS, SWING_DURATION_RANGE, XC_DIM
+from gaitnet_common.geometry import quat_to_mat, support_margins
 from gaitnet_common.types import FootstepAction, HeightMap, RobotState
 import numpy as np
 import torch
@@ -31,7 +32,6 @@ from gaitnet_planner.candidates import (
     Candidates,
     make_candidates,
     make_candidates_batch,
-    support_margins,
 )
 from gaitnet_planner.checkpoints import (
     CheckpointError,
@@ -51,18 +51,23 @@ from gaitnet_planner.networks import (
     GaitNetObs,
 )
 from gaitnet_planner.observations import build_xc, build_xg
+from gaitnet_planner.registry import (
+    DEFAULT_POLICY,
+    KIND_SCRIPTED,
+    KIND_SINGLE_LEG,
+    POLICY_NAMES,
+    policy_entry,
+)
+from gaitnet_planner.scripted import PATTERNS, ScriptedConfig
 
-# scripted: no network (gaitnet_planner.scripted_policy)
-POLICY_KINDS = ('gaitnet', 'gaitnet_acyclic', 'gaitnet_dagger', 'gaitnet_dagger_ppo',
-                'gaitnet_strip_ppo', 'gaitnet_ppo', 'gaitnet_cost_ablated',
-                'gaitnet_duration_ablated', 'single_leg', 'scripted')
+POLICY_KINDS = POLICY_NAMES  # the policy names of gaitnet_planner.registry
 
 
 @dataclass
 class PlannerConfig:
     """Planner node parameters (config/planner.yaml mirrors these defaults)."""
 
-    policy: str = 'gaitnet_strip_ppo'  # one of POLICY_KINDS
+    policy: str = DEFAULT_POLICY  # a name of gaitnet_planner.registry.POLICIES
     costmap_model: str = ''  # checkpoint path; '' = models/costmap.pt
     gaitnet_model: str = ''  # checkpoint path; '' = models/<policy>.pt
     sample: bool = False  # GaitNet: sample the action instead of argmax + mean duration
@@ -80,14 +85,12 @@ class PlannerConfig:
     overlap_min_speed: float = 0.12  # m/s
     seed: int = 0  # seed of the noise and the sampling
     swing_duration: float = 0.2  # s, single_leg's fixed swing duration
-    scripted_pattern: str = 'crawl'  # scripted: crawl | diagonal | free (gaitnet_control.scripted)
-    decision_rate_hz: float = 25.0  # planner decisions per second
+    scripted_pattern: str = 'crawl'  # scripted: crawl | diagonal | free (gaitnet_planner.scripted)
     stale_timeout_s: float = 0.5  # s, older state/heightmap inputs -> no decision
 
     def __post_init__(self) -> None:
         if self.policy not in POLICY_KINDS:
             raise ValueError(f'policy {self.policy!r} not one of {POLICY_KINDS}')
-        from gaitnet_control.scripted import PATTERNS
         if self.scripted_pattern not in PATTERNS:
             raise ValueError(f'scripted_pattern {self.scripted_pattern!r} not one of '
                              f'{tuple(PATTERNS)}')
@@ -141,7 +144,8 @@ def make_obs(xg: np.ndarray, candidates: Candidates) -> GaitNetObs:
 
 def footstep_from_choice(candidates: Candidates, index: int, duration: float,
                          probability: float = 1.0,
-                         duration_range: tuple[float, float] = (0.1, 0.3)) -> FootstepAction:
+                         duration_range: tuple[float, float] = SWING_DURATION_RANGE
+                         ) -> FootstepAction:
     """The FootstepAction of candidate row `index` of one robot's (K,) candidates."""
     if candidates.noaction[index]:
         return FootstepAction(leg=NO_ACTION, probability=probability)
@@ -175,7 +179,7 @@ def candidates_batch(costmap: CostMapModel | CostMapInference, xc: np.ndarray,
 
 def footsteps_from_actions(candidates: Candidates, action: np.ndarray,
                            probability: np.ndarray | None = None,
-                           duration_range: tuple[float, float] = (0.1, 0.3)
+                           duration_range: tuple[float, float] = SWING_DURATION_RANGE
                            ) -> list[FootstepAction]:
     """FootstepActions of N robots from batched candidates (N, K) and actions (N, 2)."""
     action = np.asarray(action)
@@ -188,8 +192,6 @@ def unsupported_legs(state: RobotState, min_margin: float | None) -> np.ndarray 
     """(4,) legs whose liftoff now fails the support filter; None when it is off."""
     if min_margin is None:
         return None
-    from gaitnet_control.kinematics import quat_to_mat
-
     feet = state.foot_pos_base @ quat_to_mat(state.base_quat).T  # world offsets from base
     return support_margins(np.zeros(2), feet[:, :2]) < min_margin
 
@@ -338,15 +340,14 @@ def make_policy(cfg: PlannerConfig) -> Policy:
     Raises CheckpointError (naming the file) when a checkpoint is missing or unusable.
     """
     torch.set_num_threads(1)
-    if cfg.policy == 'scripted':
-        from gaitnet_control.scripted import ScriptedConfig
-
+    kind = policy_entry(cfg.policy).kind
+    if kind == KIND_SCRIPTED:
         from gaitnet_planner.scripted_policy import ScriptedPolicy
 
         return ScriptedPolicy(ScriptedConfig(pattern=cfg.scripted_pattern))
     costmap = load_costmap(cfg.costmap_model or default_model_path('costmap'))
     margin = cfg.min_support_margin if cfg.support_filter else None
-    if cfg.policy == 'single_leg':
+    if kind == KIND_SINGLE_LEG:
         cand = CandidateConfig(top_k=cfg.top_k if cfg.top_k > 0 else 8, noise=False,
                                extra_margin=cfg.extra_margin)
         return SingleLegPolicy(costmap, cand, cfg.swing_duration, margin)

@@ -1,7 +1,7 @@
-"""The controller's scripted footstep planner behind the planner's Policy protocol.
+"""The scripted footstep planner (gaitnet_planner.scripted) behind the Policy protocol.
 
 No learning: fixed leg sequences ('crawl' one leg at a time, 'diagonal' pairs) with
-velocity-driven footholds moved off voids seen in the height map (gaitnet_control.scripted).
+velocity-driven footholds moved off voids seen in the height map (gaitnet_planner.scripted).
 It lets the whole graph walk without any checkpoint (bring-up, the ROS/in-process parity
 test) and is a reference row next to the learned policies.
 """
@@ -10,13 +10,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from gaitnet_common.constants import NO_ACTION, NUM_LEGS
+from gaitnet_common.constants import COSTMAP_GRID, NO_ACTION, NUM_LEGS
 from gaitnet_common.types import HeightMap, RobotState
-from gaitnet_control.scripted import ScriptedConfig, ScriptedPlanner, heightmap_void_query
 import numpy as np
 
 from gaitnet_planner.candidates import Candidates
 from gaitnet_planner.policies import Decision
+from gaitnet_planner.scripted import ScriptedConfig, ScriptedPlanner, heightmap_void_query
 
 
 @dataclass
@@ -40,7 +40,7 @@ def _single_candidate(leg: int, dx: float, dy: float, rows: int, cols: int) -> C
 
 
 class ScriptedPolicy:
-    """Policy protocol over gaitnet_control.scripted.ScriptedPlanner."""
+    """Policy protocol over gaitnet_planner.scripted.ScriptedPlanner."""
 
     def __init__(self, cfg: ScriptedConfig | None = None, name: str = 'scripted') -> None:
         self.cfg = cfg or ScriptedConfig()
@@ -59,6 +59,7 @@ class ScriptedPolicy:
         cand = _single_candidate(action.leg, action.dx, action.dy, rows, cols)
         durations = np.where(cand.noaction, 0.0, action.duration).astype(np.float32)
         return Decision(action=action, candidates=cand,
-                        cost_maps=np.zeros((NUM_LEGS, 5, 5), dtype=np.float32),
+                        cost_maps=np.zeros((NUM_LEGS, COSTMAP_GRID, COSTMAP_GRID),
+                                           dtype=np.float32),
                         logits=np.zeros(cand.legs.size, dtype=np.float32), durations=durations,
                         chosen=0)

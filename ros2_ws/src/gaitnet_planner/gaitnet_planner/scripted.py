@@ -27,11 +27,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 import math
 
-from gaitnet_common.constants import FL, FOOT_RADIUS, FR, NOMINAL_FOOT_XY, RL, RR
+from gaitnet_common.constants import FL, FOOT_RADIUS, FR, NOMINAL_FOOT_XY, PLANNER_DT, RL, RR
+from gaitnet_common.geometry import mat_to_rpy, quat_to_mat, support_margins
 from gaitnet_common.types import FootstepAction, HeightMap, RobotState
 import numpy as np
-
-from gaitnet_control.kinematics import mat_to_rpy, quat_to_mat, support_margins
 
 PATTERNS: dict[str, tuple[tuple[int, ...], ...]] = {
     'crawl': ((RL,), (FL,), (RR,), (FR,)),
@@ -48,7 +47,7 @@ class ScriptedConfig:
 
     pattern: str = 'crawl'  # 'crawl' or 'diagonal'
     swing_duration: float = 0.24  # s
-    planner_dt: float = 0.04  # s between calls (25 Hz)
+    planner_dt: float = PLANNER_DT  # s between calls
     raibert_gain: float = 0.05  # s, foothold shift per m/s of velocity error
     max_offset: float = 0.2  # m, clamp of |dx| and |dy|
     foot_margin: float = 0.01  # m, clearance from a void edge beyond the foot radius
