@@ -43,8 +43,7 @@ import time
 from typing import Any, Protocol
 
 from gaitnet_common.constants import NO_ACTION, NUM_LEGS
-from gaitnet_common.ros_io import as_float32
-from gaitnet_common.types import HeightMap, RobotState
+from gaitnet_common.types import HeightMap, RobotState, as_float32
 from gaitnet_control.controller import Controller
 from gaitnet_sim.sim import Go1Sim
 from gaitnet_sim.terrain import TerrainConfig

@@ -30,8 +30,13 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 import time
 
-from gaitnet_common.ros_io import as_float32
-from gaitnet_common.types import FootstepAction, HeightMap, JointCommandBatch, RobotStateBatch
+from gaitnet_common.types import (
+    FootstepAction,
+    HeightMap,
+    JointCommandBatch,
+    RobotStateBatch,
+    as_float32,
+)
 from gaitnet_control.batch_controller import DAMPING
 from gaitnet_sim.sim import Go1Sim, SimBatch
 from gaitnet_sim.terminations import RUNNING, Termination, termination_of

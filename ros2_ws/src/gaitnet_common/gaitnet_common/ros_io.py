@@ -177,11 +177,3 @@ def msg_to_action(m: FootstepActionMsg) -> FootstepAction:
     """Plain conversion: the controller's leg state machine validates (and counts) it."""
     return FootstepAction(leg=int(m.leg), dx=float(m.dx), dy=float(m.dy),
                           duration=float(m.swing_duration), probability=float(m.probability))
-
-
-def as_float32(a: FootstepAction) -> FootstepAction:
-    """The action as it arrives over ROS (float32 fields): the in-process loop uses this so
-    that both paths feed the controller identical numbers."""
-    f = np.float32
-    return FootstepAction(leg=int(a.leg), dx=float(f(a.dx)), dy=float(f(a.dy)),
-                          duration=float(f(a.duration)), probability=float(f(a.probability)))

@@ -104,6 +104,14 @@ class FootstepAction:
         return self.leg == NO_ACTION
 
 
+def as_float32(a: FootstepAction) -> FootstepAction:
+    """The action as it arrives over ROS (float32 fields): the in-process loops use this so
+    that both paths feed the controller identical numbers."""
+    f = np.float32
+    return FootstepAction(leg=int(a.leg), dx=float(f(a.dx)), dy=float(f(a.dy)),
+                          duration=float(f(a.duration)), probability=float(f(a.probability)))
+
+
 # ----------------------------------------------------------------------------- batches
 # The batched rollout engine steps N robots at once: the same fields with a leading robot
 # axis. Row i of a batch is robot i; `row(i)` and `stack()` convert to and from the
