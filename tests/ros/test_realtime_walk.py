@@ -104,7 +104,8 @@ def test_outside_client_walks_the_robot_in_realtime(tmp_path) -> None:
                f'{sim["real_time_factor"]}, command lag p99 {sim["command_lag_ticks_p99"]} '
                f'ticks, sim holds {sim["hold_events"]}; controller holds '
                f'{ctrl["hold_events"]}, damping {ctrl["damp_events"]}, rejected actions '
-               f'{ctrl["rejected_actions"]} ({ctrl["last_reject_reason"]})')
+               f'{ctrl["rejected_actions"]} ({ctrl["last_reject_reason"]}); MPC latency p50/p99 '
+               f'{ctrl["mpc_latency_ticks_p50"]}/{ctrl["mpc_latency_ticks_p99"]} ticks')
     print(summary)
     assert not any(s.mode == s.MODE_DAMPING for s in client.statuses), summary
     assert ctrl['damp_events'] == '0', summary
@@ -113,3 +114,7 @@ def test_outside_client_walks_the_robot_in_realtime(tmp_path) -> None:
     assert lowest > 0.2, summary
     assert x1 - x0 >= 0.5, summary
     assert int(sim['command_lag_ticks_max']) <= int(sim['max_command_lag']), summary
+    # The MPC ran in the worker, and its solutions mostly came back within one MPC period
+    # (25 ticks), before the next problem was due.
+    assert ctrl['mpc_in_worker'] == 'true', summary
+    assert 1 <= int(ctrl['mpc_latency_ticks_p50']) <= 25, summary

@@ -132,6 +132,7 @@ class MpcRequest:
     tick: int
     epoch: int  # the robot's mpc_epoch at the request
     problem: MpcProblem
+    time: float = math.nan  # s, the time of the state it was built on
 
 
 class BatchController:
@@ -718,7 +719,8 @@ class BatchController:
         if self.mpc_deferred and due.any():
             for i, problem in zip(rows[due], self.mpc_problems(rows[due], states), strict=True):
                 self.mpc_requests[i] = MpcRequest(int(i), int(self.tick[i]),
-                                                  int(self.mpc_epoch[i]), problem)
+                                                  int(self.mpc_epoch[i]), problem,
+                                                  float(states.time[i]))
         elif not self.mpc_deferred:
             self.solve_mpc(rows[due], states)
         self.mpc_countdown[rows[due]] = cfg.mpc_period_ticks

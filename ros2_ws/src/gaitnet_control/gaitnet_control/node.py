@@ -189,7 +189,9 @@ class ControllerNode(Node):
         self.overruns = 0
         self.solve_ms: deque[float] = deque(maxlen=200)
         self.tick_ms: deque[float] = deque(maxlen=5000)
-        self.mpc_latency: deque[int] = deque(maxlen=200)  # ticks, request to applied
+        # sim ticks from the state an MPC problem was built on to the first state its
+        # solution acts on (worker only)
+        self.mpc_latency: deque[int] = deque(maxlen=200)
         self.state_gap: deque[int] = deque(maxlen=5000)  # ticks between accepted states
         self.last_state_time = math.nan  # sim time of the last accepted state
         self.rtf_window: deque[tuple[float, float]] = deque(maxlen=11)  # (wall, sim time)
@@ -389,7 +391,8 @@ class ControllerNode(Node):
             done = self.worker.take()
             if done is not None and self.core.apply_mpc_result(*done):
                 self.solve_ms.append(self.core.mpc_solve_ms)
-                self.mpc_latency.append(int(self.core.batch.tick[0]) - done[0].tick)
+                self.mpc_latency.append(round((state.time - done[0].time)
+                                              / self.core_cfg.control_dt))
             cmd = self.core.step(state)
             req = self.core.take_mpc_request()
             if req is not None:
@@ -490,7 +493,7 @@ class ControllerNode(Node):
             'state_gap_ticks_p50': f'{np.percentile(gaps, 50):.0f}',
             'state_gap_ticks_p99': f'{np.percentile(gaps, 99):.0f}',
             'mpc_in_worker': str(self.worker is not None).lower(),
-            # ticks from an MPC request to its solution in force (worker only)
+            # sim ticks from an MPC problem's state to its solution in force (worker only)
             'mpc_latency_ticks_p50': f'{np.percentile(lat, 50):.0f}' if lat is not None
             else 'nan',
             'mpc_latency_ticks_p99': f'{np.percentile(lat, 99):.0f}' if lat is not None
