@@ -80,9 +80,10 @@ def format_row(m: Measurement) -> str:
 @contextlib.contextmanager
 def old_checkout(root: Path, commit: str) -> Iterator[tuple[Path, dict] | None]:
     """A temporary git worktree of `commit` and the environment that runs its code: its
-    gaitnet_control, gaitnet_sim and gaitnet_planner first on PYTHONPATH (the messages and
-    the rest come from this tree's install). Yields (tree, env), or None when the worktree
-    cannot be made (no git history); removed afterwards. For "old path vs new" benches."""
+    gaitnet_common, gaitnet_control, gaitnet_sim and gaitnet_planner first on PYTHONPATH
+    (the messages and the rest come from this tree's install). Yields (tree, env), or None
+    when the worktree cannot be made (no git history); removed afterwards. For "old path vs
+    new" benches."""
     with tempfile.TemporaryDirectory(prefix='gaitnet-old-') as tmp:
         tree = Path(tmp) / 'tree'
         add = subprocess.run(['git', '-C', str(root), 'worktree', 'add', '--detach', str(tree),
@@ -95,7 +96,8 @@ def old_checkout(root: Path, commit: str) -> Iterator[tuple[Path, dict] | None]:
         try:
             src = tree / 'ros2_ws' / 'src'
             env = dict(os.environ)
-            pkgs = [str(src / p) for p in ('gaitnet_control', 'gaitnet_sim', 'gaitnet_planner')]
+            pkgs = [str(src / p) for p in ('gaitnet_common', 'gaitnet_control', 'gaitnet_sim',
+                                           'gaitnet_planner')]
             env['PYTHONPATH'] = os.pathsep.join(pkgs + [env.get('PYTHONPATH', '')])
             yield tree, env
         finally:
