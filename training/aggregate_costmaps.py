@@ -40,7 +40,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import collect_costmaps as cc  # noqa: E402
-from loop import PLANNER_RATE_HZ, run_episode  # noqa: E402
+from gaitnet_common.constants import PLANNER_RATE_HZ  # noqa: E402
+from loop import run_episode  # noqa: E402
 
 
 def parse(argv: list[str] | None) -> argparse.Namespace:

@@ -59,7 +59,7 @@ import time
 from typing import Any
 
 import costs
-from gaitnet_common.constants import NOMINAL_FOOT_XY, NUM_LEGS
+from gaitnet_common.constants import COSTMAP_GRID, COSTMAP_PITCH, NOMINAL_FOOT_XY, NUM_LEGS
 from gaitnet_common.types import FootstepAction
 from gaitnet_control.batch_controller import BatchController, ControllerSnapshot
 from gaitnet_control.controller import Controller, ControllerConfig
@@ -77,8 +77,8 @@ import numpy as np
 from rollout import Rollout
 from tqdm import tqdm
 
-GRID = 5
-PITCH = 0.075
+GRID = COSTMAP_GRID  # cost-map cells per side
+PITCH = COSTMAP_PITCH  # m between cells
 SAMPLE_TOPIC = '/costmap/sample'
 DISCARD_TOPIC = '/costmap/discard'
 MSG_TYPE = 'std_msgs/msg/Float32MultiArray'

@@ -23,10 +23,9 @@ Ctrl-C or SIGTERM (`kill PID`, also for a `nohup ... &` background job) stops a 
 cleanly: finished episodes are kept, the summary and plots are written, and the exit status
 is 130 / 143; --max-wall-minutes stops it the same way with status 0.
 
-Policies: scripted (the controller's scripted crawl, a non-learning reference), single_leg,
-gaitnet, gaitnet_acyclic, gaitnet_dagger, gaitnet_dagger_ppo, gaitnet_strip_ppo,
-gaitnet_ppo, gaitnet_cost_ablated, gaitnet_duration_ablated
-(checkpoints from the planner's models/ directory, or --costmap/--gaitnet paths), or a
+Policies: the names of gaitnet_planner.registry (scripted: the scripted crawl, a
+non-learning reference; single_leg; the GaitNet checkpoints; --help lists them), with
+checkpoints from the planner's models/ directory or --costmap/--gaitnet paths, or a
 checkpoint path (.pt: a cost-map checkpoint evaluates single_leg with it, a GaitNet
 checkpoint evaluates GaitNet).
 
@@ -65,15 +64,15 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from gaitnet_common.constants import PLANNER_RATE_HZ  # noqa: E402
+from gaitnet_planner.registry import KIND_SCRIPTED, POLICIES, POLICY_NAMES  # noqa: E402
 from loop import EpisodeResult, run_episode, run_episodes  # noqa: E402
 from outputs import append_line, atomic_write_text, csv_line  # noqa: E402
 from results_io import cell_name, complete_rows, parse_swings  # noqa: E402
 
 THESIS_DENSITIES = tuple(round(0.05 * i, 2) for i in range(9))
 THESIS_VELOCITIES = (0.05, 0.1, 0.15, 0.2)
-NAMED_POLICIES = ('scripted', 'single_leg', 'gaitnet', 'gaitnet_acyclic', 'gaitnet_dagger',
-                  'gaitnet_dagger_ppo', 'gaitnet_strip_ppo', 'gaitnet_ppo',
-                  'gaitnet_cost_ablated', 'gaitnet_duration_ablated')
+NAMED_POLICIES = POLICY_NAMES  # gaitnet_planner.registry
 MAX_VOID_DENSITY = 0.4
 CONTACT_LOSS_REFERENCE_S = 0.02  # --contact-loss of the key-cell runs: named '+cl'
 DEFAULT_SCHEDULE_CELL = '0.1,0.15'  # the cell of thesis Fig 4.18
@@ -248,8 +247,8 @@ def resolve_policy(policy: str, costmap: str, gaitnet: str) -> PolicySpec:
         load_gaitnet,
         read_checkpoint,
     )
-    if policy == 'scripted':
-        return PolicySpec('scripted', '', '', 'scripted')
+    if policy in POLICIES and POLICIES[policy].kind == KIND_SCRIPTED:
+        return PolicySpec(policy, '', '', policy)
     if policy.endswith('.pt') or os.sep in policy:
         path = Path(policy)
         if not path.is_file():
@@ -292,7 +291,7 @@ def _checkpoint_kind(path: Path) -> str:
 
 def build_policy(spec: PolicySpec) -> Any:
     """The policy object of a spec (in the worker process)."""
-    if spec.kind == 'scripted':
+    if spec.kind == KIND_SCRIPTED:
         from gaitnet_planner.scripted_policy import ScriptedPolicy
         return ScriptedPolicy()
     from gaitnet_planner.policies import make_policy
@@ -669,7 +668,7 @@ def checkpoint_digests(spec: PolicySpec) -> dict[str, str]:
     from gaitnet_planner.checkpoints import default_model_path, file_digest
     from gaitnet_planner.policies import paired_costmap
 
-    if spec.kind == 'scripted':
+    if spec.kind == KIND_SCRIPTED:
         return {}
     files = {}
     if spec.kind != 'single_leg':
@@ -685,7 +684,7 @@ def run_config(args: argparse.Namespace, spec: PolicySpec) -> dict[str, Any]:
     """The settings that must match for a resumed run to add to the same results."""
     return {'policy': spec.to_dict(), 'checkpoints': checkpoint_digests(spec),
             'duration': args.duration, 'seed': args.seed,
-            'terrain': 'strip', 'physics_dt': 0.001, 'planner_rate_hz': 25.0}
+            'terrain': 'strip', 'physics_dt': 0.001, 'planner_rate_hz': PLANNER_RATE_HZ}
 
 
 def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
@@ -694,7 +693,7 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
     densities, velocities, sched = check_args(args)
     spec = resolve_policy(args.policy, args.costmap, args.gaitnet)
     if args.support_margin is not None:
-        if spec.kind == 'scripted' or not math.isfinite(args.support_margin):
+        if spec.kind == KIND_SCRIPTED or not math.isfinite(args.support_margin):
             raise UsageError('--support-margin needs a cost-map policy and a finite margin')
         spec = dataclasses.replace(spec, support_margin=args.support_margin,
                                    name=f'{spec.name}+support{args.support_margin * 100:+g}cm')

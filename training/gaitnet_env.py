@@ -76,7 +76,12 @@ from multiprocessing.connection import Connection
 import time
 from typing import Any
 
-from gaitnet_common.constants import NO_ACTION, NUM_LEGS
+from gaitnet_common.constants import (
+    NO_ACTION,
+    NUM_LEGS,
+    PLANNER_PERIOD_TICKS,
+    SWING_DURATION_RANGE,
+)
 from gaitnet_common.types import FootstepAction, HeightMap, RobotState
 from gaitnet_control.batch_controller import BatchController
 from gaitnet_control.controller import ControllerConfig, Mode
@@ -155,7 +160,7 @@ class EnvConfig:
     # 'curriculum': the thesis' 4 x 4 m void tiles; 'strip': the evaluation's 1 m wide strip
     # (gaitnet_sim.terrain), its void density set by the level as a tile's (level / 9 * 40 %)
     terrain: str = 'curriculum'
-    decision_ticks: int = 40  # physics ticks per decision (25 Hz at 1 kHz)
+    decision_ticks: int = PLANNER_PERIOD_TICKS  # physics ticks per decision
     episode_duration: float = 20.0  # s, time_out (warm-up included)
     physics_dt: float = 0.001  # s, sim and controller tick
     scale_by_dt: bool = True  # multiply rewards by the decision period (Isaac Lab)
@@ -668,8 +673,8 @@ class GaitNetVecEnv:
         """Apply (N, 2) actions [candidate index, duration] to the current candidates."""
         if self.candidates is None:
             raise RuntimeError('call reset() first')
-        lo, hi = 0.1, 0.3
-        steps = footsteps_from_actions(self.candidates, np.asarray(action), None, (lo, hi))
+        steps = footsteps_from_actions(self.candidates, np.asarray(action), None,
+                                       SWING_DURATION_RANGE)
         parts = self._call('step', [[steps[i] for i in g.indices] for g in self.groups])
         obs_raw = RawObs.concat([p.obs for p in parts])
         term_raw = RawObs.concat([p.terminal for p in parts])

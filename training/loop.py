@@ -42,7 +42,7 @@ import math
 import time
 from typing import Any, Protocol
 
-from gaitnet_common.constants import NO_ACTION, NUM_LEGS
+from gaitnet_common.constants import NO_ACTION, NUM_LEGS, PLANNER_RATE_HZ
 from gaitnet_common.types import HeightMap, RobotState, as_float32
 from gaitnet_control.controller import Controller
 from gaitnet_sim.sim import Go1Sim
@@ -50,7 +50,6 @@ from gaitnet_sim.terrain import TerrainConfig
 import numpy as np
 from rollout import Rollout
 
-PLANNER_RATE_HZ = 25.0
 NOT_WALKING = 'controller is not in WALK mode'
 PlanHook = Callable[[int, RobotState, HeightMap, Any], bool]
 

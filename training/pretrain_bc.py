@@ -47,6 +47,7 @@ import torch  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from gaitnet_common.constants import SWING_DURATION_RANGE  # noqa: E402
 from loop import run_episode  # noqa: E402
 from outputs import atomic_write_text, refuse_existing  # noqa: E402
 from progress import progress_bar, say  # noqa: E402
@@ -101,7 +102,7 @@ class Teacher:
         self.cfg = cand_cfg
         # DAgger: the student's argmax choice is executed, the teacher's is the label.
         self.student = None if student is None else GaitNetActorInference(student.eval())
-        self.duration_range = (0.1, 0.3) if student is None else (
+        self.duration_range = SWING_DURATION_RANGE if student is None else (
             student.cfg.duration_min, student.cfg.duration_max)
         self.agreed: list[bool] = []  # per record: the student chose the label
         self.foothold = foothold

@@ -52,6 +52,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from gaitnet_common.constants import SWING_DURATION_RANGE  # noqa: E402
 from gaitnet_control.mpc import SOLVERS as MPC_SOLVERS  # noqa: E402
 from gaitnet_env import (  # noqa: E402
     FORWARD_COMMANDS,
@@ -239,8 +240,9 @@ def parse_args(argv: list[str] | None = None) -> Args:
         value = getattr(args, name)
         if not math.isfinite(value) or value < 0:
             parser.error(f'--{name.replace("_", "-")} must be finite and >= 0, got {value}')
-    if args.fixed_duration is not None and not 0.1 <= args.fixed_duration <= 0.3:
-        parser.error('--fixed-duration must be in [0.1, 0.3] s (the swing duration range)')
+    lo, hi = SWING_DURATION_RANGE
+    if args.fixed_duration is not None and not lo <= args.fixed_duration <= hi:
+        parser.error(f'--fixed-duration must be in [{lo}, {hi}] s (the swing duration range)')
     return args
 
 
@@ -485,7 +487,7 @@ def collect(env: GaitNetVecEnv, model: GaitNetActorCritic, obs: GaitNetObs, step
         chosen_noop = obs.noaction.gather(1, index[:, None]).squeeze(1)
         step_rows = ~chosen_noop
         acted += int(step_rows.sum())
-        durations.append(res.action[step_rows, 1].clamp(0.1, 0.3).numpy())
+        durations.append(res.action[step_rows, 1].clamp(*SWING_DURATION_RANGE).numpy())
         valid = ~obs.noaction
         costs.append(obs.candidates[..., COST_COLUMN][valid].numpy())
         logits.append(res.logits[valid].numpy())

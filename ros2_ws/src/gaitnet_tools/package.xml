@@ -13,6 +13,7 @@
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>gaitnet_msgs</exec_depend>
+  <exec_depend>gaitnet_planner</exec_depend>
   <exec_depend>gaitnet_sim</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>

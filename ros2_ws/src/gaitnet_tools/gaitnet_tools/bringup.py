@@ -20,6 +20,8 @@ import subprocess
 import sys
 import time
 
+from gaitnet_planner.registry import DEFAULT_POLICY, POLICY_NAMES
+
 NODES = {  # node name -> (package, executable, params file)
     'sim': ('gaitnet_sim', 'sim', 'sim.yaml'),
     'controller': ('gaitnet_control', 'controller', 'controller.yaml'),
@@ -39,7 +41,7 @@ class GraphConfig:
     void_density: float = 0.2
     seed: int = 0
     duration: float = 20.0  # s of sim time; the sim exits after it (0 = forever)
-    policy: str = 'gaitnet_strip_ppo'  # the shipped GaitNet (docs/RESULTS.md)
+    policy: str = DEFAULT_POLICY  # a name of gaitnet_planner.registry
     extra: dict[str, list[str]] = field(default_factory=dict)  # node -> ['name:=value', ...]
     log_dir: Path | None = None  # per-node stdout/stderr logs (None: inherit the terminal)
     foxglove_port: int = 8765  # the bridge's WebSocket port (with 'foxglove_bridge' in nodes)
@@ -163,7 +165,8 @@ def parse_args(argv: list[str]) -> GraphConfig:
     p.add_argument('--void-density', type=float, default=0.2)
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--duration', type=float, default=20.0, help='s of sim time (0 = forever)')
-    p.add_argument('--policy', default='gaitnet_strip_ppo')
+    p.add_argument('--policy', choices=POLICY_NAMES, default=DEFAULT_POLICY,
+                   help=f'planner policy (default {DEFAULT_POLICY}; gaitnet_planner.registry)')
     p.add_argument('--log-dir', type=Path, default=None)
     p.add_argument('--foxglove', action='store_true',
                    help='also run the Foxglove bridge (gaitnet_tools foxglove_bridge)')

@@ -17,6 +17,7 @@ import subprocess
 import sys
 import time
 
+from gaitnet_planner.registry import DEFAULT_POLICY, POLICY_NAMES
 import numpy as np
 
 from gaitnet_tools.bringup import Graph, GraphConfig
@@ -37,9 +38,9 @@ class DemoArgs:
 
 def parse_args(argv: list[str]) -> DemoArgs:
     p = argparse.ArgumentParser(prog='demo', description=__doc__.splitlines()[0])
-    # The default is the shipped policy with the best survival on the evaluation grid
-    # (docs/RESULTS.md): today GaitNet; --policy scripted or single_leg for the others.
-    p.add_argument('--policy', default='gaitnet_strip_ppo')
+    # The default is the registry's (gaitnet_planner.registry.DEFAULT_POLICY).
+    p.add_argument('--policy', choices=POLICY_NAMES, default=DEFAULT_POLICY,
+                   help=f'planner policy (default {DEFAULT_POLICY})')
     p.add_argument('--void-density', type=float, default=0.2)
     p.add_argument('--speed', type=float, default=0.15,
                    help="forward command, m/s (0.15: above the planner's overlap_min_speed, "

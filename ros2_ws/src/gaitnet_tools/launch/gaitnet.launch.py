@@ -8,6 +8,7 @@ without launch use), with the packages' params files plus these overrides.
 """
 
 from ament_index_python.packages import get_package_share_directory
+from gaitnet_planner.registry import DEFAULT_POLICY, POLICY_NAMES
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler
 from launch.conditions import IfCondition
@@ -50,7 +51,7 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument('void_density', default_value='0.2'),
         DeclareLaunchArgument('seed', default_value='0'),
         DeclareLaunchArgument('duration', default_value='20.0'),
-        DeclareLaunchArgument('policy', default_value='gaitnet_strip_ppo'),
+        DeclareLaunchArgument('policy', default_value=DEFAULT_POLICY, choices=POLICY_NAMES),
         DeclareLaunchArgument('foxglove', default_value='false'),
         DeclareLaunchArgument('foxglove_port', default_value='8765'),
         bridge, planner, controller, sim,

@@ -1,0 +1,170 @@
+"""The package seams: what each core may load, and facts written in one place only.
+
+- The planner core and node load no controller module (and so no MuJoCo); the controller
+  imports nothing of the planner; the planner imports nothing of the controller.
+- The training rollout and environment load no ROS message package and no rclpy.
+- The default policy name and the planner period are literals in one module each.
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+from pathlib import Path
+import re
+import subprocess
+import sys
+
+from gaitnet_planner.registry import DEFAULT_POLICY
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[2]
+SRC = ROOT / 'ros2_ws' / 'src'
+TRAINING = ROOT / 'training'
+# Python files of the project itself (tests aside: they may name a policy to run it).
+SOURCE_DIRS = (SRC, TRAINING, ROOT / 'bench')
+
+
+def loaded_modules(code: str, cwd: Path = ROOT) -> list[str]:
+    """sys.modules after running `code` in a fresh interpreter."""
+    probe = f'{code}\nimport json, sys\nprint(json.dumps(sorted(sys.modules)))'
+    out = subprocess.run([sys.executable, '-c', probe], cwd=cwd, capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def top_level(modules: list[str], names: tuple[str, ...]) -> list[str]:
+    return [m for m in modules if m.split('.')[0] in names]
+
+
+def python_files() -> list[Path]:
+    files = []
+    for d in SOURCE_DIRS:
+        files += [f for f in d.rglob('*.py') if 'build' not in f.relative_to(ROOT).parts[:2]]
+    return sorted(files)
+
+
+def imports_of(path: Path) -> set[str]:
+    """Every absolute module a file imports, lazy imports in functions included."""
+    out: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            out.add(node.module)
+    return out
+
+
+def test_planner_loads_no_controller_module() -> None:
+    loaded = loaded_modules('import gaitnet_planner.policies, gaitnet_planner.node')
+    assert 'gaitnet_planner.node' in loaded
+    assert top_level(loaded, ('gaitnet_control', 'mujoco')) == []
+
+
+@pytest.mark.parametrize('importer, imported', [('gaitnet_planner', 'gaitnet_control'),
+                                                ('gaitnet_control', 'gaitnet_planner')])
+def test_packages_do_not_import_each_other(importer: str, imported: str) -> None:
+    found = [f'{f.relative_to(SRC)} imports {m}' for f in sorted((SRC / importer).rglob('*.py'))
+             for m in sorted(imports_of(f)) if m.split('.')[0] == imported]
+    assert found == []
+
+
+def test_training_rollout_and_env_load_no_ros() -> None:
+    loaded = loaded_modules('import rollout, gaitnet_env', cwd=TRAINING)
+    assert 'gaitnet_env' in loaded and 'rollout' in loaded
+    ros = ('rclpy', 'gaitnet_msgs', 'builtin_interfaces', 'geometry_msgs', 'std_msgs')
+    assert top_level(loaded, ros) == []
+
+
+def test_the_scan_sees_lazy_imports(tmp_path: Path) -> None:
+    f = tmp_path / 'm.py'
+    f.write_text('def g():\n    from gaitnet_control.kinematics import Kinematics\n')
+    assert imports_of(f) == {'gaitnet_control.kinematics'}
+
+
+# ------------------------------------------------------------------- facts in one place
+def string_literals(path: Path) -> list[tuple[int, str]]:
+    tree = ast.parse(path.read_text(), filename=str(path))
+    return [(n.lineno, n.value) for n in ast.walk(tree)
+            if isinstance(n, ast.Constant) and isinstance(n.value, str)]
+
+
+def test_default_policy_name_is_written_once() -> None:
+    where = sorted({str(f.relative_to(ROOT)) for f in python_files()
+                    for _, s in string_literals(f) if s == DEFAULT_POLICY})
+    assert where == ['ros2_ws/src/gaitnet_planner/gaitnet_planner/registry.py']
+    params = yaml.safe_load((SRC / 'gaitnet_planner/config/planner.yaml').read_text())
+    assert 'policy' not in params['planner']['ros__parameters']
+
+
+# A name for the planner period: the rate, its period in s or in physics ticks.
+PERIOD_NAME = re.compile(r'(planner|decision|heightmap)_?(rate|dt|period|ticks)|^period_ticks$',
+                         re.IGNORECASE)
+# Literals of the period in files the planner-period refactor could not edit yet:
+# (file, name). Each must still be there (else remove it from this list).
+CONSTANTS = 'ros2_ws/src/gaitnet_common/gaitnet_common/constants.py'
+PENDING = {
+    ('ros2_ws/src/gaitnet_control/gaitnet_control/node.py', 'planner_period_ticks'),
+    ('ros2_ws/src/gaitnet_sim/gaitnet_sim/node.py', 'heightmap_rate'),
+}
+
+
+def numeric_period_literals(path: Path) -> list[tuple[str, int]]:
+    """(name, line) of each planner-period-like name given a number literal: assignments,
+    dataclass fields, keyword arguments, function defaults and dict entries."""
+    out: list[tuple[str, int]] = []
+
+    def number(v: ast.AST | None) -> bool:
+        if isinstance(v, ast.UnaryOp):
+            v = v.operand
+        return (isinstance(v, ast.Constant) and isinstance(v.value, (int, float))
+                and not isinstance(v.value, bool))
+
+    def add(name: str, value: ast.AST | None, line: int) -> None:
+        if PERIOD_NAME.search(name) and number(value):
+            out.append((name, line))
+
+    for n in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(n, ast.Assign):
+            for t in n.targets:
+                if isinstance(t, (ast.Name, ast.Attribute)):
+                    add(t.id if isinstance(t, ast.Name) else t.attr, n.value, n.lineno)
+        elif isinstance(n, ast.AnnAssign) and isinstance(n.target, (ast.Name, ast.Attribute)):
+            t = n.target
+            add(t.id if isinstance(t, ast.Name) else t.attr, n.value, n.lineno)
+        elif isinstance(n, ast.keyword) and n.arg:
+            add(n.arg, n.value, n.value.lineno)
+        elif isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            args = n.args.posonlyargs + n.args.args
+            for a, d in zip(args[len(args) - len(n.args.defaults):], n.args.defaults):
+                add(a.arg, d, d.lineno)
+            for a, d in zip(n.args.kwonlyargs, n.args.kw_defaults):
+                add(a.arg, d, a.lineno)
+        elif isinstance(n, ast.Dict):
+            for k, v in zip(n.keys, n.values):
+                if isinstance(k, ast.Constant) and isinstance(k.value, str):
+                    add(k.value, v, k.lineno)
+    return out
+
+
+def test_planner_period_is_written_once() -> None:
+    found = {(str(f.relative_to(ROOT)), name, line) for f in python_files()
+             for name, line in numeric_period_literals(f)}
+    pending_files = {p for p, _ in PENDING}
+    assert {p for p, _, _ in found} - pending_files == {CONSTANTS}, sorted(found)
+    for path, name in sorted(PENDING):
+        assert any(p == path and n == name for p, n, _ in found), (
+            f'{path}: {name} no longer a literal: remove it from PENDING')
+
+
+def test_the_period_scan_finds_each_form(tmp_path: Path) -> None:
+    f = tmp_path / 'm.py'
+    f.write_text('PLANNER_RATE_HZ = 25.0\nclass C:\n    period_ticks: int = 40\n'
+                 'def f(planner_rate_hz=25.0, *, decision_dt=0.04): ...\n'
+                 "d = {'planner_rate_hz': 25.0}\nC(decision_ticks=40)\nx = 25.0\n"
+                 'period_ticks = PLANNER_PERIOD_TICKS\n')
+    names = [n for n, _ in numeric_period_literals(f)]
+    assert sorted(names) == sorted(['PLANNER_RATE_HZ', 'period_ticks', 'planner_rate_hz',
+                                    'decision_dt', 'planner_rate_hz', 'decision_ticks'])
