@@ -113,7 +113,9 @@ def _solver_timings(results: Results) -> None:
                                   np.array(batch), 'ms'))
         print(f'  {s}: solve_many per robot / single solve = {b.p50 / a.p50:.2f} (p50)',
               flush=True)
-    osqp_single = results.measurements[-4]
+    # Against OSQP as a robot runs it: warm-started through its episode (the recorded
+    # replay above), not the fresh solvers of the 64-robot rows (their set-up is timed).
     daqp_batch = results.measurements[-1]
-    print(f'  daqp solve_many per robot / osqp single solve = '
-          f'{daqp_batch.p50 / osqp_single.p50:.2f} (p50; target <= 0.20)', flush=True)
+    print(f'  daqp solve_many per robot / osqp single solve (warm, recorded p50) = '
+          f'{daqp_batch.p50 / o.p50:.2f} (p50; target <= 0.20); / daqp single solve (recorded '
+          f'p50) = {daqp_batch.p50 / d.p50:.2f}', flush=True)
