@@ -26,9 +26,10 @@ def test_stands_rejects_bad_actions_and_damps_on_stale_state(tmp_path) -> None:
         # Lockstep, so the test holds however loaded the machine is; the watchdog is the
         # realtime one, switched on for lockstep here, on wall time alone (no sim clock: a
         # frozen sim would otherwise be held, tests/ros/test_realtime_hold.py) with a
-        # stale timeout below the freeze.
+        # stale timeout below the freeze and above the gaps a loaded machine makes (those
+        # are holds).
         ctrl_params = {'mode': 'lockstep', 'watchdog_in_lockstep': True,
-                       'sim_clock_topic': "''", 'stale_timeout': 0.1}
+                       'sim_clock_topic': "''", 'stale_timeout': 0.4}
         with ros2_run('gaitnet_control', 'controller', ctrl_params, ctrl_log), \
                 ros2_run('gaitnet_sim', 'sim', {'mode': 'lockstep', 'terrain.kind': 'flat'},
                          sim_log) as sim:
@@ -63,9 +64,9 @@ def test_stands_rejects_bad_actions_and_damps_on_stale_state(tmp_path) -> None:
                      > t_now + 1.0, 30, '1 s of sim time')
             assert states[-1].base_pose.position.z > 0.22  # robot unaffected
 
-            # Stale state: freeze the sim process for 150 ms -> DAMPING; resume -> stands.
+            # Stale state: freeze the sim process for 0.7 s -> DAMPING; resume -> stands.
             os.kill(sim.pid, signal.SIGSTOP)
-            time.sleep(0.15)
+            time.sleep(0.7)
             os.kill(sim.pid, signal.SIGCONT)
             wait_for(lambda: any(s.mode == s.MODE_DAMPING for s in statuses[-20:]), 10,
                      'DAMPING after the stale period')
