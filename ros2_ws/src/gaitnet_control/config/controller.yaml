@@ -76,6 +76,7 @@ controller:
     stale_wall_timeout: 1.0
     # rad, |roll| or |pitch| beyond this -> DAMPING (latched)
     tilt_limit: 0.8
+    mpc_failure_limit: 10
     # N*m*s/rad, joint damping in DAMPING mode
     damping_kd: 2.0
     # m, largest |dx|, |dy| of a footstep action

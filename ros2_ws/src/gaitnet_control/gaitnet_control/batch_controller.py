@@ -90,6 +90,8 @@ from gaitnet_control.swing import SwingGains, swing_force, swing_reference
 
 MODES = (Mode.STANDUP, Mode.STAND, Mode.WALK, Mode.DAMPING)  # mode codes 0..3
 STANDUP, STAND, WALK, DAMPING = range(4)
+# DAMPING reasons that a fresh state does not end (a reset does): a tilt, failing MPC.
+LATCHED = ('tilt', 'mpc failed')
 _CODE = {m: k for k, m in enumerate(MODES)}
 _FINITE_ARRAYS = ('base_pos', 'base_quat', 'base_lin_vel', 'base_ang_vel', 'gravity_base',
                   'q', 'qd', 'tau', 'foot_pos_base')
@@ -98,6 +100,7 @@ _FINITE_ARRAYS = ('base_pos', 'base_quat', 'base_lin_vel', 'base_ang_vel', 'grav
 _ROW_ARRAYS = ('mode', 'mode_time', 'entry_q', 'entry_set', 'tick', 'mpc_countdown', 'u',
                'forces', 'hold', 'no_contact', 'unloaded', 'p_des', 'p_des_set', 'held',
                'idle', 'yaw_des', 'mpc_solve_ms', 'mpc_solves', 'mpc_failures',
+               'mpc_fail_streak',
                'input_rejects', 'cmd_q', 'cmd_qd', 'cmd_kp', 'cmd_kd', 'cmd_tau',
                'foot_pos', 'foot_vel', 'leg_jac', 'leg_gravity', 'rot', 'rpy', 'holding',
                'hold_events', 'damp_events', 'mpc_epoch', 'last_time')
@@ -201,6 +204,7 @@ class BatchController:
         self.mpc_solve_ms = np.zeros(n)
         self.mpc_solves = np.zeros(n, dtype=np.int64)
         self.mpc_failures = np.zeros(n, dtype=np.int64)
+        self.mpc_fail_streak = np.zeros(n, dtype=np.int64)  # failed solves in a row
         self.input_rejects = np.zeros(n, dtype=np.int64)
         # The last command of each robot (an inactive robot's row is its previous command).
         self.cmd_q = np.zeros((n, NUM_JOINTS))
@@ -316,6 +320,7 @@ class BatchController:
         self.mpc_solve_ms[rows] = 0.0
         self.mpc_solves[rows] = 0
         self.mpc_failures[rows] = 0
+        self.mpc_fail_streak[rows] = 0
         self.input_rejects[rows] = 0
         self.holding[rows] = False
         self.last_time[rows] = np.nan
@@ -530,7 +535,7 @@ class BatchController:
         resumed = go & (self.mode == DAMPING)
         if resumed.any():
             for i in np.flatnonzero(resumed):
-                if self.mode_reason[i].startswith('tilt'):
+                if self.mode_reason[i].startswith(LATCHED):
                     damp[i] = True
                     go[i] = False
                 else:
@@ -558,6 +563,7 @@ class BatchController:
             for i in rows_b[settled]:
                 self._enter(i, WALK, 'stand settled')
         self._balance(rows_b, states)
+        damp[rows_b[self.mode[rows_b] == DAMPING]] = True  # the MPC failed too often
         sl = _sel(rows, n)
         self.cmd_tau[sl] = np.minimum(np.maximum(self.cmd_tau[sl], -self.torque_limit),
                                       self.torque_limit)
@@ -586,7 +592,7 @@ class BatchController:
         current, why = self.mode[i], self.mode_reason[i]
         if mode == current and reason.split(' ')[0] == why.split(' ')[0]:
             return
-        if current == DAMPING and why.startswith('tilt') and mode == DAMPING:
+        if current == DAMPING and why.startswith(LATCHED) and mode == DAMPING:
             return
         if mode == DAMPING:
             self.damp_events[i] += 1
@@ -925,11 +931,24 @@ class BatchController:
         problems = self.mpc_problems(rows, states)
         results = solve_many([self.mpcs[i] for i in rows], problems)
         for i, result in zip(rows, results, strict=True):
-            self.mpc_solves[i] += 1
-            self.mpc_failures[i] += 0 if result.solved else 1
-            self.mpc_solve_ms[i] = result.build_ms + result.solve_ms
-            self.forces[i] = result.forces[0]
+            self._take_mpc(i, result)
         return results
+
+    def _take_mpc(self, i: int, result: MpcResult) -> None:
+        """Robot i's MPC result becomes its stance forces; `mpc_failure_limit` failed solves
+        in a row damp it (latched)."""
+        self.mpc_solves[i] += 1
+        self.mpc_solve_ms[i] = result.build_ms + result.solve_ms
+        self.forces[i] = result.forces[0]
+        if result.solved:
+            self.mpc_fail_streak[i] = 0
+            return
+        self.mpc_failures[i] += 1
+        self.mpc_fail_streak[i] += 1
+        limit = self.cfg.mpc_failure_limit
+        if limit and self.mpc_fail_streak[i] >= limit:
+            self._enter(i, DAMPING, f'mpc failed {self.mpc_fail_streak[i]} solves in a row '
+                        f'({result.status})', 'damp_mpc')
 
     def set_mpc_deferred(self, deferred: bool) -> None:
         """Defer due MPC solves to the caller (take_mpc_request / apply_mpc_result) instead
@@ -955,8 +974,5 @@ class BatchController:
         i = req.robot
         if req.epoch != self.mpc_epoch[i] or self.mode[i] not in (STAND, WALK):
             return False
-        self.mpc_solves[i] += 1
-        self.mpc_failures[i] += 0 if result.solved else 1
-        self.mpc_solve_ms[i] = result.build_ms + result.solve_ms
-        self.forces[i] = result.forces[0]
+        self._take_mpc(i, result)
         return True

@@ -89,6 +89,10 @@ class ControllerConfig:
     stale_timeout: float = 0.25  # s
     stale_wall_timeout: float = 1.0  # s
     tilt_limit: float = 0.8  # rad, |roll| or |pitch| beyond this -> DAMPING (latched)
+    # MPC solves that fail in a row (each falls back to the static weight split) before the
+    # controller damps (latched, as a tilt): 10 at the 25 ms MPC period is 0.25 s, the
+    # stale_timeout. 0 = never damp for MPC failures.
+    mpc_failure_limit: int = 10
     damping_kd: float = 2.0  # N*m*s/rad, joint damping in DAMPING mode
     max_offset: float = 0.25  # m, largest |dx|, |dy| of a footstep action
     min_duration: float = 0.1  # s, shortest swing of a footstep action
@@ -165,7 +169,8 @@ def _finite_number(value: object) -> bool:
 
 def _check_config(cfg: ControllerConfig) -> None:
     """Raise ValueError naming the first field of `cfg` that is out of its range."""
-    for name in ('mpc_period_ticks', 'mpc_horizon', 'max_swing_legs', 'min_stance_legs'):
+    for name in ('mpc_period_ticks', 'mpc_horizon', 'max_swing_legs', 'min_stance_legs',
+                 'mpc_failure_limit'):
         value = getattr(cfg, name)
         if not _finite_number(value) or int(value) != value:
             raise ValueError(f'{name} must be an integer, got {value!r}')
@@ -187,6 +192,8 @@ def _check_config(cfg: ControllerConfig) -> None:
         raise ValueError('the staleness timeouts need hold_timeout < stale_timeout <= '
                          f'stale_wall_timeout, got {cfg.hold_timeout!r}, '
                          f'{cfg.stale_timeout!r}, {cfg.stale_wall_timeout!r}')
+    if cfg.mpc_failure_limit < 0:
+        raise ValueError(f'mpc_failure_limit must be >= 0, got {cfg.mpc_failure_limit}')
     if not 0.0 < cfg.tilt_limit < math.pi:
         raise ValueError(f'tilt_limit must be in (0, pi) rad, got {cfg.tilt_limit!r}')
     if not _finite_number(cfg.f_max) or cfg.f_max <= cfg.f_min:

@@ -487,6 +487,7 @@ class ControllerNode(Node):
             'mpc_solve_ms_p99': f'{np.percentile(self.solve_ms, 99):.3f}'
             if self.solve_ms else 'nan',
             'overruns': str(self.overruns),
+            'mpc_solves': str(s.mpc_solves), 'mpc_failures': str(s.mpc_failures),
             'real_time_factor': f'{rtf:.3f}',
             # ticks between consecutive states (1 = none missed), the controller's side of
             # the command latency
