@@ -3,6 +3,7 @@
 Quaternions are (w, x, y, z); `quat_to_mat` rotates base-frame vectors into the world.
 Yaw-aligned base frame: the base frame rotated by the base yaw only (roll and pitch removed);
 footstep offsets (dx, dy) and cost maps live in it, relative to constants.NOMINAL_FOOT_XY.
+`heightmap_cells` finds the height-map cells under world points.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import math
 import numpy as np
 
 from gaitnet_common.constants import NOMINAL_FOOT_XY, NUM_LEGS
+from gaitnet_common.types import HeightMap
 
 
 def quat_to_mat(quat: np.ndarray) -> np.ndarray:
@@ -83,5 +85,26 @@ def support_margins(base_xy: np.ndarray, feet_xy: np.ndarray) -> np.ndarray:
     return out
 
 
-__all__ = ['mat_to_rpy', 'nominal_foot_world', 'quat_to_mat', 'support_margins', 'yaw_of',
-           'yaw_rotation']
+def heightmap_cells(hm: HeightMap, x: np.ndarray, y: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The nearest cell of world points (x, y) in every leg's patch of a height map.
+
+    Returns (rows, cols, inside), each of shape (legs,) + x.shape: int64 cell indices (see
+    types.HeightMap for the layout) and whether the point lies on that leg's patch (the
+    indices are out of range where it does not).
+    """
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    c, s = math.cos(hm.yaw), math.sin(hm.yaw)
+    legs, rows, cols = hm.valid.shape
+    per_leg = (legs,) + (1,) * x.ndim
+    centers = np.asarray(hm.centers, dtype=float)[:legs]
+    dx = x[None] - centers[:, 0].reshape(per_leg)
+    dy = y[None] - centers[:, 1].reshape(per_leg)
+    r = np.rint((c * dx + s * dy) / hm.resolution + (rows - 1) / 2).astype(np.int64)
+    k = np.rint((-s * dx + c * dy) / hm.resolution + (cols - 1) / 2).astype(np.int64)
+    inside = (r >= 0) & (r < rows) & (k >= 0) & (k < cols)
+    return r, k, inside
+
+
+__all__ = ['heightmap_cells', 'mat_to_rpy', 'nominal_foot_world', 'quat_to_mat',
+           'support_margins', 'yaw_of', 'yaw_rotation']

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import math
 
 from gaitnet_common.constants import FL, FOOT_RADIUS, FR, NOMINAL_FOOT_XY, PLANNER_DT, RL, RR
-from gaitnet_common.geometry import mat_to_rpy, quat_to_mat, support_margins
+from gaitnet_common.geometry import heightmap_cells, mat_to_rpy, quat_to_mat, support_margins
 from gaitnet_common.types import FootstepAction, HeightMap, RobotState
 import numpy as np
 
@@ -63,21 +63,13 @@ class ScriptedConfig:
 
 def heightmap_void_query(hm: HeightMap) -> VoidQuery:
     """A void query from a HeightMap: True where the nearest cell is invalid or off-patch."""
-    c, s = math.cos(hm.yaw), math.sin(hm.yaw)
-    rows, cols = hm.valid.shape[1:]
-
     def is_void(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-        void = np.ones(x.shape, dtype=bool)
-        for leg in range(hm.valid.shape[0]):
-            dx, dy = x - hm.centers[leg, 0], y - hm.centers[leg, 1]
-            r = np.rint((c * dx + s * dy) / hm.resolution + (rows - 1) / 2).astype(int)
-            k = np.rint((-s * dx + c * dy) / hm.resolution + (cols - 1) / 2).astype(int)
-            inside = (r >= 0) & (r < rows) & (k >= 0) & (k < cols)
-            ok = np.zeros(x.shape, dtype=bool)
-            ok[inside] = hm.valid[leg, r[inside], k[inside]]
-            void &= ~ok
-        return void
+        r, k, inside = heightmap_cells(hm, x, y)
+        legs = np.broadcast_to(np.arange(r.shape[0]).reshape((-1,) + (1,) * (r.ndim - 1)),
+                               r.shape)
+        ok = np.zeros(r.shape, dtype=bool)
+        ok[inside] = hm.valid[legs[inside], r[inside], k[inside]]
+        return ~ok.any(axis=0)
 
     return is_void
 
