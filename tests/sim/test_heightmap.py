@@ -104,3 +104,26 @@ def test_grid_trace_equals_mujoco_rays(kind: str, source_height: float) -> None:
 def test_unknown_method_is_rejected() -> None:
     with pytest.raises(ValueError, match='method'):
         HeightmapConfig(method='lidar').validate()
+
+
+@pytest.mark.parametrize('source_height', [1000.0, 1.5])
+def test_grid_trace_equals_mujoco_rays_on_grid_lines(source_height: float) -> None:
+    """Rays that meet z = 0 exactly on a grid line or corner (a box's closed top edge), or
+    that run along a grid line below it, hit what MuJoCo's rays hit."""
+    terrain = Terrain(TerrainConfig(kind='curriculum', void_density=0.4, level=6, seed=3))
+    scanner = HeightScanner(HeightmapConfig(method='rays', source_height=source_height),
+                            terrain)
+    cs, (ox, oy), (nx, ny) = terrain.cell_size, terrain.origin, terrain.shape
+    rng = np.random.default_rng(1)
+    edges = 0
+    for _ in range(30):
+        base = np.array([ox + rng.integers(0, nx) * cs, oy + rng.integers(0, ny) * cs, 0.3])
+        xy = base[:2] + rng.integers(-3, 4, size=(scanner.n, 2)) * cs  # corners (exact)
+        third = scanner.n // 3
+        xy[:third, 1] += rng.uniform(-cs, cs, third)  # on x lines only
+        source = np.array([base[0], base[1], base[2] + source_height])
+        grid, rays = scanner._trace(xy, source), scanner._cast(xy, source, base)
+        np.testing.assert_allclose(grid, rays, rtol=0, atol=1e-9)
+        # top hits on an edge whose square at (floor x, floor y) is a hole
+        edges += int(((grid > -1e-9) & terrain.is_void(xy[:, 0], xy[:, 1])).sum())
+    assert edges > 100  # the edge case is exercised

@@ -155,11 +155,20 @@ class HeightScanner:
         """
         terrain = self.terrain
         cs, depth, sz = terrain.cell_size, terrain.void_depth, source[2]
-        nx, ny = terrain.shape
         z = np.zeros(xy.shape[0])
-        i, j, inside = terrain.cell_index(xy[:, 0], xy[:, 1])
-        solid = np.zeros(xy.shape[0], dtype=bool)
-        solid[inside] = terrain.solid[i[inside], j[inside]]
+        # The cells under the points (as Terrain.cell_index).
+        qx, qy = (xy[:, 0] - terrain.origin[0]) / cs, (xy[:, 1] - terrain.origin[1]) / cs
+        fx, fy = np.floor(qx), np.floor(qy)
+        i, j = fx.astype(np.int64), fy.astype(np.int64)
+        solid = self._solid(i, j)
+        # A box's top is closed: a point on a grid line (or corner) is on the top of every
+        # square that has that edge, so the squares below the line count too.
+        on_x, on_y = qx == fx, qy == fy
+        e = np.flatnonzero(on_x | on_y)
+        if e.size:
+            i_lo, j_lo = i - on_x, j - on_y
+            solid[e] |= (self._solid(i_lo[e], j[e]) | self._solid(i[e], j_lo[e])
+                         | self._solid(i_lo[e], j_lo[e]))
         falling = np.flatnonzero(~solid)  # rays that go on below z = 0
         z[falling] = -depth
         if falling.size == 0:
@@ -177,6 +186,13 @@ class HeightScanner:
             s_y = np.where(step_j != 0, (y_line - p[:, 1]) / d[:, 1], np.inf)
             ds_x = np.where(step_i != 0, cs / np.abs(d[:, 0]), np.inf)
             ds_y = np.where(step_j != 0, cs / np.abs(d[:, 1]), np.inf)
+        # A ray that runs along a grid line (d = 0 across it) touches the squares on both
+        # sides: the one below the line is checked too.
+        grazing = False
+        if e.size:
+            graze_i = (step_i == 0) & on_x[falling]
+            graze_j = (step_j == 0) & on_y[falling]
+            grazing = bool(graze_i.any() or graze_j.any())
         live = np.ones(falling.size, dtype=bool)
         while True:
             live &= np.minimum(s_x, s_y) < s_end
@@ -189,8 +205,17 @@ class HeightScanner:
             cj[k] += np.where(across_x, 0, step_j[k])
             s_x[k] += np.where(across_x, ds_x[k], 0.0)
             s_y[k] += np.where(across_x, 0.0, ds_y[k])
-            ok = (ci[k] >= 0) & (ci[k] < nx) & (cj[k] >= 0) & (cj[k] < ny)
-            hit = np.zeros(k.size, dtype=bool)
-            hit[ok] = terrain.solid[ci[k][ok], cj[k][ok]]
+            hit = self._solid(ci[k], cj[k])
+            if grazing:
+                hit |= (self._solid(ci[k] - graze_i[k], cj[k])
+                        | self._solid(ci[k], cj[k] - graze_j[k]))
             z[falling[k[hit]]] = -s_cross[hit] * sz
             live[k[hit]] = False
+
+    def _solid(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """Whether grid cells (i, j) are solid (False outside the grid)."""
+        nx, ny = self.terrain.shape
+        ok = (i >= 0) & (i < nx) & (j >= 0) & (j < ny)
+        out = np.zeros(i.shape, dtype=bool)
+        out[ok] = self.terrain.solid[i[ok], j[ok]]
+        return out
