@@ -65,7 +65,8 @@ POLICY_KINDS = POLICY_NAMES  # the policy names of gaitnet_planner.registry
 
 @dataclass
 class PlannerConfig:
-    """Planner node parameters (config/planner.yaml mirrors these defaults)."""
+    """Planner node parameters (config/planner.yaml mirrors these defaults but `policy`,
+    whose default is the registry's alone)."""
 
     policy: str = DEFAULT_POLICY  # a name of gaitnet_planner.registry.POLICIES
     costmap_model: str = ''  # checkpoint path; '' = models/costmap.pt
@@ -78,10 +79,10 @@ class PlannerConfig:
     # Support filter (not in the thesis): no step for a leg whose liftoff leaves the base's
     # ground projection more than -min_support_margin m outside the other feet's triangle.
     support_filter: bool = False
-    min_support_margin: float = -0.03  # m, signed (candidates.support_margins)
+    min_support_margin: float = -0.03  # m, signed (gaitnet_common.geometry.support_margins)
     # Overlap rule (not in the thesis): while a leg is in swing, GaitNet may lift a second
     # one only when the commanded planar speed is at least this; 0 = always (the thesis).
-    # On since the ninth session (docs/ppo_training.md); GaitNetPolicy's own default is off.
+    # On in the planner (docs/ppo_training.md); GaitNetPolicy's own default is off.
     overlap_min_speed: float = 0.12  # m/s
     seed: int = 0  # seed of the noise and the sampling
     swing_duration: float = 0.2  # s, single_leg's fixed swing duration
