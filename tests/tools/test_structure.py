@@ -168,3 +168,19 @@ def test_the_period_scan_finds_each_form(tmp_path: Path) -> None:
     names = [n for n, _ in numeric_period_literals(f)]
     assert sorted(names) == sorted(['PLANNER_RATE_HZ', 'period_ticks', 'planner_rate_hz',
                                     'decision_dt', 'planner_rate_hz', 'decision_ticks'])
+
+
+GEOMETRY = 'ros2_ws/src/gaitnet_common/gaitnet_common/geometry.py'
+SHARED_GEOMETRY = ('quat_to_mat', 'mat_to_rpy', 'yaw_of', 'yaw_rotation', 'nominal_foot_world',
+                   'support_margins', 'heightmap_cells')
+# Module-level copies the geometry refactor could not remove yet (file, function); each must
+# still be there (else remove it from this list).
+PENDING_GEOMETRY = {('ros2_ws/src/gaitnet_sim/gaitnet_sim/sim.py', 'yaw_of')}
+
+
+def test_shared_geometry_is_defined_once() -> None:
+    defined = {(str(f.relative_to(ROOT)), n.name) for f in python_files()
+               for n in ast.parse(f.read_text(), filename=str(f)).body
+               if isinstance(n, ast.FunctionDef) and n.name in SHARED_GEOMETRY}
+    assert defined - PENDING_GEOMETRY == {(GEOMETRY, name) for name in SHARED_GEOMETRY}
+    assert PENDING_GEOMETRY <= defined, 'a pending copy is gone: remove it from the list'
