@@ -14,7 +14,13 @@ from collections import deque
 from dataclasses import dataclass
 import math
 
-from gaitnet_common.constants import LEG_NAMES, NO_ACTION, NUM_LEGS
+from gaitnet_common.constants import (
+    LEG_NAMES,
+    MAX_SWING_LEGS,
+    NO_ACTION,
+    NUM_LEGS,
+    SWING_DURATION_RANGE,
+)
 from gaitnet_common.types import FootstepAction
 import numpy as np
 
@@ -24,9 +30,9 @@ class LegConfig:
     """Rules a footstep action must satisfy, and how swings end."""
 
     max_offset: float = 0.25  # m, largest |dx| and |dy| from the nominal foot position
-    min_duration: float = 0.1  # s, shortest swing
-    max_duration: float = 0.3  # s, longest swing
-    max_swing_legs: int = 2  # legs allowed in swing at once
+    min_duration: float = SWING_DURATION_RANGE[0]  # s, shortest swing
+    max_duration: float = SWING_DURATION_RANGE[1]  # s, longest swing
+    max_swing_legs: int = MAX_SWING_LEGS  # legs allowed in swing at once
     min_stance_legs: int = 2  # legs that must stay in stance
     early_contact_phase: float = 0.6  # contact after this swing fraction ends it (>1: never)
     history: int = 4096  # touchdowns kept for the landing-error statistics
