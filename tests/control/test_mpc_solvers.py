@@ -209,3 +209,28 @@ def test_daqp_failure_falls_back_to_the_static_split(model) -> None:
     assert np.all(res.forces[..., :2] == 0.0)
     good = ConvexMpc(dataclasses.replace(cfg, solver='daqp'), mass, inertia).solve(p)
     assert good.solved and good.iterations > 1
+
+
+def test_swing_rows_do_not_count_for_the_unconstrained_shortcut(model) -> None:
+    """With f_min > 0 a swing foot's zero force is below its fz row; only stance rows decide
+    whether the unconstrained minimiser is taken (alone and in a batch)."""
+    cfg, mass, inertia = model
+    h = cfg.horizon
+    contact = np.ones((h, 4), dtype=bool)
+    contact[:4, 0] = False  # FR swings over the first 4 steps
+    feet = np.array([[0.19, 0.13, 0.0], [0.19, -0.13, 0.0], [-0.19, 0.13, 0.0],
+                     [-0.19, -0.13, 0.0]])
+    com = np.array([0.0, 0.0, 0.28])
+    x_ref = np.zeros((h, NX))
+    x_ref[:, 3:6] = com
+    p = MpcProblem(rpy=np.zeros(3), com_pos=com, ang_vel=np.zeros(3), lin_vel=np.zeros(3),
+                   foot_pos=np.repeat(feet[None], h, 0), contact=contact, x_ref=x_ref,
+                   rot=np.eye(3), com_traj=np.repeat(com[None], h, 0))
+    free = ConvexMpc(dataclasses.replace(cfg, solver='daqp', f_min=0.0), mass, inertia).solve(p)
+    assert free.status == 'solved (unconstrained)'
+    assert free.forces[..., 2][contact].min() > 5.0  # every stance row holds at f_min = 5 N
+    cfg5 = dataclasses.replace(cfg, solver='daqp', f_min=5.0)
+    mpcs = [ConvexMpc(cfg5, mass, inertia) for _ in range(3)]
+    for res in [mpcs[0].solve(p)] + solve_many(mpcs, [p, p, p]):
+        assert (res.solved, res.status, res.iterations) == (True, 'solved (unconstrained)', 0)
+        np.testing.assert_array_equal(res.forces, free.forces)

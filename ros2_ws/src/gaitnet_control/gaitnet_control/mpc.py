@@ -352,11 +352,13 @@ class ConvexMpc:
                     x_all[i, idx] = x
             solve_ms[i] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        # (M, 4H, 5) rows of every force (0 for swing feet); einsum, not BLAS, so that a
-        # robot's rows do not depend on the batch.
+        # (M, 4H, 5) rows of every force (0 for swing feet, whose rows do not count: a swing
+        # force of 0 is below an f_min > 0); einsum, not BLAS, so that a robot's rows do not
+        # depend on the batch.
         rows_x = np.einsum('mfa,ra->mfr', x_all.reshape(m, -1, 3), self._rows)
-        ok = np.all((rows_x <= self._upper + FEAS_TOL) & (rows_x >= self._lower - FEAS_TOL),
-                    axis=(1, 2))
+        swing = ~mask[:, ::3, None]
+        ok = np.all(swing | ((rows_x <= self._upper + FEAS_TOL)
+                             & (rows_x >= self._lower - FEAS_TOL)), axis=(1, 2))
         shared = (time.perf_counter() - t0) / m
         out = []
         for i in range(m):
