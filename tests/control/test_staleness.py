@@ -212,3 +212,18 @@ def test_skipped_states_keep_the_sim_time_base() -> None:
     assert n_4 == n_all
     # touchdowns at the same sim times, to the 4 ms the skipping allows
     assert np.max(np.abs(np.array(times_4) - np.array(times_all))) <= 0.004 + 1e-9
+
+
+def test_a_request_from_before_a_restore_is_dropped() -> None:
+    ctrl = Controller()
+    sim, state = _walk(ctrl)
+    snap = ctrl.batch.snapshot(0)
+    ctrl.set_mpc_deferred(True)
+    while (req := ctrl.take_mpc_request()) is None:
+        sim.step(ctrl.step(state))
+        state = sim.state()
+    result = ctrl.solve_request(req)
+    solves = ctrl.status().mpc_solves
+    ctrl.batch.restore(0, snap)  # the snapshot's epoch is older than the request's
+    assert not ctrl.apply_mpc_result(req, result)
+    assert ctrl.status().mpc_solves == snap.arrays['mpc_solves'] <= solves

@@ -453,8 +453,11 @@ class BatchController:
         (no warm start, OSQP's initial rho; set up at first use), so that what follows
         depends on the snapshot alone: every restore of one snapshot with fresh_solvers
         then steps bit-identically (given the same states)."""
+        epoch = int(self.mpc_epoch[i])
         for k, v in snap.arrays.items():
             getattr(self, k)[i] = v
+        # A deferred solve still in flight from before the restore must not apply to it.
+        self.mpc_epoch[i] = max(epoch, int(self.mpc_epoch[i])) + 1
         for k, v in snap.leg_arrays.items():
             getattr(self.legs, k)[i] = v
         self.mode_reason[i] = snap.mode_reason

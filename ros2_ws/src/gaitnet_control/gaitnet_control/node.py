@@ -422,9 +422,10 @@ class ControllerNode(Node):
                 taken = self.clock_sub.handle.take_message(ClockMsg, False)
             if taken is not None:
                 self.sim_now = ros_io.stamp_to_sec(taken[0].clock)
-        if math.isnan(self.sim_now) or math.isnan(self.last_state_time):
-            return math.nan
-        return max(self.sim_now - self.last_state_time, 0.0)
+        age = self.sim_now - self.last_state_time
+        # nan without a sim clock; below 0 when the clock went back (an episode reset): then
+        # the sim age is unknown and the wall-time rules apply.
+        return age if age >= 0.0 else math.nan
 
     def watchdog(self) -> None:
         if self.last_state_wall is None or self.stale:

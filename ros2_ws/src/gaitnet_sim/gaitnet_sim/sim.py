@@ -510,6 +510,7 @@ class SimBatch:
         self._foot_z = np.zeros((n, NUM_LEGS))
         self._unstable = np.zeros(n, dtype=bool)
         self._elapsed = np.zeros(n, dtype=bool)
+        self._read_tick = np.full(n, -1, dtype=np.int64)  # the tick each row was read at
         self._terrains: list[Terrain | None] = [None] * n
         self._bounds = np.zeros((n, 4))  # task_bounds (x0, x1, y0, y1), m
         self._strip = np.zeros(n, dtype=bool)  # the strip checks x only
@@ -558,6 +559,7 @@ class SimBatch:
             w = d.warning
             unstable[i] = w[_BADQPOS].number or w[_BADQVEL].number or w[_BADQACC].number
             elapsed[i] = sim.tick >= sim.cfg.episode_ticks
+            self._read_tick[i] = sim.tick
             if sim.terrain is not self._terrains[i]:
                 self._terrains[i] = sim.terrain
                 self._bounds[i] = sim.terrain.task_bounds
@@ -620,8 +622,11 @@ class SimBatch:
     def termination_codes(self, rows: Sequence[int] | np.ndarray | None = None,
                           read: RobotStateBatch | None = None) -> np.ndarray:
         """terminations as check_batch codes (0 = running). read: the RobotStateBatch this
-        SimBatch has just read those rows into (their state is then not read again)."""
+        SimBatch has just read those rows into (their state is then not read again; rows it
+        holds from another tick than this SimBatch's last read are read again)."""
         rows = self._rows(rows)
+        if read is not None and not np.array_equal(read.tick[rows], self._read_tick[rows]):
+            read = None
         if read is None:
             read = RobotStateBatch.empty(len(self.sims))
             self.read(read, rows)
