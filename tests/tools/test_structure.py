@@ -105,10 +105,7 @@ PERIOD_NAME = re.compile(r'(planner|decision|heightmap)_?(rate|dt|period|ticks)|
 # Literals of the period in files the planner-period refactor could not edit yet:
 # (file, name). Each must still be there (else remove it from this list).
 CONSTANTS = 'ros2_ws/src/gaitnet_common/gaitnet_common/constants.py'
-PENDING = {
-    ('ros2_ws/src/gaitnet_control/gaitnet_control/node.py', 'planner_period_ticks'),
-    ('ros2_ws/src/gaitnet_sim/gaitnet_sim/node.py', 'heightmap_rate'),
-}
+PENDING: set[tuple[str, str]] = set()
 
 
 def numeric_period_literals(path: Path) -> list[tuple[str, int]]:
@@ -175,7 +172,7 @@ SHARED_GEOMETRY = ('quat_to_mat', 'mat_to_rpy', 'yaw_of', 'yaw_rotation', 'nomin
                    'support_margins', 'heightmap_cells')
 # Module-level copies the geometry refactor could not remove yet (file, function); each must
 # still be there (else remove it from this list).
-PENDING_GEOMETRY = {('ros2_ws/src/gaitnet_sim/gaitnet_sim/sim.py', 'yaw_of')}
+PENDING_GEOMETRY: set[tuple[str, str]] = set()
 
 
 def test_shared_geometry_is_defined_once() -> None:

@@ -45,6 +45,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from gaitnet_common import ros_io
+from gaitnet_common.constants import PLANNER_PERIOD_TICKS
 from gaitnet_common.guard import (
     THESIS_COMMAND_LIMITS,
     InputGuard,
@@ -84,7 +85,7 @@ class ControllerNodeConfig:
 
     mode: str = 'realtime'  # 'realtime' | 'lockstep' (must match the sim)
     wait_for_planner: bool = False  # lockstep only: hold ticks until the planner's action
-    planner_period_ticks: int = 40  # control ticks per planner decision (1 kHz / 25 Hz)
+    planner_period_ticks: int = PLANNER_PERIOD_TICKS  # control ticks per planner decision
     status_period_ticks: int = 40  # control ticks per ControllerStatus
     watchdog_rate: float = 200.0  # Hz (steady clock) of the stale-state watchdog
     # The watchdog always runs in realtime; in lockstep a slow peer is not a fault, so it

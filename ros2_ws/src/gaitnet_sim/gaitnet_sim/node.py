@@ -33,7 +33,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from gaitnet_common import ros_io
-from gaitnet_common.constants import JOINT_NAMES
+from gaitnet_common.constants import JOINT_NAMES, PLANNER_RATE_HZ
 from gaitnet_common.guard import InputGuard, check_positive, refuse_parameter_changes
 from gaitnet_common.rosutil import declare_config
 from gaitnet_common.types import JointCommand
@@ -66,7 +66,7 @@ class SimNodeConfig:
     mode: str = 'realtime'  # 'realtime' | 'lockstep'
     max_duration: float = 0.0  # s of sim time after which the node exits 0; 0 = forever
     state_rate: float = 1000.0  # Hz, /gaitnet/robot_state (must divide the physics rate)
-    heightmap_rate: float = 25.0  # Hz, /gaitnet/heightmap (the planner rate)
+    heightmap_rate: float = PLANNER_RATE_HZ  # Hz, /gaitnet/heightmap (the planner rate)
     clock_rate: float = 1000.0  # Hz, /clock
     tools_rate: float = 50.0  # Hz, /joint_states and /odom
     tf_rate: float = 50.0  # Hz (sim time), /tf (gaitnet_sim.frames; /tf_static: latched)

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field, fields, is_dataclass, replace
 import math
 
 from gaitnet_common.constants import NUM_JOINTS, NUM_LEGS, STAND_JOINT_POS
+from gaitnet_common.geometry import yaw_of
 from gaitnet_common.types import (
     HeightMap,
     JointCommand,
@@ -170,12 +171,6 @@ def _slice_if_contiguous(idx: np.ndarray) -> slice | np.ndarray:
     if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
         return slice(int(idx[0]), int(idx[0] + idx.size))
     return idx
-
-
-def yaw_of(quat: np.ndarray) -> float:
-    """Heading (rad) of a w, x, y, z quaternion."""
-    w, x, y, z = quat
-    return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
 
 
 _SNAPSHOT_STATE = int(mujoco.mjtState.mjSTATE_INTEGRATION)
