@@ -420,7 +420,7 @@ def support_lines(root: Path) -> list[str]:
            "Not in the thesis. The planner's `support_filter` gives no candidates to a leg "
            "whose liftoff would leave the base's ground projection more than "
            '-`min_support_margin` outside the triangle of the other three feet '
-           '(`gaitnet_planner.candidates.support_margins`). Why: the failure census above '
+           '(`gaitnet_common.geometry.support_margins`). Why: the failure census above '
            'finds every failure of the key cells to be a loss of balance, not a foothold '
            'in or at a void. Same seeds as the runs without it; '
            '`python training/evaluate.py --policy P --support-margin M --void-densities '
