@@ -198,11 +198,16 @@ class CandidateScorer(nn.Module):
     def forward(self, xg: torch.Tensor, candidates: torch.Tensor,
                 noaction: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
         """Normalised inputs -> logits (B, K) and the duration head's sigmoid (B, K) or None."""
-        b, k, _ = candidates.shape
-        state = self.state_encoder(xg).unsqueeze(1).expand(b, k, -1)
+        state = self.state_encoder(xg)
         cand = self.candidate_encoder(candidates)
         cand = torch.where(noaction.unsqueeze(-1), self.noaction_embedding, cand)
-        h = self.trunk(torch.cat([state, cand], dim=-1))
+        # The first trunk layer acts on concat(state, candidate): its state part is computed
+        # once per row rather than once per candidate (the same sum, K times less work).
+        first = self.trunk[0]
+        width = state.shape[-1]
+        h = (F.linear(cand, first.weight[:, width:])
+             + F.linear(state, first.weight[:, :width], first.bias).unsqueeze(1))
+        h = self.trunk[1:](h)
         logits = self.logit_head(h).squeeze(-1)
         if self.duration_head is None:
             return logits, None
