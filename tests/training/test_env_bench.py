@@ -19,7 +19,7 @@ def test_bench_env_runs(monkeypatch: pytest.MonkeyPatch) -> None:
     bench_env.run(results)
     names = [m.name for m in results.measurements]
     assert names == ['ppo env (new): 2 robots, 1 process',
-                     'ppo env (new, mpc daqp): 2 robots, 1 process',
+                     'ppo env (new, mpc osqp): 2 robots, 1 process',
                      'ppo env (new): 2 robots, 2 processes',
                      f'ppo env (old {bench_env.OLD_COMMIT}): 1 robots, 1 process',
                      'ppo env: new 2 robots vs old, per process',
