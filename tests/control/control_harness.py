@@ -113,6 +113,19 @@ def make_sim(terrain: str = 'flat', void_density: float = 0.0, seed: int = 0):
     return Go1Sim(cfg)
 
 
+def walk(ctrl: Controller, ticks: int = 1200) -> tuple[object, RobotState]:
+    """A flat-ground sim stepped by `ctrl` from its spawn until the controller is in WALK
+    (stand-up and settle); returns the sim and its latest state."""
+    from gaitnet_control.config import Mode
+    sim = make_sim()
+    state = sim.reset(0)
+    for _ in range(ticks):
+        sim.step(ctrl.step(state))
+        state = sim.state()
+    assert ctrl.mode is Mode.WALK
+    return sim, state
+
+
 def contact_normal_sum(sim: object) -> float:
     """Physical normal force sum from MuJoCo's contacts, whatever the sim class."""
     if hasattr(sim, 'normal_force_sum'):

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from control_harness import make_sim
+from control_harness import walk
 from gaitnet_control import batch_controller
 from gaitnet_control.controller import Controller, ControllerConfig, Mode
 import numpy as np
@@ -20,20 +20,10 @@ def _failing(solve_many):
     return solve
 
 
-def _walk(ctrl: Controller, ticks: int = 1200):
-    sim = make_sim()
-    state = sim.reset(0)
-    for _ in range(ticks):
-        sim.step(ctrl.step(state))
-        state = sim.state()
-    assert ctrl.mode is Mode.WALK
-    return sim, state
-
-
 @pytest.mark.parametrize('limit', [3, 0])
 def test_failed_solves_in_a_row_damp_the_robot(monkeypatch, limit: int) -> None:
     ctrl = Controller(ControllerConfig(mpc_failure_limit=limit))
-    sim, state = _walk(ctrl)
+    sim, state = walk(ctrl)
     solves, failures = ctrl.status().mpc_solves, ctrl.status().mpc_failures
     monkeypatch.setattr(batch_controller, 'solve_many', _failing(batch_controller.solve_many))
     period = ctrl.cfg.mpc_period_ticks
@@ -62,7 +52,7 @@ def test_failed_solves_in_a_row_damp_the_robot(monkeypatch, limit: int) -> None:
 
 def test_a_success_ends_the_streak(monkeypatch) -> None:
     ctrl = Controller(ControllerConfig(mpc_failure_limit=3))
-    sim, state = _walk(ctrl)
+    sim, state = walk(ctrl)
     real = batch_controller.solve_many
     calls = {'n': 0}
 

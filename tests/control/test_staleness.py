@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from control_harness import make_sim
+from control_harness import make_sim, walk
 from gaitnet_common.types import FootstepAction, RobotState
 from gaitnet_control.controller import Controller, ControllerConfig, Mode
 import numpy as np
@@ -17,20 +17,10 @@ def _command(ctrl: Controller) -> np.ndarray:
     return np.concatenate([b.cmd_q[0], b.cmd_qd[0], b.cmd_kp[0], b.cmd_kd[0], b.cmd_tau[0]])
 
 
-def _walk(ctrl: Controller, ticks: int = 1200) -> tuple[object, RobotState]:
-    sim = make_sim()
-    state = sim.reset(0)
-    for _ in range(ticks):
-        sim.step(ctrl.step(state))
-        state = sim.state()
-    assert ctrl.mode is Mode.WALK
-    return sim, state
-
-
 @pytest.fixture(scope='module')
 def walking() -> tuple[Controller, object, RobotState]:
     ctrl = Controller()
-    sim, state = _walk(ctrl)
+    sim, state = walk(ctrl)
     return ctrl, sim, state
 
 
@@ -79,7 +69,7 @@ def test_a_short_wall_gap_holds_the_last_command(walking) -> None:
 
 def test_the_wall_timeout_damps_without_a_sim_clock() -> None:
     ctrl = Controller()
-    sim, state = _walk(ctrl)
+    sim, state = walk(ctrl)
     cmd = ctrl.notify_stale(0.3)
     assert ctrl.mode is Mode.DAMPING and 'stale' in ctrl.mode_reason
     assert np.all(cmd.tau == 0.0) and np.all(cmd.kd == ctrl.cfg.damping_kd)
@@ -91,7 +81,7 @@ def test_the_wall_timeout_damps_without_a_sim_clock() -> None:
 
 def test_a_frozen_sim_holds_until_the_wall_limit() -> None:
     ctrl = Controller()
-    sim, state = _walk(ctrl)
+    sim, state = walk(ctrl)
     before = _command(ctrl)
     # 0.5 s of wall time without a state, but the sim has not moved: a frozen world.
     cmd = ctrl.notify_stale(0.5, sim_age=0.0)
@@ -107,7 +97,7 @@ def test_a_frozen_sim_holds_until_the_wall_limit() -> None:
 
 def test_sim_time_decides_where_it_is_known() -> None:
     ctrl = Controller()
-    sim, state = _walk(ctrl)
+    sim, state = walk(ctrl)
     ctrl.notify_stale(0.01, sim_age=0.05)  # the sim moved 50 ms without us: hold
     assert ctrl.mode is Mode.WALK and ctrl.status().event_causes == {'hold_sim': 1}
     ctrl.notify_stale(0.02, sim_age=0.3)  # 0.3 s of sim time: the world moved on
@@ -216,7 +206,7 @@ def test_skipped_states_keep_the_sim_time_base() -> None:
 
 def test_a_request_from_before_a_restore_is_dropped() -> None:
     ctrl = Controller()
-    sim, state = _walk(ctrl)
+    sim, state = walk(ctrl)
     snap = ctrl.batch.snapshot(0)
     ctrl.set_mpc_deferred(True)
     while (req := ctrl.take_mpc_request()) is None:
