@@ -58,7 +58,6 @@ import sys
 import time
 from typing import Any
 
-import costs
 from gaitnet_common.constants import COSTMAP_GRID, COSTMAP_PITCH, NOMINAL_FOOT_XY, NUM_LEGS
 from gaitnet_common.types import FootstepAction
 from gaitnet_control.batch_controller import BatchController, ControllerSnapshot
@@ -74,8 +73,10 @@ from gaitnet_sim.terminations import (
 from gaitnet_sim.terrain import TerrainConfig
 from gaitnet_tools.bag_format import BagWriter
 import numpy as np
-from rollout import Rollout
 from tqdm import tqdm
+
+from gaitnet_training import costs
+from gaitnet_training.rollout import Rollout
 
 GRID = COSTMAP_GRID  # cost-map cells per side
 PITCH = COSTMAP_PITCH  # m between cells
@@ -469,7 +470,7 @@ def state_path(out: Path, worker: int) -> Path:
 
 # What a search state may contain: classes of these modules and the numpy reconstructors
 # below. Anything else (os.system, eval, ...) is refused.
-_STATE_MODULES = ('collect_costmaps', 'gaitnet_common', 'gaitnet_control', 'gaitnet_sim',
+_STATE_MODULES = ('gaitnet_training', 'gaitnet_common', 'gaitnet_control', 'gaitnet_sim',
                   'gaitnet_planner', 'numpy', 'collections')
 _STATE_FUNCTIONS = {
     ('numpy._core.multiarray', 'scalar'), ('numpy.core.multiarray', 'scalar'),
@@ -490,13 +491,13 @@ class StateUnpickler(pickle.Unpickler):
 
     Only the classes of the project's and numpy's modules, the numpy reconstructors and
     plain builtin types load; any other global raises pickle.UnpicklingError, so a crafted
-    file cannot run code. States pickled by an older collector run as a script name its
-    classes `__main__.X`: they resolve in the collect_costmaps module.
+    file cannot run code. States whose classes are named `__main__.X` (a collector run as a
+    script) or `collect_costmaps.X` (one imported from training/) resolve in this module.
     """
 
     def find_class(self, module: str, name: str) -> Any:
-        if module == '__main__':
-            module = 'collect_costmaps'
+        if module in ('__main__', 'collect_costmaps'):
+            module = __name__
         if module == 'builtins' and name in _STATE_BUILTINS:
             return super().find_class(module, name)
         if (module, name) in _STATE_FUNCTIONS:
@@ -690,10 +691,3 @@ def main(argv: list[str] | None = None) -> int:
     total = sum(s['samples'] for s in summaries)
     print(f'collect_costmaps: {total} samples in {Path(args.out)}', flush=True)
     return 0 if math.isfinite(total) else 1
-
-
-if __name__ == '__main__':
-    # Run as the importable module, so that the classes in a search state are named
-    # collect_costmaps.X (the name every reader unpickles them by), not __main__.X.
-    import collect_costmaps
-    sys.exit(collect_costmaps.main())

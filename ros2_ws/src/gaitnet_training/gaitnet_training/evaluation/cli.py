@@ -60,15 +60,13 @@ import threading
 import time
 from typing import Any
 
+from gaitnet_common.constants import PLANNER_RATE_HZ
+from gaitnet_planner.registry import KIND_SCRIPTED, POLICIES, POLICY_NAMES
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from gaitnet_common.constants import PLANNER_RATE_HZ  # noqa: E402
-from gaitnet_planner.registry import KIND_SCRIPTED, POLICIES, POLICY_NAMES  # noqa: E402
-from loop import EpisodeResult, run_episode, run_episodes  # noqa: E402
-from outputs import append_line, atomic_write_text, csv_line  # noqa: E402
-from results_io import cell_name, complete_rows, parse_swings  # noqa: E402
+from gaitnet_training.loop import EpisodeResult, run_episode, run_episodes
+from gaitnet_training.outputs import append_line, atomic_write_text, csv_line
+from gaitnet_training.results_io import cell_name, complete_rows, parse_swings
 
 THESIS_DENSITIES = tuple(round(0.05 * i, 2) for i in range(9))
 THESIS_VELOCITIES = (0.05, 0.1, 0.15, 0.2)
@@ -724,7 +722,7 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
     tasks = [Task(d, v, t, episode_seed(args.seed, d, v, t))
              for t in range(args.trials) for v in velocities for d in densities]
     if args.via_ros:
-        import via_ros
+        from gaitnet_training import via_ros
         return via_ros.run(tasks, spec, args.duration, out, _run_task, init_worker,
                            not args.no_progress)
     todo = [t for t in tasks if t.key not in done]

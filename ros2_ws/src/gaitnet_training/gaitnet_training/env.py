@@ -98,7 +98,8 @@ from gaitnet_planner.policies import (
 from gaitnet_sim.sim import Go1Sim, SimConfig, SimSnapshot
 from gaitnet_sim.terrain import TerrainConfig
 import numpy as np
-from rollout import TIMING_KEYS, Rollout
+
+from gaitnet_training.rollout import TIMING_KEYS, Rollout
 
 REWARD_TERMS: tuple[str, ...] = (
     'is_alive', 'track_lin_vel_xy_exp', 'track_ang_vel_z_exp', 'op_reward', 'is_terminated',

@@ -33,10 +33,8 @@ import sys
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from evaluate import PolicySpec  # noqa: E402
-from trace_episode import Tick, run_traced  # noqa: E402
+from gaitnet_training.evaluation.cli import PolicySpec
+from gaitnet_training.trace_episode import Tick, run_traced
 
 EDGE_M = 0.01  # a touchdown closer than this to a void counts as an edge landing
 UNLOAD_WINDOW_S = 1.5  # s before the end searched for an unloaded stance foot

@@ -48,7 +48,8 @@ from gaitnet_control.controller import Controller
 from gaitnet_sim.sim import Go1Sim
 from gaitnet_sim.terrain import TerrainConfig
 import numpy as np
-from rollout import Rollout
+
+from gaitnet_training.rollout import Rollout
 
 NOT_WALKING = 'controller is not in WALK mode'
 PlanHook = Callable[[int, RobotState, HeightMap, Any], bool]

@@ -1,6 +1,6 @@
 """Read decoded messages from rosbag2 MCAP bags, by topic and time window (no ROS graph).
 
-    import bagio
+    from gaitnet_training import bagio
     summary = bagio.info('bags/sample_all_types')
     for m in bagio.read_messages('bags/sample_all_types', topics=['/gaitnet/heightmap'],
                                  start=0.5, end=1.5):

@@ -19,14 +19,13 @@ import sys
 import time
 from typing import Any
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+from gaitnet_training import gait_pattern
+from gaitnet_training.compare import THESIS_GRID, figure, is_reduced, load_summary, table
+from gaitnet_training.failure_census import CLASSES as CENSUS_CLASSES
+from gaitnet_training.paths import REPO
+from gaitnet_training.results_io import cell_name
 
-from compare import THESIS_GRID, figure, is_reduced, load_summary, table  # noqa: E402
-from failure_census import CLASSES as CENSUS_CLASSES  # noqa: E402
-import gait_pattern  # noqa: E402
-from results_io import cell_name  # noqa: E402
-
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = REPO
 
 
 def cell_table(s: dict[str, Any]) -> str:

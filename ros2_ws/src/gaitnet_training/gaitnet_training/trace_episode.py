@@ -17,17 +17,14 @@ import argparse
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 import math
-from pathlib import Path
 import sys
 from typing import Any
 
+from gaitnet_common.types import FootstepAction
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-import evaluate  # noqa: E402
-from evaluate import UsageError, episode_seed, resolve_policy  # noqa: E402
-from gaitnet_common.types import FootstepAction  # noqa: E402
+from gaitnet_training.evaluation import cli as evaluate
+from gaitnet_training.evaluation.cli import UsageError, episode_seed, resolve_policy
 
 EDGE_SEARCH_M = 0.1  # feet farther than this from any void print as '>0.10'
 EDGE_STEP_M = 0.0025  # radius step of the search, m

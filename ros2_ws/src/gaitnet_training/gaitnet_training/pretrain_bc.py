@@ -42,15 +42,13 @@ from typing import Any
 
 os.environ.setdefault('OMP_NUM_THREADS', '1')
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
+from gaitnet_common.constants import SWING_DURATION_RANGE
+import numpy as np
+import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from gaitnet_common.constants import SWING_DURATION_RANGE  # noqa: E402
-from loop import run_episode  # noqa: E402
-from outputs import atomic_write_text, refuse_existing  # noqa: E402
-from progress import progress_bar, say  # noqa: E402
+from gaitnet_training.loop import run_episode
+from gaitnet_training.outputs import atomic_write_text, refuse_existing
+from gaitnet_training.progress import progress_bar, say
 
 DENSITIES = tuple(round(0.05 * i, 2) for i in range(9))
 

@@ -28,9 +28,7 @@ import math
 from pathlib import Path
 import sys
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from results_io import parse_swings, read_complete_rows  # noqa: E402
+from gaitnet_training.results_io import parse_swings, read_complete_rows
 
 OVERLAP_EPS = 1e-6  # s: a lift-off at the very tick of the other leg's touchdown is no overlap
 

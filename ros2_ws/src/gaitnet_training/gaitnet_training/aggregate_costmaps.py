@@ -35,13 +35,11 @@ import sys
 import time
 from typing import Any
 
+from gaitnet_common.constants import PLANNER_RATE_HZ
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-import collect_costmaps as cc  # noqa: E402
-from gaitnet_common.constants import PLANNER_RATE_HZ  # noqa: E402
-from loop import run_episode  # noqa: E402
+from gaitnet_training import collect_costmaps as cc
+from gaitnet_training.loop import run_episode
 
 
 def parse(argv: list[str] | None) -> argparse.Namespace:

@@ -20,9 +20,8 @@ import time
 
 os.environ.setdefault('OMP_NUM_THREADS', '1')
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from loop import run_episode  # noqa: E402
+from gaitnet_training.loop import run_episode
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -33,8 +33,15 @@ import sys
 import time
 from typing import Any
 
-import bagio
-from collect_costmaps import (
+from gaitnet_common.constants import LEG_NAMES, NOMINAL_FOOT_XY, NUM_LEGS
+from gaitnet_planner.checkpoints import git_commit, load_costmap, save_checkpoint
+from gaitnet_planner.networks import CostMapConfig, CostMapModel
+import numpy as np
+import torch
+from torch import nn
+
+from gaitnet_training import bagio
+from gaitnet_training.collect_costmaps import (
     DISCARD_TOPIC,
     GRID,
     PITCH,
@@ -43,16 +50,10 @@ from collect_costmaps import (
     read_state,
     unpack_sample,
 )
-from costs import normalize_joint
-from gaitnet_common.constants import LEG_NAMES, NOMINAL_FOOT_XY, NUM_LEGS
-from gaitnet_planner.checkpoints import git_commit, load_costmap, save_checkpoint
-from gaitnet_planner.networks import CostMapConfig, CostMapModel
-import numpy as np
-from outputs import refuse_existing, smoke_folder
-import torch
-from torch import nn
+from gaitnet_training.costs import normalize_joint
+from gaitnet_training.outputs import refuse_existing, smoke_folder
+from gaitnet_training.paths import REPO
 
-REPO = Path(__file__).resolve().parent.parent
 DEFAULT_OUT = REPO / 'ros2_ws/src/gaitnet_planner/models/costmap.pt'
 
 

@@ -47,14 +47,29 @@ import sys
 import time
 from typing import Any
 
+from gaitnet_common.constants import SWING_DURATION_RANGE
+from gaitnet_control.mpc import SOLVERS as MPC_SOLVERS
+from gaitnet_planner.checkpoints import (
+    checkpoint_meta,
+    default_model_path,
+    file_digest,
+    load_costmap,
+    load_gaitnet,
+    save_checkpoint,
+)
+from gaitnet_planner.networks import (
+    COST_COLUMN,
+    CostMapModel,
+    GaitNetActorCritic,
+    GaitNetConfig,
+    GaitNetObs,
+)
+from gaitnet_planner.observations import XG_CONTACT
+from gaitnet_planner.policies import PlannerConfig, paired_costmap
 import numpy as np
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from gaitnet_common.constants import SWING_DURATION_RANGE  # noqa: E402
-from gaitnet_control.mpc import SOLVERS as MPC_SOLVERS  # noqa: E402
-from gaitnet_env import (  # noqa: E402
+from gaitnet_training.env import (
     FORWARD_COMMANDS,
     REWARD_TERMS,
     STRIP_COMMANDS,
@@ -64,24 +79,7 @@ from gaitnet_env import (  # noqa: E402
     EpisodeRecord,
     GaitNetVecEnv,
 )
-from gaitnet_planner.checkpoints import (  # noqa: E402
-    checkpoint_meta,
-    default_model_path,
-    file_digest,
-    load_costmap,
-    load_gaitnet,
-    save_checkpoint,
-)
-from gaitnet_planner.networks import (  # noqa: E402
-    COST_COLUMN,
-    CostMapModel,
-    GaitNetActorCritic,
-    GaitNetConfig,
-    GaitNetObs,
-)
-from gaitnet_planner.observations import XG_CONTACT  # noqa: E402
-from gaitnet_planner.policies import PlannerConfig, paired_costmap  # noqa: E402
-from outputs import (  # noqa: E402
+from gaitnet_training.outputs import (
     append_line,
     atomic_write_text,
     csv_line,
@@ -89,8 +87,8 @@ from outputs import (  # noqa: E402
     refuse_existing,
     smoke_folder,
 )
-from ppo import PPO, PPOConfig, RolloutStorage  # noqa: E402
-from progress import progress_bar, say  # noqa: E402
+from gaitnet_training.ppo import PPO, PPOConfig, RolloutStorage
+from gaitnet_training.progress import progress_bar, say
 
 RANDOM_COSTMAP = 'random'  # --costmap value: a freshly initialised (untrained) cost-map net
 END_REASONS = ('time_out', 'terrain_out_of_bounds', 'bad_orientation',

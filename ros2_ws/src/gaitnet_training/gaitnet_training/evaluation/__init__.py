@@ -1,0 +1,1 @@
+"""The evaluation grid: policy spec, episode runner, report and command line."""
