@@ -228,6 +228,38 @@ def test_batch_equals_the_sims_one_by_one() -> None:
     assert any(t.done for t in terms)  # the unpowered robot has fallen
 
 
+def test_batch_step_with_read_equals_step_then_read() -> None:
+    """step(..., read=out) gives what step then read give, for a subset of rows, with an
+    invalid command among them, and after a reset that builds a new model (new MjData)."""
+    cfg = strip_cfg(density=0.4)
+    fused, apart = (SimBatch.create(3, cfg, seeds=[0, 1, 2]) for _ in range(2))
+    out_fused, out_apart = RobotStateBatch.empty(3), RobotStateBatch.empty(3)
+    rng = np.random.default_rng(0)
+    for t in range(300):
+        if t == 150:
+            for b in (fused, apart):
+                b.reset(seeds=[7], which=[1])  # another terrain: a new MjData
+        cmds = JointCommandBatch.zeros(3)
+        for i in range(3):
+            cmd = stand_command()
+            cmd.tau[:] = rng.normal(0.0, 2.0, NUM_JOINTS)
+            if t % 11 == i:
+                cmd.kp[0] = -1.0  # invalid: rejected, the last command held
+            cmds.set_row(i, cmd)
+        rows = np.array([0, 2]) if t % 3 == 0 else None
+        fused.step(cmds, rows, read=out_fused)
+        apart.step(cmds, rows)
+        apart.read(out_apart, rows)
+        for name in ('base_pos', 'base_quat', 'base_lin_vel', 'base_ang_vel', 'gravity_base',
+                     'q', 'qd', 'tau', 'foot_pos_base', 'foot_contact', 'tick', 'time'):
+            np.testing.assert_array_equal(getattr(out_fused, name), getattr(out_apart, name))
+        np.testing.assert_array_equal(fused.termination_codes(read=out_fused),
+                                      apart.termination_codes(read=out_apart))
+    assert fused.sims[1].builds == 2
+    assert [s.rejected_commands for s in fused.sims] == [s.rejected_commands
+                                                         for s in apart.sims]
+
+
 def test_bad_sim_config_is_a_clear_value_error() -> None:
     with pytest.raises(ValueError, match='physics_dt'):
         Go1Sim(SimConfig(physics_dt=0.0))

@@ -16,6 +16,7 @@ from collections.abc import Mapping, Sequence
 import copy
 from dataclasses import dataclass, field, fields, is_dataclass, replace
 import math
+from typing import NamedTuple
 
 from gaitnet_common.constants import NUM_JOINTS, NUM_LEGS, STAND_JOINT_POS
 from gaitnet_common.geometry import yaw_of
@@ -475,14 +476,45 @@ def _layout(sim: Go1Sim) -> tuple:
             tuple(ix.ctrl_low), tuple(ix.ctrl_high))
 
 
+class _Views(NamedTuple):
+    """One sim's MjData arrays as SimBatch reads and writes them. MuJoCo keeps an MjData's
+    arrays in place for its lifetime, so these views stay valid until the sim builds a new
+    MjData (a terrain change in reset)."""
+
+    data: mujoco.MjData
+    qpos: np.ndarray
+    qvel: np.ndarray
+    sensors: np.ndarray
+    base_mat: np.ndarray  # xmat row of the base body
+    foot_z: np.ndarray  # site_xpos[foot sites, 2] (a view when the sites are consecutive)
+    warnings: np.ndarray  # warning[:].number
+    q: np.ndarray  # qpos of the joints
+    qd: np.ndarray  # qvel of the joints
+    ctrl: np.ndarray  # ctrl of the actuators
+
+
+def _views_of(sim: Go1Sim) -> _Views:
+    d, ix = sim.data, sim.index
+    feet = _slice_if_contiguous(np.asarray(ix.foot_sites))
+    if not isinstance(feet, slice):
+        raise ValueError('SimBatch needs the foot sites at consecutive indices')
+    return _Views(d, d.qpos, d.qvel, d.sensordata, d.xmat[ix.base_body], d.site_xpos[feet, 2],
+                  d.warning.number, d.qpos[sim._qj], d.qvel[sim._vj], d.ctrl[sim._act])
+
+
+_UNSTABLE_WARNINGS = [_BADQPOS, _BADQVEL, _BADQACC]
+
+
 class SimBatch:
     """N Go1Sims (each its own terrain and MjModel) read, stepped and checked together.
 
     The batched rollout engine's physics: one RobotStateBatch readout, the PD law of all
     robots as one array expression, and the terminations as arrays (check_batch); per robot
-    only the copies out of MjData and the MuJoCo step itself. Results are bit-identical to
-    calling Go1Sim.state / step / termination robot by robot (tested). The sims must share
-    the robot model layout and the termination config (they differ in terrain only).
+    only the copies out of MjData (through views kept per sim) and the MuJoCo step itself.
+    `step(..., read=out)` reads each robot right after its step, in the same loop. Results
+    are bit-identical to calling Go1Sim.state / step / termination robot by robot (tested).
+    The sims must share the robot model layout and the termination config (they differ in
+    terrain only).
     """
 
     def __init__(self, sims: Sequence[Go1Sim]) -> None:
@@ -496,15 +528,18 @@ class SimBatch:
             if sim.cfg.termination != first.cfg.termination:
                 raise ValueError('the sims of a SimBatch must share the termination config')
         n, m = len(self.sims), first.model
+        self._views = [_views_of(sim) for sim in self.sims]
         self._qpos = np.zeros((n, m.nq))
         self._qvel = np.zeros((n, m.nv))
         self._sensors = np.zeros((n, m.nsensordata))
         self._base_mat = np.zeros((n, 9))
         # What read() also takes for terminations(read=...): foot z (world), MuJoCo's
-        # instability, the episode clock; and each robot's task area, kept per terrain.
+        # warning counters, the episode clock; and each robot's task area, kept per terrain.
         self._foot_z = np.zeros((n, NUM_LEGS))
+        self._warnings = np.zeros((n, len(first.data.warning.number)), dtype=np.int64)
         self._unstable = np.zeros(n, dtype=bool)
         self._elapsed = np.zeros(n, dtype=bool)
+        self._episode_ticks = np.array([sim.cfg.episode_ticks for sim in self.sims])
         self._read_tick = np.full(n, -1, dtype=np.int64)  # the tick each row was read at
         self._terrains: list[Terrain | None] = [None] * n
         self._bounds = np.zeros((n, 4))  # task_bounds (x0, x1, y0, y1), m
@@ -527,6 +562,12 @@ class SimBatch:
     def _rows(self, rows: Sequence[int] | np.ndarray | None) -> np.ndarray:
         return np.arange(len(self.sims)) if rows is None else np.asarray(rows, dtype=np.int64)
 
+    def _view(self, i: int) -> _Views:
+        v = self._views[i]
+        if v.data is not self.sims[i].data:  # the sim built a new MjData
+            v = self._views[i] = _views_of(self.sims[i])
+        return v
+
     def reset(self, seeds: Sequence[int | None] | None = None,
               levels: Sequence[int | None] | None = None,
               which: Sequence[int] | None = None) -> list[RobotState]:
@@ -536,78 +577,92 @@ class SimBatch:
         levels = levels if levels is not None else [None] * len(which)
         return [self.sims[i].reset(seed=s, level=lv) for i, s, lv in zip(which, seeds, levels)]
 
+    def _copy_out(self, i: int, sim: Go1Sim, v: _Views, out: RobotStateBatch) -> None:
+        """Robot i's MjData into the batch's buffers and out's per-robot fields."""
+        self._qpos[i] = v.qpos
+        self._qvel[i] = v.qvel
+        self._sensors[i] = v.sensors
+        self._base_mat[i] = v.base_mat
+        self._foot_z[i] = v.foot_z
+        self._warnings[i] = v.warnings
+        self._read_tick[i] = out.tick[i] = sim.tick
+        out.time[i] = v.data.time
+        out.tau[i] = sim._tau
+        if sim.terrain is not self._terrains[i]:
+            self._terrains[i] = sim.terrain
+            self._bounds[i] = sim.terrain.task_bounds
+            self._strip[i] = sim.terrain.cfg.kind == 'strip'
+
     def read(self, out: RobotStateBatch, rows: Sequence[int] | np.ndarray | None = None
              ) -> None:
         """The states of the listed robots (default all) into rows of `out` (as state())."""
         rows = self._rows(rows)
-        qpos, qvel, sensors, base_mat = self._qpos, self._qvel, self._sensors, self._base_mat
-        foot_z, unstable, elapsed = self._foot_z, self._unstable, self._elapsed
-        feet = self.sims[0].index.foot_sites
         for i in rows:
-            sim = self.sims[i]
-            d = sim.data
-            qpos[i] = d.qpos
-            qvel[i] = d.qvel
-            sensors[i] = d.sensordata
-            base_mat[i] = d.xmat[sim.index.base_body]
-            foot_z[i] = d.site_xpos[feet, 2]
-            w = d.warning
-            unstable[i] = w[_BADQPOS].number or w[_BADQVEL].number or w[_BADQACC].number
-            elapsed[i] = sim.tick >= sim.cfg.episode_ticks
-            self._read_tick[i] = sim.tick
-            if sim.terrain is not self._terrains[i]:
-                self._terrains[i] = sim.terrain
-                self._bounds[i] = sim.terrain.task_bounds
-                self._strip[i] = sim.terrain.cfg.kind == 'strip'
-            out.tau[i] = sim._tau
-            out.tick[i] = sim.tick
-            out.time[i] = d.time
+            self._copy_out(i, self.sims[i], self._view(i), out)
+        self._fill(out, rows)
+
+    def _fill(self, out: RobotStateBatch, rows: np.ndarray) -> None:
+        """The array part of read(): out's rows from the copied MjData buffers."""
+        qpos, qvel, sensors = self._qpos[rows], self._qvel[rows], self._sensors[rows]
         sim = self.sims[0]
         ix, b, vb = sim.index, sim._b, sim._vb
-        out.base_pos[rows] = qpos[rows, b:b + 3]
-        out.base_quat[rows] = qpos[rows, b + 3:b + 7]
-        out.base_lin_vel[rows] = sensors[rows, ix.lin_vel_adr]
-        out.base_ang_vel[rows] = qvel[rows, vb + 3:vb + 6]
-        out.gravity_base[rows] = -base_mat[rows, 6:9]
-        out.q[rows] = qpos[rows][:, sim._qj]
-        out.qd[rows] = qvel[rows][:, sim._vj]
-        out.foot_pos_base[rows] = sensors[rows, ix.foot_pos_adr].reshape(-1, NUM_LEGS, 3)
-        out.foot_contact[rows] = sensors[rows][:, ix.contact_adr] > 0.0
+        out.base_pos[rows] = qpos[:, b:b + 3]
+        out.base_quat[rows] = qpos[:, b + 3:b + 7]
+        out.base_lin_vel[rows] = sensors[:, ix.lin_vel_adr]
+        out.base_ang_vel[rows] = qvel[:, vb + 3:vb + 6]
+        out.gravity_base[rows] = -self._base_mat[rows, 6:9]
+        out.q[rows] = qpos[:, sim._qj]
+        out.qd[rows] = qvel[:, sim._vj]
+        out.foot_pos_base[rows] = sensors[:, ix.foot_pos_adr].reshape(-1, NUM_LEGS, 3)
+        out.foot_contact[rows] = sensors[:, ix.contact_adr] > 0.0
+        self._unstable[rows] = (self._warnings[rows][:, _UNSTABLE_WARNINGS] != 0).any(axis=1)
+        self._elapsed[rows] = out.tick[rows] >= self._episode_ticks[rows]
 
-    def step(self, cmds: JointCommandBatch, rows: Sequence[int] | np.ndarray | None = None
-             ) -> None:
+    def step(self, cmds: JointCommandBatch, rows: Sequence[int] | np.ndarray | None = None,
+             read: RobotStateBatch | None = None) -> None:
         """One physics tick of the listed robots (default all) under their rows of `cmds`
         (as Go1Sim.step, age 0): valid commands through the batched PD law, an invalid one
-        through its sim's own step (rejected, counted, the last command held)."""
+        through its sim's own step (rejected, counted, the last command held). With `read`,
+        the stepped robots' new states go into its rows as read() would put them."""
         rows = self._rows(rows)
         kp, kd = cmds.kp[rows], cmds.kd[rows]
         total = (cmds.q[rows].sum(axis=1) + cmds.qd[rows].sum(axis=1) + kp.sum(axis=1)
                  + kd.sum(axis=1) + cmds.tau[rows].sum(axis=1))
         valid = usable(total, np.minimum(kp.min(axis=1), kd.min(axis=1)))
-        for i in rows[~valid]:
-            self.sims[i].step(cmds.row(i))
+        if not valid.all():
+            for i in rows[~valid]:
+                self.sims[i].step(cmds.row(i))
+                if read is not None:
+                    self._copy_out(i, self.sims[i], self._view(i), read)
+        stepped = rows
         rows, kp, kd = rows[valid], kp[valid], kd[valid]
-        if rows.size == 0:
-            return
+        if rows.size:
+            self._step_valid(cmds, rows, kp, kd, read)
+        if read is not None:
+            self._fill(read, stepped)
+
+    def _step_valid(self, cmds: JointCommandBatch, rows: np.ndarray, kp: np.ndarray,
+                    kd: np.ndarray, read: RobotStateBatch | None) -> None:
         offset = pd_offset(cmds.q[rows], cmds.qd[rows], kp, kd, cmds.tau[rows])
-        sim0 = self.sims[0]
-        qj, vj = sim0._qj, sim0._vj
+        views = [self._view(i) for i in rows]
         q = np.empty_like(kp)
         qd = np.empty_like(kp)
-        for k, i in enumerate(rows):
-            d = self.sims[i].data
-            q[k] = d.qpos[qj]
-            qd[k] = d.qvel[vj]
+        for k, v in enumerate(views):
+            q[k] = v.q
+            qd[k] = v.qd
+        sim0 = self.sims[0]
         tau = pd_torque(offset, kp, kd, q, qd, sim0.index.ctrl_low, sim0.index.ctrl_high)
+        step1, step2 = mujoco.mj_step1, mujoco.mj_step2
         for k, i in enumerate(rows):
-            sim = self.sims[i]
+            sim, v = self.sims[i], views[k]
             sim._take(kp[k], kd[k], offset[k])
             sim._tau = tau[k]
-            d = sim.data
-            d.ctrl[sim._act] = tau[k]
-            mujoco.mj_step2(sim.model, d)
-            mujoco.mj_step1(sim.model, d)
+            v.ctrl[:] = tau[k]
+            step2(sim.model, v.data)
+            step1(sim.model, v.data)
             sim.tick += 1
+            if read is not None:
+                self._copy_out(i, sim, v, read)
 
     def terminations(self, rows: Sequence[int] | np.ndarray | None = None,
                      read: RobotStateBatch | None = None) -> list[Termination]:
