@@ -10,9 +10,9 @@ from gaitnet_planner.scripted_policy import ScriptedPolicy
 from gaitnet_sim.sim import Go1Sim, SimConfig
 from gaitnet_sim.terminations import TerminationConfig
 from gaitnet_sim.terrain import TerrainConfig
-from loop import run_episode
+from gaitnet_training.loop import run_episode
+from gaitnet_training.rollout import Rollout
 import pytest
-from rollout import Rollout
 
 
 class Recorder:
@@ -46,8 +46,8 @@ def test_tick_order_matches_the_lockstep_graph(sim: Go1Sim, controller: Controll
                                                monkeypatch: pytest.MonkeyPatch) -> None:
     """The engine's stages in the graph's order: per tick, state (read), ctrl.step
     (control), at a planner tick the height map, status, decision and action, then the
-    physics step and the termination check (on the state after it, which the engine reads
-    first: reading changes nothing)."""
+    physics step and the termination check (on the state after it, which physics reads in
+    its step loop: reading changes nothing)."""
     log: list[str] = []
     calls = [(Rollout, '', s) for s in ('read', 'control', 'physics', 'terminate', 'heightmap',
                                         'submit')]
@@ -68,7 +68,7 @@ def test_tick_order_matches_the_lockstep_graph(sim: Go1Sim, controller: Controll
     expected = ['read', 'control', 'ctrl.step']
     for k in range(81):
         expected += planner if k % 40 == 0 else []
-        expected += ['physics', 'read', 'terminate']
+        expected += ['physics', 'terminate']  # physics reads the new state
         expected += ['control', 'ctrl.step'] if k < 80 else []  # nothing after the last tick
     ticks = [e for e in log[start:] if e in set(expected)]
     assert ticks == expected

@@ -21,8 +21,9 @@ The controller is one `BatchController` of all N robots: it steps the robots in 
 with array math over the batch. The sims are N `Go1Sim`s (each has its own terrain, so
 its own MjModel) behind one `SimBatch`: their states are read into one `RobotStateBatch`,
 their PD law runs as one array expression and their terminations as arrays; per robot
-only the MjData copies and the MuJoCo step remain. (Reading the state right after the
-physics step, before the termination check, changes nothing: the check only reads.)
+only the MjData copies and the MuJoCo step remain, and each robot's state is copied out
+right after its step, in the same loop. (Reading the state right after the physics step,
+before the termination check, changes nothing: the check only reads.)
 """
 
 from __future__ import annotations
@@ -48,7 +49,9 @@ CONTROLLER_DAMPING = Termination(terminated=True, reason='controller_damping')
 
 TickHook = Callable[['Rollout', np.ndarray], None]
 # Stages Rollout times (s, summed over calls; see take_timing). 'mpc' is the build + solve
-# part of 'controller'; 'heightmap', 'reset' and 'reward' are the callers' (the env's).
+# part of 'controller'; 'physics' includes the state readout after each step ('state' is
+# the readout of start/observe only); 'heightmap', 'reset' and 'reward' are the callers'
+# (the env's).
 TIMING_KEYS: tuple[str, ...] = ('state', 'controller', 'mpc', 'heightmap', 'physics',
                                 'termination', 'reset', 'reward')
 
@@ -107,10 +110,11 @@ class Rollout:
         if self.on_tick is not None:
             self.on_tick(self, rows)
 
-    def physics(self, rows: np.ndarray) -> None:
-        """Apply each listed robot's command for one physics step."""
+    def physics(self, rows: np.ndarray, read: bool = False) -> None:
+        """Apply each listed robot's command for one physics step; with `read`, also read
+        their new states into self.states (in the step's loop: SimBatch.step(read=))."""
         t0 = time.perf_counter()
-        self.batch.step(self.cmds, rows)
+        self.batch.step(self.cmds, rows, read=self.states if read else None)
         self.ticks += len(rows)
         self.ticks_of[rows] += 1
         self.timing['physics'] += time.perf_counter() - t0
@@ -169,8 +173,7 @@ class Rollout:
             live = self._live(rows)
             if live.size == 0:
                 return
-            self.physics(live)
-            self.read(live)
+            self.physics(live, read=True)
             self.terminate(live)
             if final and j == n - 1:
                 return
