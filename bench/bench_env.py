@@ -26,16 +26,14 @@ import sys
 import time
 
 from gaitnet_planner.checkpoints import default_model_path, load_costmap, load_gaitnet
+from gaitnet_training.env import FORWARD_COMMANDS, EnvConfig, GaitNetVecEnv
+from gaitnet_training.ppo import PPO, PPOConfig, RolloutStorage
 import numpy as np
 import torch
 
 from bench.harness import Results, old_checkout, run_json, summarize
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / 'training'))
-
-from gaitnet_env import FORWARD_COMMANDS, EnvConfig, GaitNetVecEnv  # noqa: E402
-from ppo import PPO, PPOConfig, RolloutStorage  # noqa: E402
 
 BATCHES = {1: 40, 16: 8, 64: 4}  # robots in one process -> timed decision steps
 WORKER_RUN = (64, 2, 4)  # robots, worker processes, timed steps

@@ -3,8 +3,9 @@
     python bench/costmap_rate.py --training training --iterations 3 --seed 0 [-- --batch 50]
 
 Runs as a script so that bench_costmaps can time another commit's collector the same way:
-it imports collect_costmaps from --training and the ROS packages from PYTHONPATH
-(bench_costmaps points both at a git worktree of the old commit). It runs the collector's
+it imports the collector of the tree whose training/ folder --training names
+(bench.harness.training_module) and the ROS packages from PYTHONPATH (bench_costmaps points
+both at a git worktree of the old commit). It runs the collector's
 own main() (one worker, --iterations, into a temporary --out) and times, in process CPU
 seconds, each call of its new_root and run_iteration (the search's work; set-up such as
 building the engine's sims is reported apart). Arguments after `--` go to the collector.
@@ -46,8 +47,10 @@ def main(argv: list[str]) -> int:
     a = p.parse_args(argv)
     if a.iterations < 1:
         p.error('--iterations must be >= 1')
-    sys.path.insert(0, str(a.training.resolve()))
-    import collect_costmaps as cc  # noqa: I001 (from --training)
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from bench.harness import training_module
+
+    cc = training_module(a.training, 'collect_costmaps')
 
     spent = {'search': 0.0}
     per_iteration: list[float] = []
@@ -72,7 +75,7 @@ def main(argv: list[str]) -> int:
         cc.main(['--out', str(out), '--iterations', str(a.iterations), '--seed',
                  str(a.seed), *extra])
         total = time.process_time() - t0
-        samples, digest, first = _samples(cc, out)
+        samples, digest, first = _samples(cc, training_module(a.training, 'bagio'), out)
     print(json.dumps({
         'iterations': len(per_iteration), 'samples': samples, 'cpu_s': spent['search'],
         'per_core_min': len(per_iteration) / spent['search'] * 60.0,
@@ -81,10 +84,9 @@ def main(argv: list[str]) -> int:
     return 0
 
 
-def _samples(cc, out: Path) -> tuple[int, str, list[float | None]]:
+def _samples(cc, bagio, out: Path) -> tuple[int, str, list[float | None]]:
     """Samples in the bags of `out`, a digest of their factors in shard order, and the
     first sample's factors (None for nan)."""
-    import bagio
     import numpy as np
 
     h = hashlib.sha256()

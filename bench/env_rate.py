@@ -3,8 +3,9 @@
     python bench/env_rate.py --training training --robots 16 --steps 20 [--workers 2]
 
 Runs as a script so that bench_env can time another commit's env the same way: it imports
-gaitnet_env from --training and the ROS packages from PYTHONPATH (bench_env points both at
-a git worktree of the old commit). Prints one JSON line:
+the env of the tree whose training/ folder --training names (bench.harness.training_module)
+and the ROS packages from PYTHONPATH (bench_env points both at a git worktree of the old
+commit). Prints one JSON line:
     rate       decisions per second of GaitNetVecEnv.step (sampling GaitNet, forward
                commands, curriculum level 3, as docs/ppo_training.md's fine-tune)
     shares     each stage's share of the timed wall time (the env's own timers)
@@ -41,21 +42,23 @@ def main(argv: list[str]) -> int:
     a = p.parse_args(argv)
     if a.robots < 1 or a.steps < 1 or a.warmup < 0 or a.workers < 1:
         p.error('--robots, --steps and --workers must be >= 1, --warmup >= 0')
-    sys.path.insert(0, str(a.training.resolve()))
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     import numpy as np
     import torch
 
+    from bench.harness import training_module
+
     torch.set_num_threads(1)
-    from gaitnet_env import FORWARD_COMMANDS, EnvConfig, GaitNetVecEnv
+    envs = training_module(a.training, 'env')
     from gaitnet_planner.checkpoints import default_model_path, load_costmap, load_gaitnet
 
     model = load_gaitnet(default_model_path('gaitnet'))
-    cfg = EnvConfig(num_envs=a.robots, seed=0, top_k=model.cfg.top_k, workers=a.workers,
-                    commands=FORWARD_COMMANDS)
+    cfg = envs.EnvConfig(num_envs=a.robots, seed=0, top_k=model.cfg.top_k,
+                         workers=a.workers, commands=envs.FORWARD_COMMANDS)
     cfg.curriculum.start_level = 3
     if a.mpc_solver:
         cfg.mpc_solver = a.mpc_solver
-    env = GaitNetVecEnv(cfg, load_costmap(default_model_path('costmap')))
+    env = envs.GaitNetVecEnv(cfg, load_costmap(default_model_path('costmap')))
     gen = torch.Generator().manual_seed(0)
     obs = env.reset()
     total = 0.0

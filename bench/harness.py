@@ -10,13 +10,16 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 import contextlib
 from dataclasses import asdict, dataclass, field
+import importlib
 import json
 import os
 from pathlib import Path
 import platform
 import subprocess
+import sys
 import tempfile
 import time
+from types import ModuleType
 
 import numpy as np
 
@@ -97,12 +100,28 @@ def old_checkout(root: Path, commit: str) -> Iterator[tuple[Path, dict] | None]:
             src = tree / 'ros2_ws' / 'src'
             env = dict(os.environ)
             pkgs = [str(src / p) for p in ('gaitnet_common', 'gaitnet_control', 'gaitnet_sim',
-                                           'gaitnet_planner')]
+                                           'gaitnet_planner', 'gaitnet_training')]
             env['PYTHONPATH'] = os.pathsep.join(pkgs + [env.get('PYTHONPATH', '')])
             yield tree, env
         finally:
             subprocess.run(['git', '-C', str(root), 'worktree', 'remove', '--force', str(tree)],
                            capture_output=True)
+
+
+def training_module(training: Path, name: str) -> ModuleType:
+    """Module `name` of gaitnet_training ('env', 'collect_costmaps', 'loop', ...) from the tree
+    whose training/ folder is `training`. A tree from before the package keeps its libraries
+    in training/ itself, there named as in FLAT_NAMES."""
+    package = training.resolve().parent / 'ros2_ws' / 'src' / 'gaitnet_training'
+    if package.is_dir():
+        sys.path.insert(0, str(package))
+        return importlib.import_module(f'gaitnet_training.{name}')
+    sys.path.insert(0, str(training.resolve()))
+    return importlib.import_module(FLAT_NAMES.get(name, name))
+
+
+# Module names of the libraries in a training/ folder from before gaitnet_training.
+FLAT_NAMES = {'env': 'gaitnet_env', 'evaluation.cli': 'evaluate'}
 
 
 def run_json(cmd: list[str], env: dict | None, timeout: float) -> dict:

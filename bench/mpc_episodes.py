@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
-from pathlib import Path
-import sys
 
 from gaitnet_control import batch_controller
 from gaitnet_control.controller import Controller
@@ -21,10 +19,7 @@ from gaitnet_planner.scripted import ScriptedConfig
 from gaitnet_planner.scripted_policy import ScriptedPolicy
 from gaitnet_sim.sim import Go1Sim, SimConfig
 from gaitnet_sim.terrain import TerrainConfig
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'training'))
-
-from loop import run_episode  # noqa: E402
+from gaitnet_training.loop import run_episode
 
 
 @dataclass(frozen=True)

@@ -31,15 +31,17 @@ EARLY_TICKS = 2000  # 2 s at 1 kHz, compared tick by tick
 
 
 def _worker(out: Path, duration: float, policy_name: str, training: Path) -> None:
-    sys.path.insert(0, str(training))
-    from evaluate import episode_seed
     import gaitnet_control
     from gaitnet_control.controller import Controller
     from gaitnet_planner.policies import PlannerConfig, make_policy
     from gaitnet_sim.sim import Go1Sim, SimConfig
     from gaitnet_sim.terrain import TerrainConfig
-    from loop import run_episode
     import torch
+
+    from bench.harness import training_module
+
+    episode_seed = training_module(training, 'evaluation.cli').episode_seed
+    run_episode = training_module(training, 'loop').run_episode
 
     torch.set_num_threads(1)
     print(f'controller package: {Path(gaitnet_control.__file__).parent}', flush=True)

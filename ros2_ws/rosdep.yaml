@@ -19,6 +19,10 @@ python3-mcap-pip:
   '*':
     pip:
       packages: [mcap]
+python3-mcap-ros2-support-pip:
+  '*':
+    pip:
+      packages: [mcap-ros2-support]
 python3-osqp-pip:
   '*':
     pip:

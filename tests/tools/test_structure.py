@@ -2,7 +2,8 @@
 
 - The planner core and node load no controller module (and so no MuJoCo); the controller
   imports nothing of the planner; the planner imports nothing of the controller.
-- The training rollout and environment load no ROS message package and no rclpy.
+- The training rollout and environment load no ROS message package and no rclpy; nothing
+  under training/ edits sys.path, and its scripts only call a gaitnet_training main().
 - The default policy name and the planner period are literals in one module each.
 """
 
@@ -72,10 +73,52 @@ def test_packages_do_not_import_each_other(importer: str, imported: str) -> None
 
 
 def test_training_rollout_and_env_load_no_ros() -> None:
-    loaded = loaded_modules('import rollout, gaitnet_env', cwd=TRAINING)
-    assert 'gaitnet_env' in loaded and 'rollout' in loaded
+    loaded = loaded_modules('import gaitnet_training.rollout, gaitnet_training.env')
+    assert 'gaitnet_training.env' in loaded and 'gaitnet_training.rollout' in loaded
     ros = ('rclpy', 'gaitnet_msgs', 'builtin_interfaces', 'geometry_msgs', 'std_msgs')
     assert top_level(loaded, ros) == []
+
+
+def sys_path_edits(path: Path) -> list[int]:
+    """Lines that change sys.path: a call of a sys.path method or an assignment to it."""
+    def is_sys_path(n: ast.AST) -> bool:
+        return (isinstance(n, ast.Attribute) and n.attr == 'path'
+                and isinstance(n.value, ast.Name) and n.value.id == 'sys')
+
+    lines = []
+    for n in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if (isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute)
+                and is_sys_path(n.func.value)):
+            lines.append(n.lineno)
+        elif isinstance(n, (ast.Assign, ast.AugAssign)):
+            targets = n.targets if isinstance(n, ast.Assign) else [n.target]
+            if any(is_sys_path(t) or (isinstance(t, ast.Subscript) and is_sys_path(t.value))
+                   for t in targets):
+                lines.append(n.lineno)
+    return sorted(lines)
+
+
+def test_training_edits_no_sys_path() -> None:
+    files = sorted(TRAINING.glob('*.py')) + sorted((SRC / 'gaitnet_training').rglob('*.py'))
+    assert len(files) > 10
+    found = [f'{f.relative_to(ROOT)}:{line}' for f in files for line in sys_path_edits(f)]
+    assert found == []
+
+
+def test_the_sys_path_scan_finds_each_form(tmp_path: Path) -> None:
+    f = tmp_path / 'm.py'
+    f.write_text('import sys\nsys.path.insert(0, "x")\nsys.path.append("y")\n'
+                 'sys.path[:0] = ["z"]\nsys.path += ["w"]\nprint(sys.path)\n')
+    assert sys_path_edits(f) == [2, 3, 4, 5]
+
+
+def test_training_scripts_are_thin() -> None:
+    """Each training/ script only runs the main() of a gaitnet_training module."""
+    for f in sorted(TRAINING.glob('*.py')):
+        tree = ast.parse(f.read_text(), filename=str(f))
+        imports = imports_of(f) - {'sys'}
+        assert len(imports) == 1 and next(iter(imports)).startswith('gaitnet_training.'), f
+        assert sum(isinstance(n, (ast.FunctionDef, ast.ClassDef)) for n in tree.body) == 0, f
 
 
 def test_the_scan_sees_lazy_imports(tmp_path: Path) -> None:

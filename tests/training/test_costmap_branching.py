@@ -7,10 +7,10 @@ from dataclasses import replace
 from pathlib import Path
 import pickle
 
-import collect_costmaps as cc
+from gaitnet_training import collect_costmaps as cc
+from gaitnet_training import train_costmap as tc
 import numpy as np
 import pytest
-import train_costmap as tc
 
 # The smoke run's durations: 0.1 s swings + 0.02 s settle (120 ticks per rollout).
 ARGS = cc.Args(swing_duration=0.1, settle=0.02, root_settle=0.05)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-import costs
+from gaitnet_training import costs
 import numpy as np
 import pytest
 
@@ -93,7 +93,7 @@ def test_normalize_map_edge_cases() -> None:
 
 
 def test_joint_normalisation_spans_all_four_legs() -> None:
-    from costs import normalize_joint
+    from gaitnet_training.costs import normalize_joint
 
     costs = np.zeros((4, 5, 5))
     costs[0] += 1.0  # FL is worse everywhere than the other legs

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import bagio
-import collect_costmaps as cc
+from gaitnet_training import bagio
+from gaitnet_training import collect_costmaps as cc
+from gaitnet_training import train_costmap as tc
 import numpy as np
-import train_costmap as tc
 
 
 def write_samples(out: Path, n: int, seed: int = 0, discard: list[int] | None = None

@@ -28,7 +28,7 @@ def test_collect_smoke(tmp_path: Path) -> None:
     assert (out / 'w0_state.pkl').is_file()
     log = run('collect_costmaps.py', '--out', str(out), '--smoke', '--resume')
     assert '2 samples' in log
-    import train_costmap as tc
+    from gaitnet_training import train_costmap as tc
     ds = tc.load_dataset(out)
     assert ds.maps.shape == (2, 4, 5, 5) and ds.maps.min() >= 0 and ds.maps.max() <= 1
     assert ds.collect_seconds and ds.collect_seconds > 0
@@ -54,7 +54,7 @@ def test_aggregate_smoke_adds_policy_states(tmp_path: Path) -> None:
     log = run('aggregate_costmaps.py', '--data', str(out), '--smoke', '--duration', '3')
     assert '1 new samples' in log
     assert (out / 'w100_s00000' / 'metadata.yaml').is_file()
-    import train_costmap as tc
+    from gaitnet_training import train_costmap as tc
     ds = tc.load_dataset(out)
     workers = sorted(m['worker'] for m in ds.meta)
     assert workers == [0, 100], 'tree-search and aggregated samples in one dataset'

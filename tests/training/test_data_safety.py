@@ -12,16 +12,13 @@ import pickle
 import subprocess
 import sys
 
-import evaluate
 from gaitnet_planner.checkpoints import file_digest, save_checkpoint
 from gaitnet_planner.networks import CostMapModel
-import outputs
-import pretrain_bc
+from gaitnet_training import outputs, pretrain_bc, train_costmap, train_ppo
+from gaitnet_training.evaluation import cli as evaluate
 import pytest
 from test_costmap_dataset import write_samples
 import torch
-import train_costmap
-import train_ppo
 
 ROOT = Path(__file__).resolve().parents[2]
 SHIPPED = sorted((ROOT / 'ros2_ws/src/gaitnet_planner/models').glob('*'))

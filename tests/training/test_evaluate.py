@@ -7,9 +7,9 @@ import csv
 import json
 from pathlib import Path
 
-import evaluate
 from gaitnet_planner.checkpoints import save_checkpoint
 from gaitnet_planner.networks import CostMapModel, GaitNetActorCritic, GaitNetConfig
+from gaitnet_training.evaluation import cli as evaluate
 import pytest
 import torch
 
@@ -174,8 +174,7 @@ def test_other_run_in_same_dir_is_refused(scripted_run: Path, tmp_path: Path) ->
 
 
 def test_compare_and_results_page(scripted_run: Path, tmp_path: Path) -> None:
-    import compare
-    import make_results
+    from gaitnet_training import compare, make_results
     root = tmp_path / 'results'
     (root / 'scripted').mkdir(parents=True)
     for f in scripted_run.iterdir():
@@ -197,14 +196,14 @@ def test_compare_and_results_page(scripted_run: Path, tmp_path: Path) -> None:
 
 
 def test_wilson_interval() -> None:
-    import make_results
+    from gaitnet_training import make_results
     lo, hi = make_results.wilson(19, 20)  # hand-computed: 0.764 .. 0.991
     assert lo == pytest.approx(0.7639, abs=1e-4) and hi == pytest.approx(0.9911, abs=1e-4)
     assert make_results.wilson(0, 5)[0] == 0.0 and make_results.wilson(20, 20)[1] == 1.0
 
 
 def test_mcnemar_exact() -> None:
-    import make_results
+    from gaitnet_training import make_results
     # 11 vs 1 discordant pairs: 2 * (1 + 12) / 2**12 (hand-computed binomial tail)
     assert make_results.mcnemar_p(11, 1) == pytest.approx(26 / 4096)
     assert make_results.mcnemar_p(2, 2) == 1.0 and make_results.mcnemar_p(0, 0) == 1.0
@@ -259,7 +258,7 @@ def test_an_episode_written_twice_counts_once(scripted_run: Path, tmp_path: Path
 
 
 def test_paired_lines_count_the_discordant_episodes() -> None:
-    import make_results
+    from gaitnet_training import make_results
 
     cell = 'd0.10_v0.10'
     a = [{'cell': cell, 'trial': str(t), 'survived': '1'} for t in range(4)]
@@ -272,7 +271,7 @@ def test_paired_lines_count_the_discordant_episodes() -> None:
 
 
 def test_grid_pairs_count_per_void_density(tmp_path: Path) -> None:
-    import make_results
+    from gaitnet_training import make_results
 
     def rows(survived: list[str], density: str) -> list[dict[str, str]]:
         cell = f'd{density}_v0.10'
@@ -291,7 +290,7 @@ def test_grid_pairs_count_per_void_density(tmp_path: Path) -> None:
 
 def test_overlap_lines_pair_the_rule_with_the_same_policy_and_the_baseline(
         tmp_path: Path) -> None:
-    import make_results
+    from gaitnet_training import make_results
 
     hold = [400.0, 20.0]
     runs = {'gaitnet_dagger_hold_overlap': ({'kind': 'gaitnet_dagger', 'stance_hold': hold,

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import math
 
-import failure_census as fc
 from gaitnet_common.types import FootstepAction
+from gaitnet_training import failure_census as fc
+from gaitnet_training.trace_episode import Tick
 import numpy as np
 import pytest
-from trace_episode import Tick
 
 INF = math.inf
 
@@ -58,7 +58,7 @@ def test_not_an_evaluation_folder_exits_2(tmp_path, capsys) -> None:
 def test_census_reruns_the_failures_of_an_evaluation(tmp_path, capsys) -> None:
     import csv
 
-    import evaluate
+    from gaitnet_training.evaluation import cli as evaluate
 
     out = tmp_path / 'eval'
     # Without the stance hold and the contact-loss rule: the controller before them fails

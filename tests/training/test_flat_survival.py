@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import flat_survival
+from gaitnet_training import flat_survival
 
 
 def test_short_run_writes_json(tmp_path: Path) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
-import gait_pattern as gp
+from gaitnet_training import gait_pattern as gp
 import pytest
 
 CRAWL = [0, 3, 1, 2]  # FL, RR, FR, RL

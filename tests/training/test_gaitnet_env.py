@@ -6,7 +6,10 @@ from __future__ import annotations
 
 import math
 
-from gaitnet_env import (
+from gaitnet_planner.networks import CostMapModel, GaitNetActorCritic, GaitNetConfig
+from gaitnet_sim.sim import Go1Sim, SimConfig
+from gaitnet_sim.terrain import TerrainConfig
+from gaitnet_training.env import (
     REWARD_TERMS,
     STRIP_COMMANDS,
     CommandConfig,
@@ -19,9 +22,6 @@ from gaitnet_env import (
     sample_command,
     weighted_reward,
 )
-from gaitnet_planner.networks import CostMapModel, GaitNetActorCritic, GaitNetConfig
-from gaitnet_sim.sim import Go1Sim, SimConfig
-from gaitnet_sim.terrain import TerrainConfig
 import numpy as np
 import pytest
 import torch
@@ -232,7 +232,7 @@ def test_worker_processes_give_the_same_numbers_as_one_process() -> None:
 
 
 def test_warm_start_restores_the_simulated_warm_up() -> None:
-    from gaitnet_env import RobotGroup, _raw_obs
+    from gaitnet_training.env import RobotGroup, _raw_obs
 
     obs = []
     for warm in (True, False):

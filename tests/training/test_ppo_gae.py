@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ppo import compute_gae
+from gaitnet_training.ppo import compute_gae
 import pytest
 import torch
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from gaitnet_common.constants import NUM_LEGS, XG_DIM
 from gaitnet_planner.networks import CANDIDATE_DIM, GaitNetActorCritic, GaitNetConfig, GaitNetObs
-from ppo import PPO, PPOConfig, RolloutStorage, ppo_loss
+from gaitnet_training.ppo import PPO, PPOConfig, RolloutStorage, ppo_loss
 import pytest
 import torch
 
@@ -155,7 +155,7 @@ def test_adaptive_learning_rate_follows_the_kl() -> None:
 
 def test_footstep_kl_is_zero_for_itself_and_matches_a_hand_computation() -> None:
     from gaitnet_planner.networks import FootstepDistribution
-    from ppo import footstep_kl
+    from gaitnet_training.ppo import footstep_kl
 
     noaction = torch.tensor([[False, False, True, True]])  # 2 footsteps, 1 no-action, 1 pad
     ref = FootstepDistribution(torch.tensor([[1.0, 0.0, -1.0, 5.0]]),
@@ -189,7 +189,7 @@ def test_the_anchor_pulls_the_policy_back_to_its_reference() -> None:
     storage = _filled_storage(model, cfg)
     data = storage.flat()
     obs = GaitNetObs(data['xg'], data['candidates'], data['noaction'])
-    from ppo import footstep_kl
+    from gaitnet_training.ppo import footstep_kl
 
     def kl() -> float:
         with torch.no_grad():

@@ -13,9 +13,9 @@ import sys
 
 from gaitnet_planner.checkpoints import checkpoint_meta, load_gaitnet, save_checkpoint
 from gaitnet_planner.networks import CostMapModel
+from gaitnet_training import train_ppo
 import pytest
 import torch
-import train_ppo
 
 
 def _rows(out: Path) -> list[dict[str, str]]:

@@ -11,11 +11,10 @@ import sys
 
 from gaitnet_planner.checkpoints import checkpoint_meta, load_gaitnet, save_checkpoint
 from gaitnet_planner.networks import CostMapModel
+from gaitnet_training import pretrain_bc, train_ppo
 import numpy as np
-import pretrain_bc
 import pytest
 import torch
-import train_ppo
 
 
 @pytest.fixture(scope='module')

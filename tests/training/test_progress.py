@@ -6,7 +6,7 @@ from __future__ import annotations
 import io
 import sys
 
-import progress
+from gaitnet_training import progress
 import pytest
 
 

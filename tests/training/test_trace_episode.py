@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+from gaitnet_training import trace_episode
 import pytest
-import trace_episode
 
 
 def test_trace_prints_every_planner_tick_and_the_episode_end(capsys) -> None:

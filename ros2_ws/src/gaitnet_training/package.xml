@@ -12,6 +12,7 @@
   <exec_depend>gaitnet_planner</exec_depend>
   <exec_depend>gaitnet_sim</exec_depend>
   <exec_depend>gaitnet_tools</exec_depend>
+  <exec_depend>gaitnet_msgs</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

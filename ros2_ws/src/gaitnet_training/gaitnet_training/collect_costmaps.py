@@ -46,15 +46,13 @@ samples are withdrawn (layout dim 'discarded_nodes').
 
 from __future__ import annotations
 
-import argparse
-from dataclasses import MISSING, asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, replace
 import math
 import os
 from pathlib import Path
 import pickle
 import shutil
 import signal
-import sys
 import time
 from typing import Any
 
@@ -76,6 +74,7 @@ import numpy as np
 from tqdm import tqdm
 
 from gaitnet_training import costs
+from gaitnet_training.cli import parse_dataclass
 from gaitnet_training.rollout import Rollout
 
 GRID = COSTMAP_GRID  # cost-map cells per side
@@ -129,37 +128,6 @@ class Args:
     mpc_solver: str = ''
     """QP solver of the rollouts' MPC (gaitnet_control.mpc.SOLVERS; '' = the controller's
     default, ControllerConfig.mpc_solver, the one the planner is deployed with)"""
-
-
-def parse_args(cls: type, argv: list[str] | None = None) -> Any:
-    """A dataclass instance from the command line: --field-name, bools as flags."""
-    parser = argparse.ArgumentParser(description=sys.modules['__main__'].__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    docs = _field_docs(cls)
-    for f in fields(cls):
-        name = '--' + f.name.replace('_', '-')
-        default = f.default if f.default is not MISSING else f.default_factory()
-        if isinstance(default, bool):
-            parser.add_argument(name, action=argparse.BooleanOptionalAction, default=default,
-                                help=docs.get(f.name, ''))
-        else:
-            parser.add_argument(name, type=type(default), default=default,
-                                help=f'{docs.get(f.name, "")} (default: {default})')
-    return cls(**vars(parser.parse_args(argv)))
-
-
-def _field_docs(cls: type) -> dict[str, str]:
-    """Field docstrings (the string literal under each field) of a dataclass."""
-    import ast
-    import inspect
-    tree = ast.parse(inspect.getsource(cls))
-    body = tree.body[0].body
-    docs = {}
-    for a, b in zip(body, body[1:]):
-        if isinstance(a, ast.AnnAssign) and isinstance(b, ast.Expr) \
-                and isinstance(b.value, ast.Constant):
-            docs[a.target.id] = str(b.value.value)
-    return docs
 
 
 # ----------------------------------------------------------------------------- the engine
@@ -661,7 +629,7 @@ def worker_main(worker: int, args: Args) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = parse_args(Args, argv)
+    args = parse_dataclass(Args, argv, __doc__)
     if args.smoke:
         args.iterations = args.iterations or 1
         args.swing_duration = 0.1

@@ -41,12 +41,12 @@ import torch
 from torch import nn
 
 from gaitnet_training import bagio
+from gaitnet_training.cli import parse_dataclass
 from gaitnet_training.collect_costmaps import (
     DISCARD_TOPIC,
     GRID,
     PITCH,
     SAMPLE_TOPIC,
-    parse_args,
     read_state,
     unpack_sample,
 )
@@ -314,7 +314,7 @@ def plot_curves(path: Path, history: list[tuple[float, float, float]]) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = parse_args(Args, argv)
+    args = parse_dataclass(Args, argv, __doc__)
     given = argv if argv is not None else sys.argv
     if args.smoke:
         args.max_epochs = 20

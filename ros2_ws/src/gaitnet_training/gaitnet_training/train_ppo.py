@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import argparse
 import csv
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, replace
 import json
 import math
 import os
@@ -69,6 +69,7 @@ from gaitnet_planner.policies import PlannerConfig, paired_costmap
 import numpy as np
 import torch
 
+from gaitnet_training.cli import add_dataclass_arguments
 from gaitnet_training.env import (
     FORWARD_COMMANDS,
     REWARD_TERMS,
@@ -195,17 +196,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter,
                                      epilog=__doc__.split('\n\n', 1)[1])
-    for f in fields(Args):
-        flag = '--' + f.name.replace('_', '-')
-        help_text = f.metadata.get('help', '')
-        if f.type in ('bool', bool):
-            parser.add_argument(flag, action='store_true', help=help_text)
-        elif f.name == 'fixed_duration':
-            parser.add_argument(flag, type=float, default=None, help=help_text)
-        else:
-            typ = {'int': int, 'float': float, 'str': str}[str(f.type)]
-            parser.add_argument(flag, type=typ, default=f.default,
-                                help=f'{help_text} (default {f.default})')
+    add_dataclass_arguments(parser, Args)
     given = argv if argv is not None else sys.argv[1:]
     ns = parser.parse_args(argv)
     args = Args(**vars(ns))
