@@ -71,7 +71,7 @@ from gaitnet_common.constants import (
     NUM_LEGS,
     STAND_JOINT_POS,
 )
-from gaitnet_common.geometry import yaw_rotation
+from gaitnet_common.geometry import heightmap_cells, yaw_rotation
 from gaitnet_common.types import (
     FootstepAction,
     HeightMap,
@@ -681,19 +681,12 @@ class BatchController:
         hm = self.heightmaps[i]
         if hm is None:
             return out
-        c, s = math.cos(hm.yaw), math.sin(hm.yaw)
-        legs, rows, cols = hm.heights.shape
-        # Each point's cell in every leg's patch (nearest cell centre); the first leg whose
-        # patch holds the point with a finite height gives it.
-        dx = xy[None, :, 0] - hm.centers[:legs, None, 0]
-        dy = xy[None, :, 1] - hm.centers[:legs, None, 1]
-        r = np.round((c * dx + s * dy) / hm.resolution + (rows - 1) / 2)
-        k = np.round((-s * dx + c * dy) / hm.resolution + (cols - 1) / 2)
-        inside = (r >= 0) & (r < rows) & (k >= 0) & (k < cols)
-        leg_idx = np.broadcast_to(np.arange(legs)[:, None], r.shape)
+        # Each point's cell in every leg's patch; the first leg whose patch holds the point
+        # with a finite height gives it.
+        r, k, inside = heightmap_cells(hm, xy[:, 0], xy[:, 1])
+        leg_idx = np.broadcast_to(np.arange(r.shape[0])[:, None], r.shape)
         h = np.full(r.shape, np.nan)
-        h[inside] = hm.heights[leg_idx[inside], r[inside].astype(np.int64),
-                               k[inside].astype(np.int64)]
+        h[inside] = hm.heights[leg_idx[inside], r[inside], k[inside]]
         found = np.isfinite(h)
         first = np.argmax(found, axis=0)
         hit = found.any(axis=0)
