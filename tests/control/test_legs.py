@@ -2,10 +2,19 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 from gaitnet_common.types import FootstepAction
+from gaitnet_control.config import ControllerConfig
 from gaitnet_control.legs import LegConfig, LegStateMachine
 import numpy as np
 import pytest
+
+
+def leg_config(**changes) -> LegConfig:
+    """The controller's leg rules (ControllerConfig's defaults), with `changes`."""
+    return dataclasses.replace(ControllerConfig(mpc_prepare_solvers=False).leg_config(),
+                               **changes)
 
 
 def _start(sm: LegStateMachine, leg: int, duration: float = 0.2) -> None:
@@ -22,13 +31,13 @@ def _start(sm: LegStateMachine, leg: int, duration: float = 0.2) -> None:
     (FootstepAction(leg=0, duration=0.31), 'duration'),
 ])
 def test_invalid_actions_are_rejected_with_a_reason(action, fragment) -> None:
-    sm = LegStateMachine(LegConfig())
+    sm = LegStateMachine(leg_config())
     reason = sm.check(action, walking=True)
     assert reason is not None and fragment in reason
 
 
 def test_rules_on_legs_in_swing() -> None:
-    sm = LegStateMachine(LegConfig())
+    sm = LegStateMachine(leg_config())
     assert sm.check(FootstepAction(leg=0), walking=False) == 'controller is not in WALK mode'
     assert sm.check(FootstepAction(leg=0), walking=True) is None
     _start(sm, 0)
@@ -37,13 +46,13 @@ def test_rules_on_legs_in_swing() -> None:
     _start(sm, 3)
     assert 'legs already in swing' in sm.check(FootstepAction(leg=1), walking=True)
     # Pending (accepted, not yet started) actions count as swinging.
-    sm2 = LegStateMachine(LegConfig())
+    sm2 = LegStateMachine(leg_config())
     assert 'already in swing' in sm2.check(FootstepAction(leg=2), True, pending=(2,))
     assert 'legs already in swing' in sm2.check(FootstepAction(leg=1), True, pending=(0, 2))
 
 
 def test_counters_and_last_reason() -> None:
-    sm = LegStateMachine(LegConfig())
+    sm = LegStateMachine(leg_config())
     sm.record(None)
     sm.record('bad')
     sm.record('worse')
@@ -51,7 +60,7 @@ def test_counters_and_last_reason() -> None:
 
 
 def test_swing_ends_on_timer_and_records_touchdown() -> None:
-    sm = LegStateMachine(LegConfig())
+    sm = LegStateMachine(leg_config())
     _start(sm, 1, duration=0.1)
     feet = np.zeros((4, 3))
     feet[1] = [0.105, 0.0, 0.023]
@@ -67,7 +76,7 @@ def test_swing_ends_on_timer_and_records_touchdown() -> None:
 
 
 def test_early_contact_ends_swing_only_late_in_the_swing() -> None:
-    sm = LegStateMachine(LegConfig(early_contact_phase=0.6))
+    sm = LegStateMachine(leg_config(early_contact_phase=0.6))
     _start(sm, 2, duration=0.1)
     contact = np.ones(4, dtype=bool)
     feet = np.zeros((4, 3))

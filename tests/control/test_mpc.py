@@ -2,10 +2,19 @@
 
 from __future__ import annotations
 
+import dataclasses
+
+from gaitnet_control.config import ControllerConfig
 from gaitnet_control.kinematics import Kinematics
 from gaitnet_control.mpc import GRAVITY, NX, ConvexMpc, MpcConfig, MpcProblem
 import numpy as np
 import pytest
+
+
+def mpc_config(**changes) -> MpcConfig:
+    """The controller's MPC configuration (ControllerConfig's defaults), with `changes`."""
+    return dataclasses.replace(ControllerConfig(mpc_prepare_solvers=False).mpc_config(),
+                               **changes)
 
 
 @pytest.fixture(scope='module')
@@ -30,7 +39,7 @@ def _problem(rb, contact: np.ndarray, lin_vel=(0.0, 0.0, 0.0),
 
 
 def test_four_legs_at_rest_carry_the_weight(rigid_body) -> None:
-    cfg = MpcConfig()
+    cfg = mpc_config()
     mpc = ConvexMpc(cfg, rigid_body.mass, rigid_body.inertia_base)
     res = mpc.solve(_problem(rigid_body, np.ones((cfg.horizon, 4), dtype=bool)))
     assert res.solved
@@ -42,7 +51,7 @@ def test_four_legs_at_rest_carry_the_weight(rigid_body) -> None:
 
 
 def test_swing_legs_get_zero_force_and_return_to_stance(rigid_body) -> None:
-    cfg = MpcConfig()
+    cfg = mpc_config()
     mpc = ConvexMpc(cfg, rigid_body.mass, rigid_body.inertia_base)
     contact = np.ones((cfg.horizon, 4), dtype=bool)
     contact[:4, 0] = False  # FL swings for the first four steps
@@ -55,7 +64,7 @@ def test_swing_legs_get_zero_force_and_return_to_stance(rigid_body) -> None:
 
 
 def test_friction_pyramid_and_force_bounds(rigid_body) -> None:
-    cfg = MpcConfig(mu=0.3, f_max=60.0)
+    cfg = mpc_config(mu=0.3, f_max=60.0)
     mpc = ConvexMpc(cfg, rigid_body.mass, rigid_body.inertia_base)
     contact = np.ones((cfg.horizon, 4), dtype=bool)
     # Moving fast backwards with a forward reference: the MPC wants large +x forces.
@@ -73,14 +82,14 @@ def test_friction_pyramid_and_force_bounds(rigid_body) -> None:
 
 
 def test_no_stance_leg_gives_zero_forces(rigid_body) -> None:
-    cfg = MpcConfig(horizon=4)
+    cfg = mpc_config(horizon=4)
     mpc = ConvexMpc(cfg, rigid_body.mass, rigid_body.inertia_base)
     res = mpc.solve(_problem(rigid_body, np.zeros((4, 4), dtype=bool)))
     assert np.all(res.forces == 0.0)
 
 
 def test_solver_slots_are_reused(rigid_body) -> None:
-    cfg = MpcConfig(solver='osqp')
+    cfg = mpc_config(solver='osqp')
     mpc = ConvexMpc(cfg, rigid_body.mass, rigid_body.inertia_base)
     contact = np.ones((cfg.horizon, 4), dtype=bool)
     mpc.solve(_problem(rigid_body, contact))

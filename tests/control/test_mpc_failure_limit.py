@@ -69,7 +69,7 @@ def test_a_success_ends_the_streak(monkeypatch) -> None:
 
 
 def test_the_limit_is_range_checked() -> None:
-    with pytest.raises(ValueError, match='mpc_failure_limit must be >= 0'):
+    with pytest.raises(ValueError, match='mpc_failure_limit must be an integer >= 0'):
         ControllerConfig(mpc_prepare_solvers=False, mpc_failure_limit=-1)
     with pytest.raises(ValueError, match='mpc_failure_limit must be an integer'):
         ControllerConfig(mpc_prepare_solvers=False, mpc_failure_limit=2.5)

@@ -111,7 +111,10 @@ def _reference_build(cfg: MpcConfig, mass: float, inertia: np.ndarray, p: MpcPro
 
 def test_unknown_solver_is_refused() -> None:
     with pytest.raises(ValueError, match='choices: osqp, daqp'):
-        MpcConfig(solver='cvxopt')
+        dataclasses.replace(ControllerConfig(mpc_prepare_solvers=False).mpc_config(),
+                            solver='cvxopt')
+    with pytest.raises(ValueError, match='mpc_solver must be one of osqp, daqp'):
+        ControllerConfig(mpc_solver='cvxopt', mpc_prepare_solvers=False)
     assert SOLVERS == ('osqp', 'daqp')
 
 

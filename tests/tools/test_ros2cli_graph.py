@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import subprocess
 
+from gaitnet_control.config import ControllerConfig
+from gaitnet_control.node import ControllerNodeConfig
 from nodes import ros2_run, wait_log
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosutil import spinning_node, wait_for
 from std_msgs.msg import UInt64
 from std_srvs.srv import Trigger
+
+ROS_OWN = ('use_sim_time', 'start_type_description_service')  # rclpy's, on every node
 
 
 def ros2(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
@@ -135,3 +140,21 @@ def test_param_describe_shows_the_controller_torque_limit(tmp_path) -> None:
         assert refused.returncode == 1 and 'Set parameter failed' in refused.stderr
         got = ros2('param', 'get', '/controller', 'torque_limit')
         assert got.stdout.strip() == 'Double value is: 45.43', got.stdout
+        # Every parameter of the node: typed, described, read-only; numbers with a range.
+        listed = ros2('param', 'list', '/controller', '--param-type')
+        assert listed.returncode == 0, listed.stderr
+        names = [line.split()[0] for line in listed.stdout.splitlines()
+                 if line.startswith('  ') and line.split()[0] not in ROS_OWN]
+        fields = dataclasses.fields(ControllerNodeConfig) + dataclasses.fields(ControllerConfig)
+        assert sorted(names) == sorted(f.name for f in fields)
+        described = ros2('param', 'describe', '/controller', *names)
+        assert described.returncode == 0, described.stderr
+        blocks = described.stdout.split('Parameter name: ')[1:]
+        assert len(blocks) == len(names)
+        for block in blocks:
+            kind = block.splitlines()[1]
+            assert kind.startswith('  Type: ') and kind != '  Type: not set', block
+            assert '  Description: ' in block and '    Read only: true' in block, block
+            assert 'Dynamic typing' not in block, block
+            if kind.split(': ')[1] in ('integer', 'double', 'integer array', 'double array'):
+                assert '    Min value: ' in block and '    Max value: ' in block, block

@@ -4,13 +4,18 @@ from __future__ import annotations
 
 from collections.abc import Callable
 import dataclasses
+import math
 import sys
 from typing import Any, TypeVar
 
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 import rclpy
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from gaitnet_common.params import check_ranges, spec_of
 
 C = TypeVar('C')
 
@@ -41,10 +46,14 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
 
 
 def declare_config(node: Node, cfg: C, prefix: str = '') -> C:
-    """Declare every field of a (nested) dataclass config as a ROS parameter and read it back.
+    """Declare every field of a (nested) dataclass config as a typed, read-only ROS
+    parameter with the field's description and range (gaitnet_common.params), and read it
+    back.
 
     Nested dataclasses become dotted names ('terrain.void_density'). Returns a new config
-    with the values the node was started with (params file or command line).
+    with the values the node was started with (params file or command line); an int given
+    for a double parameter is taken as that double. A value of the wrong type or outside the
+    field's range is a ValueError naming the parameter.
     """
     values: dict[str, Any] = {}
     for f in dataclasses.fields(cfg):  # type: ignore[arg-type]
@@ -53,11 +62,69 @@ def declare_config(node: Node, cfg: C, prefix: str = '') -> C:
         if dataclasses.is_dataclass(value):
             values[f.name] = declare_config(node, value, prefix=f'{name}.')
             continue
+        descriptor = parameter_descriptor(f, value, name)
+        _coerce_override(node, name, descriptor.type)
         default = list(value) if isinstance(value, tuple) else value
-        declared = node.declare_parameter(
-            name, default, ParameterDescriptor(dynamic_typing=True)).value
+        try:
+            declared = node.declare_parameter(name, default, descriptor).value
+        except InvalidParameterValueException:  # outside the descriptor's range
+            given = node._parameter_overrides[name].value
+            why = spec_of(f).problem(given, isinstance(given, int)) or 'in its range'
+            raise ValueError(f'parameter {name!r} must be {why}, got {given!r}') from None
+        except InvalidParameterTypeException as exc:
+            raise ValueError(f'parameter {name!r}: {exc}') from None
         values[f.name] = _coerce(declared, value, name)
-    return dataclasses.replace(cfg, **values)  # type: ignore[type-var]
+    out = dataclasses.replace(cfg, **values)  # type: ignore[type-var]
+    check_ranges(out, prefix)
+    return out
+
+
+def parameter_descriptor(f: dataclasses.Field, default: Any, name: str) -> ParameterDescriptor:
+    """The ROS descriptor of config field `f` (default value `default`): type, description,
+    range and read_only (the nodes read their parameters once, at start)."""
+    spec = spec_of(f)
+    if spec is None:
+        raise TypeError(f'config field {name!r} has no param() description and range')
+    ptype = _TYPES.get(type(default[0]) if isinstance(default, tuple) and default
+                       else type(default))
+    if ptype is None or (isinstance(default, tuple) and not default):
+        raise TypeError(f'config field {name!r}: no ROS parameter type for {default!r}')
+    if isinstance(default, tuple):
+        ptype = _ARRAY_TYPES[ptype]
+    d = ParameterDescriptor(name=name, type=ptype, description=spec.doc, read_only=True,
+                            additional_constraints=spec.constraints_text())
+    if spec.numeric:
+        if ptype in (ParameterType.PARAMETER_INTEGER, ParameterType.PARAMETER_INTEGER_ARRAY):
+            d.integer_range = [IntegerRange(
+                from_value=int(spec.lo) if spec.lo is not None else -2**63,
+                to_value=int(spec.hi) if spec.hi is not None else 2**63 - 1)]
+        else:
+            d.floating_point_range = [FloatingPointRange(
+                from_value=float(spec.lo) if spec.lo is not None else -math.inf,
+                to_value=float(spec.hi) if spec.hi is not None else math.inf)]
+    return d
+
+
+_TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
+          float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
+_ARRAY_TYPES = {ParameterType.PARAMETER_BOOL: ParameterType.PARAMETER_BOOL_ARRAY,
+                ParameterType.PARAMETER_INTEGER: ParameterType.PARAMETER_INTEGER_ARRAY,
+                ParameterType.PARAMETER_DOUBLE: ParameterType.PARAMETER_DOUBLE_ARRAY,
+                ParameterType.PARAMETER_STRING: ParameterType.PARAMETER_STRING_ARRAY}
+
+
+def _coerce_override(node: Node, name: str, ptype: int) -> None:
+    """An integer override (YAML `1`, `-p x:=1`) of a double parameter becomes that double,
+    as ROS's own YAML reading would not do; other types are left to the declaration."""
+    overrides = node._parameter_overrides  # rclpy keeps the start-time values here
+    given = overrides.get(name)
+    if given is None:
+        return
+    if ptype == ParameterType.PARAMETER_DOUBLE and given.type_ == Parameter.Type.INTEGER:
+        overrides[name] = Parameter(name, value=float(given.value))
+    elif (ptype == ParameterType.PARAMETER_DOUBLE_ARRAY
+          and given.type_ == Parameter.Type.INTEGER_ARRAY):
+        overrides[name] = Parameter(name, value=[float(v) for v in given.value])
 
 
 def _coerce(value: Any, default: Any, name: str) -> Any:

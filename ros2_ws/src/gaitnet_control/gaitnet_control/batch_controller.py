@@ -86,7 +86,7 @@ from gaitnet_control.config import ControllerConfig, ControllerStatus, Mode
 from gaitnet_control.kinematics import Kinematics, lift_keeps_support
 from gaitnet_control.legs import LegBatch
 from gaitnet_control.mpc import GRAVITY, NX, ConvexMpc, MpcProblem, MpcResult, solve_many
-from gaitnet_control.swing import SwingGains, swing_force, swing_reference
+from gaitnet_control.swing import swing_force, swing_reference
 
 MODES = (Mode.STANDUP, Mode.STAND, Mode.WALK, Mode.DAMPING)  # mode codes 0..3
 STANDUP, STAND, WALK, DAMPING = range(4)
@@ -161,7 +161,7 @@ class BatchController:
             for mpc in self.mpcs:
                 mpc.prepare()
         self.legs = LegBatch(n, cfg.leg_config())
-        self.swing_gains = SwingGains(tuple(cfg.swing_kp), tuple(cfg.swing_kd))
+        self.swing_gains = cfg.swing_gains()
         ctrl_range = np.abs(first.model.actuator_ctrlrange).min(axis=1)
         self.torque_limit = np.minimum(ctrl_range, cfg.torque_limit)
         self._stand_q = np.array(STAND_JOINT_POS, dtype=float)

@@ -16,10 +16,8 @@ import math
 
 from gaitnet_common.constants import (
     LEG_NAMES,
-    MAX_SWING_LEGS,
     NO_ACTION,
     NUM_LEGS,
-    SWING_DURATION_RANGE,
 )
 from gaitnet_common.types import FootstepAction
 import numpy as np
@@ -27,14 +25,15 @@ import numpy as np
 
 @dataclass
 class LegConfig:
-    """Rules a footstep action must satisfy, and how swings end."""
+    """Rules a footstep action must satisfy, and how swings end. The rules come from
+    ControllerConfig (its leg_config()), the one place of their defaults and ranges."""
 
-    max_offset: float = 0.25  # m, largest |dx| and |dy| from the nominal foot position
-    min_duration: float = SWING_DURATION_RANGE[0]  # s, shortest swing
-    max_duration: float = SWING_DURATION_RANGE[1]  # s, longest swing
-    max_swing_legs: int = MAX_SWING_LEGS  # legs allowed in swing at once
-    min_stance_legs: int = 2  # legs that must stay in stance
-    early_contact_phase: float = 0.6  # contact after this swing fraction ends it (>1: never)
+    max_offset: float  # m, largest |dx| and |dy| from the nominal foot position
+    min_duration: float  # s, shortest swing
+    max_duration: float  # s, longest swing
+    max_swing_legs: int  # legs allowed in swing at once
+    min_stance_legs: int  # legs that must stay in stance
+    early_contact_phase: float  # contact after this swing fraction ends it (>1: never)
     history: int = 4096  # touchdowns kept for the landing-error statistics
 
 

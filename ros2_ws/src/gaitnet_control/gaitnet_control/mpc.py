@@ -63,21 +63,21 @@ FEAS_TOL = 1e-9  # N, slack an unconstrained minimiser may have on a row and sti
 
 @dataclass
 class MpcConfig:
-    """Parameters of the convex MPC (defaults: MIT Cheetah values adapted to Go1)."""
+    """Parameters of the convex MPC. The controller's fields have no defaults here: they come
+    from ControllerConfig (its mpc_config()), the one place of their defaults and ranges;
+    the solver settings below are the MPC's own."""
 
-    horizon: int = 10  # steps
-    dt: float = 0.025  # s per step (the controller sets it to its MPC period)
-    # State weights [roll, pitch, yaw, x, y, z, wx, wy, wz, vx, vy, vz] (Cheetah's values).
-    weights: tuple[float, ...] = (0.25, 0.25, 10.0, 2.0, 2.0, 50.0,
-                                  0.0, 0.0, 0.3, 0.2, 0.2, 0.1)
-    alpha: float = 4e-5  # force regularisation weight, per N^2
-    mu: float = 0.4  # friction coefficient of the pyramid
-    f_min: float = 0.0  # N, minimum normal force of a stance foot
-    f_max: float = 150.0  # N, maximum normal force of a stance foot
+    horizon: int  # steps
+    dt: float  # s per step (the controller's MPC period)
+    weights: tuple[float, ...]  # state weights [roll, pitch, yaw, x, y, z, wx, wy, wz, v]
+    alpha: float  # force regularisation weight, per N^2
+    mu: float  # friction coefficient of the pyramid
+    f_min: float  # N, minimum normal force of a stance foot
+    f_max: float  # N, maximum normal force of a stance foot
+    solver: str  # QP solver, one of SOLVERS (see the module docstring)
     eps: float = 1e-4  # OSQP absolute and relative tolerance
     max_iter: int = 400  # OSQP iteration limit
     rho: float = 0.01  # OSQP initial ADMM step (measured: fewer iterations than 0.1 here)
-    solver: str = 'daqp'  # QP solver, one of SOLVERS (see the module docstring)
     daqp_iter_limit: int = 1000  # DAQP active-set iteration limit
 
     def __post_init__(self) -> None:

@@ -55,6 +55,7 @@ from gaitnet_common.guard import (
     clamp_command,
     refuse_parameter_changes,
 )
+from gaitnet_common.params import param
 from gaitnet_common.rosutil import declare_config, run_node
 from gaitnet_common.types import HeightMap
 from gaitnet_msgs.msg import ControllerStatus as ControllerStatusMsg
@@ -64,7 +65,6 @@ from gaitnet_msgs.msg import JointCommand as JointCommandMsg
 from gaitnet_msgs.msg import RobotState as RobotStateMsg
 from geometry_msgs.msg import Twist
 import numpy as np
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -83,25 +83,42 @@ MODE_IDS = {'STANDUP': ControllerStatusMsg.MODE_STANDUP, 'STAND': ControllerStat
 class ControllerNodeConfig:
     """Parameters of the controller node (ROS parameters of the same names)."""
 
-    mode: str = 'realtime'  # 'realtime' | 'lockstep' (must match the sim)
-    wait_for_planner: bool = False  # lockstep only: hold ticks until the planner's action
-    planner_period_ticks: int = PLANNER_PERIOD_TICKS  # control ticks per planner decision
-    status_period_ticks: int = 40  # control ticks per ControllerStatus
-    watchdog_rate: float = 200.0  # Hz (steady clock) of the stale-state watchdog
-    # The watchdog always runs in realtime; in lockstep a slow peer is not a fault, so it
-    # runs only when asked (tests of the damping path).
-    watchdog_in_lockstep: bool = False
-    cmd_vel_limits: tuple[float, ...] = THESIS_COMMAND_LIMITS  # |v_x|, |v_y| m/s, |w_z| rad/s
-    heightmap_rows: int = 25  # cells per leg patch along x (the sim's heightmap.rows)
-    heightmap_cols: int = 25  # cells per leg patch along y (the sim's heightmap.cols)
-    max_tick_jump: int = 1000  # ticks a robot_state may be ahead of the last accepted one
-    resync_after: int = 50  # rejected robot_states in a row, then follow the stream again
-    mpc_worker: bool = True  # realtime: solve the MPC in a worker thread (lockstep: inline)
-    # s, the interpreter's thread switch interval with the worker on (Python's 5 ms default
-    # would let a solve hold the tick thread off for up to that long)
-    switch_interval: float = 0.0002
-    # The sim's clock, for ages in sim time ('' = wall time only, e.g. on hardware)
-    sim_clock_topic: str = '/clock'
+    mode: str = param(
+        'realtime',
+        "'realtime' | 'lockstep' (must match the sim)", choices=('realtime', 'lockstep'))
+    wait_for_planner: bool = param(False, "lockstep only: hold ticks until the planner's action")
+    planner_period_ticks: int = param(
+        PLANNER_PERIOD_TICKS,
+        'control ticks per planner decision', lo=1)
+    status_period_ticks: int = param(40, 'control ticks per ControllerStatus', lo=1)
+    watchdog_rate: float = param(
+        200.0,
+        'Hz (steady clock) of the stale-state watchdog', lo=0.0, lo_open=True)
+    watchdog_in_lockstep: bool = param(
+        False,
+        'run the stale-state watchdog in lockstep too (it always runs in realtime; in lockstep a '
+        'slow peer is not a fault: for tests of the damping path)')
+    cmd_vel_limits: tuple[float, ...] = param(
+        THESIS_COMMAND_LIMITS,
+        '/cmd_vel clamp: |v_x|, |v_y| m/s, |w_z| rad/s', lo=0.0, constraint='3 entries')
+    heightmap_rows: int = param(25, "cells per leg patch along x (the sim's heightmap.rows)", lo=1)
+    heightmap_cols: int = param(25, "cells per leg patch along y (the sim's heightmap.cols)", lo=1)
+    max_tick_jump: int = param(
+        1000,
+        'ticks a robot_state may be ahead of the last accepted one', lo=1)
+    resync_after: int = param(
+        50,
+        'rejected robot_states in a row, then follow the stream again', lo=1)
+    mpc_worker: bool = param(True, 'realtime: solve the MPC in a worker thread (lockstep: inline)')
+    switch_interval: float = param(
+        0.0002,
+        "s, the interpreter's thread switch interval with the worker on (Python's 5 ms default "
+        'would let a solve hold the tick thread off for up to that long)',
+        lo=0.0, hi=0.005, lo_open=True)
+    sim_clock_topic: str = param(
+        '/clock',
+        "the sim's clock topic, for state ages in sim time ('' = wall time only, e.g. on "
+        'hardware)')
 
 
 class MpcWorker:
@@ -166,10 +183,6 @@ class ControllerNode(Node):
         # The core's ControllerConfig fields are parameters too (mpc_horizon, mu, ...);
         # the core checks their ranges.
         self.core_cfg = declare_config(self, ControllerConfig())
-        self.set_descriptor('torque_limit', ParameterDescriptor(
-            type=ParameterType.PARAMETER_DOUBLE, read_only=True, additional_constraints='> 0',
-            description='N m, |tau| clamp on every joint (also capped by the MJCF ctrlrange)',
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=math.inf)]))
         self.core = Controller(self.core_cfg)
         refuse_parameter_changes(self)
         self.guard = InputGuard(self.get_logger().warn)

@@ -17,8 +17,8 @@ import numpy as np
 class SwingGains:
     """Cartesian PD of a swing foot, world frame."""
 
-    kp: tuple[float, float, float] = (700.0, 700.0, 400.0)  # N/m along x, y, z
-    kd: tuple[float, float, float] = (12.0, 12.0, 12.0)  # N*s/m along x, y, z
+    kp: tuple[float, float, float]  # N/m along x, y, z (ControllerConfig.swing_kp)
+    kd: tuple[float, float, float]  # N*s/m along x, y, z (ControllerConfig.swing_kd)
 
     def __post_init__(self) -> None:
         self.kp_array = np.asarray(self.kp, dtype=float)

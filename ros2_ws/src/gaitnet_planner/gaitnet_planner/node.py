@@ -38,6 +38,7 @@ from gaitnet_common.guard import (
     clamp_command,
     refuse_parameter_changes,
 )
+from gaitnet_common.params import param
 from gaitnet_common.rosutil import declare_config, run_node
 from gaitnet_common.types import FootstepAction
 from gaitnet_msgs.msg import ControllerStatus as ControllerStatusMsg
@@ -62,12 +63,18 @@ LEG_COLOURS = ((0.1, 0.8, 0.1), (0.1, 0.4, 1.0), (1.0, 0.6, 0.0), (0.9, 0.1, 0.1
 class PlannerNodeConfig:
     """Parameters of the planner node (ROS parameters of the same names)."""
 
-    mode: str = 'realtime'  # 'realtime' | 'lockstep' (must match the sim)
-    period_ticks: int = PLANNER_PERIOD_TICKS  # physics ticks per decision; heightmap period
-    publish_markers: bool = True  # /gaitnet/planner_markers: candidates and the chosen step
-    cmd_vel_limits: tuple[float, ...] = THESIS_COMMAND_LIMITS  # |v_x|, |v_y| m/s, |w_z| rad/s
-    heightmap_rows: int = 25  # cells per leg patch along x (the sim's heightmap.rows)
-    heightmap_cols: int = 25  # cells per leg patch along y (the sim's heightmap.cols)
+    mode: str = param(
+        'realtime',
+        "'realtime' | 'lockstep' (must match the sim)", choices=('realtime', 'lockstep'))
+    period_ticks: int = param(
+        PLANNER_PERIOD_TICKS,
+        'physics ticks per decision; heightmap period', lo=1)
+    publish_markers: bool = param(True, '/gaitnet/planner_markers: candidates and the chosen step')
+    cmd_vel_limits: tuple[float, ...] = param(
+        THESIS_COMMAND_LIMITS,
+        '/cmd_vel clamp: |v_x|, |v_y| m/s, |w_z| rad/s', lo=0.0, constraint='3 entries')
+    heightmap_rows: int = param(25, "cells per leg patch along x (the sim's heightmap.rows)", lo=1)
+    heightmap_cols: int = param(25, "cells per leg patch along y (the sim's heightmap.cols)", lo=1)
 
 
 class PlannerNode(Node):

@@ -23,6 +23,7 @@ from typing import Any, Protocol
 
 from gaitnet_common.constants import NO_ACTION, NUM_LEGS, SWING_DURATION_RANGE, XC_DIM
 from gaitnet_common.geometry import quat_to_mat, support_margins
+from gaitnet_common.params import check_ranges, param
 from gaitnet_common.types import FootstepAction, HeightMap, RobotState
 import numpy as np
 import torch
@@ -68,33 +69,49 @@ class PlannerConfig:
     """Planner node parameters (config/planner.yaml mirrors these defaults but `policy`,
     whose default is the registry's alone)."""
 
-    policy: str = DEFAULT_POLICY  # a name of gaitnet_planner.registry.POLICIES
-    costmap_model: str = ''  # checkpoint path; '' = models/costmap.pt
-    gaitnet_model: str = ''  # checkpoint path; '' = models/<policy>.pt
-    sample: bool = False  # GaitNet: sample the action instead of argmax + mean duration
-    noise: bool = True  # GaitNet: exploration noise on the cost maps (always off for single_leg)
-    noise_std: float = 0.05  # std of the cost-map noise (costs span [0, 1])
-    top_k: int = 0  # candidates per leg; 0 = the GaitNet checkpoint's (8 for single_leg)
-    extra_margin: float = 0.0  # m, extra clearance from voids beyond the foot radius
-    # Support filter (not in the thesis): no step for a leg whose liftoff leaves the base's
-    # ground projection more than -min_support_margin m outside the other feet's triangle.
-    support_filter: bool = False
-    min_support_margin: float = -0.03  # m, signed (gaitnet_common.geometry.support_margins)
-    # Overlap rule (not in the thesis): while a leg is in swing, GaitNet may lift a second
-    # one only when the commanded planar speed is at least this; 0 = always (the thesis).
+    policy: str = param(
+        DEFAULT_POLICY,
+        'a name of gaitnet_planner.registry.POLICIES', choices=POLICY_KINDS)
+    costmap_model: str = param('', "checkpoint path; '' = models/costmap.pt")
+    gaitnet_model: str = param('', "checkpoint path; '' = models/<policy>.pt")
+    sample: bool = param(False, 'GaitNet: sample the action instead of argmax + mean duration')
+    noise: bool = param(
+        True,
+        'GaitNet: exploration noise on the cost maps (always off for single_leg)')
+    noise_std: float = param(0.05, 'std of the cost-map noise (costs span [0, 1])', lo=0.0)
+    top_k: int = param(
+        0,
+        "candidates per leg; 0 = the GaitNet checkpoint's (8 for single_leg)", lo=0)
+    extra_margin: float = param(
+        0.0,
+        'm, extra clearance from voids beyond the foot radius', lo=0.0)
+    support_filter: bool = param(
+        False,
+        "Support filter (not in the thesis): no step for a leg whose liftoff leaves the base's "
+        "ground projection more than -min_support_margin m outside the other feet's triangle")
+    min_support_margin: float = param(
+        -0.03,
+        'm, signed (gaitnet_common.geometry.support_margins)', lo=-1.0, hi=1.0)
     # On in the planner (docs/ppo_training.md); GaitNetPolicy's own default is off.
-    overlap_min_speed: float = 0.12  # m/s
-    seed: int = 0  # seed of the noise and the sampling
-    swing_duration: float = 0.2  # s, single_leg's fixed swing duration
-    scripted_pattern: str = 'crawl'  # scripted: crawl | diagonal | free (gaitnet_planner.scripted)
-    stale_timeout_s: float = 0.5  # s, older state/heightmap inputs -> no decision
+    overlap_min_speed: float = param(
+        0.12,
+        'm/s, overlap rule (not in the thesis): while a leg is in swing, GaitNet may lift a '
+        'second one only when the commanded planar speed is at least this; 0 = always (the '
+        'thesis)', lo=0.0)
+    seed: int = param(0, 'seed of the noise and the sampling', lo=0)
+    swing_duration: float = param(
+        0.2,
+        "s, single_leg's fixed swing duration",
+        lo=SWING_DURATION_RANGE[0], hi=SWING_DURATION_RANGE[1])
+    scripted_pattern: str = param(
+        'crawl',
+        'scripted: crawl | diagonal | free (gaitnet_planner.scripted)', choices=tuple(PATTERNS))
+    stale_timeout_s: float = param(
+        0.5,
+        's, older state/heightmap inputs -> no decision', lo=0.0, lo_open=True)
 
     def __post_init__(self) -> None:
-        if self.policy not in POLICY_KINDS:
-            raise ValueError(f'policy {self.policy!r} not one of {POLICY_KINDS}')
-        if self.scripted_pattern not in PATTERNS:
-            raise ValueError(f'scripted_pattern {self.scripted_pattern!r} not one of '
-                             f'{tuple(PATTERNS)}')
+        check_ranges(self)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

@@ -27,6 +27,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from gaitnet_common.constants import NOMINAL_FOOT_XY, NUM_LEGS
+from gaitnet_common.params import check_ranges, param
 from gaitnet_common.types import HeightMap
 import mujoco
 import numpy as np
@@ -40,27 +41,22 @@ METHODS = ('grid', 'rays')  # HeightmapConfig.method
 class HeightmapConfig:
     """Height scanner layout (the thesis' code: 25 x 25 cells at 0.015 m per leg)."""
 
-    rows: int = 25
-    """Cells along the yaw-aligned base x axis."""
-    cols: int = 25
-    """Cells along the yaw-aligned base y axis."""
-    resolution: float = 0.015
-    """Cell pitch, m (a 0.36 m square patch per leg)."""
-    source_height: float = 1000.0
-    """Height of the common ray origin above the base, m; higher = more vertical rays."""
-    method: str = 'grid'
-    """How the rays are cast: 'grid' (traced through the terrain grid) or 'rays' (MuJoCo)."""
+    rows: int = param(25, 'Cells along the yaw-aligned base x axis.', lo=1)
+    cols: int = param(25, 'Cells along the yaw-aligned base y axis.', lo=1)
+    resolution: float = param(
+        0.015,
+        'Cell pitch, m (a 0.36 m square patch per leg).', lo=0.0, lo_open=True)
+    source_height: float = param(
+        1000.0,
+        'Height of the common ray origin above the base, m; higher = more vertical rays.',
+        lo=1.0, lo_open=True)
+    method: str = param(
+        'grid',
+        "How the rays are cast: 'grid' (traced through the terrain grid) or 'rays' (MuJoCo).",
+        choices=METHODS)
 
     def validate(self) -> None:
-        if self.rows < 1 or self.cols < 1:
-            raise ValueError(f'heightmap needs >= 1x1 cells, got {self.rows}x{self.cols}')
-        if not self.resolution > 0.0:
-            raise ValueError(f'heightmap resolution {self.resolution} must be > 0')
-        if not self.source_height > 1.0:
-            raise ValueError(f'heightmap source_height {self.source_height} must be > 1 m')
-        if self.method not in METHODS:
-            raise ValueError(f'heightmap method {self.method!r} unknown; choices: '
-                             f'{", ".join(METHODS)}')
+        check_ranges(self, 'heightmap ')
 
     def cell_offsets(self) -> np.ndarray:
         """(rows, cols, 2) offsets of the cells from the patch centre, yaw-aligned frame, m."""

@@ -35,6 +35,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from gaitnet_common import ros_io
 from gaitnet_common.constants import JOINT_NAMES, PLANNER_RATE_HZ
 from gaitnet_common.guard import InputGuard, check_positive, refuse_parameter_changes
+from gaitnet_common.params import param
 from gaitnet_common.rosutil import declare_config
 from gaitnet_common.types import JointCommand
 from gaitnet_msgs.msg import HeightMap as HeightMapMsg
@@ -58,24 +59,41 @@ from gaitnet_sim.markers import terrain_markers
 from gaitnet_sim.sim import Go1Sim, SimConfig
 from gaitnet_sim.tf_io import tf_message
 
+DIVIDES = 'must divide the physics rate'  # of the publishing rates
+
 
 @dataclass
 class SimNodeConfig:
     """Parameters of the sim node (ROS parameters of the same names, dotted for nesting)."""
 
-    mode: str = 'realtime'  # 'realtime' | 'lockstep'
-    max_duration: float = 0.0  # s of sim time after which the node exits 0; 0 = forever
-    state_rate: float = 1000.0  # Hz, /gaitnet/robot_state (must divide the physics rate)
-    heightmap_rate: float = PLANNER_RATE_HZ  # Hz, /gaitnet/heightmap (the planner rate)
-    clock_rate: float = 1000.0  # Hz, /clock
-    tools_rate: float = 50.0  # Hz, /joint_states and /odom
-    tf_rate: float = 50.0  # Hz (sim time), /tf (gaitnet_sim.frames; /tf_static: latched)
-    diagnostics_rate: float = 1.0  # Hz (sim time), /diagnostics
-    lockstep_republish: float = 0.5  # s wall, re-send the waiting state in lockstep
-    exit_on_termination: bool = False  # exit 0 when a termination term fires
-    realtime_wait_for_command: bool = True  # realtime: start the clock at the first command
-    max_command_lag: int = 5  # ticks, realtime: the newest command's lag bound; 0 = off
-    command_lag_wait: float = 0.5  # s wall, realtime: longest wait at the lag bound
+    mode: str = param('realtime', "'realtime' | 'lockstep'", choices=('realtime', 'lockstep'))
+    max_duration: float = param(
+        0.0,
+        's of sim time after which the node exits 0; 0 = forever', lo=0.0)
+    state_rate: float = param(1000.0, 'Hz (sim time), publishing rate of /gaitnet/robot_state',
+                              lo=0.0, lo_open=True, constraint=DIVIDES)
+    heightmap_rate: float = param(PLANNER_RATE_HZ, 'Hz (sim time), publishing rate of '
+                                  '/gaitnet/heightmap (the planner rate)', lo=0.0,
+                                  lo_open=True, constraint=DIVIDES)
+    clock_rate: float = param(1000.0, 'Hz (sim time), publishing rate of /clock', lo=0.0,
+                              lo_open=True, constraint=DIVIDES)
+    tools_rate: float = param(50.0, 'Hz (sim time), publishing rate of /joint_states and '
+                              '/odom', lo=0.0, lo_open=True, constraint=DIVIDES)
+    tf_rate: float = param(50.0, 'Hz (sim time), publishing rate of /tf (gaitnet_sim.frames; '
+                           '/tf_static is latched)', lo=0.0, lo_open=True, constraint=DIVIDES)
+    diagnostics_rate: float = param(1.0, 'Hz (sim time), publishing rate of /diagnostics',
+                                    lo=0.0, lo_open=True, constraint=DIVIDES)
+    lockstep_republish: float = param(
+        0.5,
+        's wall, re-send the waiting state in lockstep', lo=0.0, lo_open=True)
+    exit_on_termination: bool = param(False, 'exit 0 when a termination term fires')
+    realtime_wait_for_command: bool = param(True, 'realtime: start the clock at the first command')
+    max_command_lag: int = param(
+        5,
+        "ticks, realtime: the newest command's lag bound; 0 = off", lo=0, hi=1000)
+    command_lag_wait: float = param(
+        0.5,
+        's wall, realtime: longest wait at the lag bound', lo=0.0, lo_open=True)
 
     def decimation(self, rate: float, name: str, physics_dt: float) -> int:
         physics_rate = 1.0 / physics_dt

@@ -20,6 +20,7 @@ from typing import NamedTuple
 
 from gaitnet_common.constants import NUM_JOINTS, NUM_LEGS, STAND_JOINT_POS
 from gaitnet_common.geometry import yaw_of
+from gaitnet_common.params import check_ranges, param
 from gaitnet_common.types import (
     HeightMap,
     JointCommand,
@@ -46,34 +47,47 @@ from gaitnet_sim.terrain import Terrain, TerrainConfig
 class SimConfig:
     """Simulator settings; the defaults are the project's (the thesis used Isaac Lab)."""
 
-    physics_dt: float = 0.001
-    """Physics step, s (1 kHz, the joint PD rate of this project)."""
-    episode_duration: float = 20.0
-    """time_out after this many seconds, s (thesis: 20 s episodes and trials)."""
-    default_kd: float = 1.0
-    """Joint damping applied before the first valid command, N*m*s/rad (kp = 0, no
-    feed-forward: the robot sinks slowly to the ground instead of jumping)."""
-    command_timeout: float = 0.05
-    """Command timeout, s of sim time (the controller's stale-state timeout): when no new
-    valid command has arrived for this long
-    (`step()` called with None or invalid commands only), the sim drops the held command
-    and applies joint damping (kp = 0, kd = default_kd, no feed-forward) until the next
-    valid command. It counts the event (`command_timeouts`). 0 = hold forever."""
-    init_joint_pos: tuple[float, ...] = STAND_JOINT_POS
-    """Joint positions at reset, rad (the MJCF 'home' keyframe stand)."""
-    spawn_clearance: float = 0.002
-    """Gap between the lowest foot and the platform at reset, m."""
-    init_yaw_range: float = 0.0
-    """Reset yaw drawn uniformly in +-this, rad, from the terrain seed (0: face +x)."""
-    visual_meshes: bool = False
-    """Keep the Go1's visual meshes in `model` (for viewers). Physics is the same; a model
-    build (each new terrain) takes ~100 ms with them instead of ~1 ms."""
-    foot_solimp: tuple[float, ...] = STIFF_FOOT_SOLIMP
-    """Foot contact impedance (MuJoCo solimp: dmin, dmax, width, midpoint, power). Default:
-    robot.STIFF_FOOT_SOLIMP (0.9, 0.95, 0.001, 0.5, 2), ~1 mm sink, like PhysX in the thesis.
-    The MJCF's own soft feet (robot.MJCF_FOOT_SOLIMP) sink ~2 cm under the standing load, and
-    a foot pressed deeper than its radius at a seam between two terrain boxes also touches
-    their side faces and gets trapped (seen as rare 8-22 cm landing errors on void strips)."""
+    physics_dt: float = param(
+        0.001,
+        'Physics step, s (1 kHz, the joint PD rate of this project).',
+        lo=0.0, hi=0.01, lo_open=True)
+    episode_duration: float = param(
+        20.0,
+        'time_out after this many seconds, s (thesis: 20 s episodes and trials).',
+        lo=0.0, lo_open=True, constraint='a whole number of physics_dt steps')
+    default_kd: float = param(
+        1.0,
+        'Joint damping applied before the first valid command, N*m*s/rad (kp = 0, no '
+        'feed-forward: the robot sinks slowly to the ground instead of jumping).', lo=0.0)
+    command_timeout: float = param(
+        0.05,
+        "Command timeout, s of sim time (the controller's stale-state timeout): when no new valid"
+        ' command has arrived for this long (`step()` called with None or invalid commands only),'
+        ' the sim drops the held command and applies joint damping (kp = 0, kd = default_kd, no '
+        'feed-forward) until the next valid command. It counts the event (`command_timeouts`). 0 '
+        '= hold forever.', lo=0.0)
+    init_joint_pos: tuple[float, ...] = param(
+        STAND_JOINT_POS,
+        "Joint positions at reset, rad (the MJCF 'home' keyframe stand).",
+        lo=-math.pi, hi=math.pi, constraint=f'{NUM_JOINTS} entries')
+    spawn_clearance: float = param(
+        0.002,
+        'Gap between the lowest foot and the platform at reset, m.', lo=0.0)
+    init_yaw_range: float = param(
+        0.0,
+        'Reset yaw drawn uniformly in +-this, rad, from the terrain seed (0: face +x).', lo=0.0)
+    visual_meshes: bool = param(
+        False,
+        "Keep the Go1's visual meshes in `model` (for viewers). Physics is the same; a model "
+        'build (each new terrain) takes ~100 ms with them instead of ~1 ms.')
+    foot_solimp: tuple[float, ...] = param(
+        STIFF_FOOT_SOLIMP,
+        'Foot contact impedance (MuJoCo solimp: dmin, dmax, width, midpoint, power). Default: '
+        'robot.STIFF_FOOT_SOLIMP (0.9, 0.95, 0.001, 0.5, 2), ~1 mm sink, like PhysX in the '
+        "thesis. The MJCF's own soft feet (robot.MJCF_FOOT_SOLIMP) sink ~2 cm under the standing "
+        'load, and a foot pressed deeper than its radius at a seam between two terrain boxes also'
+        ' touches their side faces and gets trapped (seen as rare 8-22 cm landing errors on void '
+        'strips).', lo=0.0, constraint='5 entries')
     terrain: TerrainConfig = field(default_factory=TerrainConfig)
     """The terrain of the first episode."""
     heightmap: HeightmapConfig = field(default_factory=HeightmapConfig)
@@ -83,24 +97,14 @@ class SimConfig:
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad field."""
-        if not 0.0 < self.physics_dt <= 0.01:
-            raise ValueError(f'physics_dt = {self.physics_dt} s must be in (0, 0.01]')
-        if not self.episode_duration > 0.0:
-            raise ValueError(f'episode_duration = {self.episode_duration} must be > 0')
+        check_ranges(self)
         ticks = self.episode_duration / self.physics_dt
         if abs(ticks - round(ticks)) > 1e-6:
             raise ValueError('episode_duration must be a whole number of physics_dt steps')
-        if not 0.0 <= self.default_kd < math.inf:
-            raise ValueError(f'default_kd = {self.default_kd} must be finite and >= 0')
-        if not 0.0 <= self.command_timeout < math.inf:
-            raise ValueError(f'command_timeout = {self.command_timeout} s must be finite '
-                             'and >= 0 (0 = off)')
         if len(self.init_joint_pos) != NUM_JOINTS:
             raise ValueError(f'init_joint_pos needs {NUM_JOINTS} values')
         if len(self.foot_solimp) != 5:
             raise ValueError('foot_solimp needs 5 values (dmin, dmax, width, midpoint, power)')
-        if self.spawn_clearance < 0.0 or self.init_yaw_range < 0.0:
-            raise ValueError('spawn_clearance and init_yaw_range must be >= 0')
         self.terrain.validate()
         self.heightmap.validate()
         self.termination.validate()

@@ -12,8 +12,10 @@ look like a robot teleported to the origin.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 
 from gaitnet_common.constants import FOOT_RADIUS
+from gaitnet_common.params import check_ranges, param
 import numpy as np
 
 TIME_OUT = 'time_out'
@@ -25,35 +27,39 @@ PHYSICS_UNSTABLE = 'physics_unstable'
 TIME_OUT_REASONS: tuple[str, ...] = (TIME_OUT, OUT_OF_BOUNDS)
 
 
+TERMS: tuple[str, ...] = (TIME_OUT, BAD_ORIENTATION, ROOT_HEIGHT, OUT_OF_BOUNDS, FOOT_IN_VOID)
+
+
 @dataclass
 class TerminationConfig:
     """Termination thresholds (the thesis names the terms, not the values: chosen here)."""
 
-    max_tilt: float = 1.0
-    """bad_orientation: angle between base z and world z above which the robot has fallen,
-    rad (57 deg; well past the controller's own 0.5 rad roll/pitch safety stop)."""
-    min_base_height: float = 0.12
-    """root_height_below_minimum: base z below this, m (standing ~0.28 m, belly ~0.07 m;
-    every solid surface is at z = 0, so world z is the height above the surface)."""
-    foot_void_margin: float = 0.02
-    """foot_in_void: a foot centre below z = -(foot radius + this), m, is inside a hole: a
-    foot on a solid top never sinks more than a few mm."""
-    out_of_bounds_buffer: float = 0.0
-    """terrain_out_of_bounds: fire this far inside the terrain's task area, m."""
-    enabled: tuple[str, ...] = (TIME_OUT, BAD_ORIENTATION, ROOT_HEIGHT, OUT_OF_BOUNDS,
-                                FOOT_IN_VOID)
-    """Which terms are checked."""
+    max_tilt: float = param(
+        1.0,
+        'bad_orientation: angle between base z and world z above which the robot has fallen, rad '
+        "(57 deg; well past the controller's own 0.5 rad roll/pitch safety stop).",
+        lo=0.0, hi=math.pi, lo_open=True)
+    min_base_height: float = param(
+        0.12,
+        'root_height_below_minimum: base z below this, m (standing ~0.28 m, belly ~0.07 m; every '
+        'solid surface is at z = 0, so world z is the height above the surface).', lo=0.0)
+    foot_void_margin: float = param(
+        0.02,
+        'foot_in_void: a foot centre below z = -(foot radius + this), m, is inside a hole: a foot'
+        ' on a solid top never sinks more than a few mm.', lo=0.0)
+    out_of_bounds_buffer: float = param(
+        0.0,
+        "terrain_out_of_bounds: fire this far inside the terrain's task area, m.", lo=0.0)
+    enabled: tuple[str, ...] = param(
+        (TIME_OUT, BAD_ORIENTATION, ROOT_HEIGHT, OUT_OF_BOUNDS, FOOT_IN_VOID),
+        'Which terms are checked.', choices=TERMS)
 
     def validate(self) -> None:
-        known = {TIME_OUT, BAD_ORIENTATION, ROOT_HEIGHT, OUT_OF_BOUNDS, FOOT_IN_VOID}
-        unknown = set(self.enabled) - known
+        unknown = set(self.enabled) - set(TERMS)
         if unknown:
             raise ValueError(f'unknown termination terms {sorted(unknown)}; '
-                             f'known: {sorted(known)}')
-        if not 0.0 < self.max_tilt <= np.pi:
-            raise ValueError(f'max_tilt = {self.max_tilt} rad must be in (0, pi]')
-        if self.foot_void_margin < 0.0:
-            raise ValueError(f'foot_void_margin = {self.foot_void_margin} must be >= 0')
+                             f'known: {sorted(TERMS)}')
+        check_ranges(self)
 
     @property
     def foot_void_z(self) -> float:

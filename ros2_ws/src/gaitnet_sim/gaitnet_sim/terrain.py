@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from gaitnet_common.params import check_ranges, param
 import numpy as np
 
 TERRAIN_KINDS: tuple[str, ...] = ('flat', 'strip', 'curriculum')
@@ -35,52 +36,55 @@ MAX_VOID_DENSITY = 0.4  # the thesis' hardest terrain
 class TerrainConfig:
     """Which terrain to build. Defaults are the thesis' values where it has them."""
 
-    kind: str = 'strip'
-    """'flat' | 'strip' | 'curriculum'."""
-    void_density: float = 0.0
-    """Fraction of the void-eligible cells that are holes, in [0, 0.4] (strip only)."""
-    cell_size: float = 0.125
-    """Side of one grid square, m (the thesis' code: 12.5 cm squares)."""
-    void_depth: float = 0.5
-    """Depth of the holes, m; the hole floor is at z = -void_depth."""
-    platform_length: float = 1.0
-    """Side of the solid platform the robot spawns on, m (thesis: a 1 m platform)."""
-    strip_length: float = 6.0
-    """Strip length along +x including the platform, m: 20 s at 0.2 m/s is 4 m of walking."""
-    strip_width: float = 1.0
-    """Strip width along y, m (8 cells: a narrow strip, about 3 robot widths)."""
-    level: int = 0
-    """Curriculum: difficulty level of the tile, in [0, n_levels - 1]."""
-    n_levels: int = 10
-    """Curriculum: number of difficulty levels."""
-    tile_size: float = 4.0
-    """Curriculum: side of the square tile, m (thesis: 4 x 4 m sub-terrains)."""
-    border_width: float = 0.5
-    """Curriculum: solid ring around the tile, m, so feet near the tile edge have support."""
-    max_void_density: float = MAX_VOID_DENSITY
-    """Curriculum: void density of the last level (level k: k / (n_levels - 1) * this)."""
-    flat_size: float = 20.0
-    """Flat: side of the solid square, m."""
-    seed: int = 0
-    """Seed of the hole layout; same config and seed give the same terrain."""
+    kind: str = param('strip', "'flat' | 'strip' | 'curriculum'.", choices=TERRAIN_KINDS)
+    void_density: float = param(
+        0.0,
+        'Fraction of the void-eligible cells that are holes, in [0, 0.4] (strip only).',
+        lo=0.0, hi=MAX_VOID_DENSITY)
+    cell_size: float = param(
+        0.125,
+        "Side of one grid square, m (the thesis' code: 12.5 cm squares).", lo=0.0, lo_open=True)
+    void_depth: float = param(
+        0.5,
+        'Depth of the holes, m; the hole floor is at z = -void_depth.', lo=0.0, lo_open=True)
+    platform_length: float = param(
+        1.0,
+        'Side of the solid platform the robot spawns on, m (thesis: a 1 m platform).',
+        lo=0.0, lo_open=True, constraint='strip: < strip_length; curriculum: <= tile_size')
+    strip_length: float = param(
+        6.0,
+        'Strip length along +x including the platform, m: 20 s at 0.2 m/s is 4 m of walking.',
+        lo=0.0, lo_open=True)
+    strip_width: float = param(
+        1.0,
+        'Strip width along y, m (8 cells: a narrow strip, about 3 robot widths).',
+        lo=0.0, lo_open=True)
+    level: int = param(
+        0,
+        'Curriculum: difficulty level of the tile, in [0, n_levels - 1].',
+        lo=0, constraint='< n_levels')
+    n_levels: int = param(10, 'Curriculum: number of difficulty levels.', lo=2)
+    tile_size: float = param(
+        4.0,
+        'Curriculum: side of the square tile, m (thesis: 4 x 4 m sub-terrains).',
+        lo=0.0, lo_open=True)
+    border_width: float = param(
+        0.5,
+        'Curriculum: solid ring around the tile, m, so feet near the tile edge have support.',
+        lo=0.0)
+    max_void_density: float = param(
+        MAX_VOID_DENSITY,
+        'Curriculum: void density of the last level (level k: k / (n_levels - 1) * this).',
+        lo=0.0, hi=MAX_VOID_DENSITY)
+    flat_size: float = param(20.0, 'Flat: side of the solid square, m.', lo=0.0, lo_open=True)
+    seed: int = param(
+        0,
+        'Seed of the hole layout; same config and seed give the same terrain.', lo=0)
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad field."""
-        if self.kind not in TERRAIN_KINDS:
-            raise ValueError(f'terrain kind {self.kind!r} is not one of {TERRAIN_KINDS}')
-        for name in ('void_density', 'max_void_density'):
-            value = getattr(self, name)
-            if not 0.0 <= value <= MAX_VOID_DENSITY:
-                raise ValueError(f'{name} = {value} is outside [0, {MAX_VOID_DENSITY}]')
-        for name in ('cell_size', 'void_depth', 'platform_length', 'strip_length',
-                     'strip_width', 'tile_size', 'flat_size'):
-            if not getattr(self, name) > 0.0:
-                raise ValueError(f'{name} = {getattr(self, name)} must be > 0')
-        if self.border_width < 0.0:
-            raise ValueError(f'border_width = {self.border_width} must be >= 0')
-        if self.n_levels < 2:
-            raise ValueError(f'n_levels = {self.n_levels} must be >= 2')
-        if not 0 <= self.level < self.n_levels:
+        check_ranges(self, 'terrain ')
+        if not self.level < self.n_levels:
             raise ValueError(f'level = {self.level} is outside [0, {self.n_levels - 1}]')
         if self.kind == 'strip' and self.platform_length >= self.strip_length:
             raise ValueError('platform_length must be shorter than strip_length')
