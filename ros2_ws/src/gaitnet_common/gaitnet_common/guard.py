@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from gaitnet_common.types import HeightMap
+from gaitnet_common.types import HeightMap, RobotState
 
 # |v_x|, |v_y| (m/s), |w_z| (rad/s): the thesis' command ranges (A.3, UniformVelocityCommand),
 # the default limits of /cmd_vel in the controller and the planner.
@@ -98,6 +98,70 @@ def check_heightmap(hm: HeightMap, rows: int, cols: int,
     return ''
 
 
+# Ticks an input may run ahead of the newest accepted one (the controller's max_tick_jump
+# default; the planner's fixed bound)
+MAX_TICK_JUMP = 1000
+# Largest |value| of a robot_state field (m, m/s, rad, rad/s, N m): beyond it, not a robot.
+STATE_MAX_ABS = 1e4
+
+
+def check_state(s: RobotState) -> str:
+    """'' if a (finite) robot state's values are within STATE_MAX_ABS, else which is not."""
+    for name in ('base_pos', 'base_lin_vel', 'base_ang_vel', 'gravity_base', 'q', 'qd', 'tau',
+                 'foot_pos_base'):
+        if not np.all(np.abs(getattr(s, name)) <= STATE_MAX_ABS):
+            return f'{name} beyond +-{STATE_MAX_ABS:g}'
+    return ''
+
+
+def check_header(header: Any, frames: tuple[str, ...]) -> str:
+    """'' if a message header has one of `frames` and a valid stamp (sec >= 0, nanosec <
+    1e9), else why not."""
+    if header.frame_id not in frames:
+        return f'frame_id {header.frame_id[:40]!r}, expected {" or ".join(map(repr, frames))}'
+    if header.stamp.sec < 0 or header.stamp.nanosec >= 1_000_000_000:
+        return f'invalid stamp ({header.stamp.sec} s, {header.stamp.nanosec} ns)'
+    return ''
+
+
+class TickOrder:
+    """Tick sanity of one input stream: each tick after the last accepted one (or equal,
+    with `allow_equal`) and at most `max_jump` ahead of it (or of a reference tick given to
+    `check`, e.g. the newest robot state). After `resync_after` rejections in a row the
+    stream itself is taken to have moved and the next tick is accepted."""
+
+    def __init__(self, max_jump: int, allow_equal: bool = False, resync_after: int = 50) -> None:
+        self.max_jump = max_jump
+        self.allow_equal = allow_equal
+        self.resync_after = resync_after
+        self.last = -1
+        self.streak = 0
+
+    def check(self, tick: int, ref: int = -1) -> str:
+        """'' (accepted: remembered) or the rejection kind: 'duplicate', 'out_of_order',
+        'far_future'."""
+        base = max(self.last, ref)
+        if tick == self.last and self.allow_equal:
+            kind = ''
+        elif tick <= self.last:
+            kind = 'duplicate' if tick == self.last else 'out_of_order'
+        elif base >= 0 and tick > base + self.max_jump:
+            kind = 'far_future'
+        else:
+            kind = ''
+        if kind:
+            self.streak += 1
+            if self.streak < self.resync_after:
+                return kind
+        self.streak = 0
+        self.last = tick
+        return ''
+
+    def reset(self) -> None:
+        self.last = -1
+        self.streak = 0
+
+
 def clamp_command(u: np.ndarray, limits: tuple[float, ...]) -> tuple[np.ndarray, bool]:
     """u clamped to +-limits per component, and whether it had to be; u must be finite."""
     lim = np.asarray(limits, dtype=np.float64)
@@ -139,3 +203,33 @@ def refuse_parameter_changes(node: Any, allowed: tuple[str, ...] = ('use_sim_tim
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(on_set)
+
+
+class PublisherWatch:
+    """Warns (at most once per `period` s) and counts when a subscription has more than one
+    publisher: a second source on a stream that must have one (a replay, a forged or a
+    second sim/controller). `check()` is called from a node's periodic diagnostics."""
+
+    def __init__(self, subscription: Any, name: str, warn: Callable[[str], Any],
+                 period: float = 10.0) -> None:
+        self.subscription = subscription
+        self.name = name  # the diagnostics keys' suffix, e.g. 'robot_state'
+        self.topic = subscription.topic_name
+        self.log = InputGuard(warn, period=period, verb='detected')
+        self.publishers = 0
+        self.events = 0  # times the count went from <= 1 to > 1
+
+    def check(self) -> int:
+        n = int(self.subscription.get_publisher_count())
+        if n > 1:
+            if self.publishers <= 1:
+                self.events += 1
+            self.log.reject('second_publisher', f'{n} publishers on {self.topic}; one is '
+                            'expected (a bag replay or another node?): messages from the '
+                            'others are rejected only by their ticks')
+        self.publishers = n
+        return n
+
+    def values(self) -> dict[str, str]:
+        return {f'publishers_{self.name}': str(self.publishers),
+                f'second_publisher_events_{self.name}': str(self.events)}

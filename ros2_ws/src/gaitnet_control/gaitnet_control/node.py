@@ -49,9 +49,13 @@ from gaitnet_common.constants import PLANNER_PERIOD_TICKS
 from gaitnet_common.guard import (
     THESIS_COMMAND_LIMITS,
     InputGuard,
+    PublisherWatch,
+    TickOrder,
+    check_header,
     check_heightmap,
     check_limits,
     check_positive,
+    check_state,
     clamp_command,
     refuse_parameter_changes,
 )
@@ -230,20 +234,24 @@ class ControllerNode(Node):
                                                 'gaitnet/controller_status', reliable)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         # Realtime answers the newest state only (a queue of old states would put every
-        # command behind by the queue's length when the node falls behind); lockstep
-        # needs every state.
-        state_depth = 1 if self.cfg.mode == 'realtime' else 100
+        # command behind by the queue's length when the node falls behind): on_state takes
+        # what is queued behind a state and checks (and counts) each, but controls only the
+        # newest accepted one. Lockstep needs every state.
         g = self.guard.wrap
-        self.create_subscription(RobotStateMsg, 'gaitnet/robot_state',
-                                 g('robot_state', self.on_state),
-                                 QoSProfile(depth=state_depth,
-                                            reliability=ReliabilityPolicy.RELIABLE))
+        self.state_sub = self.create_subscription(
+            RobotStateMsg, 'gaitnet/robot_state', g('robot_state', self.on_state),
+            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        self.skipped_states = 0  # realtime: accepted states behind a newer one, not controlled
+        self.state_publishers = PublisherWatch(self.state_sub, 'robot_state',
+                                               self.get_logger().warn)
+        # realtime: height-map ticks in order, at most max_tick_jump ahead of the state
+        self.hm_order = TickOrder(self.cfg.max_tick_jump)
         self.create_subscription(FootstepActionMsg, 'gaitnet/footstep_action',
                                  g('footstep_action', self.on_action),
                                  QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
-        self.create_subscription(Twist, 'cmd_vel', g('cmd_vel', self.on_cmd_vel), 10)
+        self.create_subscription(Twist, 'cmd_vel', g('cmd_vel', self.on_cmd_vel), 100)
         self.create_subscription(HeightMapMsg, 'gaitnet/heightmap',
-                                 g('heightmap', self.on_heightmap), 10)
+                                 g('heightmap', self.on_heightmap), 100)
         self.create_subscription(
             UInt64, 'gaitnet/episode', g('episode', self.on_episode),
             QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
@@ -278,6 +286,7 @@ class ControllerNode(Node):
         self.heightmaps.clear()
         self.held.clear()
         self.rejected_streak = 0
+        self.hm_order.reset()
 
     def on_cmd_vel(self, msg: Twist) -> None:
         u = np.array([msg.linear.x, msg.linear.y, msg.angular.z])
@@ -298,15 +307,21 @@ class ControllerNode(Node):
         except ros_io.MessageError as exc:
             self.reject_input('heightmap', str(exc))
             return
-        why = check_heightmap(hm, self.cfg.heightmap_rows, self.cfg.heightmap_cols)
+        why = (check_header(msg.header, (ros_io.WORLD_FRAME,))
+               or check_heightmap(hm, self.cfg.heightmap_rows, self.cfg.heightmap_cols))
         if why:
             self.reject_input('heightmap', why)
             return
         if self.cfg.mode == 'lockstep':
             self.heightmaps[hm.tick] = hm  # applied in tick order by drain()
             self.drain()
-        else:
-            self.core.update_heightmap(hm)
+            return
+        kind = self.hm_order.check(hm.tick, self.last_tick)
+        if kind:
+            self.reject_input(f'heightmap_{kind}', f'tick {hm.tick} after tick '
+                              f'{self.hm_order.last} (state tick {self.last_tick})')
+            return
+        self.core.update_heightmap(hm)
 
     def on_action(self, msg: FootstepActionMsg) -> None:
         if self.cfg.mode == 'lockstep' and self.cfg.wait_for_planner:
@@ -324,6 +339,33 @@ class ControllerNode(Node):
         self.guard.reject(cause, why)
 
     def on_state(self, msg: RobotStateMsg) -> None:
+        msgs = [msg]
+        if self.cfg.mode == 'realtime':
+            with self.state_sub.handle:
+                while len(msgs) < 100:
+                    taken = self.state_sub.handle.take_message(RobotStateMsg, False)
+                    if taken is None:
+                        break
+                    msgs.append(taken[0])
+        for m in msgs:
+            self.guard.call('robot_state', self.accept_state, m)
+        if len(self.held) > 1 and self.cfg.mode == 'realtime':
+            self.skipped_states += len(self.held) - 1
+            while len(self.held) > 1:
+                self.held.popleft()
+        self.drain()
+
+    def accept_state(self, msg: RobotStateMsg) -> None:
+        """Check one robot_state; an accepted one is held for drain()."""
+        # The content first: a malformed state takes no tick from the real stream.
+        try:
+            why = (check_header(msg.header, (ros_io.WORLD_FRAME,))
+                   or check_state(ros_io.msg_to_state(msg)))
+        except ros_io.MessageError as exc:
+            why = str(exc)
+        if why:
+            self.reject_input('robot_state', f'tick {msg.tick}: {why}')
+            return
         tick = int(msg.tick)
         newest = max([self.last_tick, *(int(h.tick) for h in self.held)])
         lockstep = self.cfg.mode == 'lockstep'
@@ -355,11 +397,8 @@ class ControllerNode(Node):
             self.last_tick = tick - 1
         self.rejected_streak = 0
         self.last_state_wall = self.steady.now().nanoseconds * 1e-9
-        if self.last_tick >= 0:
-            self.state_gap.append(tick - self.last_tick)
         self.last_state_time = ros_io.stamp_to_sec(msg.header.stamp)
         self.held.append(msg)
-        self.drain()
 
     def drain(self) -> None:
         """Process held states in order, each once the inputs of the tick before are in.
@@ -417,6 +456,8 @@ class ControllerNode(Node):
             cmd = self.core.step(state)
             if self.core.mpc_solves != solves:
                 self.solve_ms.append(self.core.mpc_solve_ms)
+        if self.last_tick >= 0:
+            self.state_gap.append(tick - self.last_tick)
         t = ros_io.stamp_to_sec(msg.header.stamp)
         reply = ros_io.command_to_msg(cmd, tick, t)
         self.pub_cmd.publish(reply)
@@ -482,6 +523,7 @@ class ControllerNode(Node):
         self.last_status = m
 
     def publish_diagnostics(self) -> None:
+        self.state_publishers.check()
         s = self.core.status()
         ticks = np.array(self.tick_ms) if self.tick_ms else np.zeros(1)
         # Real-time factor of the state stream over the last ~10 s (sim time per wall time).
@@ -524,7 +566,9 @@ class ControllerNode(Node):
             'last_rejected_input': self.guard.last_reason,
             **{f'rejected_{cause}': str(n) for cause, n in sorted(self.guard.counts.items())},
             'cmd_vel_clamped': str(self.clamped_cmd_vel),
+            **self.state_publishers.values(),
             'resent_states': str(self.resent_states),
+            'skipped_states': str(self.skipped_states),
             'episode': str(self.episode),
             'landing_error_median_m': f'{s.landing_error_median:.4f}'
             if not math.isnan(s.landing_error_median) else 'nan',

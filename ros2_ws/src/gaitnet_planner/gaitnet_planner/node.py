@@ -30,11 +30,15 @@ from gaitnet_common import ros_io
 from gaitnet_common.constants import COSTMAP_PITCH, NO_ACTION, NUM_LEGS, PLANNER_PERIOD_TICKS
 from gaitnet_common.geometry import nominal_foot_world, yaw_of
 from gaitnet_common.guard import (
+    MAX_TICK_JUMP,
     THESIS_COMMAND_LIMITS,
     InputGuard,
+    TickOrder,
+    check_header,
     check_heightmap,
     check_limits,
     check_positive,
+    check_state,
     clamp_command,
     refuse_parameter_changes,
 )
@@ -100,6 +104,9 @@ class PlannerNode(Node):
         self.statuses: dict[int, ControllerStatusMsg] = {}
         self.latest_status: ControllerStatusMsg | None = None
         self.pending_hm: deque[HeightMapMsg] = deque()
+        # realtime tick sanity per input (lockstep re-sends repeat ticks by design)
+        self.state_order = TickOrder(MAX_TICK_JUMP)
+        self.status_order = TickOrder(MAX_TICK_JUMP, allow_equal=True)
         self.last_decided = -1
         self.swing_until = np.zeros(NUM_LEGS)  # realtime: sim time each sent swing ends
         self.last_action: FootstepActionMsg | None = None
@@ -126,7 +133,7 @@ class PlannerNode(Node):
                                  QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
         self.create_subscription(ControllerStatusMsg, 'gaitnet/controller_status',
                                  g('controller_status', self.on_status), reliable)
-        self.create_subscription(Twist, 'cmd_vel', g('cmd_vel', self.on_cmd_vel), 10)
+        self.create_subscription(Twist, 'cmd_vel', g('cmd_vel', self.on_cmd_vel), 100)
         self.create_subscription(
             UInt64, 'gaitnet/episode', g('episode', self.on_episode),
             QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
@@ -160,10 +167,35 @@ class PlannerNode(Node):
             self.states.clear()
             self.statuses.clear()
             self.latest_state = self.latest_status = None
+            self.state_order.reset()
+            self.status_order.reset()
             self.policy.reset()
         self.episode = episode
 
+    def newest_tick(self) -> int:
+        return int(self.latest_state[0].tick) if self.latest_state is not None else -1
+
+    def tick_rejected(self, cause: str, order: TickOrder, tick: int) -> bool:
+        """Realtime: True (rejected, counted) unless `tick` passes `order`."""
+        if self.cfg.mode != 'realtime':
+            return False
+        kind = order.check(tick, self.newest_tick())
+        if kind:
+            self.guard.reject(f'{cause}_{kind}', f'tick {tick} after tick {order.last} (state '
+                              f'tick {self.newest_tick()})')
+        return bool(kind)
+
     def on_state(self, msg: RobotStateMsg) -> None:
+        try:
+            why = (check_header(msg.header, (ros_io.WORLD_FRAME,))
+                   or check_state(ros_io.msg_to_state(msg)))
+        except ros_io.MessageError as exc:
+            why = str(exc)
+        if why:
+            self.guard.reject('robot_state', f'tick {msg.tick}: {why}')
+            return
+        if self.tick_rejected('robot_state', self.state_order, int(msg.tick)):
+            return
         entry = (msg, self.now())
         self.latest_state = entry
         if self.cfg.mode == 'lockstep' and int(msg.tick) % self.cfg.period_ticks == 0:
@@ -171,6 +203,18 @@ class PlannerNode(Node):
             self.try_decide()
 
     def on_status(self, msg: ControllerStatusMsg) -> None:
+        remaining = np.asarray(msg.swing_remaining, dtype=np.float64)
+        why = check_header(msg.header, ('',))
+        if why:
+            self.guard.reject('controller_status', f'tick {msg.tick}: {why}')
+            return
+        if msg.mode > ControllerStatusMsg.MODE_DAMPING or not np.all(
+                np.isfinite(remaining) & (remaining >= 0.0) & (remaining <= 10.0)):
+            self.guard.reject('controller_status', f'tick {msg.tick}: mode {msg.mode}, '
+                              f'swing_remaining {remaining.tolist()}')
+            return
+        if self.tick_rejected('controller_status', self.status_order, int(msg.tick)):
+            return
         self.latest_status = msg
         self.statuses[int(msg.tick)] = msg
         if len(self.statuses) > 50:
@@ -181,13 +225,22 @@ class PlannerNode(Node):
     def on_heightmap(self, msg: HeightMapMsg) -> None:
         tick = int(msg.tick)
         try:
-            why = check_heightmap(ros_io.msg_to_heightmap(msg), self.cfg.heightmap_rows,
-                                  self.cfg.heightmap_cols)
+            why = (check_header(msg.header, (ros_io.WORLD_FRAME,))
+                   or check_heightmap(ros_io.msg_to_heightmap(msg), self.cfg.heightmap_rows,
+                                      self.cfg.heightmap_cols))
         except ros_io.MessageError as exc:
             why = str(exc)
         if why:
             self.guard.reject('heightmap', why)
             return
+        if self.cfg.mode == 'realtime':
+            kind = ('duplicate' if tick == self.last_decided else 'out_of_order'
+                    if tick < self.last_decided else 'far_future'
+                    if 0 <= self.newest_tick() + MAX_TICK_JUMP < tick else '')
+            if kind:
+                self.guard.reject(f'heightmap_{kind}', f'tick {tick} after the decision on '
+                                  f'tick {self.last_decided} (state tick {self.newest_tick()})')
+                return
         if tick <= self.last_decided or any(int(h.tick) == tick for h in self.pending_hm):
             # A lockstep re-send: decide nothing twice, repeat the decision in case the
             # controller missed it.

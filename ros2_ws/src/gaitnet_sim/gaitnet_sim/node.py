@@ -34,7 +34,12 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from gaitnet_common import ros_io
 from gaitnet_common.constants import JOINT_NAMES, PLANNER_RATE_HZ
-from gaitnet_common.guard import InputGuard, check_positive, refuse_parameter_changes
+from gaitnet_common.guard import (
+    InputGuard,
+    PublisherWatch,
+    check_positive,
+    refuse_parameter_changes,
+)
 from gaitnet_common.params import param
 from gaitnet_common.rosutil import declare_config
 from gaitnet_common.types import JointCommand
@@ -180,9 +185,12 @@ class SimNode(Node):
                        reliability=ReliabilityPolicy.RELIABLE))
         self.pub_episode.publish(UInt64(data=self.episode))
         self.guard = InputGuard(self.get_logger().warn)
-        self.create_subscription(JointCommandMsg, 'gaitnet/joint_command',
-                                 self.guard.wrap('joint_command', self.on_command),
-                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        cmd_sub = self.create_subscription(
+            JointCommandMsg, 'gaitnet/joint_command',
+            self.guard.wrap('joint_command', self.on_command),
+            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        self.command_publishers = PublisherWatch(cmd_sub, 'joint_command',
+                                                 self.get_logger().warn)
         self.create_service(ResetSim, 'gaitnet/reset', self.on_reset)
         self.pub_markers.publish(terrain_markers(self.sim.terrain))
         self.get_logger().info(
@@ -203,6 +211,13 @@ class SimNode(Node):
                                    'the previous command stays in force',
                                    throttle_duration_sec=1.0)
         with self.command_arrived:
+            if (cmd is not None and self.cfg.mode == 'realtime'
+                    and int(msg.tick) < self.newest_command_tick):
+                # Older than a command already in: a replay, a forged command or a late one;
+                # the sim never steps back to it. (Lockstep keys commands by tick.)
+                self.guard.reject('joint_command_out_of_order',
+                                  f'tick {msg.tick} after tick {self.newest_command_tick}')
+                return
             if int(msg.tick) > self.sim.tick:
                 # It answers a state this episode has not produced: one from before a
                 # reset (or forged). Applying it would step the new episode on it.
@@ -330,6 +345,7 @@ class SimNode(Node):
         }
 
     def publish_diagnostics(self) -> None:
+        self.command_publishers.check()
         wall = time.monotonic() - self.wall_start
         self.rtf = self.sim.time / wall if wall > 0 else 0.0
         status = DiagnosticStatus(name='gaitnet_sim', hardware_id='go1_mujoco')
@@ -341,6 +357,11 @@ class SimNode(Node):
         values = {'mode': self.cfg.mode, 'sim_time': f'{self.sim.time:.3f}',
                   'tick': str(self.sim.tick), 'real_time_factor': f'{self.rtf:.3f}',
                   'rejected_commands': str(self.rejected + self.guard.total),
+                  'rejected_joint_command': str(self.rejected
+                                                + self.guard.counts.get('joint_command', 0)),
+                  **{f'rejected_{c}': str(n) for c, n in sorted(self.guard.counts.items())
+                     if c != 'joint_command'},
+                  **self.command_publishers.values(),
                   'last_rejection': self.last_rejection,
                   'termination': self.termination_reason,
                   'episode': str(self.episode),
