@@ -4,9 +4,17 @@
 same graph as launch/gaitnet.launch.py on machines with a real ROS 2 install; `--foxglove`
 adds the Foxglove bridge on ws://127.0.0.1:8765). Each node is started
 with its package's params file (share/<pkg>/config/*.yaml) plus the overrides given here,
-the bring-up waits until every node has announced itself, then supervises: when the sim
-exits (max_duration reached) or any node dies, the others are stopped with SIGINT (then
-SIGTERM, then SIGKILL), and the exit code says what happened.
+the bring-up waits until every node has announced itself, then supervises:
+
+- The sim exiting 0 (max_duration reached) is success: the graph is stopped, exit 0.
+- Any other exit (a crash, or a non-sim node exiting at all, even with 0, before the sim
+  finished) is a failure: with `--restart on-failure` the node is restarted, up to
+  `--max-restarts` times per node; otherwise the graph is stopped and the exit is non-zero
+  (the node's code, 1 for a 0, 128 + N for a node killed by signal N).
+- SIGINT or SIGTERM to the bring-up stops the whole graph; exit 128 + the signal number.
+- Every wait has a timeout: start-up per node (60 s), the run (`--timeout`, by default
+  60 x the duration + 120 s of wall time when a duration is set; exit 124 when it runs out),
+  and each stop (SIGINT, then SIGTERM, then SIGKILL, 5 s apart).
 """
 
 from __future__ import annotations
@@ -29,6 +37,8 @@ NODES = {  # node name -> (package, executable, params file)
     'foxglove_bridge': ('gaitnet_tools', 'foxglove_bridge', ''),  # optional: --foxglove
 }
 READY_TEXT = 'ready'  # each node logs '<name> ready: ...' once it is up
+RESTART_POLICIES = ('never', 'on-failure')
+EXIT_TIMEOUT = 124  # the run outlived --timeout (as timeout(1))
 
 
 @dataclass
@@ -157,7 +167,54 @@ class Graph:
                                             env=dict(os.environ, PYTHONUNBUFFERED='1'))
 
 
-def parse_args(argv: list[str]) -> GraphConfig:
+class Stopped(Exception):
+    """SIGINT or SIGTERM reached the bring-up."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def exit_code(code: int) -> int:
+    """A failed node's exit code as the bring-up's: 1 for 0, 128 + N for killed by N."""
+    return code if code > 0 else 128 - code if code < 0 else 1
+
+
+def supervise(graph: Graph, restart: str = 'never', max_restarts: int = 3,
+              timeout: float | None = None, log=None) -> int:
+    """Run the started graph until the sim finishes (0), a node fails beyond the restart
+    policy (non-zero) or `timeout` s of wall time pass (EXIT_TIMEOUT); the caller stops it."""
+    if restart not in RESTART_POLICIES:
+        raise ValueError(f'restart must be one of {RESTART_POLICIES}, got {restart!r}')
+    say = log or (lambda text: print(f'bringup: {text}', file=sys.stderr, flush=True))
+    restarts: dict[str, int] = {}
+    end = None if timeout is None else time.monotonic() + timeout
+    while True:
+        slice_s = 0.5 if end is None else min(0.5, end - time.monotonic())
+        if slice_s <= 0:
+            say(f'the graph ran past the timeout of {timeout:.0f} s; stopping it')
+            return EXIT_TIMEOUT
+        node, code = graph.wait(timeout=slice_s)
+        if node == 'timeout':
+            continue
+        if node == 'sim' and code == 0:
+            say('the sim finished; stopping the graph')
+            return 0
+        why = (f'{node} exited with code {code}'
+               + (' before the sim finished' if node != 'sim' and code == 0 else ''))
+        done = restarts.get(node, 0)
+        if restart == 'on-failure' and done < max_restarts:
+            restarts[node] = done + 1
+            say(f'{why}; restarting it ({done + 1} of {max_restarts})')
+            graph.restart(node)
+            continue
+        say(f'{why}; stopping the graph'
+            + (f' (restarted {done} times)' if restart == 'on-failure' else ''))
+        return exit_code(code)
+
+
+def parse_args(argv: list[str]) -> tuple[GraphConfig, str, int, float | None]:
+    """(graph config, restart policy, max restarts per node, run timeout in s or None)."""
     p = argparse.ArgumentParser(prog='bringup', description=__doc__.splitlines()[0])
     p.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep')
     p.add_argument('--no-planner', action='store_true', help='sim + controller only')
@@ -172,33 +229,56 @@ def parse_args(argv: list[str]) -> GraphConfig:
                    help='also run the Foxglove bridge (gaitnet_tools foxglove_bridge)')
     p.add_argument('--foxglove-port', type=int, default=8765,
                    help='WebSocket port of the bridge (default 8765; 0 = any free port)')
+    p.add_argument('--restart', choices=RESTART_POLICIES, default='never',
+                   help='a failed node: restart it (on-failure) or stop the graph (never)')
+    p.add_argument('--max-restarts', type=int, default=3,
+                   help='restarts per node with --restart on-failure (default 3)')
+    p.add_argument('--timeout', type=float, default=None,
+                   help='s of wall time for the whole run (default: 60 x --duration + 120; '
+                        'none with --duration 0); exit 124 past it')
     a = p.parse_args(argv)
+    if a.max_restarts < 0:
+        p.error('--max-restarts must be >= 0')
+    if a.timeout is not None and not a.timeout > 0:
+        p.error('--timeout must be > 0 s')
     if not 0.0 <= a.void_density <= 0.4:
         p.error('--void-density must be in [0, 0.4]')
     if not 0 <= a.foxglove_port <= 65535:
         p.error('--foxglove-port must be a port number (0 = any free port)')
     nodes = ('sim', 'controller') if a.no_planner else ('sim', 'controller', 'planner')
     nodes += ('foxglove_bridge',) if a.foxglove else ()
-    return GraphConfig(mode=a.mode, nodes=nodes, terrain=a.terrain,
-                       void_density=a.void_density, seed=a.seed, duration=a.duration,
-                       policy=a.policy, log_dir=a.log_dir, foxglove_port=a.foxglove_port)
+    cfg = GraphConfig(mode=a.mode, nodes=nodes, terrain=a.terrain,
+                      void_density=a.void_density, seed=a.seed, duration=a.duration,
+                      policy=a.policy, log_dir=a.log_dir, foxglove_port=a.foxglove_port)
+    timeout = a.timeout if a.timeout is not None else (
+        60.0 * a.duration + 120.0 if a.duration > 0 else None)
+    return cfg, a.restart, a.max_restarts, timeout
 
 
 def main(argv: list[str] | None = None) -> int:
-    cfg = parse_args(sys.argv[1:] if argv is None else argv)
+    cfg, restart, max_restarts, timeout = parse_args(sys.argv[1:] if argv is None else argv)
     graph = Graph(cfg)
+
+    def on_signal(signum: int, _frame) -> None:
+        raise Stopped(signum)
+
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         graph.start()
-        node, code = graph.wait()
-        print(f'bringup: {node} exited with code {code}; stopping the graph', file=sys.stderr)
-        return code if node != 'sim' or code != 0 else 0
+        return supervise(graph, restart, max_restarts, timeout)
     except RuntimeError as exc:
         print(f'bringup: {exc}', file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        return 0
+    except Stopped as exc:
+        print(f'bringup: {exc}: stopping the graph', file=sys.stderr)
+        return 128 + exc.signum
     finally:
+        # A second signal while stopping must not orphan the nodes: ignored until done.
+        for sig in previous:
+            signal.signal(sig, signal.SIG_IGN)
         graph.stop()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 if __name__ == '__main__':

@@ -55,6 +55,10 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument('foxglove', default_value='false'),
         DeclareLaunchArgument('foxglove_port', default_value='8765'),
         bridge, planner, controller, sim,
-        RegisterEventHandler(OnProcessExit(target_action=sim,
-                                           on_exit=[EmitEvent(event=Shutdown())])),
+        # Any required node's exit ends the graph: the sim's (max_duration reached or a
+        # crash), the controller's or the planner's (a crash: no node runs on without them).
+        *(RegisterEventHandler(OnProcessExit(
+            target_action=node,
+            on_exit=[EmitEvent(event=Shutdown(reason=f'{name} exited'))]))
+          for name, node in (('sim', sim), ('controller', controller), ('planner', planner))),
     ])
