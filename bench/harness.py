@@ -121,7 +121,7 @@ def training_module(training: Path, name: str) -> ModuleType:
 
 
 # Module names of the libraries in a training/ folder from before gaitnet_training.
-FLAT_NAMES = {'env': 'gaitnet_env', 'evaluation.cli': 'evaluate'}
+FLAT_NAMES = {'env': 'gaitnet_env', 'evaluation.spec': 'evaluate'}
 
 
 def run_json(cmd: list[str], env: dict | None, timeout: float) -> dict:

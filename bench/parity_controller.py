@@ -40,7 +40,7 @@ def _worker(out: Path, duration: float, policy_name: str, training: Path) -> Non
 
     from bench.harness import training_module
 
-    episode_seed = training_module(training, 'evaluation.cli').episode_seed
+    episode_seed = training_module(training, 'evaluation.spec').episode_seed
     run_episode = training_module(training, 'loop').run_episode
 
     torch.set_num_threads(1)

@@ -9,10 +9,10 @@ import struct
 import subprocess
 import sys
 
-import bagio
 from gaitnet_tools import bag
 from gaitnet_tools.bag_format import BagError, BagWriter
 from gaitnet_tools.bag_recover import reindex
+from gaitnet_training import bagio
 import pytest
 
 from bags.make_samples import write_sample_bag

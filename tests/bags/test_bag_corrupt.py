@@ -5,9 +5,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import bagio
 from gaitnet_tools import bag
 from gaitnet_tools.bag_format import BagError, BagReader
+from gaitnet_training import bagio
 from mcap.reader import make_reader
 import pytest
 

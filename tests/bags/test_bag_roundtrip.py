@@ -12,9 +12,9 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-import bagio
 from gaitnet_tools import bag
 from gaitnet_tools.bag_format import DELIMITER, parse_qos, type_hash
+from gaitnet_training import bagio
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import pytest

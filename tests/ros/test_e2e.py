@@ -14,10 +14,10 @@ from pathlib import Path
 import signal
 import subprocess
 
-from bagio import info, read_messages
 from diagnostic_msgs.msg import DiagnosticArray
 from gaitnet_msgs.msg import FootstepAction
 from gaitnet_tools.bringup import Graph, GraphConfig
+from gaitnet_training.bagio import info, read_messages
 from geometry_msgs.msg import Twist
 from nodes import ros2_run, wait_log
 import pytest

@@ -17,8 +17,8 @@ from gaitnet_msgs.msg import RobotState
 from gaitnet_planner.scripted_policy import ScriptedPolicy
 from gaitnet_sim.sim import Go1Sim, SimConfig
 from gaitnet_sim.terrain import TerrainConfig
+from gaitnet_training.loop import run_episode
 from geometry_msgs.msg import Twist
-from loop import run_episode
 from nodes import ros2_run, wait_log
 import numpy as np
 import pytest

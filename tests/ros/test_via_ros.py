@@ -7,7 +7,7 @@ import csv
 import json
 from pathlib import Path
 
-import evaluate
+from gaitnet_training.evaluation import cli as evaluate
 import make_results
 
 

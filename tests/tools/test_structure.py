@@ -5,6 +5,7 @@
 - The training rollout and environment load no ROS message package and no rclpy; nothing
   under training/ edits sys.path, and its scripts only call a gaitnet_training main().
 - The default policy name and the planner period are literals in one module each.
+- No import cycles among the project's modules (lazy imports in functions included).
 """
 
 from __future__ import annotations
@@ -125,6 +126,91 @@ def test_the_scan_sees_lazy_imports(tmp_path: Path) -> None:
     f = tmp_path / 'm.py'
     f.write_text('def g():\n    from gaitnet_control.kinematics import Kinematics\n')
     assert imports_of(f) == {'gaitnet_control.kinematics'}
+
+
+# ------------------------------------------------------------------------ import cycles
+def project_modules(roots: list[Path]) -> dict[str, Path]:
+    """Dotted module name -> file for every package under each root (a folder holding
+    package folders, as ros2_ws/src/<pkg>/)."""
+    mods: dict[str, Path] = {}
+    for root in roots:
+        for init in sorted(root.glob('*/*/__init__.py')):
+            pkg_dir = init.parent
+            for f in sorted(pkg_dir.rglob('*.py')):
+                parts = f.relative_to(pkg_dir.parent).with_suffix('').parts
+                name = '.'.join(parts[:-1] if parts[-1] == '__init__' else parts)
+                mods[name] = f
+    return mods
+
+
+def import_graph(mods: dict[str, Path]) -> dict[str, set[str]]:
+    """module -> the project modules it imports (`from pkg import mod` counts as pkg.mod)."""
+    graph: dict[str, set[str]] = {}
+    for name, path in mods.items():
+        edges: set[str] = set()
+        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+            if isinstance(node, ast.Import):
+                edges.update(a.name for a in node.names if a.name in mods)
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                subs = {f'{node.module}.{a.name}' for a in node.names} & mods.keys()
+                edges.update(subs or ({node.module} & mods.keys()))
+        graph[name] = edges - {name}
+    return graph
+
+
+def import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected groups of more than one module (Tarjan), each sorted."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    groups: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            group = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                group.append(w)
+                if w == v:
+                    break
+            if len(group) > 1:
+                groups.append(sorted(group))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return sorted(groups)
+
+
+def test_no_import_cycles() -> None:
+    mods = project_modules([SRC])
+    assert {'gaitnet_planner.policies', 'gaitnet_tools.ros2cli',
+            'gaitnet_training.env'} <= mods.keys()
+    assert import_cycles(import_graph(mods)) == []
+
+
+def test_the_cycle_scan_finds_a_lazy_cycle(tmp_path: Path) -> None:
+    pkg = tmp_path / 'src' / 'p' / 'p'
+    pkg.mkdir(parents=True)
+    (pkg / '__init__.py').write_text('')
+    (pkg / 'a.py').write_text('from p.b import f\n')
+    (pkg / 'b.py').write_text('def f():\n    from p import c\n')
+    (pkg / 'c.py').write_text('import p.a\n')
+    (pkg / 'd.py').write_text('from p import a\n')
+    graph = import_graph(project_modules([tmp_path / 'src']))
+    assert graph['p.d'] == {'p.a'}
+    assert import_cycles(graph) == [['p.a', 'p.b', 'p.c']]
 
 
 # ------------------------------------------------------------------- facts in one place

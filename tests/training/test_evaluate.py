@@ -10,6 +10,8 @@ from pathlib import Path
 from gaitnet_planner.checkpoints import save_checkpoint
 from gaitnet_planner.networks import CostMapModel, GaitNetActorCritic, GaitNetConfig
 from gaitnet_training.evaluation import cli as evaluate
+from gaitnet_training.evaluation.report import read_rows
+from gaitnet_training.evaluation.spec import CSV_FIELDS, PolicySpec, UsageError
 import pytest
 import torch
 
@@ -215,10 +217,10 @@ def test_partial_last_line_is_dropped_on_resume(scripted_run: Path, tmp_path: Pa
     text = (tmp_path / 'results.csv').read_text()
     cut = text.rstrip('\n').rsplit('\n', 1)[0] + '\n' + text.rstrip('\n').rsplit('\n', 1)[1][:30]
     (tmp_path / 'results.csv').write_text(cut)  # as if killed while writing the last row
-    rows = evaluate.read_rows(tmp_path / 'results.csv')
+    rows = read_rows(tmp_path / 'results.csv')
     assert len(rows) == 3
     assert (tmp_path / 'results.csv').read_text().endswith('\n')
-    assert evaluate.read_rows(tmp_path / 'results.csv') == rows
+    assert read_rows(tmp_path / 'results.csv') == rows
 
 
 def test_wall_budget_stops_early_and_writes_outputs(tmp_path: Path) -> None:
@@ -251,7 +253,7 @@ def test_an_episode_written_twice_counts_once(scripted_run: Path, tmp_path: Path
     text = (scripted_run / 'results.csv').read_text()
     lines = text.splitlines()
     (out / 'results.csv').write_text('\n'.join(lines + [lines[1]]) + '\n')
-    rows = evaluate.read_rows(out / 'results.csv')
+    rows = read_rows(out / 'results.csv')
     assert len(rows) == len(lines) - 1
     assert len({(r['cell'], r['trial']) for r in rows}) == len(rows)
     assert len(rows_of(out)) == len(rows)  # the file was rewritten without the duplicate
@@ -317,7 +319,7 @@ def test_overlap_lines_pair_the_rule_with_the_same_policy_and_the_baseline(
         folder.mkdir()
         (folder / 'config.json').write_text(json.dumps({'policy': policy}))
         with (folder / 'results.csv').open('w', newline='') as f:
-            writer = csv.DictWriter(f, fieldnames=evaluate.CSV_FIELDS, restval='0')
+            writer = csv.DictWriter(f, fieldnames=CSV_FIELDS, restval='0')
             writer.writeheader()
             writer.writerows({'cell': 'd0.10_v0.10', 'trial': t, 'survived': s}
                              for t, s in enumerate(survived))
@@ -339,7 +341,7 @@ def test_overlap_lines_pair_the_rule_with_the_same_policy_and_the_baseline(
 def test_stance_hold_in_the_spec_and_the_run_config() -> None:
     from gaitnet_control.controller import ControllerConfig
 
-    base = evaluate.PolicySpec('single_leg', '', '', 'single_leg')
+    base = PolicySpec('single_leg', '', '', 'single_leg')
     cfg = ControllerConfig()
     on = base.with_stance_hold(None)  # the controller's default: on
     assert on.stance_hold == (cfg.stance_hold_kp, cfg.stance_hold_kd)
@@ -356,14 +358,14 @@ def test_stance_hold_in_the_spec_and_the_run_config() -> None:
                                           'contact_loss_time': 0.0}
     assert base.with_stance_hold('100,5').name == 'single_leg+hold100,5'
     for bad in ('1', '1,2,3', '-1,0', 'a,b'):
-        with pytest.raises(evaluate.UsageError):
+        with pytest.raises(UsageError):
             base.with_stance_hold(bad)
 
 
 def test_overlap_rule_in_the_spec_and_the_planner_config() -> None:
     from gaitnet_planner.policies import PlannerConfig
 
-    base = evaluate.PolicySpec('gaitnet_dagger', '', '', 'gaitnet_dagger')
+    base = PolicySpec('gaitnet_dagger', '', '', 'gaitnet_dagger')
     default = PlannerConfig().overlap_min_speed
     assert base.with_overlap_min_speed(None).overlap_min_speed == (default or None)
     off = base.with_overlap_min_speed(0.0)
@@ -373,18 +375,18 @@ def test_overlap_rule_in_the_spec_and_the_planner_config() -> None:
     assert on.name == 'gaitnet_dagger+overlap0.12' and on.to_dict()['overlap_min_speed'] == 0.12
     assert on.planner_config().overlap_min_speed == 0.12
     for bad in (-0.1, float('nan')):
-        with pytest.raises(evaluate.UsageError):
+        with pytest.raises(UsageError):
             base.with_overlap_min_speed(bad)
-    single = evaluate.PolicySpec('single_leg', '', '', 'single_leg')
+    single = PolicySpec('single_leg', '', '', 'single_leg')
     assert single.with_overlap_min_speed(None) == single  # one leg at a time anyway
-    with pytest.raises(evaluate.UsageError, match='GaitNet'):
+    with pytest.raises(UsageError, match='GaitNet'):
         single.with_overlap_min_speed(0.12)
 
 
 def test_contact_loss_in_the_spec_and_the_run_config() -> None:
     from gaitnet_control.controller import ControllerConfig
 
-    base = evaluate.PolicySpec('single_leg', '', '', 'single_leg')
+    base = PolicySpec('single_leg', '', '', 'single_leg')
     assert ControllerConfig().contact_loss_time == 0.0
     default = base.with_controller(None, None)  # the controller's defaults: hold on, gate off
     assert default.name == 'single_leg+hold' and default.contact_loss is None
@@ -397,5 +399,5 @@ def test_contact_loss_in_the_spec_and_the_run_config() -> None:
     assert base.with_contact_loss('0.05').name == 'single_leg+cl0.05'
     assert base.with_contact_loss('0').contact_loss is None
     for bad in ('-0.01', 'nan', 'a', 'inf'):
-        with pytest.raises(evaluate.UsageError):
+        with pytest.raises(UsageError):
             base.with_contact_loss(bad)

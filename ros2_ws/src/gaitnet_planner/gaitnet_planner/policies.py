@@ -1,6 +1,7 @@
 """Planner policies: one footstep decision per call from state, terrain, command and swings.
 
-Policy protocol: reset(seed), decide(state, heightmap, u, in_swing) -> Decision.
+Policy protocol (gaitnet_planner.decision): reset(seed), decide(state, heightmap, u,
+in_swing) -> Decision.
 - SingleLegPolicy (thesis 4.3 baseline, ContactNet-like): cost maps without noise, the
   lowest-cost valid candidate over all legs, one leg at a time (no action while any leg is
   in swing), fixed 0.2 s swing.
@@ -16,10 +17,10 @@ training and evaluation loops; the policies themselves run numpy snapshots of th
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 import re
-from typing import Any, Protocol
+from typing import Any
 
 from gaitnet_common.constants import NO_ACTION, NUM_LEGS, SWING_DURATION_RANGE, XC_DIM
 from gaitnet_common.geometry import quat_to_mat, support_margins
@@ -43,6 +44,7 @@ from gaitnet_planner.checkpoints import (
     load_gaitnet,
     model_dirs,
 )
+from gaitnet_planner.decision import Decision, Policy
 from gaitnet_planner.networks import (
     CostMapInference,
     CostMapModel,
@@ -60,6 +62,7 @@ from gaitnet_planner.registry import (
     policy_entry,
 )
 from gaitnet_planner.scripted import PATTERNS, ScriptedConfig
+from gaitnet_planner.scripted_policy import ScriptedPolicy
 
 POLICY_KINDS = POLICY_NAMES  # the policy names of gaitnet_planner.registry
 
@@ -115,32 +118,6 @@ class PlannerConfig:
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
-
-
-@dataclass
-class Decision:
-    """One planner decision and what it was made from (for FootstepCandidates/markers)."""
-
-    action: FootstepAction
-    candidates: Candidates  # (K,) rows, no-action rows included
-    cost_maps: np.ndarray  # (4, 5, 5) float32 raw network output
-    logits: np.ndarray  # (K,) float32 actor logits before masking (0 for single_leg)
-    durations: np.ndarray  # (K,) float32 s per candidate (0 on no-action rows)
-    chosen: int  # row of the chosen candidate (a no-action row when no step)
-    xc: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))  # (18,) input
-
-
-class Policy(Protocol):
-    """What the planner node and the evaluation loops call."""
-
-    name: str
-
-    def reset(self, seed: int | None = None) -> None:
-        """Start a new episode; seed None reuses the configured seed."""
-
-    def decide(self, state: RobotState, heightmap: HeightMap, u: np.ndarray,
-               in_swing: np.ndarray) -> Decision:
-        """One decision; u = [vx, vy, wz], in_swing (4,) bool from the controller."""
 
 
 def costmap_batch(model: CostMapModel, xc: np.ndarray) -> np.ndarray:
@@ -360,8 +337,6 @@ def make_policy(cfg: PlannerConfig) -> Policy:
     torch.set_num_threads(1)
     kind = policy_entry(cfg.policy).kind
     if kind == KIND_SCRIPTED:
-        from gaitnet_planner.scripted_policy import ScriptedPolicy
-
         return ScriptedPolicy(ScriptedConfig(pattern=cfg.scripted_pattern))
     costmap = load_costmap(cfg.costmap_model or default_model_path('costmap'))
     margin = cfg.min_support_margin if cfg.support_filter else None

@@ -15,7 +15,7 @@ from gaitnet_common.types import HeightMap, RobotState
 import numpy as np
 
 from gaitnet_planner.candidates import Candidates
-from gaitnet_planner.policies import Decision
+from gaitnet_planner.decision import Decision
 from gaitnet_planner.scripted import ScriptedConfig, ScriptedPlanner, heightmap_void_query
 
 

@@ -87,7 +87,7 @@ def play(path: str, rate: float = 1.0, loop: bool = False, topics: Sequence[str]
     from rclpy.signals import SignalHandlerOptions
     from rosgraph_msgs.msg import Clock
 
-    from gaitnet_tools.ros2cli import CliError, get_interface
+    from gaitnet_tools.interfaces import CliError, get_interface
 
     if rate <= 0:
         raise BagError(f'Invalid --rate {rate}: must be > 0')

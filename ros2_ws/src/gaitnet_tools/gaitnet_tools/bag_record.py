@@ -94,7 +94,7 @@ class Recorder:
         return not (self.exclude and self.exclude.search(topic))
 
     def discover(self) -> None:
-        from gaitnet_tools.ros2cli import CliError, get_interface
+        from gaitnet_tools.interfaces import CliError, get_interface
 
         for topic, types in self.node.get_topic_names_and_types():
             record = self._wanted(topic)

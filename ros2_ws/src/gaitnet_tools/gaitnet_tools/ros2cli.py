@@ -11,7 +11,6 @@ ament_index_python and the installed interface definitions (share/<pkg>/msg/*.ms
 from __future__ import annotations
 
 import argparse
-import importlib
 import math
 import os
 from pathlib import Path
@@ -22,192 +21,25 @@ from typing import Any
 
 import yaml
 
+from gaitnet_tools.graph_query import DISCOVERY_S, GraphQuery
+from gaitnet_tools.interfaces import (
+    CliError,
+    get_interface,
+    msg_to_obj,
+    msg_to_yaml,
+    set_fields,
+    show_interface,
+)
+
 SUPPORTED = ('run', 'topic', 'interface', 'node', 'service', 'param', 'bag')
-DISCOVERY_S = 1.0  # how long graph queries wait for discovery
 ACK_TIMEOUT_S = 5.0  # s `topic pub` waits for its subscribers to acknowledge (heartbeat: 3 s)
-
-
-class CliError(Exception):
-    """A user error: printed without a traceback, exit code `code`."""
-
-    def __init__(self, message: str, code: int = 1) -> None:
-        super().__init__(message)
-        self.code = code
-
-
-# ---------------------------------------------------------------------------- interfaces
-def split_type(type_name: str) -> tuple[str, str, str]:
-    """'pkg/msg/Type' or 'pkg/Type' -> (pkg, 'msg', Type)."""
-    parts = type_name.strip('/').split('/')
-    if len(parts) == 2:
-        parts = [parts[0], 'msg', parts[1]]
-    if len(parts) != 3 or not all(parts) or parts[1] not in ('msg', 'srv', 'action'):
-        raise CliError(f"The passed interface type '{type_name}' is invalid", 2)
-    return parts[0], parts[1], parts[2]
-
-
-def get_interface(type_name: str) -> Any:
-    """Import the Python class of an interface type name, or raise CliError."""
-    pkg, kind, name = split_type(type_name)
-    try:
-        module = importlib.import_module(f'{pkg}.{kind}')
-        return getattr(module, name)
-    except (ImportError, AttributeError):
-        raise CliError(f"The passed message type '{type_name}' is invalid", 2) from None
-
-
-def interface_file(type_name: str) -> Path:
-    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-
-    pkg, kind, name = split_type(type_name)
-    try:
-        share = Path(get_package_share_directory(pkg))
-    except PackageNotFoundError:
-        raise CliError(f"Unknown package '{pkg}'", 1) from None
-    path = share / kind / f'{name}.{kind}'
-    if not path.is_file():
-        raise CliError(f"Could not find the interface '{share / kind / name}.idl'", 1)
-    return path
-
-
-BUILTIN = {'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
-           'int32', 'uint32', 'int64', 'uint64', 'string', 'wstring'}
-
-
-def _field_type(line: str) -> str | None:
-    """The non-builtin type of a field line ('geometry_msgs/Pose pose' -> type), else None."""
-    code = line.split('#', 1)[0].strip()
-    tokens = code.split()
-    if len(tokens) < 2 or '=' in code:
-        return None
-    base = tokens[0].split('[')[0].split('<')[0]
-    return None if base in BUILTIN else base
-
-
-def show_interface(type_name: str, pkg_context: str | None = None, indent: str = '') -> list[str]:
-    """The definition text, nested types expanded with a tab indent (as `ros2 interface show`)."""
-    lines = []
-    text = interface_file(type_name).read_text()
-    for raw in text.splitlines():
-        lines.append(indent + raw)
-        nested = _field_type(raw)
-        if nested is None:
-            continue
-        if '/' not in nested:
-            nested = f'{pkg_context or split_type(type_name)[0]}/msg/{nested}'
-        nested_pkg = split_type(nested)[0]
-        for sub in show_interface(nested, nested_pkg, indent + '\t'):
-            if sub.strip() and not sub.strip().startswith('#'):
-                lines.append(sub)
-    return lines
-
-
-# -------------------------------------------------------------------------- yaml <-> msgs
-def msg_to_obj(msg: Any) -> Any:
-    if hasattr(msg, 'get_fields_and_field_types'):
-        return {name: msg_to_obj(getattr(msg, name)) for name in msg.get_fields_and_field_types()}
-    if isinstance(msg, (list, tuple)) or type(msg).__name__ == 'ndarray':
-        return [msg_to_obj(v) for v in msg]
-    if isinstance(msg, (bytes, bytearray)):
-        return list(msg)
-    if hasattr(msg, 'tolist'):  # numpy scalars and array.array
-        return msg.tolist()
-    return msg
-
-
-def msg_to_yaml(msg: Any) -> str:
-    return yaml.safe_dump(msg_to_obj(msg), default_flow_style=False, sort_keys=False,
-                          width=1 << 30).rstrip('\n')
-
-
-def set_fields(msg: Any, values: Any, path: str = '') -> None:
-    """Fill a message from a YAML mapping, with the errors ros2cli gives for bad keys/types."""
-    if values is None:
-        return
-    if not isinstance(values, dict):
-        raise CliError(f"Failed to populate field '{path or '<root>'}': expected a mapping, "
-                       f'got {values!r}', 1)
-    fields = msg.get_fields_and_field_types()
-    for key, value in values.items():
-        if key not in fields:
-            raise CliError(f"Failed to populate field: '{type(msg).__name__}' object has no "
-                           f"attribute '{key}'", 1)
-        current = getattr(msg, key)
-        where = f'{path}.{key}' if path else key
-        if hasattr(current, 'get_fields_and_field_types'):
-            set_fields(current, value, where)
-            continue
-        try:
-            setattr(msg, key, value)
-        except (TypeError, ValueError, AssertionError) as exc:
-            raise CliError(f"Failed to populate field '{where}': {exc}", 1) from None
-
-
-# ------------------------------------------------------------------------------- graph
-class _Graph:
-    """A short-lived node for graph queries and subscriptions."""
-
-    def __init__(self, name: str, use_sim_time: bool = False) -> None:
-        import rclpy
-        from rclpy.parameter import Parameter
-
-        rclpy.init()
-        overrides = [Parameter('use_sim_time', Parameter.Type.BOOL, use_sim_time)]
-        self.node = rclpy.create_node(f'_ros2cli_{name}_{os.getpid()}',
-                                      parameter_overrides=overrides,
-                                      start_parameter_services=False)
-        self.rclpy = rclpy
-
-    def spin(self, seconds: float) -> None:
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            remaining = max(0.0, end - time.monotonic())
-            self.rclpy.spin_once(self.node, timeout_sec=min(0.05, remaining))
-
-    def topics(self) -> dict[str, list[str]]:
-        return dict(self.node.get_topic_names_and_types())
-
-    def discover(self, minimum: float = DISCOVERY_S, maximum: float = 4 * DISCOVERY_S) -> None:
-        """Spin until the graph stops changing (0.5 s without news), within [min, max] s."""
-        start = time.monotonic()
-        seen, changed = self.graph_snapshot(), start
-        while time.monotonic() - start < maximum:
-            self.spin(0.1)
-            now = self.graph_snapshot()
-            if now != seen:
-                seen, changed = now, time.monotonic()
-            elif (time.monotonic() - start >= minimum and time.monotonic() - changed >= 0.5
-                  and any(now)):  # an empty graph may just not be discovered yet
-                return
-
-    def graph_snapshot(self) -> tuple:
-        own = {'/parameter_events', '/rosout'}
-        topics = tuple(sorted(t for t, _ in self.node.get_topic_names_and_types()
-                              if t not in own))
-        nodes = tuple(sorted(n for n in self.node.get_node_names()
-                             if n != self.node.get_name()))
-        return topics, nodes
-
-    def wait_for_topic_type(self, topic: str, timeout: float) -> str | None:
-        end = time.monotonic() + timeout
-        while True:
-            types = self.topics().get(topic)
-            if types:
-                return types[0]
-            if time.monotonic() > end:
-                return None
-            self.spin(0.1)
-
-    def close(self) -> None:
-        self.node.destroy_node()
-        self.rclpy.try_shutdown()
 
 
 def _abs(topic: str) -> str:
     return topic if topic.startswith('/') else '/' + topic
 
 
-def _qos_for(graph: _Graph, topic: str) -> Any:
+def _qos_for(graph: GraphQuery, topic: str) -> Any:
     """Match the publishers' reliability/durability, like ros2cli's qos adaptation."""
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -223,7 +55,7 @@ def _qos_for(graph: _Graph, topic: str) -> Any:
 
 
 def cmd_topic_list(args: argparse.Namespace) -> int:
-    g = _Graph('topic_list')
+    g = GraphQuery('topic_list')
     try:
         g.discover()
         for name, types in sorted(g.topics().items()):
@@ -233,7 +65,7 @@ def cmd_topic_list(args: argparse.Namespace) -> int:
     return 0
 
 
-def _topic_type(g: _Graph, topic: str, wait: float) -> str:
+def _topic_type(g: GraphQuery, topic: str, wait: float) -> str:
     type_name = g.wait_for_topic_type(topic, wait)
     if type_name is None:
         raise CliError(f'WARNING: topic [{topic}] does not appear to be published yet\n'
@@ -243,7 +75,7 @@ def _topic_type(g: _Graph, topic: str, wait: float) -> str:
 
 def cmd_topic_echo(args: argparse.Namespace) -> int:
     topic = _abs(args.topic)
-    g = _Graph('echo', args.use_sim_time)
+    g = GraphQuery('echo', args.use_sim_time)
     try:
         type_name = args.message_type or _topic_type(g, topic, 5.0)
         cls = get_interface(type_name)
@@ -273,7 +105,7 @@ def cmd_topic_echo(args: argparse.Namespace) -> int:
 
 def cmd_topic_hz(args: argparse.Namespace) -> int:
     topic = _abs(args.topic)
-    g = _Graph('hz', args.use_sim_time)
+    g = GraphQuery('hz', args.use_sim_time)
     try:
         type_name = _topic_type(g, topic, 5.0)
         cls = get_interface(type_name)
@@ -312,7 +144,7 @@ def cmd_topic_hz(args: argparse.Namespace) -> int:
 
 def cmd_topic_info(args: argparse.Namespace) -> int:
     topic = _abs(args.topic)
-    g = _Graph('info')
+    g = GraphQuery('info')
     try:
         if g.wait_for_topic_type(topic, 3 * DISCOVERY_S) is None:
             raise CliError(f"Unknown topic '{topic}'", 1)
@@ -362,7 +194,7 @@ def cmd_topic_pub(args: argparse.Namespace) -> int:
             from None
     msg = cls()
     set_fields(msg, values)
-    g = _Graph('pub')
+    g = GraphQuery('pub')
     try:
         pub = g.node.create_publisher(cls, topic, QoSProfile(depth=10))
         print('publisher: beginning loop', flush=True)
@@ -389,7 +221,7 @@ def cmd_topic_pub(args: argparse.Namespace) -> int:
 
 
 def cmd_node_list(args: argparse.Namespace) -> int:
-    g = _Graph('node_list')
+    g = GraphQuery('node_list')
     try:
         g.discover()
         own = g.node.get_name()
@@ -548,7 +380,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
-    # The package's module, not this __main__ copy: ros2cli_graph raises its CliError.
-    from gaitnet_tools.ros2cli import main as package_main
-
-    sys.exit(package_main())
+    sys.exit(main())

@@ -13,7 +13,8 @@ from typing import Any
 
 import yaml
 
-from gaitnet_tools.ros2cli import CliError, _Graph, get_interface, set_fields
+from gaitnet_tools.graph_query import GraphQuery
+from gaitnet_tools.interfaces import CliError, get_interface, set_fields
 
 CALL_TIMEOUT_S = 10.0  # s a parameter request waits for its response
 HIDDEN_PREFIX = '_ros2cli_'
@@ -62,7 +63,7 @@ def handlers() -> dict[tuple[str, str], Any]:
 
 # ----------------------------------------------------------------------------- services
 def cmd_service_list(args: argparse.Namespace) -> int:
-    g = _Graph('service_list')
+    g = GraphQuery('service_list')
     try:
         g.discover()
         for name, types in sorted(g.node.get_service_names_and_types()):
@@ -88,7 +89,7 @@ def _request(service_type: str, values: str) -> Any:
     return srv, request
 
 
-def _server_types(g: _Graph, service: str) -> list[str]:
+def _server_types(g: GraphQuery, service: str) -> list[str]:
     """The types the servers of `service` offer (the graph's list counts clients too)."""
     own = g.node.get_name()
     types: set[str] = set()
@@ -103,7 +104,7 @@ def _server_types(g: _Graph, service: str) -> list[str]:
 def cmd_service_call(args: argparse.Namespace) -> int:
     name = args.service_name if args.service_name.startswith('/') else '/' + args.service_name
     srv, request = _request(args.service_type, args.values)
-    g = _Graph('service_call')
+    g = GraphQuery('service_call')
     try:
         client = g.node.create_client(srv, name)
         start = time.monotonic()
@@ -139,7 +140,7 @@ def _split_node(full: str) -> tuple[str, str]:
     return name, ns or '/'
 
 
-def _find_node(g: _Graph, full: str, wait: float = 4.0) -> tuple[str, str]:
+def _find_node(g: GraphQuery, full: str, wait: float = 4.0) -> tuple[str, str]:
     name, ns = _split_node(full)
     end = time.monotonic() + wait
     while (name, ns) not in g.node.get_node_names_and_namespaces():
@@ -154,7 +155,7 @@ def _full(name: str, ns: str) -> str:
 
 
 def cmd_node_info(args: argparse.Namespace) -> int:
-    g = _Graph('node_info')
+    g = GraphQuery('node_info')
     try:
         name, ns = _find_node(g, args.node_name)
         g.spin(0.3)  # the node's endpoints can arrive after the node itself
@@ -191,7 +192,7 @@ class _Params:
     def __init__(self, full_name: str, verb: str) -> None:
         from rclpy.parameter_client import AsyncParameterClient
 
-        self.g = _Graph(f'param_{verb}')
+        self.g = GraphQuery(f'param_{verb}')
         try:
             name, ns = _find_node(self.g, full_name)
             self.node_name = _full(name, ns)
@@ -220,7 +221,7 @@ def cmd_param_list(args: argparse.Namespace) -> int:
     if args.node_name:
         targets = [args.node_name]
     else:
-        g = _Graph('param_nodes')
+        g = GraphQuery('param_nodes')
         try:
             g.discover()
             targets = sorted(_full(n, ns) for n, ns in g.node.get_node_names_and_namespaces()

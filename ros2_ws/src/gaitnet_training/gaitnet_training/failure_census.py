@@ -33,7 +33,7 @@ import sys
 
 import numpy as np
 
-from gaitnet_training.evaluation.cli import PolicySpec
+from gaitnet_training.evaluation.spec import PolicySpec
 from gaitnet_training.trace_episode import Tick, run_traced
 
 EDGE_M = 0.01  # a touchdown closer than this to a void counts as an edge landing

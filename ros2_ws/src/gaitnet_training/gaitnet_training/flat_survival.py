@@ -3,7 +3,7 @@
     python training/flat_survival.py --policy single_leg --seeds 20 --speed 0.05
     python training/flat_survival.py --policy gaitnet --seeds 5 --json results/flat.json
 
-Each seed is one in-process episode (training/loop.py) on flat ground with a random
+Each seed is one in-process episode (gaitnet_training.loop) on flat ground with a random
 initial heading in +-init_yaw rad (the seed's only effect on flat ground: without it every
 seed would be the same episode). Prints one line per episode and the survival; --json
 writes the episodes and the summary. Exit 0 when the run completed (whatever the survival).

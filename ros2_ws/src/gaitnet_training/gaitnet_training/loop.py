@@ -1,7 +1,7 @@
 """The in-process closed loop: sim + controller + footstep policy, N episodes side by side.
 
 `run_episodes` (and `run_episode`, one robot) drive the batched rollout engine
-(training/rollout.py), which runs the exact per-tick order of the ROS graph in lockstep, so
+(gaitnet_training.rollout), which runs the exact per-tick order of the ROS graph in lockstep, so
 the two paths feed the controller identical numbers (actions go through `as_float32`, like
 a ROS message). For each robot:
 
@@ -165,7 +165,7 @@ def run_episodes(sims: Sequence[Go1Sim], ctrl: Any, policies: Sequence[EpisodePo
                  planner_rate_hz: float = PLANNER_RATE_HZ,
                  terrains: Sequence[TerrainConfig] | None = None,
                  on_plan: PlanHook | None = None) -> list[EpisodeResult]:
-    """Run N episodes side by side on the batched engine (training/rollout.py): robot i
+    """Run N episodes side by side on the batched engine (gaitnet_training.rollout): robot i
     has sims[i], row i of the batched controller `ctrl`, policies[i], command us[i] and
     terrain seed seeds[i] (terrains[i]: a new terrain config for it). Each episode is what
     it would be alone (the robots share nothing), so the results equal N run_episode calls

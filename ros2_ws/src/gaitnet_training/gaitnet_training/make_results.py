@@ -2,7 +2,8 @@
 
     python training/make_results.py            # after any training/evaluate.py run
 
-RESULTS.md is generated: edit this script, not the file. It states for each run the grid
+RESULTS.md is generated: edit its prose in templates/results.md (one section per part of
+the page, filled in here) and its tables here, not the file. It states for each run the grid
 actually evaluated (and plainly when it is less than the thesis protocol), the exact
 commands that produced it, the hardware and the wall time.
 """
@@ -11,10 +12,12 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import json
 import math
 import os
 from pathlib import Path
+import re
 import sys
 import time
 from typing import Any
@@ -26,6 +29,30 @@ from gaitnet_training.paths import REPO
 from gaitnet_training.results_io import cell_name
 
 ROOT = REPO
+
+
+TEMPLATE = Path(__file__).with_name('templates') / 'results.md'
+SECTION = re.compile(r'^<!-- section (\w+) -->$')
+
+
+@functools.cache
+def template_sections(path: Path = TEMPLATE) -> dict[str, str]:
+    """The sections of the results template: name -> its text (the lines after its
+    `<!-- section NAME -->` line, up to the next such line)."""
+    sections: dict[str, list[str]] = {}
+    current: list[str] | None = None
+    for line in path.read_text().split('\n')[:-1]:  # the file ends with a newline
+        m = SECTION.match(line)
+        if m:
+            current = sections.setdefault(m.group(1), [])
+        elif current is not None:
+            current.append(line)
+    return {name: '\n'.join(lines) for name, lines in sections.items()}
+
+
+def prose(name: str, **values: Any) -> list[str]:
+    """Section `name` of the template with its {values} filled in, as lines."""
+    return template_sections()[name].format(**values).split('\n')
 
 
 def cell_table(s: dict[str, Any]) -> str:
@@ -119,10 +146,7 @@ def via_ros_lines(root: Path) -> list[str]:
     found = sorted(root.glob('*/via_ros.json'))
     if not found:
         return []
-    out = ['## The ROS graph gives the same episodes', '',
-           'Episodes run through the three-node lockstep graph (sim, controller and planner '
-           'processes over Fast DDS; `evaluate.py --via-ros`) and again in-process with the '
-           'same seeds:', '',
+    out = [*prose('via_ros'),
            '| folder | policy | cell | trial | graph: survived, reason, distance, steps | '
            'in-process | agree | graph real-time factor |', '|---|---|---|---|---|---|---|---|']
     for path in found:
@@ -150,13 +174,7 @@ def gait_lines(folders: list[Path], rows: list[list[dict[str, str]]],
         named.append((s['policy'], pattern))
         if fig is not None:
             figures.append((s['policy'], os.path.relpath(fig, doc_dir)))
-    out = ['## Gait pattern', '',
-           "The thesis' GaitNet steps non-periodically, with two legs in swing at times "
-           '(its Figure 4.3). Over every episode of each folder (`python '
-           'training/gait_pattern.py results/*`): swings that lift off while another leg '
-           'is still in swing, the share of walking time with two legs in swing, and how '
-           "often the next leg is the episode's usual successor of the last one (1.0 = a "
-           'fixed cycle such as a crawl):', '', gait_pattern.table(named), '']
+    out = prose('gait', table=gait_pattern.table(named))
     for policy, rel in figures:
         out += [f'![{policy}: swing schedule around the first two-legs-in-swing moment]({rel})',
                 '']
@@ -229,14 +247,7 @@ def key_cell_lines(root: Path, folders: list[Path],
         pols.append((folder.name, mine))
     if not pols:
         return []
-    out = ['## The cells GaitNet and the baseline are compared on', '',
-           "Survival with every trial run so far (the full grid's 20 per cell, and more "
-           f'in `results/{KEY_PREFIX}<policy>/` where that folder exists: same seeds and '
-           'config, the trials it adds), with the 95% Wilson interval. Such a folder starts '
-           "as a copy of the grid folder's config.json and its rows of these cells (the "
-           'episodes are deterministic), then `python training/evaluate.py --policy P '
-           '--void-densities 0.1,0.2 --velocities 0.1,0.15 --trials 50 --out '
-           f'results/{KEY_PREFIX}P` runs the rest:', '', *key_cell_table(pols)]
+    out = [*prose('key_cells', key_prefix=KEY_PREFIX), *key_cell_table(pols)]
     by_name = dict(pols)
     for a, b in PAIRS:
         if a in by_name and b in by_name:
@@ -285,8 +296,7 @@ def paired_lines(a: list[dict[str, str]], b: list[dict[str, str]], name_a: str =
                  name_b: str = 'the baseline') -> list[str]:
     """Two policies on the same seeds: the episodes only one of them survived."""
     both = paired_rows(a, b)
-    out = [f'Paired by seed, {name_a} vs {name_b} (both ran the same terrains): the episodes '
-           'only one of them survived, and the exact McNemar p-value of that split:', '',
+    out = [*prose('paired', name_a=name_a, name_b=name_b),
            f'| void density, v (m/s) | paired episodes | only {name_a} survived | only '
            f'{name_b} survived | p |', '|---|---|---|---|---|']
     for d, v in KEY_CELLS:
@@ -311,10 +321,7 @@ def grid_pair_lines(folders: list[Path], rows: list[list[dict[str, str]]]) -> li
     pairs = [(a, b) for a, b in GRID_PAIRS if a in by_name and b in by_name]
     if not pairs:
         return []
-    out = ['## Whole grids, paired by seed', '',
-           'The same comparison as above over every cell two finished runs share (all four '
-           'velocities per row; a run of part of the grid pairs on its cells only), where '
-           'both ran on the same controller:', '']
+    out = prose('grid_pairs')
     for a, b in pairs:
         per: dict[str, list[int]] = {}
         for r, mine, ref in paired_rows(by_name[a], by_name[b]):
@@ -415,16 +422,7 @@ def support_lines(root: Path) -> list[str]:
     runs = key_runs(root, lambda policy: policy.get('support_margin') is not None)
     if not runs:
         return []
-    out = ['## The support filter', '',
-           "Not in the thesis. The planner's `support_filter` gives no candidates to a leg "
-           "whose liftoff would leave the base's ground projection more than "
-           '-`min_support_margin` outside the triangle of the other three feet '
-           '(`gaitnet_common.geometry.support_margins`). Why: the failure census above '
-           'finds every failure of the key cells to be a loss of balance, not a foothold '
-           'in or at a void. Same seeds as the runs without it; '
-           '`python training/evaluate.py --policy P --support-margin M --void-densities '
-           '0.1,0.2 --velocities 0.1,0.15 --trials 50 --out results/key_cells_P_support`.',
-           '']
+    out = prose('support')
     cols = run_columns(root, runs, {policy['kind'] for _, policy in runs} | {'single_leg'})
     out += key_cell_table(cols, interval=False)
     by_name = dict(cols)
@@ -444,19 +442,7 @@ def hold_lines(root: Path) -> list[str]:
     if not runs:
         return []
     gains = sorted({tuple(policy['stance_hold']) for _, policy in runs})
-    out = ['## The stance hold', '',
-           "Not in the thesis. The controller's stance hold (`stance_hold_kp`, "
-           '`stance_hold_kd`; on by default since the key-cell runs below, so every result '
-           'folder without a `stance_hold` entry in its config.json ran without it) adds a '
-           'horizontal spring-damper pulling each '
-           'stance foot back to the spot where it touched down. A loaded foot does not move, '
-           'so it adds almost nothing there; an unloaded one (the MPC gave it no force) is no '
-           'longer dragged along by the body. Why: the failure census above finds most '
-           'failures to end with a stance foot that touched down clear of the voids and then '
-           'slid in. Gains ' + ', '.join(f'{kp:g} N/m, {kd:g} N s/m' for kp, kd in gains) +
-           ' (not tuned); same seeds as the runs without it; `python training/evaluate.py '
-           '--policy P --stance-hold KP,KD --void-densities 0.1,0.2 --velocities 0.1,0.15 '
-           '--trials 50 --out results/key_cells_P_hold`.', '']
+    out = prose('hold', gains=', '.join(f'{kp:g} N/m, {kd:g} N s/m' for kp, kd in gains))
     cols = run_columns(root, runs, {policy['kind'] for _, policy in runs})
     out += key_cell_table(cols, interval=True)
     by_name = dict(cols)
@@ -484,26 +470,7 @@ def contact_loss_lines(root: Path) -> list[str]:
     if not runs:
         return []
     times = sorted({p['contact_loss'] for _, p in runs})
-    out = ['## Contact loss', '',
-           "Not in the thesis. The controller's contact-loss gate (`contact_loss_time`, off "
-           'by default after the runs below; every folder without a `contact_loss` entry in '
-           'its config.json ran without it): a stance foot whose contact sensor has read '
-           'nothing for ' + ', '.join(f'{t * 1000:g} ms' for t in times) + ' is unloaded, '
-           'and lifting a loaded foot must then leave three loaded feet or a loaded diagonal '
-           'pair, else the controller rejects the action (re-stepping the unloaded foot is '
-           'always allowed). Why: every tip-over in the key cells with the stance hold (the '
-           'failure census above) had a stance foot without contact in its last 1.5 s; in '
-           'the traced ones the policy then lifted another foot beside it. It stays off '
-           'because the tables below show it costing the shipped GaitNet more episodes than '
-           'it saves, while it helps the single-leg baseline (a guess at why: the BC policy '
-           'never had a lift-off rejected while its teacher was recorded; in one traced '
-           'loss, 20 % voids at 0.1 m/s trial 38, two rejected FL lift-offs are followed by '
-           'no steps at all while the body drifts sideways off its two loaded feet). Same '
-           'seeds as the runs without it; `python training/evaluate.py --policy P '
-           '--contact-loss 0.02 --void-densities 0.1,0.2 --velocities 0.1,0.15 --trials 50 '
-           '--out results/key_cells_P_hold_cl`. '
-           '(`contact_loss_replan`, which also drops unloaded feet from the MPC, is off: '
-           'gaitnet_control/README.md has its partial runs.)', '']
+    out = prose('contact_loss', times=', '.join(f'{t * 1000:g} ms' for t in times))
     before = [(f, p) for f, p in plain if p.get('contact_loss') is None
               and p.get('stance_hold') is not None and any(same_hold(p, q) for _, q in runs)]
     cols = run_columns(root, runs + before, set())
@@ -540,25 +507,7 @@ def overlap_lines(root: Path) -> list[str]:
     if not runs:
         return []
     speeds = sorted({p['overlap_min_speed'] for _, p in runs})
-    out = ['## The overlap rule', '',
-           "Not in the thesis. The planner's `overlap_min_speed` (on by default since the "
-           'runs below; every folder without an `overlap_min_speed` entry in its config.json '
-           'ran without it): '
-           'while a leg is in swing, GaitNet may lift a second one only when the commanded '
-           'planar speed is at least ' + ', '.join(f'{v:g} m/s' for v in speeds) + '. '
-           'Below it GaitNet still picks the leg, the foothold, the moment and the duration, '
-           'one swing at a time. Why: without it, on the whole grid, `gaitnet_dagger` '
-           'lifted 24-29 % of its swings while another leg was in swing at each speed, and '
-           'it lost 23 episodes at 0.05 and 0.1 m/s that the single-leg baseline (one swing '
-           'at a time) survived, against 3 the other way. At 0.15 m/s and above the rule '
-           'never acts, so those episodes are the ones without it: in the key cells 43 '
-           're-run episodes matched the run without the rule exactly and the other 57 rows '
-           'were copied from it; in the whole grid (`results/gaitnet_dagger_hold_overlap/`, '
-           '"Whole grids, paired by seed" above) 56 of the 0.15-0.2 m/s episodes were re-run, '
-           'all identical, and the other 304 copied. The speed, 0.12 m/s, was set once, '
-           "between the grid's 0.1 and 0.15 m/s, and not tuned. Same seeds; `python "
-           'training/evaluate.py --policy P --overlap-min-speed 0.12 --void-densities 0.1,0.2 '
-           '--velocities 0.1,0.15 --trials 50 --out results/key_cells_P_hold_overlap`.', '']
+    out = prose('overlap', speeds=', '.join(f'{v:g} m/s' for v in speeds))
 
     # Each run against the same policy, then the baseline, on the same controller.
     pairs = [(p['name'], plain(p['kind'], p.get('stance_hold'))
@@ -583,15 +532,7 @@ def census_lines(root: Path) -> list[str]:
     found = sorted(root.glob('*/failure_census.csv'))
     if not found:
         return []
-    out = ['## Failure census', '',
-           'Each failed episode re-run traced (`python training/failure_census.py '
-           'results/FOLDER`, same seeds, checked to end the same way) and put in one class: '
-           'a foot in swing went into a void; a foot touched down within 1 cm of a void and '
-           'slid in; a foot touched down farther away and slid in (the body tipping or the '
-           'foot slipping); a tip-over with no foot in a void; a foot_in_void end with no foot '
-           'centre over a void (unlocated). "touchdown" is the distance '
-           'from the foot that ended in the void to the nearest void at its touchdown, '
-           '"slide" how far it then moved.', '',
+    out = [*prose('census'),
            '| folder | failures | swing into void | landed at edge | slid into void | '
            'tipped over | unlocated | touchdown (m): median, min | slide (m): median |',
            '|---|---|---|---|---|---|---|---|---|']
@@ -625,45 +566,20 @@ def main(argv: list[str] | None = None) -> int:
     unfinished = [(f, s) for f, s in zip(every, every_summary) if not s['complete']]
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    lines = ['# Evaluation results', '',
-             '<!-- Generated by training/make_results.py from results/*/summary.json. '
-             'Do not edit by hand. -->', '',
-             'Protocol (thesis section 4.3): the strip terrain (a narrow void-grid strip, '
-             'solid start platform, robot facing +x), commanded forward velocity x void '
-             'density grid, episodes of 20 s; an episode succeeds when it runs the full '
-             'duration without a failure termination. Runs below say plainly where they '
-             'used less (fewer trials, shorter episodes, part of the grid). Episodes run '
-             'in-process (training/loop.py, the tick order of the ROS lockstep graph).', '',
-             f'Generated {time.strftime("%Y-%m-%d %H:%M %Z")}.', '']
+    lines = prose('header', generated=time.strftime('%Y-%m-%d %H:%M %Z'))
     if not summaries:
-        lines += ['No evaluation results yet: run `python training/evaluate.py`.', '']
+        lines += prose('no_results')
         lines += via_ros_lines(root)
     else:
-        lines += ['## Comparison', '', table(summaries), '',
-                  'Thesis rows are the published grid means (36 cells x 50 trials x 20 s, '
-                  'Isaac Lab, its own controller); they are references, not reproductions. '
-                  '"scripted" is this project\'s fixed crawl with void avoidance, a '
-                  'non-learning reference the thesis does not have. Rows named "+hold" ran '
-                  "with the controller's stance hold (its default since the sixth session; "
-                  '"The stance hold" below), the others without it; "+cl" adds its '
-                  'contact-loss gate (off by default; "Contact loss" below), "+overlap0.12" the '
-                  "planner's overlap rule (on by default since the ninth session; "
-                  '"The overlap rule" below).', '',
-                  'Survival alone rewards standing still on the solid start platform. The '
-                  'share of episodes that survived *and* walked onto the void grid is the '
-                  'number to compare policies by here:', '',
-                  walking_table(rows, summaries), '']
         fig_path = root / 'comparison.png'
         figure(summaries, fig_path)
-        rel = os.path.relpath(fig_path, out.parent)
-        lines += [f'![comparison]({rel})', '']
+        lines += prose('comparison', table=table(summaries),
+                       walking=walking_table(rows, summaries),
+                       figure=os.path.relpath(fig_path, out.parent))
         if unfinished:
-            lines += ['Unfinished grids, left out of the grid tables (their key-cell episodes '
-                      'are in the key-cell tables): ' + '; '.join(
-                          f'`{f.name}/` ({s["episodes"]} of {s["cells_expected"] * s["trials"]} '
-                          'episodes)' for f, s in unfinished) + '. Rerunning its command '
-                      'resumes one (add `--stance-hold 0,0` where its config.json has no '
-                      '`stance_hold`: it ran before the controller had the hold).', '']
+            lines += prose('unfinished', folders='; '.join(
+                f'`{f.name}/` ({s["episodes"]} of {s["cells_expected"] * s["trials"]} episodes)'
+                for f, s in unfinished))
         lines += key_cell_lines(root, every, every_rows)
         lines += grid_pair_lines(folders, rows)
         lines += census_lines(root)

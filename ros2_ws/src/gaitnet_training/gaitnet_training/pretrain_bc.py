@@ -118,8 +118,9 @@ class Teacher:
     def decide(self, state: Any, hm: Any, u: np.ndarray, in_swing: np.ndarray) -> Any:
         from gaitnet_common.constants import NO_ACTION, XC_DIM
         from gaitnet_planner.candidates import make_candidates
+        from gaitnet_planner.decision import Decision
         from gaitnet_planner.observations import build_xg
-        from gaitnet_planner.policies import Decision, footstep_from_choice
+        from gaitnet_planner.policies import footstep_from_choice
 
         xg = build_xg(state, u)
         maps = self.costmap(xg[:XC_DIM])

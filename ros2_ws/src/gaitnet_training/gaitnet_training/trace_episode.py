@@ -23,8 +23,8 @@ from typing import Any
 from gaitnet_common.types import FootstepAction
 import numpy as np
 
-from gaitnet_training.evaluation import cli as evaluate
-from gaitnet_training.evaluation.cli import UsageError, episode_seed, resolve_policy
+from gaitnet_training.evaluation import runner
+from gaitnet_training.evaluation.spec import Task, UsageError, episode_seed, resolve_policy
 
 EDGE_SEARCH_M = 0.1  # feet farther than this from any void print as '>0.10'
 EDGE_STEP_M = 0.0025  # radius step of the search, m
@@ -103,9 +103,9 @@ def run_traced(spec, void_density: float, velocity: float, trial: int, seed: int
     on_tick(tick) is called at every planner tick from `since` on. Returns the EpisodeResult,
     the Tick of the final state (the end of the episode) and the episode seed.
     """
-    evaluate.init_worker(spec, duration)  # evaluate.py's sim, policy and episode code
-    sim, policy = evaluate.WORKER['sim'], evaluate.WORKER['policy']
-    controller = evaluate.WORKER['make_controller']()
+    runner.init_worker(spec, duration)  # the evaluation's sim, policy and episode code
+    sim, policy = runner.WORKER['sim'], runner.WORKER['policy']
+    controller = runner.WORKER['make_controller']()
     ep_seed = episode_seed(seed, void_density, velocity, trial)
     decide = policy.decide
 
@@ -116,8 +116,8 @@ def run_traced(spec, void_density: float, velocity: float, trial: int, seed: int
         return d
 
     policy.decide = traced
-    result = evaluate.run_task_episode(
-        evaluate.Task(void_density, velocity, trial, ep_seed), controller)
+    result = runner.run_task_episode(
+        Task(void_density, velocity, trial, ep_seed), controller)
     end = make_tick(sim.state(), controller.legs.in_swing(), sim.terrain, None)
     return result, end, ep_seed
 

@@ -7,7 +7,7 @@ An existing checkpoint, model card or figure is never overwritten without --forc
 default --out is the planner's shipped models/costmap.pt). A --smoke run without --out
 writes into a fresh temporary folder.
 
-Reads every closed bag shard in DATA (the MCAP reader of training/bagio.py), drops the
+Reads every closed bag shard in DATA (the MCAP reader of gaitnet_training.bagio), drops the
 samples withdrawn on /costmap/discard, splits train/validation by search tree (worker,
 tree: the states of one tree descend from each other and never straddle the split), fits
 the x_c normalisation on the training part plus its left-right mirror image, and trains the

@@ -4,7 +4,7 @@ Each episode starts the three node processes (planner, controller, sim; lockstep
 DDS, exactly as `ros2 run gaitnet_tools bringup`), commands the cell's forward speed on
 /cmd_vel before the first tick, and lets the sim run to the episode duration or to its
 first failure termination (`exit_on_termination`). The same episode (same seed, policy and
-command) is then run in-process with training/loop.py, and both outcomes are written side
+command) is then run in-process with gaitnet_training.loop, and both outcomes are written side
 by side: the in-process grid is only the graph's grid if they agree.
 
 Outputs in DIR: via_ros.csv (one row per episode, graph and in-process columns and whether
