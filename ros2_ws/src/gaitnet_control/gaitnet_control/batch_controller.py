@@ -931,14 +931,24 @@ class BatchController:
         return results
 
     def _take_mpc(self, i: int, result: MpcResult) -> None:
-        """Robot i's MPC result becomes its stance forces; `mpc_failure_limit` failed solves
-        in a row damp it (latched)."""
+        """Robot i's MPC result becomes its stance forces. Failed solves escalate: hold, then
+        damping. A failed solve holds the forces in force while the stance feet are the ones
+        they were solved for (else the result's static weight split applies); the first of a
+        streak counts a 'hold_mpc' event. `mpc_failure_limit` failed solves in a row damp
+        the robot (latched)."""
         self.mpc_solves[i] += 1
         self.mpc_solve_ms[i] = result.build_ms + result.solve_ms
-        self.forces[i] = result.forces[0]
         if result.solved:
+            self.forces[i] = result.forces[0]
             self.mpc_fail_streak[i] = 0
             return
+        stance = result.forces[0][:, 2] > 0.0  # the static split loads the stance feet
+        held = self.forces[i]
+        if not (np.all(np.isfinite(held)) and np.array_equal(held[:, 2] > 0.0, stance)):
+            self.forces[i] = result.forces[0]
+        if self.mpc_fail_streak[i] == 0:
+            causes = self.event_causes[i]
+            causes['hold_mpc'] = causes.get('hold_mpc', 0) + 1
         self.mpc_failures[i] += 1
         self.mpc_fail_streak[i] += 1
         limit = self.cfg.mpc_failure_limit
