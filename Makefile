@@ -3,10 +3,15 @@ SHELL := /bin/bash
 ENV := source env.sh &&
 PYTEST_ARGS ?=
 
-.PHONY: setup demo test test-fast lint bench clean
+.PHONY: setup setup-check demo test test-fast lint bench clean
 
 setup:
 	@bash tools/setup.sh
+
+# The portable set-up test: a venv in a temporary folder from PyPI alone (no local wheel
+# folder, pip's config and find-links off), importing torch, mujoco and rclpy. Downloads GBs.
+setup-check:
+	@bash tools/setup_portable_check.sh
 
 demo: setup
 	@$(ENV) python -m gaitnet_tools.demo $(DEMO_ARGS)

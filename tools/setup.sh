@@ -6,17 +6,19 @@ set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$root"
 venv="$root/.venv"
-py="${PYTHON:-python3.11}"
-command -v "$py" >/dev/null 2>&1 || py=python3
-"$py" -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else 1)' || {
-  echo "setup: Python 3.11 is required (the ROS 2 Jazzy wheels are cp311); found $("$py" --version)" >&2
-  exit 2
-}
 t0=$(date +%s)
 
-# 1. Debian runtime libraries: headless OpenGL for MuJoCo's offscreen renderer, cmake/g++ for
-#    the message package. Installed only when missing (needs root, as on these machines).
+# 1. Debian packages, installed only when missing (needs root, as on these machines): Python
+#    3.11 with venv/ensurepip (Debian's python3.11-venv), headless OpenGL for MuJoCo's
+#    offscreen renderer, cmake/g++ for the message packages.
+py="${PYTHON:-python3.11}"
+command -v "$py" >/dev/null 2>&1 || py=python3
 need_apt=()
+if [ ! -x "$venv/bin/python" ]; then  # can this Python make a venv with pip?
+  probe=$(mktemp -d)
+  "$py" -m venv "$probe/venv" >/dev/null 2>&1 || need_apt+=(python3.11-venv)
+  rm -rf "$probe"
+fi
 for lib in libEGL.so.1 libOSMesa.so.8 libGL.so.1; do
   ldconfig -p | grep -q "$lib" || need_apt+=("$lib")
 done
@@ -26,18 +28,24 @@ if [ ${#need_apt[@]} -gt 0 ]; then
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
     echo "setup: installing Debian packages for: ${need_apt[*]}"
     apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
-      libegl1 libegl-mesa0 libosmesa6 libgl1 cmake g++ >/dev/null
+      python3.11 python3.11-venv libegl1 libegl-mesa0 libosmesa6 libgl1 cmake g++ >/dev/null
+    command -v "$py" >/dev/null 2>&1 || py=python3.11
   else
-    echo "setup: warning: missing ${need_apt[*]}; install libegl1 libegl-mesa0 libosmesa6 libgl1 cmake g++ (rendering and the msg build need them)" >&2
+    echo "setup: warning: missing ${need_apt[*]}; install python3.11 python3.11-venv libegl1 libegl-mesa0 libosmesa6 libgl1 cmake g++ (the venv, rendering and the msg build need them)" >&2
   fi
 fi
+"$py" -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else 1)' || {
+  echo "setup: Python 3.11 is required (the ROS 2 Jazzy wheels are cp311); found $("$py" --version)" >&2
+  exit 2
+}
 
-# 2. The venv, from the lock (every dependency pinned; --no-deps because the lock is complete).
+# 2. The venv, from the lock (tools/install_lock.sh: the pins with --no-deps, torch with its
+#    dependencies).
 [ -x "$venv/bin/python" ] || "$py" -m venv "$venv"
-lock_sha=$(sha256sum requirements.lock | cut -d' ' -f1)
+lock_sha=$(cat requirements.lock tools/install_lock.sh | sha256sum | cut -d' ' -f1)
 if [ "$(cat "$venv/.lock-sha" 2>/dev/null)" != "$lock_sha" ]; then
-  echo "setup: installing requirements.lock into .venv (first run: about a minute)"
-  "$venv/bin/python" -m pip install -q --disable-pip-version-check --no-deps -r requirements.lock
+  echo "setup: installing requirements.lock into .venv (first run: a minute with a CPU torch wheel, several with PyPI's CUDA torch)"
+  bash tools/install_lock.sh "$venv"
   "$venv/bin/python" tools/fixup_ros_wheels.py "$venv"
   echo "$lock_sha" > "$venv/.lock-sha"
 fi
