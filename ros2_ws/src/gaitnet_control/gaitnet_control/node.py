@@ -22,16 +22,19 @@ world, so a descheduled sim holds rather than damps (up to `stale_wall_timeout`)
 newest /clock is taken by the watchdog itself (a subscription on a second node that no
 executor spins: no 1 kHz callback).
 
-Input sanity: a robot_state is accepted only with a tick after the last accepted one and at
-most `max_tick_jump` ahead of it; out-of-order, duplicate and far-future states are rejected
-and counted, and do not refresh the watchdog (in lockstep the sim's re-sends of answered
+Input sanity: a robot_state must have frame `odom`, a valid stamp and finite, bounded
+values (checked first, so a malformed one takes no tick from the real stream), and is
+accepted only with a tick after the last accepted one and at most `max_tick_jump` ahead of
+it; out-of-order, duplicate and far-future states are rejected and counted, and do not
+refresh the watchdog (in lockstep the sim's re-sends of answered
 ticks are answered again instead). After `resync_after` rejected states in a row with none
 accepted, realtime re-synchronises to the stream (logged). A new episode starts only when
 the sim's /gaitnet/episode id changes (each /gaitnet/reset), never on a tick 0 alone.
 Every callback rejects what it cannot use (counted per cause in /diagnostics, one log line
 per cause per second): height maps must have the declared grid and bounds, /cmd_vel is
-clamped to `cmd_vel_limits` (the thesis' A.3 ranges by default). Parameters are checked at
-start and read-only afterwards.
+clamped to `cmd_vel_limits` (the thesis' A.3 ranges by default); realtime height maps must
+come in tick order. A second publisher on robot_state is warned about and counted.
+Parameters are checked at start and read-only afterwards.
 """
 
 from __future__ import annotations
