@@ -14,6 +14,10 @@ t0=$(date +%s)
 py="${PYTHON:-python3.11}"
 command -v "$py" >/dev/null 2>&1 || py=python3
 need_apt=()
+if [ -x "$venv/bin/python" ] && ! "$venv/bin/python" -m pip --version >/dev/null 2>&1; then
+  echo "setup: $venv has no pip (made without python3.11-venv?): making it again" >&2
+  rm -rf "$venv"
+fi
 if [ ! -x "$venv/bin/python" ]; then  # can this Python make a venv with pip?
   probe=$(mktemp -d)
   "$py" -m venv "$probe/venv" >/dev/null 2>&1 || need_apt+=(python3.11-venv)
