@@ -4,8 +4,9 @@
 through the bring-up, waits until the robot walks, and floods every topic a node subscribes
 to (robot_state, joint_command, footstep_action, heightmap, cmd_vel, controller_status) with
 messages from a seeded numpy generator: NaN/inf, huge and negative values, wrong array
-sizes and grids, and ticks in the past, duplicated, 0 or far in the future, each with odd
-stamps and frame ids, at up to `rate` messages/s in all. Every generated message is invalid
+sizes and grids, and ticks in the past, duplicated, 0 or far in the future; half of them
+with odd stamps and frame ids, half with headers like the real ones (so that the content and
+tick checks decide), at up to `rate` messages/s in all. Every generated message is invalid
 by a rule of the nodes (valid-looking content with an odd tick, or invalid content with any
 tick), so each one must show up in a rejection counter of every node that subscribes to it.
 
@@ -41,12 +42,9 @@ COUNTERS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
 FRAMES = ('', 'map', 'odom', 'base_link', 'x' * 300, '\u00e9\u00e8/\u4e2d')
 
 
-def forged(msg) -> bool:
-    """Whether a message with a header is one of the generator's: the nodes publish frame
-    'odom' (ControllerStatus: '') and valid stamps; a forged one has another frame or an
-    odd stamp (the probe receives its own publications and must not copy them)."""
-    h = msg.header
-    return h.frame_id not in ('', 'odom') or h.stamp.sec < 0 or h.stamp.nanosec >= 10 ** 9
+# The frame each topic's real messages carry (ros_io: 'odom'; commands and statuses: '')
+REAL_FRAME = {'robot_state': 'odom', 'heightmap': 'odom', 'footstep_action': 'odom',
+              'joint_command': '', 'controller_status': ''}
 
 
 @dataclass
@@ -117,15 +115,22 @@ class Generator:
     def huge32(self) -> float:
         return float(self.rng.choice([-1, 1]) * 10.0 ** self.rng.uniform(4, 37))
 
-    def odd_header(self, msg) -> None:
+    def odd_header(self, msg, topic: str) -> None:
+        """Half the messages get a header like the real ones (so that their content or tick
+        must reject them), the others an odd stamp or frame."""
         h = msg.header
+        if self.rng.random() < 0.5:
+            h.frame_id = REAL_FRAME[topic]
+            h.stamp.sec = int(self.rng.integers(0, 10 ** 5))
+            h.stamp.nanosec = int(self.rng.integers(0, 10 ** 9))
+            return
         h.stamp.sec = int(self._pick([0, -1, -(2 ** 31), 2 ** 31 - 1,
                                       int(self.rng.integers(-10 ** 6, 10 ** 6))]))
         h.stamp.nanosec = int(self._pick([0, 999_999_999, 2 ** 32 - 1,
                                           int(self.rng.integers(0, 2 ** 32))]))
         h.frame_id = self._pick(FRAMES)
-        if not forged(msg):  # a real message's frame and a valid stamp: make the stamp odd
-            h.stamp.nanosec = int(self.rng.integers(10 ** 9, 2 ** 32))
+        if h.frame_id == REAL_FRAME[topic] and h.stamp.sec >= 0 and h.stamp.nanosec < 10 ** 9:
+            h.stamp.nanosec = int(self.rng.integers(10 ** 9, 2 ** 32))  # make it odd
 
     def odd_tick(self, newest: int, last: int, step: int = 1) -> tuple[str, int]:
         """('past' | 'duplicate' | 'zero' | 'future', tick) relative to the stream's newest
@@ -164,7 +169,7 @@ class Generator:
                 else:
                     arr = getattr(m, name)
                     arr[int(self.rng.integers(len(arr)))] = v
-        self.odd_header(m)
+        self.odd_header(m, 'robot_state')
         return kind, m
 
     def joint_command(self, newest: int):
@@ -198,7 +203,7 @@ class Generator:
                 values = list(getattr(m, gain))
                 values[int(self.rng.integers(12))] = -float(10.0 ** self.rng.uniform(-3, 6))
                 setattr(m, gain, values)
-        self.odd_header(m)
+        self.odd_header(m, 'joint_command')
         return kind, m
 
     def footstep_action(self, newest: int):
@@ -218,7 +223,7 @@ class Generator:
         else:
             m.swing_duration = float(self._pick([0.0, -0.2, 0.05, 0.5, 1e30]))
         m.tick = int(self._pick([0, newest, newest + 10 ** 9, max(0, newest - 500)]))
-        self.odd_header(m)
+        self.odd_header(m, 'footstep_action')
         return kind, m
 
     def heightmap(self, real, newest: int):
@@ -252,7 +257,7 @@ class Generator:
                 c.x = float(self._pick([math.nan, math.inf, 1e9, -1e300]))
             else:
                 m.yaw = float(self._pick([math.nan, math.inf, 1e9]))
-        self.odd_header(m)
+        self.odd_header(m, 'heightmap')
         return kind, m
 
     def cmd_vel(self):
@@ -284,7 +289,7 @@ class Generator:
                 remaining = list(m.swing_remaining)
                 remaining[int(self.rng.integers(4))] = value
                 m.swing_remaining = remaining
-        self.odd_header(m)
+        self.odd_header(m, 'controller_status')
         return kind, m
 
 
@@ -334,35 +339,38 @@ def run_fuzz(per_topic: int, rate: float = 1000.0, seed: int = 0,
                 diag_at[s.name] = time.monotonic()
 
     state_times: list[float] = []
+    # Hashes of what the probe published: it receives its own messages too, and must neither
+    # copy nor count them. Raw subscriptions: the 1 kHz streams cost no deserialisation.
+    own: set[int] = set()
 
-    def keep(name: str):
-        def cb(raw: bytes) -> None:
-            raws[name].append(raw)
+    def on_state(raw: bytes) -> None:
+        if hash(raw) not in own:
+            raws['robot_state'].append(raw)
             state_times.append(time.monotonic())
-        return cb
 
-    def on_status(m: ControllerStatus) -> None:
-        if forged(m):
+    def on_command(raw: bytes) -> None:
+        if hash(raw) not in own:
+            cmd_times.append(time.monotonic())
+
+    def on_heightmap(raw: bytes) -> None:
+        if hash(raw) not in own:
+            raws['heightmap'].append(raw)
+
+    def on_status(raw: bytes) -> None:
+        if hash(raw) in own:
             return
-        latest['controller_status'] = m
+        m = deserialize_message(raw, ControllerStatus)
+        latest['controller_status'] = raw
         if m.mode == m.MODE_WALK:
             walking.set()
 
-    # Raw subscriptions: the 1 kHz streams cost the probe no deserialisation.
-    node.create_subscription(JointCommand, 'gaitnet/joint_command',
-                             lambda _raw: cmd_times.append(time.monotonic()),
-                             QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE),
+    deep_sub = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    node.create_subscription(JointCommand, 'gaitnet/joint_command', on_command, deep_sub,
                              raw=True)
-    node.create_subscription(RobotState, 'gaitnet/robot_state', keep('robot_state'),
-                             QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE),
-                             raw=True)
-    def on_heightmap(m: HeightMap) -> None:
-        if not forged(m):
-            raws['heightmap'].append(serialize_message(m))
-
-    node.create_subscription(HeightMap, 'gaitnet/heightmap', on_heightmap, reliable)
+    node.create_subscription(RobotState, 'gaitnet/robot_state', on_state, deep_sub, raw=True)
+    node.create_subscription(HeightMap, 'gaitnet/heightmap', on_heightmap, reliable, raw=True)
     node.create_subscription(ControllerStatus, 'gaitnet/controller_status', on_status,
-                             reliable)
+                             reliable, raw=True)
     node.create_subscription(Odometry, 'odom',
                              lambda m: z.append((time.monotonic(), m.pose.pose.position.z)), 100)
     node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 100)
@@ -389,11 +397,7 @@ def run_fuzz(per_topic: int, rate: float = 1000.0, seed: int = 0,
 
     def newest_real(name: str, kind):
         """A fresh copy of the newest real message of a raw-subscribed topic."""
-        for raw in reversed(list(raws[name])):
-            msg = deserialize_message(raw, kind)
-            if not forged(msg):
-                return msg
-        raise AssertionError(f'no real {name} among the last {len(raws[name])} received')
+        return deserialize_message(raws[name][-1], kind)
 
     def snapshot(after: float, timeout: float = 20.0) -> dict[str, dict[str, str]]:
         """Diagnostics of every node published after `after` (monotonic)."""
@@ -432,18 +436,17 @@ def run_fuzz(per_topic: int, rate: float = 1000.0, seed: int = 0,
             elif topic == 'heightmap':
                 kind, msg = gen.heightmap(newest_real('heightmap', HeightMap), newest)
             elif topic == 'controller_status':
-                real = latest['controller_status']
-                copy = ControllerStatus()
-                for slot in real.get_fields_and_field_types():
-                    setattr(copy, slot, getattr(real, slot))
-                kind, msg = gen.controller_status(copy, newest)
+                kind, msg = gen.controller_status(
+                    deserialize_message(latest['controller_status'], ControllerStatus), newest)
             elif topic == 'joint_command':
                 kind, msg = gen.joint_command(newest)
             elif topic == 'footstep_action':
                 kind, msg = gen.footstep_action(newest)
             else:
                 kind, msg = gen.cmd_vel()
-            pubs[topic].publish(msg)
+            data = serialize_message(msg)
+            own.add(hash(data))
+            pubs[topic].publish(data)
             sent[topic] += 1
             kinds[topic][kind] = kinds[topic].get(kind, 0) + 1
             delay = t_start + (i + 1) / rate - time.monotonic()

@@ -34,6 +34,17 @@ def test_fuzz_flood_is_rejected_counted_and_survived(tmp_path) -> None:
     assert after >= 0.6 * before, (before, after, summary)
     # The fuzzer was a second publisher on both 1 kHz topics: detected, counted and warned.
     ctrl, sim = report.diag['gaitnet_control'], report.diag['gaitnet_sim']
+    planner = report.diag['gaitnet_planner']
+    # Messages with real-looking headers reached the tick checks of every stream.
+    for diag, key in ((ctrl, 'rejected_robot_state_out_of_order'),
+                      (ctrl, 'rejected_robot_state_far_future'),
+                      (ctrl, 'rejected_heightmap_far_future'),
+                      (planner, 'rejected_robot_state_far_future'),
+                      (planner, 'rejected_heightmap_out_of_order'),
+                      (planner, 'rejected_controller_status_out_of_order'),
+                      (planner, 'rejected_controller_status_far_future'),
+                      (sim, 'rejected_joint_command_out_of_order'), (sim, 'stale_commands')):
+        assert int(diag.get(key, '0')) > 0, (key, summary)
     assert int(ctrl['publishers_robot_state']) >= 2, summary
     assert int(ctrl['second_publisher_events_robot_state']) >= 1, summary
     assert int(sim['publishers_joint_command']) >= 2, summary

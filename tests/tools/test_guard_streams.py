@@ -35,12 +35,17 @@ def test_tick_order_equal_ticks_and_resync() -> None:
     status = TickOrder(max_jump=1000, allow_equal=True)
     assert status.check(40) == '' and status.check(40) == ''  # a re-send of the same tick
     assert status.check(0) == 'out_of_order'
-    # The stream itself moved (e.g. a restarted sim): after resync_after rejections in a row
-    # the next tick is followed.
+    # The stream moved on (this node stalled): after resync_after far-future ticks in a row,
+    # each following the one before, it is followed again.
     order = TickOrder(max_jump=1000, resync_after=3)
-    assert order.check(5000) == ''
-    assert [order.check(7) for _ in range(3)] == ['out_of_order', 'out_of_order', '']
-    assert order.last == 7 and order.check(8) == ''
+    assert order.check(10) == ''
+    assert [order.check(t) for t in (5000, 5001, 5003)] == ['far_future', 'far_future', '']
+    assert order.last == 5003 and order.check(5004) == ''
+    # Far ticks that do not follow each other (forged) never resync, however many.
+    assert all(order.check(5004 + 10 ** 6 * k) == 'far_future' for k in range(1, 20))
+    # Nor does a stream that went back (a replay): a new episode resets the order instead.
+    assert all(order.check(t) == 'out_of_order' for t in range(100, 200))
+    assert order.check(5005) == ''
     order.reset()
     assert order.check(0) == ''
 

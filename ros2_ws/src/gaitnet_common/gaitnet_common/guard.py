@@ -127,8 +127,11 @@ def check_header(header: Any, frames: tuple[str, ...]) -> str:
 class TickOrder:
     """Tick sanity of one input stream: each tick after the last accepted one (or equal,
     with `allow_equal`) and at most `max_jump` ahead of it (or of a reference tick given to
-    `check`, e.g. the newest robot state). After `resync_after` rejections in a row the
-    stream itself is taken to have moved and the next tick is accepted."""
+    `check`, e.g. the newest robot state). After `resync_after` far-future rejections in a
+    row whose ticks follow each other (each at most `max_jump` after the one before) the
+    stream itself is taken to have moved on (this node stalled) and is followed. A stream
+    that went back is never followed: a new episode resets the order instead; what goes
+    back without one is a replay or a forgery."""
 
     def __init__(self, max_jump: int, allow_equal: bool = False, resync_after: int = 50) -> None:
         self.max_jump = max_jump
@@ -136,6 +139,7 @@ class TickOrder:
         self.resync_after = resync_after
         self.last = -1
         self.streak = 0
+        self.rejected = -1  # the last far-future tick rejected
 
     def check(self, tick: int, ref: int = -1) -> str:
         """'' (accepted: remembered) or the rejection kind: 'duplicate', 'out_of_order',
@@ -150,16 +154,20 @@ class TickOrder:
         else:
             kind = ''
         if kind:
-            self.streak += 1
+            follows = kind == 'far_future' and 0 < tick - self.rejected <= self.max_jump
+            self.streak = self.streak + 1 if follows else int(kind == 'far_future')
+            self.rejected = tick if kind == 'far_future' else self.rejected
             if self.streak < self.resync_after:
                 return kind
         self.streak = 0
+        self.rejected = -1
         self.last = tick
         return ''
 
     def reset(self) -> None:
         self.last = -1
         self.streak = 0
+        self.rejected = -1
 
 
 def clamp_command(u: np.ndarray, limits: tuple[float, ...]) -> tuple[np.ndarray, bool]:

@@ -27,8 +27,9 @@ values (checked first, so a malformed one takes no tick from the real stream), a
 accepted only with a tick after the last accepted one and at most `max_tick_jump` ahead of
 it; out-of-order, duplicate and far-future states are rejected and counted, and do not
 refresh the watchdog (in lockstep the sim's re-sends of answered
-ticks are answered again instead). After `resync_after` rejected states in a row with none
-accepted, realtime re-synchronises to the stream (logged). A new episode starts only when
+ticks are answered again instead). After `resync_after` far-future states in a row, each
+following the one before, with none accepted, realtime re-synchronises to the stream
+(logged); a stream that went back is never followed. A new episode starts only when
 the sim's /gaitnet/episode id changes (each /gaitnet/reset), never on a tick 0 alone.
 Every callback rejects what it cannot use (counted per cause in /diagnostics, one log line
 per cause per second): height maps must have the declared grid and bounds, /cmd_vel is
@@ -194,7 +195,10 @@ class ControllerNode(Node):
         refuse_parameter_changes(self)
         self.guard = InputGuard(self.get_logger().warn)
         self.episode: int | None = None  # the sim's episode number last seen
-        self.rejected_streak = 0  # robot_states rejected since the last accepted one
+        # far-future robot_states rejected in a row, each following the one before, and the
+        # last of them
+        self.rejected_streak = 0
+        self.rejected_far_tick = -1
         self.clamped_cmd_vel = 0
         self.resent_states = 0  # lockstep re-sends of states already answered
         self.clamp_log = InputGuard(self.get_logger().warn, verb='clamped')
@@ -289,6 +293,7 @@ class ControllerNode(Node):
         self.heightmaps.clear()
         self.held.clear()
         self.rejected_streak = 0
+        self.rejected_far_tick = -1
         self.hm_order.reset()
 
     def on_cmd_vel(self, msg: Twist) -> None:
@@ -384,7 +389,12 @@ class ControllerNode(Node):
                 self.pub_status.publish(self.last_status)
             return
         if tick <= newest or far:
-            self.rejected_streak += 1
+            # Only a stream that moved on is followed again: far-future ticks that follow each
+            # other (this node stalled). One that went back without a new episode is a replay
+            # or a forgery, and a lone far tick among them resets the count.
+            follows = far and 0 < tick - self.rejected_far_tick <= self.cfg.max_tick_jump
+            self.rejected_streak = self.rejected_streak + 1 if follows else int(far)
+            self.rejected_far_tick = tick if far else self.rejected_far_tick
             if lockstep or self.rejected_streak < self.cfg.resync_after:
                 kind = ('duplicate' if tick == newest else 'far_future' if far
                         else 'out_of_order')
@@ -399,6 +409,7 @@ class ControllerNode(Node):
             self.held.clear()
             self.last_tick = tick - 1
         self.rejected_streak = 0
+        self.rejected_far_tick = -1
         self.last_state_wall = self.steady.now().nanoseconds * 1e-9
         self.last_state_time = ros_io.stamp_to_sec(msg.header.stamp)
         self.held.append(msg)
