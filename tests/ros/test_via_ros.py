@@ -7,8 +7,8 @@ import csv
 import json
 from pathlib import Path
 
+from gaitnet_training import make_results
 from gaitnet_training.evaluation import cli as evaluate
-import make_results
 
 
 def test_via_ros_agrees_with_in_process(tmp_path: Path) -> None:
