@@ -256,6 +256,14 @@ def test_batch_step_with_read_equals_step_then_read() -> None:
         np.testing.assert_array_equal(fused.termination_codes(read=out_fused),
                                       apart.termination_codes(read=out_apart))
     assert fused.sims[1].builds == 2
+    # A read from before a later step is not trusted: the codes are those of the new state.
+    fallen = RobotStateBatch.empty(3)
+    fused.read(fallen)
+    for _ in range(400):
+        fused.step(JointCommandBatch.zeros(3))  # unpowered: the robots fall
+    np.testing.assert_array_equal(fused.termination_codes(read=fallen),
+                                  fused.termination_codes())
+    assert (fused.termination_codes() != 0).all()
     assert [s.rejected_commands for s in fused.sims] == [s.rejected_commands
                                                          for s in apart.sims]
 

@@ -500,8 +500,12 @@ class _Views(NamedTuple):
 def _views_of(sim: Go1Sim) -> _Views:
     d, ix = sim.data, sim.index
     feet = _slice_if_contiguous(np.asarray(ix.foot_sites))
-    if not isinstance(feet, slice):
-        raise ValueError('SimBatch needs the foot sites at consecutive indices')
+    # Indexing with a slice gives a view; an index array would give a copy, which would
+    # neither follow the sim nor reach its ctrl.
+    for name, idx in (('foot sites', feet), ('joint qpos', sim._qj), ('joint qvel', sim._vj),
+                      ('actuators', sim._act)):
+        if not isinstance(idx, slice):
+            raise ValueError(f'SimBatch needs the {name} at consecutive indices')
     return _Views(d, d.qpos, d.qvel, d.sensordata, d.xmat[ix.base_body], d.site_xpos[feet, 2],
                   d.warning.number, d.qpos[sim._qj], d.qvel[sim._vj], d.ctrl[sim._act])
 
@@ -676,10 +680,13 @@ class SimBatch:
     def termination_codes(self, rows: Sequence[int] | np.ndarray | None = None,
                           read: RobotStateBatch | None = None) -> np.ndarray:
         """terminations as check_batch codes (0 = running). read: the RobotStateBatch this
-        SimBatch has just read those rows into (their state is then not read again; rows it
-        holds from another tick than this SimBatch's last read are read again)."""
+        SimBatch has just read those rows into (their state is then not read again; if any
+        row holds another tick than this SimBatch's last read of it, or the sim has stepped
+        since, all are read again)."""
         rows = self._rows(rows)
-        if read is not None and not np.array_equal(read.tick[rows], self._read_tick[rows]):
+        if read is not None and not (
+                np.array_equal(read.tick[rows], self._read_tick[rows])
+                and np.array_equal(self._read_tick[rows], [self.sims[i].tick for i in rows])):
             read = None
         if read is None:
             read = RobotStateBatch.empty(len(self.sims))
