@@ -1,4 +1,4 @@
-"""PPO environment throughput: decisions per second of training/gaitnet_env.py.
+"""PPO environment throughput: decisions per second of gaitnet_training/env.py.
 
 One decision = 40 ticks of the 1 kHz sim + controller for every robot, then the heightmap
 scan, cost maps, candidates and the reward. The policy is the shipped GaitNet (sampling, as

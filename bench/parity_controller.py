@@ -5,7 +5,7 @@ same episodes (run_episode, evaluate.py's strip terrain and episode seeds, 5 voi
 x 4 speeds) twice, in two processes: once with the gaitnet_control package at --old-src
 (default /tmp/oldctrl/ros2_ws/src/gaitnet_control, a worktree of commit 971c442:
 `git worktree add /tmp/oldctrl 971c442`) first on PYTHONPATH and that worktree's per-robot
-training/loop.py, once with this tree's (the batched engine at N = 1). With
+gaitnet_training/loop.py, once with this tree's (the batched engine at N = 1). With
 `--mpc current` (the default) the old package runs with this tree's mpc.py, so that only the
 controller differs; `--mpc old` runs the old package as it is. It prints per episode whether
 survival, termination reason and footstep counts agree, and the largest qpos difference over

@@ -1,4 +1,4 @@
-"""Cost factors and cost-map normalisation (training/costs.py) on hand-worked cases."""
+"""Cost factors and cost-map normalisation (gaitnet_training/costs.py) on hand-worked cases."""
 
 from __future__ import annotations
 

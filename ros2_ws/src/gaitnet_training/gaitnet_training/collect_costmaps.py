@@ -7,9 +7,9 @@
 One *iteration* expands one tree node (a saved sim + controller state and a command u): for
 each leg and each cell of its 5x5 grid (0.075 m pitch around the nominal foot) that single
 footstep (0.2 s swing) is executed at 1 kHz from the node's state and the rollout runs on
-for a short settle; the seven cost factors of training/costs.py are measured. This is the
+for a short settle; the seven cost factors of gaitnet_training/costs.py are measured. This is the
 thesis' 100 parallel robots in 4 groups of 25: the 100 rollouts run as one batch (`--batch`
-robots at a time, default all 100) on the rollout engine (training/rollout.py: a Collector
+robots at a time, default all 100) on the rollout engine (gaitnet_training/rollout.py: a Collector
 holds `batch` flat-terrain Go1Sims and one BatchController). Each robot is restored from
 the node's Snapshot (Go1Sim.snapshot + BatchController.snapshot, through their public
 restore, with fresh MPC solvers), so an outcome depends on the node, u and the footstep
@@ -169,7 +169,7 @@ class Outcome:
 
 class Collector:
     """`batch` flat-terrain sims and one BatchController on the rollout engine
-    (training/rollout.py), which steps the single-footstep rollouts of a node together.
+    (gaitnet_training/rollout.py), which steps the single-footstep rollouts of a node together.
 
     Every rollout starts from the node's snapshot restored with fresh MPC solvers, so its
     outcome depends on the snapshot, the command and the footstep alone (not on the batch

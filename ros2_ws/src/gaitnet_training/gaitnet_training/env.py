@@ -2,8 +2,8 @@
 
 N robots, each with its own Go1Sim (curriculum tile) and command, and one BatchController
 row; one decision per robot every `decision_ticks` physics ticks (40 at 1 kHz = 25 Hz). The
-batched rollout engine (training/rollout.py) runs every tick in the exact order of
-training/loop.py (the ROS graph in lockstep):
+batched rollout engine (gaitnet_training/rollout.py) runs every tick in the exact order of
+gaitnet_training/loop.py (the ROS graph in lockstep):
 
     state = sim.state(); cmd = ctrl.step(state)
     at a planner tick: hm = sim.heightmap(); ctrl.update_heightmap(hm); status = ctrl.status()
@@ -356,7 +356,7 @@ def _raw_obs(rows: Sequence[tuple[np.ndarray, ...]]) -> RawObs:
 
 class RobotGroup:
     """Robots of one process: reset, observe, and step them under footstep actions, on the
-    batched rollout engine (training/rollout.py, the graph's tick order)."""
+    batched rollout engine (gaitnet_training/rollout.py, the graph's tick order)."""
 
     def __init__(self, cfg: EnvConfig, indices: Sequence[int],
                  levels: Sequence[int] | None = None) -> None:

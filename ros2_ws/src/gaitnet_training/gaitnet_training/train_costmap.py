@@ -430,7 +430,8 @@ def main(argv: list[str] | None = None) -> int:
             f'episode: {len(train_idx)} train / {len(val_idx)} validation samples.'
             + (f' {args.data_notes}' if args.data_notes else ''))
     notes = (
-        'Labels: training/costs.py (thesis-code weights 0.8 lin_vel_z^2, 0.04 ang_vel_xy^2, '
+        'Labels: gaitnet_training/costs.py (thesis-code weights 0.8 lin_vel_z^2, '
+        '0.04 ang_vel_xy^2, '
         '4e-4 tau^2, 4e-8 qdd^2, 0.3 tracking error as time means over the 0.2 s swing + '
         '0.05 s settle; -1.5 x inscribed-circle radius, +0.7 x foot-hip distance at the end; '
         f'a failed or unfinished step = 1.0 after the {args.normalization} [0, 1] '

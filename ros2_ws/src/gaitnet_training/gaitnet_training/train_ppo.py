@@ -532,7 +532,7 @@ def export(args: Args, model: GaitNetActorCritic, totals: dict[str, float],
     }
     ta = training_args or asdict(args)
     data = (f'{variant} trained with PPO by training/train_ppo.py in the in-process MuJoCo '
-            f'environment (training/gaitnet_env.py): {ta["num_envs"]} robots x '
+            f'environment (gaitnet_training/env.py): {ta["num_envs"]} robots x '
             f'{ta["steps_per_env"]} decisions per iteration, {int(totals["iteration"])} '
             f'iterations = {int(totals["decisions"])} decisions '
             f'({totals["decisions"] / THESIS_DECISIONS:.2%} of the thesis\' ~35 M), '
