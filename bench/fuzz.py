@@ -459,6 +459,7 @@ def run_fuzz(per_topic: int, rate: float = 1000.0, seed: int = 0,
         time.sleep(max(0.0, t_end + 4.2 - time.monotonic()))  # the post-flood windows
         after = snapshot(time.monotonic())
         crashed = {n: p.poll() for n, p in graph.procs.items()}
+        t_done = time.monotonic()  # the robot's heights count until here, not while stopping
     finally:
         graph.stop()
         ex.shutdown()
@@ -478,7 +479,8 @@ def run_fuzz(per_topic: int, rate: float = 1000.0, seed: int = 0,
     answered_after = n(times, t_end + 1.0, t_end + 2.0) / max(1, n(st, t_end + 1.0,
                                                                    t_end + 2.0))
     return FuzzReport(sent=sent, kinds=kinds, counted=counted, crashed=crashed,
-                      min_z=min((h for t, h in z if t >= t_start - 2.0), default=math.nan),
+                      min_z=min((h for t, h in z if t_start - 2.0 <= t <= t_done),
+                                default=math.nan),
                       rate_before=rate_before, answered_before=answered_before,
                       answered_after=answered_after,
                       rate_after=rate_after, flood_s=t_end - t_start, diag=after, logs=logs,

@@ -88,6 +88,7 @@ def test_bag_play_of_robot_state_onto_a_live_graph_is_ignored_and_warned(tmp_pat
                                      f'player: {run.stdout[-500:]} {run.stderr[-500:]}') from exc
             wait_for(lambda: time.monotonic() > t_end + 1.0, 5, 'one more second')
             after = dict(diag['gaitnet_control'])
+            heights = z[n_z:]  # before the nodes stop (the sim outlives the controller)
             assert ctrl.poll() is None
     log = ctrl_log.read_text()
     assert 'detected second_publisher' in log and '/gaitnet/robot_state' in log
@@ -98,7 +99,7 @@ def test_bag_play_of_robot_state_onto_a_live_graph_is_ignored_and_warned(tmp_pat
         - int(before.get('rejected_robot_state_duplicate', '0')) >= played - 1
     assert after['mode'] in ('STAND', 'WALK'), after['mode']
     assert after['damp_events'] == before['damp_events']
-    assert min(z[n_z:]) > 0.2
+    assert min(heights) > 0.2
     assert log.count('rejected robot_state_out_of_order') < 20  # rate-limited
     print(f'replayed {played} states (ticks from {first_tick}): '
           f'{rejected_states(after) - rejected_states(before)} rejections counted')
