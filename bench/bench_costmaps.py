@@ -11,8 +11,10 @@ reported apart as setup_cpu_s):
   gaitnet_control, gaitnet_sim and gaitnet_planner come first on PYTHONPATH;
 - the new one at --batch 100 and 25 with the default controller (DAQP MPC);
 - the new one with --mpc-solver osqp (the MPC's other solver);
-then the ratios new / old (target >= 5x) and how far the first sample's factors of each
-new run are from the old one's (same root, same footsteps).
+then the ratios new / old (target >= 5x), how far the first sample's factors of each new
+run are from the old one's (same root, same footsteps), and each new run's ceiling: the old
+collector's search CPU over the new one's CPU inside MuJoCo's step alone (the same steps
+cost the same wherever they run, so no collector doing them can beat that ratio).
 """
 
 from __future__ import annotations
@@ -47,6 +49,11 @@ def run(results: Results) -> None:
                                   np.array([new['per_core_min'] / old['per_core_min']]), 'x',
                                   target='>= 5x',
                                   first_factors_max_rel=_max_rel(new, old)))
+            # The most any collector could gain over the old one doing the same MuJoCo
+            # steps: the old one's search CPU over this one's physics CPU alone.
+            results.add(summarize(f'costmaps: {name}, ceiling (old cpu / new physics cpu)',
+                                  np.array([old['cpu_s'] / new['physics_cpu_s']]), 'x',
+                                  physics_share=f'{new["physics_cpu_s"] / new["cpu_s"]:.0%}'))
 
 
 def _report(results: Results, name: str, r: dict) -> None:
@@ -54,7 +61,9 @@ def _report(results: Results, name: str, r: dict) -> None:
           flush=True)
     results.add(summarize(name, np.array([r['per_core_min']]), '1/min',
                           iterations=r['iterations'], n_samples=r['samples'],
-                          cpu_s=round(r['cpu_s'], 1), setup_cpu_s=round(r['setup_cpu_s'], 1),
+                          cpu_s=round(r['cpu_s'], 1),
+                          physics_cpu_s=round(r.get('physics_cpu_s', float('nan')), 1),
+                          setup_cpu_s=round(r['setup_cpu_s'], 1),
                           factors_sha=r['factors_sha']))
 
 

@@ -15,6 +15,7 @@ Prints one JSON line:
     cpu_s           CPU s in new_root + run_iteration
     per_core_min    iterations per CPU minute of that work
     iteration_cpu_s CPU s of each run_iteration call
+    physics_cpu_s   CPU s of cpu_s inside MuJoCo's mj_step1/mj_step2 (the physics floor)
     setup_cpu_s     CPU s of the rest of main() (imports excluded: engine/sim set-up, bags)
     factors_sha     sha256 (12 hex) of the samples' factors as written, in order
     first_factors   the first sample's factors (700 values, nan = failed), to compare paths
@@ -52,21 +53,37 @@ def main(argv: list[str]) -> int:
 
     cc = training_module(a.training, 'collect_costmaps')
 
-    spent = {'search': 0.0}
+    spent = {'search': 0.0, 'physics': 0.0}
+    inside = [False]
     per_iteration: list[float] = []
 
     def timed(fn, record=None):
         def wrapper(*args, **kwargs):
             t0 = time.process_time()
+            inside[0] = True
             try:
                 return fn(*args, **kwargs)
             finally:
+                inside[0] = False
                 dt = time.process_time() - t0
                 spent['search'] += dt
                 if record is not None:
                     record.append(dt)
         return wrapper
 
+    def physics(fn):
+        def wrapper(*args):
+            if not inside[0]:
+                return fn(*args)
+            t0 = time.process_time()
+            fn(*args)
+            spent['physics'] += time.process_time() - t0
+        return wrapper
+
+    import mujoco
+
+    # Both collectors call mujoco.mj_step1/mj_step2 through the module at each step.
+    mujoco.mj_step1, mujoco.mj_step2 = physics(mujoco.mj_step1), physics(mujoco.mj_step2)
     cc.new_root = timed(cc.new_root)
     cc.run_iteration = timed(cc.run_iteration, per_iteration)
     with tempfile.TemporaryDirectory(prefix='costmap-rate-') as tmp:
@@ -79,6 +96,7 @@ def main(argv: list[str]) -> int:
     print(json.dumps({
         'iterations': len(per_iteration), 'samples': samples, 'cpu_s': spent['search'],
         'per_core_min': len(per_iteration) / spent['search'] * 60.0,
+        'physics_cpu_s': spent['physics'],
         'iteration_cpu_s': per_iteration, 'setup_cpu_s': total - spent['search'],
         'factors_sha': digest, 'first_factors': first}))
     return 0
