@@ -234,9 +234,10 @@ class PlannerNode(Node):
             self.guard.reject('heightmap', why)
             return
         if self.cfg.mode == 'realtime':
+            newest = self.newest_tick()  # -1 before any state: no bound ahead yet
             kind = ('duplicate' if tick == self.last_decided else 'out_of_order'
                     if tick < self.last_decided else 'far_future'
-                    if 0 <= self.newest_tick() + MAX_TICK_JUMP < tick else '')
+                    if 0 <= newest and newest + MAX_TICK_JUMP < tick else '')
             if kind:
                 self.guard.reject(f'heightmap_{kind}', f'tick {tick} after the decision on '
                                   f'tick {self.last_decided} (state tick {self.newest_tick()})')
