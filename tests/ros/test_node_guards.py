@@ -1,6 +1,6 @@
 """Guarded node inputs over real DDS: forged ticks from a second publisher, absurd height
-maps, /cmd_vel limits, resets only through /gaitnet/reset (also in lockstep), and
-parameters refused at start and at runtime."""
+maps, /cmd_vel limits, resets only through /gaitnet/reset (also in lockstep), a stray first
+state after an episode change, and parameters refused at start and at runtime."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import subprocess
 from diagnostic_msgs.msg import DiagnosticArray
 from gaitnet_common import ros_io
 from gaitnet_common.types import HeightMap
+from gaitnet_common.types import RobotState as CoreState
 from gaitnet_msgs.msg import ControllerStatus, RobotState
 from gaitnet_msgs.msg import HeightMap as HeightMapMsg
 from gaitnet_msgs.srv import ResetSim
@@ -19,8 +20,9 @@ import numpy as np
 import pytest
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rosutil import spinning_node, wait_for
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosutil import publish_acked, spinning_node, wait_for
+from std_msgs.msg import UInt64
 
 
 def diag_of(diags: list[DiagnosticArray], name: str) -> dict[str, str]:
@@ -159,3 +161,43 @@ def test_runtime_parameter_changes_are_refused(tmp_path) -> None:
         wait_for(future.done, 20, 'the set_parameters reply')
         result = future.result().results[0]
         assert not result.successful and 'read-only' in result.reason
+
+
+def test_a_stray_first_state_after_an_episode_change_cannot_capture_the_stream(
+        tmp_path) -> None:
+    """A new episode starts at tick 0: a replayed state of the old episode arriving first is
+    rejected (far future of tick 0) and the live stream from tick 0 is followed."""
+    log = tmp_path / 'controller.log'
+    diags: list[DiagnosticArray] = []
+    reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                         reliability=ReliabilityPolicy.RELIABLE)
+
+    def state(tick: int) -> RobotState:
+        return ros_io.state_to_msg(CoreState(tick=tick, time=tick * 1e-3))
+
+    def controller_tick() -> str:
+        return diag_of(diags, 'gaitnet_control').get('tick', '')
+
+    with spinning_node('episode_probe') as node, \
+            ros2_run('gaitnet_control', 'controller', {'mode': 'realtime'}, log):
+        node.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 100)
+        states = node.create_publisher(RobotState, 'gaitnet/robot_state', reliable)
+        episodes = node.create_publisher(UInt64, 'gaitnet/episode', latched)
+        wait_log(log, 'controller ready', 60)
+        wait_for(lambda: states.get_subscription_count() >= 1
+                 and episodes.get_subscription_count() >= 1, 20, 'the controller subscribing')
+        publish_acked(episodes, UInt64(data=7), 20, 'episode 7')
+        # joining a running stream: its first tick is taken as it comes
+        for tick in range(5000, 5010):
+            publish_acked(states, state(tick), 20, f'state {tick}')
+        wait_for(lambda: controller_tick() == '5009', 20, 'the controller at tick 5009')
+        publish_acked(episodes, UInt64(data=8), 20, 'episode 8')
+        wait_log(log, 'sim episode 8: controller reset', 20)
+        publish_acked(states, state(5010), 20, 'the stray state of the old episode')
+        for tick in range(10):
+            publish_acked(states, state(tick), 20, f'state {tick} of episode 8')
+        wait_for(lambda: controller_tick() == '9', 20, 'the controller following episode 8')
+        d = diag_of(diags, 'gaitnet_control')
+    assert d['rejected_robot_state_far_future'] == '1', d
+    assert 'rejected_robot_state_out_of_order' not in d, d

@@ -14,8 +14,9 @@ from gaitnet_msgs.msg import ControllerStatus, FootstepAction, HeightMap, RobotS
 from gaitnet_sim.sim import Go1Sim, SimConfig
 from gaitnet_sim.terrain import TerrainConfig
 from nodes import ros2_run, wait_log
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosutil import publish_acked, spinning_node, wait_for
+from std_msgs.msg import UInt64
 
 PERIOD = 40  # physics ticks per planner tick
 
@@ -78,3 +79,40 @@ def test_lockstep_planner_skips_a_tick_whose_state_was_lost(tmp_path) -> None:
         text = log.read_text()
     assert sorted(actions) == [PERIOD, 2 * PERIOD], sorted(actions)
     assert 'tick 0: its robot_state never came before tick 40 was complete' in text, text
+
+
+def test_realtime_height_maps_before_any_state_and_after_an_episode_change(tmp_path) -> None:
+    """Realtime: a planner started mid-run answers height maps before any robot_state (a
+    no-action: no state yet); after an episode change a height map far beyond tick 0 (a stray
+    one of the old episode) is rejected, and the new episode's are answered."""
+    _, hm, _ = _inputs()[0]
+    log = tmp_path / 'planner.log'
+    actions: dict[int, FootstepAction] = {}
+    reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                         reliability=ReliabilityPolicy.RELIABLE)
+    with spinning_node('planner_realtime_probe') as node:
+        node.create_subscription(FootstepAction, 'gaitnet/footstep_action',
+                                 lambda m: actions.setdefault(m.tick, m), reliable)
+        maps = node.create_publisher(HeightMap, 'gaitnet/heightmap', reliable)
+        episodes = node.create_publisher(UInt64, 'gaitnet/episode', latched)
+        with ros2_run('gaitnet_planner', 'planner', {'mode': 'realtime', 'policy': 'scripted'},
+                      log):
+            wait_log(log, 'planner ready', 60)
+            wait_for(lambda: maps.get_subscription_count() > 0
+                     and episodes.get_subscription_count() > 0, 20, 'the planner subscribing')
+            wait_for(lambda: node.count_publishers('/gaitnet/footstep_action') > 0, 20,
+                     'the planner publishing actions')
+            publish_acked(episodes, UInt64(data=7), 20, 'episode 7')
+            hm.tick = 5000
+            publish_acked(maps, hm, 20, 'heightmap 5000')
+            wait_for(lambda: 5000 in actions, 20, 'the answer to heightmap 5000')
+            publish_acked(episodes, UInt64(data=8), 20, 'episode 8')
+            wait_log(log, 'sim episode 8: planner reset', 20)
+            hm.tick = 5040
+            publish_acked(maps, hm, 20, 'the stray heightmap 5040')
+            wait_log(log, 'rejected heightmap_far_future', 20)
+            hm.tick = PERIOD
+            publish_acked(maps, hm, 20, f'heightmap {PERIOD} of episode 8')
+            wait_for(lambda: PERIOD in actions, 20, f'the answer to heightmap {PERIOD}')
+    assert 5040 not in actions

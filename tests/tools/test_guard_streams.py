@@ -50,6 +50,27 @@ def test_tick_order_equal_ticks_and_resync() -> None:
     assert order.check(0) == ''
 
 
+def test_after_a_new_episode_a_stray_first_tick_cannot_capture_the_stream() -> None:
+    # A new episode starts at tick 0: a replayed or forged first tick far ahead of it is
+    # rejected, and the live stream from tick 0 is taken.
+    order = TickOrder(max_jump=1000, resync_after=50)
+    assert order.check(7000) == ''
+    order.reset(start=0)
+    assert order.check(10 ** 6) == 'far_future'
+    assert order.check(0) == '' and order.check(1) == ''
+    order.reset(start=0)
+    assert order.check(1000) == ''  # at the bound: accepted
+    order.reset(start=0)
+    assert order.check(1001) == 'far_future'
+    # a stream that moved on is still followed after resync_after far ticks in a row
+    order = TickOrder(max_jump=1000, resync_after=3)
+    order.reset(start=0)
+    assert [order.check(t) for t in (5000, 5001, 5002)] == ['far_future', 'far_future', '']
+    # at node start (the stream's start unknown) the first tick is taken as it comes
+    order.reset()
+    assert order.check(10 ** 6) == ''
+
+
 def _header(frame: str, sec: int = 1, nanosec: int = 0) -> SimpleNamespace:
     return SimpleNamespace(frame_id=frame, stamp=SimpleNamespace(sec=sec, nanosec=nanosec))
 

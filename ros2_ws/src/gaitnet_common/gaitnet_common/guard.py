@@ -131,20 +131,24 @@ class TickOrder:
     row whose ticks follow each other (each at most `max_jump` after the one before) the
     stream itself is taken to have moved on (this node stalled) and is followed. A stream
     that went back is never followed: a new episode resets the order instead; what goes
-    back without one is a replay or a forgery."""
+    back without one is a replay or a forgery. The first tick is taken as it comes only
+    where the stream's start is unknown (a node joining a running graph); `reset(start=0)`
+    (a new episode: the sim starts it at tick 0) bounds it by `start` + `max_jump`, so that
+    a stray first message cannot capture the stream."""
 
     def __init__(self, max_jump: int, allow_equal: bool = False, resync_after: int = 50) -> None:
         self.max_jump = max_jump
         self.allow_equal = allow_equal
         self.resync_after = resync_after
         self.last = -1
+        self.start = -1  # the tick the stream starts from (-1: unknown)
         self.streak = 0
         self.rejected = -1  # the last far-future tick rejected
 
     def check(self, tick: int, ref: int = -1) -> str:
         """'' (accepted: remembered) or the rejection kind: 'duplicate', 'out_of_order',
         'far_future'."""
-        base = max(self.last, ref)
+        base = max(self.last, ref, self.start)
         if tick == self.last and self.allow_equal:
             kind = ''
         elif tick <= self.last:
@@ -164,8 +168,10 @@ class TickOrder:
         self.last = tick
         return ''
 
-    def reset(self) -> None:
+    def reset(self, start: int = -1) -> None:
+        """Forget the stream; `start`: the tick it starts from again (-1: unknown)."""
         self.last = -1
+        self.start = start
         self.streak = 0
         self.rejected = -1
 

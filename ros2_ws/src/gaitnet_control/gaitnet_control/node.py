@@ -25,8 +25,9 @@ executor spins: no 1 kHz callback).
 Input sanity: a robot_state must have frame `odom`, a valid stamp and finite, bounded
 values (checked first, so a malformed one takes no tick from the real stream), and is
 accepted only with a tick after the last accepted one and at most `max_tick_jump` ahead of
-it; out-of-order, duplicate and far-future states are rejected and counted, and do not
-refresh the watchdog (in lockstep the sim's re-sends of answered
+it (after an episode change: of tick 0, where the sim starts it; only at node start is the
+first tick taken as it comes); out-of-order, duplicate and far-future states are rejected
+and counted, and do not refresh the watchdog (in lockstep the sim's re-sends of answered
 ticks are answered again instead). After `resync_after` far-future states in a row, each
 following the one before, with none accepted, realtime re-synchronises to the stream
 (logged); a stream that went back is never followed. A new episode starts only when
@@ -206,6 +207,9 @@ class ControllerNode(Node):
         self.last_state_wall: float | None = None
         self.stale = False
         self.last_tick = -1
+        # the tick the state stream starts from: unknown (-1) at start (this node may join a
+        # running graph), 0 after an episode change (the sim starts each episode at tick 0)
+        self.start_tick = -1
         self.last_reply: JointCommandMsg | None = None
         self.last_status: ControllerStatusMsg | None = None
         self.held: deque[RobotStateMsg] = deque()
@@ -288,13 +292,14 @@ class ControllerNode(Node):
     def reset(self) -> None:
         self.core.reset()  # a solve in flight belongs to the old episode: dropped
         self.last_tick = -1
+        self.start_tick = 0
         self.last_reply = None
         self.actions.clear()
         self.heightmaps.clear()
         self.held.clear()
         self.rejected_streak = 0
         self.rejected_far_tick = -1
-        self.hm_order.reset()
+        self.hm_order.reset(start=0)
 
     def on_cmd_vel(self, msg: Twist) -> None:
         u = np.array([msg.linear.x, msg.linear.y, msg.angular.z])
@@ -376,8 +381,9 @@ class ControllerNode(Node):
             return
         tick = int(msg.tick)
         newest = max([self.last_tick, *(int(h.tick) for h in self.held)])
+        base = max(newest, self.start_tick)  # after an episode change: at least 0
         lockstep = self.cfg.mode == 'lockstep'
-        far = newest >= 0 and tick > newest + self.cfg.max_tick_jump
+        far = base >= 0 and tick > base + self.cfg.max_tick_jump
         if lockstep and tick <= newest:
             # The sim's re-send while it waits (the waiting state, or the state of the last
             # planner tick): answer with the same command and status again; the core never
@@ -399,7 +405,7 @@ class ControllerNode(Node):
                 kind = ('duplicate' if tick == newest else 'far_future' if far
                         else 'out_of_order')
                 self.reject_input(f'robot_state_{kind}',
-                                  f'tick {tick} after tick {newest} (another publisher or a '
+                                  f'tick {tick} after tick {base} (another publisher or a '
                                   'replay; a new episode starts on /gaitnet/episode only)')
                 return
             # Realtime, nothing accepted for a while: the stream itself moved (e.g. this

@@ -12,11 +12,13 @@ missing input is lost, and that tick is skipped (counted, with a warning). realt
 latest state and status are used; inputs older than `stale_timeout_s` (steady clock) give a
 no-action and a diagnostic.
 
-A new episode starts on the sim's /gaitnet/episode number only. Every callback rejects what
-it cannot use (counted per cause in /diagnostics, one log line per cause per second):
-height maps must have the declared grid (`heightmap_rows` x `heightmap_cols`) and bounds,
-/cmd_vel is clamped to `cmd_vel_limits` (the thesis' A.3 ranges by default). Parameters
-are checked at start and read-only afterwards.
+A new episode starts on the sim's /gaitnet/episode number only. Realtime inputs must come
+in tick order, at most 1000 ticks (MAX_TICK_JUMP) ahead of the newest state (after an
+episode change: of tick 0, where the sim starts it; at node start the first is taken as it
+comes). Every callback rejects what it cannot use (counted per cause in /diagnostics, one
+log line per cause per second): height maps must have the declared grid (`heightmap_rows`
+x `heightmap_cols`) and bounds, /cmd_vel is clamped to `cmd_vel_limits` (the thesis' A.3
+ranges by default). Parameters are checked at start and read-only afterwards.
 """
 
 from __future__ import annotations
@@ -108,6 +110,9 @@ class PlannerNode(Node):
         self.state_order = TickOrder(MAX_TICK_JUMP)
         self.status_order = TickOrder(MAX_TICK_JUMP, allow_equal=True)
         self.last_decided = -1
+        # the tick the inputs start from: unknown (-1) at start (this node may join a running
+        # graph), 0 after an episode change (the sim starts each episode at tick 0)
+        self.start_tick = -1
         self.swing_until = np.zeros(NUM_LEGS)  # realtime: sim time each sent swing ends
         self.last_action: FootstepActionMsg | None = None
         self.u = np.zeros(3)
@@ -167,8 +172,9 @@ class PlannerNode(Node):
             self.states.clear()
             self.statuses.clear()
             self.latest_state = self.latest_status = None
-            self.state_order.reset()
-            self.status_order.reset()
+            self.state_order.reset(start=0)
+            self.status_order.reset(start=0)
+            self.start_tick = 0
             self.policy.reset()
         self.episode = episode
 
@@ -234,7 +240,8 @@ class PlannerNode(Node):
             self.guard.reject('heightmap', why)
             return
         if self.cfg.mode == 'realtime':
-            newest = self.newest_tick()  # -1 before any state: no bound ahead yet
+            # -1 before any state at node start: no bound ahead yet
+            newest = max(self.newest_tick(), self.start_tick)
             kind = ('duplicate' if tick == self.last_decided else 'out_of_order'
                     if tick < self.last_decided else 'far_future'
                     if 0 <= newest and newest + MAX_TICK_JUMP < tick else '')
