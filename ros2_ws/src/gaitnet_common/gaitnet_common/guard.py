@@ -101,6 +101,9 @@ def check_heightmap(hm: HeightMap, rows: int, cols: int,
 # Ticks an input may run ahead of the newest accepted one (the controller's max_tick_jump
 # default; the planner's fixed bound)
 MAX_TICK_JUMP = 1000
+# Far-future ticks in a row, each at most the jump after the one before, after which a stream
+# is taken to have moved on and is followed (the controller's resync_after default)
+RESYNC_AFTER = 50
 # Largest |value| of a robot_state field (m, m/s, rad, rad/s, N m): beyond it, not a robot.
 STATE_MAX_ABS = 1e4
 
@@ -136,7 +139,8 @@ class TickOrder:
     (a new episode: the sim starts it at tick 0) bounds it by `start` + `max_jump`, so that
     a stray first message cannot capture the stream."""
 
-    def __init__(self, max_jump: int, allow_equal: bool = False, resync_after: int = 50) -> None:
+    def __init__(self, max_jump: int, allow_equal: bool = False,
+                 resync_after: int = RESYNC_AFTER) -> None:
         self.max_jump = max_jump
         self.allow_equal = allow_equal
         self.resync_after = resync_after

@@ -52,6 +52,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from gaitnet_common import ros_io
 from gaitnet_common.constants import PLANNER_PERIOD_TICKS
 from gaitnet_common.guard import (
+    MAX_TICK_JUMP,
+    RESYNC_AFTER,
     THESIS_COMMAND_LIMITS,
     InputGuard,
     PublisherWatch,
@@ -113,11 +115,13 @@ class ControllerNodeConfig:
     heightmap_rows: int = param(25, "cells per leg patch along x (the sim's heightmap.rows)", lo=1)
     heightmap_cols: int = param(25, "cells per leg patch along y (the sim's heightmap.cols)", lo=1)
     max_tick_jump: int = param(
-        1000,
-        'ticks a robot_state may be ahead of the last accepted one', lo=1)
+        MAX_TICK_JUMP,
+        'ticks a robot_state (realtime: a height map) may be ahead of the last accepted state',
+        lo=1)
     resync_after: int = param(
-        50,
-        'rejected robot_states in a row, then follow the stream again', lo=1)
+        RESYNC_AFTER,
+        'realtime: far-future robot_states (height maps) in a row, each at most max_tick_jump '
+        'after the one before, none accepted, then follow the stream again', lo=1)
     mpc_worker: bool = param(True, 'realtime: solve the MPC in a worker thread (lockstep: inline)')
     switch_interval: float = param(
         0.0002,
@@ -256,7 +260,7 @@ class ControllerNode(Node):
         self.state_publishers = PublisherWatch(self.state_sub, 'robot_state',
                                                self.get_logger().warn)
         # realtime: height-map ticks in order, at most max_tick_jump ahead of the state
-        self.hm_order = TickOrder(self.cfg.max_tick_jump)
+        self.hm_order = TickOrder(self.cfg.max_tick_jump, resync_after=self.cfg.resync_after)
         self.create_subscription(FootstepActionMsg, 'gaitnet/footstep_action',
                                  g('footstep_action', self.on_action),
                                  QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
