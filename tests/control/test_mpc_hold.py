@@ -1,6 +1,7 @@
-"""Failed MPC solves escalate hold -> damping: the first failure of a streak is counted
-('hold_mpc') and holds the stance forces in force (the stance feet unchanged), and
-`mpc_failure_limit` failures in a row damp the robot; a success ends the streak."""
+"""Failed MPC solves escalate hold -> damping: the first failure of a streak holds the stance
+forces in force (the stance feet unchanged) and is counted ('hold_mpc'), or, with the stance
+feet changed, takes the static weight split ('static_split_mpc'); `mpc_failure_limit`
+failures in a row damp the robot; a success ends the streak."""
 
 from __future__ import annotations
 
@@ -86,3 +87,6 @@ def test_changed_stance_feet_take_the_static_split(monkeypatch) -> None:
     _step_until_solves(ctrl, sim, state, 1)
     static = ctrl.batch.mpcs[0].mass * GRAVITY / 4
     np.testing.assert_allclose(ctrl.batch.forces[0][:, 2], static)
+    causes = ctrl.status().event_causes
+    assert 'hold_mpc' not in causes  # nothing was held
+    assert causes.get('static_split_mpc') == 1

@@ -934,8 +934,9 @@ class BatchController:
         """Robot i's MPC result becomes its stance forces. Failed solves escalate: hold, then
         damping. A failed solve holds the forces in force while the stance feet are the ones
         they were solved for (else the result's static weight split applies); the first of a
-        streak counts a 'hold_mpc' event. `mpc_failure_limit` failed solves in a row damp
-        the robot (latched)."""
+        streak counts a 'hold_mpc' event where the forces were held, a 'static_split_mpc'
+        event where the split applies. `mpc_failure_limit` failed solves in a row damp the
+        robot (latched)."""
         self.mpc_solves[i] += 1
         self.mpc_solve_ms[i] = result.build_ms + result.solve_ms
         if result.solved:
@@ -944,11 +945,11 @@ class BatchController:
             return
         stance = result.forces[0][:, 2] > 0.0  # the static split loads the stance feet
         held = self.forces[i]
-        if not (np.all(np.isfinite(held)) and np.array_equal(held[:, 2] > 0.0, stance)):
+        kept = bool(np.all(np.isfinite(held)) and np.array_equal(held[:, 2] > 0.0, stance))
+        if not kept:
             self.forces[i] = result.forces[0]
         if self.mpc_fail_streak[i] == 0:
-            causes = self.event_causes[i]
-            causes['hold_mpc'] = causes.get('hold_mpc', 0) + 1
+            self._count(i, 'hold_mpc' if kept else 'static_split_mpc')
         self.mpc_failures[i] += 1
         self.mpc_fail_streak[i] += 1
         limit = self.cfg.mpc_failure_limit
