@@ -24,8 +24,12 @@ from pathlib import Path
 name, behaviour, folder = sys.argv[1], sys.argv[2], Path(sys.argv[3])
 (folder / f'{name}.{os.getpid()}.pid').write_text('')
 starts = len(list(folder.glob(f'{name}.*.pid')))
-print(f'{name} ready: stand-in', flush=True)
 kind, _, arg = behaviour.partition(':')
+if kind == 'late_restart' and starts > 1:  # ready only arg s after each restart
+    time.sleep(float(arg))
+print(f'{name} ready: stand-in', flush=True)
+if kind == 'quit':  # exits at once after saying ready
+    sys.exit(int(arg))
 if kind == 'exit':
     time.sleep(0.3)
     sys.exit(int(arg))
@@ -78,6 +82,29 @@ def test_a_non_sim_node_exiting_0_is_a_failure(stand_ins) -> None:
     lines: list[str] = []
     assert supervise(graph, timeout=30, log=lines.append) == 1
     assert 'controller exited with code 0 before the sim finished' in lines[-1]
+
+
+def test_a_node_that_exits_right_after_ready_is_ready_then_a_failure(stand_ins) -> None:
+    # The log is read before the exit is looked at: start-up succeeds, supervision fails it.
+    graph = stand_ins(sim='run', controller='quit:0', planner='run')
+    lines: list[str] = []
+    assert supervise(graph, timeout=30, log=lines.append) == 1
+    assert 'controller exited with code 0 before the sim finished' in lines[-1]
+
+
+def test_restart_waits_for_ready_and_closes_the_logs(stand_ins, tmp_path: Path) -> None:
+    graph = stand_ins(sim='run', controller='late_restart:1.0')
+    # the first start's ready line is in the log already: the restart waits for its own
+    with pytest.raises(RuntimeError, match='controller did not become ready'):
+        graph.restart('controller', ready_timeout=0.3)
+    t0 = time.monotonic()
+    graph.restart('controller', ready_timeout=30)
+    assert time.monotonic() - t0 >= 1.0
+    assert len(list(tmp_path.glob('controller.*.pid'))) == 3
+    files = list(graph.files.values())
+    assert files and not any(f.closed for f in files)
+    graph.stop()
+    assert all(f.closed for f in files) and not graph.files
 
 
 def test_a_crash_stops_the_graph_with_its_code(stand_ins) -> None:

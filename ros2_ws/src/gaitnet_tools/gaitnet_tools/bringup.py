@@ -3,8 +3,9 @@
 `ros2 run gaitnet_tools bringup [--mode lockstep] [--policy gaitnet] [--foxglove] ...` (the
 same graph as launch/gaitnet.launch.py on machines with a real ROS 2 install; `--foxglove`
 adds the Foxglove bridge on ws://127.0.0.1:8765). Each node is started
-with its package's params file (share/<pkg>/config/*.yaml) plus the overrides given here,
-the bring-up waits until every node has announced itself, then supervises:
+with its package's params file (share/<pkg>/config/*.yaml) plus the overrides given here;
+the bring-up waits until each node but the sim (started last, supervised from its start) has
+announced itself, then supervises:
 
 - The sim exiting 0 (max_duration reached) is success: the graph is stopped, exit 0.
 - Any other exit (a crash, or a non-sim node exiting at all, even with 0, before the sim
@@ -12,9 +13,11 @@ the bring-up waits until every node has announced itself, then supervises:
   `--max-restarts` times per node; otherwise the graph is stopped and the exit is non-zero
   (the node's code, 1 for a 0, 128 + N for a node killed by signal N).
 - SIGINT or SIGTERM to the bring-up stops the whole graph; exit 128 + the signal number.
-- Every wait has a timeout: start-up per node (60 s), the run (`--timeout`, by default
-  60 x the duration + 120 s of wall time when a duration is set; exit 124 when it runs out),
-  and each stop (SIGINT, then SIGTERM, then SIGKILL, 5 s apart).
+- Every wait has a timeout: start-up per node (60 s, a restart's too), the run
+  (`--timeout`, by default 60 x the duration + 120 s of wall time when a duration is set;
+  exit 124 when it runs out), and each stop (SIGINT, then SIGTERM, then SIGKILL, 5 s apart).
+  A restarted node that exits again before it is ready counts as its next failure; one that
+  runs but is not ready in time fails the bring-up.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ import signal
 import subprocess
 import sys
 import time
+from typing import IO
 
 from gaitnet_planner.registry import DEFAULT_POLICY, POLICY_NAMES
 
@@ -97,35 +101,53 @@ class Graph:
         self.cfg = cfg
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs: dict[str, Path] = {}
+        self.files: dict[str, IO[str]] = {}  # the open log of each node (closed by stop)
 
     def start(self, ready_timeout: float = 60.0) -> None:
-        env = dict(os.environ, PYTHONUNBUFFERED='1')
+        """Start the nodes, the consumers first; each but the sim is waited for (ready)."""
         # The consumers first, so that the sim's first lockstep state finds them listening.
         order = [n for n in ('foxglove_bridge', 'planner', 'controller', 'sim')
                  if n in self.cfg.nodes]
         for node in order:
-            out = subprocess.DEVNULL
             if self.cfg.log_dir is not None:
                 self.cfg.log_dir.mkdir(parents=True, exist_ok=True)
                 self.logs[node] = self.cfg.log_dir / f'{node}.log'
-                out = self.logs[node].open('w')
-            self.procs[node] = subprocess.Popen(node_command(self.cfg, node), env=env,
-                                                stdout=out, stderr=subprocess.STDOUT)
+            self.launch(node, 'w')
             if node != 'sim':
                 self.wait_ready(node, ready_timeout)
 
-    def wait_ready(self, node: str, timeout: float) -> None:
+    def launch(self, node: str, mode: str) -> int:
+        """Start one node's process, its output to its log opened with `mode` ('w', 'a');
+        returns where in the log its output starts."""
+        out: IO[str] | int = subprocess.DEVNULL
+        offset = 0
+        if node in self.logs:
+            out = self.files[node] = self.logs[node].open(mode)
+            offset = out.tell()
+        self.procs[node] = subprocess.Popen(node_command(self.cfg, node),
+                                            env=dict(os.environ, PYTHONUNBUFFERED='1'),
+                                            stdout=out, stderr=subprocess.STDOUT)
+        return offset
+
+    def wait_ready(self, node: str, timeout: float, offset: int = 0) -> None:
+        """Until the node's log (from byte `offset`) has the ready text; a node that exits
+        before it has is a start-up failure. The log is read before the exit is looked at,
+        so a node that said ready and exited at once is ready (its exit is the
+        supervision's)."""
+        log = self.logs.get(node)
+        if log is None:  # no log to read: give it the time to start
+            time.sleep(2.0)
+            return
         end = time.monotonic() + timeout
         while time.monotonic() < end:
-            proc = self.procs[node]
-            if proc.poll() is not None:
-                raise RuntimeError(f'{node} exited with code {proc.returncode} during start-up'
-                                   f'{self.tail(node)}')
-            log = self.logs.get(node)
-            if log is None or READY_TEXT in log.read_text(errors='replace'):
-                if log is None:
-                    time.sleep(2.0)
-                return
+            exited = self.procs[node].poll() is not None
+            with log.open('rb') as f:
+                f.seek(offset)
+                if READY_TEXT.encode() in f.read():
+                    return
+            if exited:  # and the log, read after the exit, has no ready text
+                raise RuntimeError(f'{node} exited with code {self.procs[node].returncode} '
+                                   f'during start-up{self.tail(node)}')
             time.sleep(0.1)
         raise RuntimeError(f'{node} did not become ready in {timeout:.0f} s{self.tail(node)}')
 
@@ -148,23 +170,29 @@ class Graph:
         return 'timeout', -1
 
     def stop(self, node: str | None = None, grace: float = 5.0) -> None:
+        """Stop one node or all (SIGINT, SIGTERM, SIGKILL, `grace` s apart); their logs are
+        closed."""
         names = [node] if node else list(self.procs)
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
             live = [n for n in names if self.procs[n].poll() is None]
             if not live:
-                return
+                break
             for n in live:
                 self.procs[n].send_signal(sig)
             end = time.monotonic() + grace
             while time.monotonic() < end and any(self.procs[n].poll() is None for n in live):
                 time.sleep(0.05)
+        for n in names:
+            if n in self.files:
+                self.files.pop(n).close()
 
     def restart(self, node: str, ready_timeout: float = 60.0) -> None:
+        """Stop the node and start it again, its output appended to its log; waits until
+        it is ready as start() does (each node but the sim)."""
         self.stop(node)
-        out = self.logs[node].open('a') if node in self.logs else subprocess.DEVNULL
-        self.procs[node] = subprocess.Popen(node_command(self.cfg, node), stdout=out,
-                                            stderr=subprocess.STDOUT,
-                                            env=dict(os.environ, PYTHONUNBUFFERED='1'))
+        offset = self.launch(node, 'a')
+        if node != 'sim':
+            self.wait_ready(node, ready_timeout, offset)
 
 
 class Stopped(Exception):
@@ -206,7 +234,12 @@ def supervise(graph: Graph, restart: str = 'never', max_restarts: int = 3,
         if restart == 'on-failure' and done < max_restarts:
             restarts[node] = done + 1
             say(f'{why}; restarting it ({done + 1} of {max_restarts})')
-            graph.restart(node)
+            try:
+                graph.restart(node)
+            except RuntimeError as exc:
+                if graph.procs[node].poll() is None:
+                    raise  # it runs but never became ready: the bring-up fails
+                say(str(exc))  # it exited again while starting: the next failure
             continue
         say(f'{why}; stopping the graph'
             + (f' (restarted {done} times)' if restart == 'on-failure' else ''))
