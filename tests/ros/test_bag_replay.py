@@ -17,7 +17,9 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rosutil import spinning_node, wait_for
 
-RECORD_S = 1.0  # wall seconds of the live stream recorded
+# wall seconds of the live stream recorded (and replayed): several publisher-count checks
+# worth, and longer than the controller's 1 s diagnostics period
+RECORD_S = 3.0
 
 
 def rejected_states(d: dict[str, str]) -> int:

@@ -110,3 +110,29 @@ def test_publisher_watch_counts_and_warns_once_per_period() -> None:
     sub.n = 3
     watch.check()
     assert watch.values()['second_publisher_events_robot_state'] == '2'
+
+
+def test_publisher_watch_poll_checks_at_most_every_interval() -> None:
+    sub = SimpleNamespace(topic_name='/gaitnet/robot_state', n=1, queries=0)
+
+    def count() -> int:
+        sub.queries += 1
+        return sub.n
+
+    sub.get_publisher_count = count
+    now = {'t': 10.0}
+    watch = PublisherWatch(sub, 'robot_state', lambda _line: None, interval=0.1,
+                           clock=lambda: now['t'])
+    for _ in range(1000):  # a burst of messages within one interval: one graph query
+        watch.poll()
+    assert sub.queries == 1
+    # a second publisher for 0.3 s, between two diagnostics a second apart: seen
+    sub.n = 2
+    for _ in range(300):
+        now['t'] += 0.001
+        watch.poll()
+    sub.n = 1
+    now['t'] += 0.1
+    watch.poll()
+    assert watch.events == 1 and watch.publishers == 1
+    assert sub.queries <= 6

@@ -226,18 +226,31 @@ def refuse_parameter_changes(node: Any, allowed: tuple[str, ...] = ('use_sim_tim
 class PublisherWatch:
     """Warns (at most once per `period` s) and counts when a subscription has more than one
     publisher: a second source on a stream that must have one (a replay, a forged or a
-    second sim/controller). `check()` is called from a node's periodic diagnostics."""
+    second sim/controller). `check()` counts now (a graph query; a node's periodic
+    diagnostics call it); `poll()`, cheap enough for every message, checks at most every
+    `interval` s, so that a second publisher of less than a diagnostics period is seen."""
 
     def __init__(self, subscription: Any, name: str, warn: Callable[[str], Any],
-                 period: float = 10.0) -> None:
+                 period: float = 10.0, interval: float = 0.1,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.subscription = subscription
         self.name = name  # the diagnostics keys' suffix, e.g. 'robot_state'
         self.topic = subscription.topic_name
-        self.log = InputGuard(warn, period=period, verb='detected')
+        self.log = InputGuard(warn, period=period, verb='detected', clock=clock)
+        self.interval = interval
+        self.clock = clock
+        self.checked_at = -math.inf
         self.publishers = 0
         self.events = 0  # times the count went from <= 1 to > 1
 
+    def poll(self) -> int:
+        """check() if the last was `interval` s ago or more, else the last count."""
+        if self.clock() - self.checked_at >= self.interval:
+            return self.check()
+        return self.publishers
+
     def check(self) -> int:
+        self.checked_at = self.clock()
         n = int(self.subscription.get_publisher_count())
         if n > 1:
             if self.publishers <= 1:

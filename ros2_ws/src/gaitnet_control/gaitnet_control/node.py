@@ -35,7 +35,8 @@ the sim's /gaitnet/episode id changes (each /gaitnet/reset), never on a tick 0 a
 Every callback rejects what it cannot use (counted per cause in /diagnostics, one log line
 per cause per second): height maps must have the declared grid and bounds, /cmd_vel is
 clamped to `cmd_vel_limits` (the thesis' A.3 ranges by default); realtime height maps must
-come in tick order. A second publisher on robot_state is warned about and counted.
+come in tick order. A second publisher on robot_state is warned about and counted (the
+publisher count is taken at most every 0.1 s as states come, and with each diagnostics).
 Parameters are checked at start and read-only afterwards.
 """
 
@@ -356,6 +357,7 @@ class ControllerNode(Node):
         self.guard.reject(cause, why)
 
     def on_state(self, msg: RobotStateMsg) -> None:
+        self.state_publishers.poll()  # a graph query at most every 0.1 s
         msgs = [msg]
         if self.cfg.mode == 'realtime':
             with self.state_sub.handle:
