@@ -11,9 +11,11 @@ t0=$(date +%s)
 # 1. Debian packages, installed only when missing (needs root, as on these machines): Python
 #    3.11 with venv/ensurepip (Debian's python3.11-venv), headless OpenGL for MuJoCo's
 #    offscreen renderer, cmake/g++ for the message packages.
+is_py311() { "$1" -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else 1)' >/dev/null 2>&1; }
 py="${PYTHON:-python3.11}"
 command -v "$py" >/dev/null 2>&1 || py=python3
 need_apt=()
+is_py311 "$py" || need_apt+=(python3.11)
 if [ -x "$venv/bin/python" ] && ! "$venv/bin/python" -m pip --version >/dev/null 2>&1; then
   echo "setup: $venv has no pip (made without python3.11-venv?): making it again" >&2
   rm -rf "$venv"
@@ -33,7 +35,7 @@ if [ ${#need_apt[@]} -gt 0 ]; then
     echo "setup: installing Debian packages for: ${need_apt[*]}"
     apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
       python3.11 python3.11-venv libegl1 libegl-mesa0 libosmesa6 libgl1 cmake g++ >/dev/null
-    command -v "$py" >/dev/null 2>&1 || py=python3.11
+    is_py311 "$py" || py=python3.11
   else
     echo "setup: warning: missing ${need_apt[*]}; install python3.11 python3.11-venv libegl1 libegl-mesa0 libosmesa6 libgl1 cmake g++ (the venv, rendering and the msg build need them)" >&2
   fi
