@@ -7,7 +7,7 @@ import dataclasses
 import math
 
 from gaitnet_common.params import ParamSpec, check_ranges, spec_of
-from gaitnet_common.rosutil import declare_config
+from gaitnet_common.rosutil import declare_config, parameter_descriptor
 from gaitnet_control.config import ControllerConfig
 from gaitnet_control.node import ControllerNodeConfig
 from gaitnet_planner.node import PlannerNodeConfig
@@ -81,8 +81,10 @@ def test_every_parameter_is_typed_described_ranged_and_read_only(make_node,
 
 @pytest.mark.parametrize('node_name', sorted(NODES))
 def test_the_descriptor_range_is_the_config_check(node_name: str) -> None:
-    """Just outside a field's bound its config refuses the value; on the bound (closed) it
-    does not: the ROS range and the config check read one ParamSpec."""
+    """Each numeric field's ROS descriptor (as declare_config declares it) has the spec's
+    bounds: just outside a bound both the descriptor's range and the config check refuse the
+    value, a closed bound both take; an open bound is inside the (closed) ROS range, refused
+    by the config check and stated in the descriptor's additional_constraints."""
     checked = 0
     for cls in NODES[node_name]:
         for name, f, value in leaf_fields(cls()):
@@ -90,18 +92,40 @@ def test_the_descriptor_range_is_the_config_check(node_name: str) -> None:
             if not spec.numeric or isinstance(value, tuple):
                 continue
             integer = isinstance(value, int)
-            for bound, is_open, sign in ((spec.lo, spec.lo_open, -1), (spec.hi, spec.hi_open, 1)):
-                if bound is None:
+            d = parameter_descriptor(f, value, name)
+            (ros,) = d.integer_range if integer else d.floating_point_range
+            owner = _owner(cls(), name)
+            leaf = name.rsplit('.', 1)[-1]
+            for bound, is_open, sign, edge in ((spec.lo, spec.lo_open, -1, ros.from_value),
+                                               (spec.hi, spec.hi_open, 1, ros.to_value)):
+                if bound is None:  # unbounded on that side in ROS too
+                    assert edge == ((-2**63 if sign < 0 else 2**63 - 1) if integer
+                                    else sign * math.inf), name
                     continue
+                assert edge == bound, name
                 outside = bound + sign * (1 if integer else max(1e-9, abs(bound) * 1e-9))
-                owner = _owner(cls(), name)
-                leaf = name.rsplit('.', 1)[-1]
+                assert not ros.from_value <= outside <= ros.to_value, name
                 with pytest.raises(ValueError, match=leaf):
                     check_ranges(dataclasses.replace(owner, **{leaf: outside}))
-                if not is_open:
+                assert ros.from_value <= bound <= ros.to_value, name
+                if is_open:
+                    with pytest.raises(ValueError, match=leaf):
+                        check_ranges(dataclasses.replace(owner, **{leaf: bound}))
+                    assert spec.range_text() in d.additional_constraints, name
+                else:
                     assert spec.problem(bound, integer) == '', name
                 checked += 1
     assert checked >= 10
+
+
+def test_an_open_bound_ros_takes_is_refused_at_start(make_node) -> None:
+    """ROS ranges are closed: watchdog_rate:=0 is inside its descriptor's [0, inf] (ROS
+    declares it), but not '> 0', so declare_config still refuses it at start."""
+    node = make_node('open_bound_probe', {'watchdog_rate': 0.0})
+    with pytest.raises(ValueError, match='watchdog_rate must be a finite number > 0, got 0.0'):
+        declare_config(node, ControllerNodeConfig())
+    assert node.get_parameter('watchdog_rate').value == 0.0
+    assert '> 0' in node.describe_parameter('watchdog_rate').additional_constraints
 
 
 def _owner(cfg: object, dotted: str) -> object:

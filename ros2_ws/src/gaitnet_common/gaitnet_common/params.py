@@ -2,7 +2,9 @@
 
 The node configs and the core configs declare their fields with `param()`; the same
 metadata feeds the configs' own range checks (`check_ranges`) and the ROS parameter
-descriptors the nodes declare (gaitnet_common.rosutil.declare_config). ROS-free.
+descriptors the nodes declare (gaitnet_common.rosutil.declare_config). A descriptor's range
+is the spec's closed range (ROS ranges have no open bounds): an open bound is stated in its
+additional_constraints and enforced by `check_ranges`, which declare_config runs. ROS-free.
 """
 
 from __future__ import annotations
