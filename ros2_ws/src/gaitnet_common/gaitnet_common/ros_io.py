@@ -46,9 +46,12 @@ def _finite(name: str, values: np.ndarray, n: int) -> np.ndarray:
 
 
 # ------------------------------------------------------------------------------ RobotState
-def state_to_msg(s: RobotState) -> RobotStateMsg:
-    m = RobotStateMsg()
-    m.header.stamp = stamp(s.time)
+def state_to_msg(s: RobotState, out: RobotStateMsg | None = None) -> RobotStateMsg:
+    """The state as a message: a new one, or `out` filled in place (every field written;
+    a publisher that reuses one message per tick saves building its nested messages)."""
+    m = RobotStateMsg() if out is None else out
+    ns = int(round(s.time * 1e9))
+    m.header.stamp.sec, m.header.stamp.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
     m.header.frame_id = WORLD_FRAME
     m.tick = int(s.tick)
     p, q = m.base_pose.position, m.base_pose.orientation
@@ -66,9 +69,38 @@ def state_to_msg(s: RobotState) -> RobotStateMsg:
     return m
 
 
+_STATE_ARRAY_SIZES = [NUM_JOINTS, NUM_JOINTS, NUM_JOINTS, 3 * NUM_LEGS]
+
+
 def msg_to_state(m: RobotStateMsg) -> RobotState:
     p, q = m.base_pose.position, m.base_pose.orientation
-    s = RobotState(
+    v, w, g = m.base_lin_vel, m.base_ang_vel, m.gravity_base
+    # The common case at 1 kHz in one pass: every size right and every value finite. Any
+    # other message takes the field-by-field path, which names what is wrong.
+    arrays = (m.joint_position, m.joint_velocity, m.joint_effort, m.foot_position_base)
+    flat = None
+    if [len(a) for a in arrays] == _STATE_ARRAY_SIZES:
+        flat = np.concatenate(((p.x, p.y, p.z, q.w, q.x, q.y, q.z, v.x, v.y, v.z, w.x, w.y,
+                                w.z, g.x, g.y, g.z), *arrays), dtype=np.float64)
+    if flat is not None and np.isfinite(flat).all():
+        s = RobotState(tick=int(m.tick), time=stamp_to_sec(m.header.stamp),
+                       base_pos=flat[0:3], base_quat=flat[3:7], base_lin_vel=flat[7:10],
+                       base_ang_vel=flat[10:13], gravity_base=flat[13:16], q=flat[16:28],
+                       qd=flat[28:40], tau=flat[40:52],
+                       foot_pos_base=flat[52:64].reshape(NUM_LEGS, 3),
+                       foot_contact=np.array(m.foot_contact, dtype=bool))
+    else:
+        s = _msg_to_state_checked(m)
+    norm = float(np.linalg.norm(s.base_quat))
+    if not 0.9 < norm < 1.1:
+        raise MessageError(f'base orientation is not a unit quaternion (norm {norm:.3f})')
+    return s
+
+
+def _msg_to_state_checked(m: RobotStateMsg) -> RobotState:
+    """msg_to_state field by field: raises MessageError naming the first bad field."""
+    p, q = m.base_pose.position, m.base_pose.orientation
+    return RobotState(
         tick=int(m.tick),
         time=stamp_to_sec(m.header.stamp),
         base_pos=_finite('base_pose.position', [p.x, p.y, p.z], 3),
@@ -86,10 +118,6 @@ def msg_to_state(m: RobotStateMsg) -> RobotState:
                               3 * NUM_LEGS).reshape(NUM_LEGS, 3),
         foot_contact=np.array(m.foot_contact, dtype=bool),
     )
-    norm = float(np.linalg.norm(s.base_quat))
-    if not 0.9 < norm < 1.1:
-        raise MessageError(f'base orientation is not a unit quaternion (norm {norm:.3f})')
-    return s
 
 
 # ---------------------------------------------------------------------------- JointCommand

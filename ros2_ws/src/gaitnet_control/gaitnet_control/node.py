@@ -211,6 +211,7 @@ class ControllerNode(Node):
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.last_state_wall: float | None = None
         self.stale = False
+        self.hold_logged_at = -math.inf  # time.monotonic() of the last "holding" line
         self.last_tick = -1
         # the tick the state stream starts from: unknown (-1) at start (this node may join a
         # running graph), 0 after an episode change (the sim starts each episode at tick 0)
@@ -525,9 +526,13 @@ class ControllerNode(Node):
                                    f'{sim_txt}): damping mode ({self.core.mode_reason})')
             self.publish_status(self.last_tick, 0.0)
         elif self.core.batch.hold_events[0] != holds:
-            self.get_logger().info(f'robot_state late by {age * 1e3:.0f} ms (sim time '
-                                   f'{sim_txt}): holding the last command',
-                                   throttle_duration_sec=1.0)
+            # At most one line a second, checked here: rclpy's own throttle runs after its
+            # caller lookup, which costs milliseconds per call.
+            now = time.monotonic()
+            if now - self.hold_logged_at >= 1.0:
+                self.hold_logged_at = now
+                self.get_logger().info(f'robot_state late by {age * 1e3:.0f} ms (sim time '
+                                       f'{sim_txt}): holding the last command')
 
     # ---------------------------------------------------------------- outputs
     def publish_status(self, tick: int, t: float) -> None:

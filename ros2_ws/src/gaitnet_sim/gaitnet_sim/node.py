@@ -144,6 +144,7 @@ class SimNode(Node):
         self.termination_reason = ''
         self.last_hm: HeightMapMsg | None = None
         self.last_hm_state: RobotStateMsg | None = None
+        self.state_msg = RobotStateMsg()  # filled and published each tick (not kept)
         self.wall_start = time.monotonic()
         self.rtf = 0.0
         # realtime lag bound: the state tick the newest valid command answers, the waits at
@@ -274,7 +275,10 @@ class SimNode(Node):
         if k % self.every_clock == 0:
             self.pub_clock.publish(Clock(clock=ros_io.stamp(t)))
         state = sim.state()
-        state_msg = ros_io.state_to_msg(state)
+        # A height-map tick's state is kept for lockstep re-sends: its own message. Any
+        # other tick's fills the one reused message (publish serialises it at once).
+        keep = k % self.every_hm == 0
+        state_msg = ros_io.state_to_msg(state, None if keep else self.state_msg)
         if k % self.every_state == 0:
             self.pub_state.publish(state_msg)
         if k % self.every_hm == 0:
