@@ -13,7 +13,9 @@ Reported, side by side in one run (each in its own process, bench/env_rate.py):
   the default is DAQP);
 - 64 robots in 2 worker processes;
 - the old per-robot path (the env of commit OLD_COMMIT, checked out into a temporary git
-  worktree) at OLD_ROBOTS robots, with its floor, and the new path's ratio to it;
+  worktree) at OLD_ROBOTS robots, with its floor, and the new path's ratio to it; then
+  GAITNET_BENCH_ENV_PAIRS (default 2) more runs of the old path and of the largest N,
+  alternating, and the ratio of the medians;
 then one PPO update (8 epochs x 4 mini-batches) of a rollout of UPDATE_DECISIONS decisions
 made from observations collected in this process, on 1 and on 2 torch threads, and its
 share of an iteration at the measured 64-robot rate.
@@ -21,6 +23,7 @@ share of an iteration at the measured 64-robot rate.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 import sys
 import time
@@ -46,6 +49,7 @@ UPDATE_DECISIONS = 1024  # rollout size of the timed PPO update (the fine-tune's
 UPDATE_REPEATS = 3  # timed updates per thread count
 RATE_TIMEOUT_S = 1800  # one env_rate run
 WARMUP = 12  # untimed decision steps of each env_rate run (OSQP set-ups at first use)
+PAIRS = int(os.environ.get('GAITNET_BENCH_ENV_PAIRS', '2'))  # extra old/new runs, alternating
 
 
 def run(results: Results) -> None:
@@ -62,12 +66,17 @@ def run(results: Results) -> None:
     results.add(summarize(f'ppo env (new): {robots} robots, {workers} processes',
                           np.array([par['rate']]), '1/s',
                           vs_1_process=f'{par["rate"] / one["rate"]:.2f}x' if one else 'n/a'))
-    old = _old_rate()
-    if old is not None:
-        _report(results, f'ppo env (old {OLD_COMMIT}): {OLD_ROBOTS} robots, 1 process', old)
-        for n, r in new.items():
-            results.add(summarize(f'ppo env: new {n} robots vs old, per process',
-                                  np.array([r['rate'] / old['rate']]), 'x', target='>= 5x'))
+    with old_checkout(ROOT, OLD_COMMIT) as checkout:
+        if checkout is not None:
+            tree, env = checkout
+            old = _rate(tree, OLD_ROBOTS, OLD_STEPS, floor=True, env=env)
+            _report(results, f'ppo env (old {OLD_COMMIT}): {OLD_ROBOTS} robots, 1 process',
+                    old)
+            for n, r in new.items():
+                results.add(summarize(f'ppo env: new {n} robots vs old, per process',
+                                      np.array([r['rate'] / old['rate']]), 'x',
+                                      target='>= 5x'))
+            _interleaved(results, tree, env, new[max(new)], old)
     rate64 = new[max(new)]['rate']
     _bench_update(results, rate64)
 
@@ -91,13 +100,19 @@ def _rate(root: Path, robots: int, steps: int, workers: int = 1, floor: bool = F
     return run_json(cmd, env, RATE_TIMEOUT_S)
 
 
-def _old_rate() -> dict | None:
-    """The old path's rate, from a temporary worktree of OLD_COMMIT (None without git)."""
-    with old_checkout(ROOT, OLD_COMMIT) as old:
-        if old is None:
-            return None
-        tree, env = old
-        return _rate(tree, OLD_ROBOTS, OLD_STEPS, floor=True, env=env)
+def _interleaved(results: Results, tree: Path, env: dict, new: dict, old: dict) -> None:
+    """The headline ratio (largest N vs the old path) again over PAIRS more runs of each,
+    old and new alternating: this machine's speed drifts by tens of % between runs a few
+    minutes apart, so the ratio of medians over alternating runs is the figure to quote."""
+    n = max(BATCHES)
+    news, olds = [new['rate']], [old['rate']]
+    for _ in range(PAIRS):
+        olds.append(_rate(tree, OLD_ROBOTS, OLD_STEPS, env=env)['rate'])
+        news.append(_rate(ROOT, n, BATCHES[n])['rate'])
+    ratio = float(np.median(news) / np.median(olds))
+    results.add(summarize(f'ppo env: new {n} robots vs old, medians of {len(news)} '
+                          'alternating runs', np.array([ratio]), 'x', target='>= 5x',
+                          new=[round(r, 1) for r in news], old=[round(r, 1) for r in olds]))
 
 
 def _collect() -> tuple[torch.nn.Module, list]:

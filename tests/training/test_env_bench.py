@@ -13,7 +13,7 @@ from bench.harness import Results
 def test_bench_env_runs(monkeypatch: pytest.MonkeyPatch) -> None:
     for name, value in (('BATCHES', {2: 1}), ('WORKER_RUN', (2, 2, 1)), ('OLD_ROBOTS', 1),
                         ('OLD_STEPS', 1), ('WARMUP', 1), ('NUM_ENVS', 2), ('STEPS', 2),
-                        ('UPDATE_DECISIONS', 4), ('UPDATE_REPEATS', 1)):
+                        ('UPDATE_DECISIONS', 4), ('UPDATE_REPEATS', 1), ('PAIRS', 1)):
         monkeypatch.setattr(bench_env, name, value)
     results = Results()
     bench_env.run(results)
@@ -23,6 +23,7 @@ def test_bench_env_runs(monkeypatch: pytest.MonkeyPatch) -> None:
                      'ppo env (new): 2 robots, 2 processes',
                      f'ppo env (old {bench_env.OLD_COMMIT}): 1 robots, 1 process',
                      'ppo env: new 2 robots vs old, per process',
+                     'ppo env: new 2 robots vs old, medians of 2 alternating runs',
                      'ppo update: 4 decisions, 1 thread(s)',
                      'ppo update: 4 decisions, 2 thread(s)']
     assert all(m.p50 > 0 for m in results.measurements)
