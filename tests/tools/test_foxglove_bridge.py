@@ -161,8 +161,8 @@ def test_shipped_layout_names_topics_the_graph_publishes(path: str) -> None:
 def test_bringup_starts_the_bridge_with_the_graph(tmp_path) -> None:
     from gaitnet_tools.bringup import Graph, GraphConfig, parse_args
 
-    assert 'foxglove_bridge' not in parse_args([]).nodes
-    cfg = parse_args(['--no-planner', '--foxglove', '--foxglove-port', '0'])
+    assert 'foxglove_bridge' not in parse_args([])[0].nodes
+    cfg = parse_args(['--no-planner', '--foxglove', '--foxglove-port', '0'])[0]
     assert cfg.nodes[-1] == 'foxglove_bridge' and cfg.foxglove_port == 0
     cfg = GraphConfig(mode='lockstep', nodes=('sim', 'controller', 'foxglove_bridge'),
                       terrain='flat', void_density=0.0, duration=1.0, foxglove_port=0,

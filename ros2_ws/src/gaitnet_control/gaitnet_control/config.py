@@ -194,8 +194,9 @@ class ControllerStatus:
     hold_events: int = 0  # holds begun (a fresh state ends one)
     damp_events: int = 0  # entries into DAMPING
     # events per cause: 'hold_wall' / 'hold_sim' (the clock whose age passed hold_timeout),
-    # 'damp_stale_wall', 'damp_stale_sim', 'damp_nan_state', 'damp_tilt',
-    # 'damp_nonfinite_command'
+    # 'hold_mpc' (a failed MPC solve kept the forces in force), 'static_split_mpc' (a failed
+    # solve with the stance changed: the static split), 'damp_stale_wall', 'damp_stale_sim',
+    # 'damp_nan_state', 'damp_tilt', 'damp_nonfinite_command', 'damp_mpc'
     event_causes: dict[str, int] = field(default_factory=dict)
 
 

@@ -131,11 +131,13 @@ class PlannerNode(Node):
             QoSProfile(depth=10, durability=DurabilityPolicy.VOLATILE))
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         g = self.guard.wrap
+        # robot_state comes at 1 kHz and this node works at 25 Hz: a deep queue, so that a
+        # stall of the planner's executor (a busy machine) loses no state uncounted.
         self.create_subscription(RobotStateMsg, 'gaitnet/robot_state',
-                                 g('robot_state', self.on_state), reliable)
+                                 g('robot_state', self.on_state),
+                                 QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
         self.create_subscription(HeightMapMsg, 'gaitnet/heightmap',
-                                 g('heightmap', self.on_heightmap),
-                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+                                 g('heightmap', self.on_heightmap), reliable)
         self.create_subscription(ControllerStatusMsg, 'gaitnet/controller_status',
                                  g('controller_status', self.on_status), reliable)
         self.create_subscription(Twist, 'cmd_vel', g('cmd_vel', self.on_cmd_vel), 100)

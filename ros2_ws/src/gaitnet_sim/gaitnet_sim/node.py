@@ -201,6 +201,7 @@ class SimNode(Node):
 
     # ------------------------------------------------------------------ callbacks
     def on_command(self, msg: JointCommandMsg) -> None:
+        self.command_publishers.poll()  # a graph query at most every 0.1 s
         try:
             cmd: JointCommand | None = ros_io.msg_to_command(msg)
         except ros_io.MessageError as exc:
