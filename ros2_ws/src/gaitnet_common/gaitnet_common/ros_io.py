@@ -16,6 +16,7 @@ from geometry_msgs.msg import Point
 import numpy as np
 
 from gaitnet_common.constants import NUM_JOINTS, NUM_LEGS
+from gaitnet_common.guard import check_header, check_state
 from gaitnet_common.types import FootstepAction, HeightMap, JointCommand, RobotState
 
 WORLD_FRAME = 'odom'
@@ -95,6 +96,15 @@ def msg_to_state(m: RobotStateMsg) -> RobotState:
     if not 0.9 < norm < 1.1:
         raise MessageError(f'base orientation is not a unit quaternion (norm {norm:.3f})')
     return s
+
+
+def state_msg_problem(m: RobotStateMsg) -> str:
+    """'' if a robot_state message can be used (a world-frame header with a valid stamp,
+    every field sized and finite, values within the guard's bounds), else why not."""
+    try:
+        return check_header(m.header, (WORLD_FRAME,)) or check_state(msg_to_state(m))
+    except MessageError as exc:
+        return str(exc)
 
 
 def _msg_to_state_checked(m: RobotStateMsg) -> RobotState:

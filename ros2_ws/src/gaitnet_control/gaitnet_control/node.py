@@ -63,7 +63,6 @@ from gaitnet_common.guard import (
     check_heightmap,
     check_limits,
     check_positive,
-    check_state,
     clamp_command,
     refuse_parameter_changes,
 )
@@ -378,11 +377,7 @@ class ControllerNode(Node):
     def accept_state(self, msg: RobotStateMsg) -> None:
         """Check one robot_state; an accepted one is held for drain()."""
         # The content first: a malformed state takes no tick from the real stream.
-        try:
-            why = (check_header(msg.header, (ros_io.WORLD_FRAME,))
-                   or check_state(ros_io.msg_to_state(msg)))
-        except ros_io.MessageError as exc:
-            why = str(exc)
+        why = ros_io.state_msg_problem(msg)
         if why:
             self.reject_input('robot_state', f'tick {msg.tick}: {why}')
             return

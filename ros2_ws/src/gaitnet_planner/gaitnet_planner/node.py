@@ -40,7 +40,6 @@ from gaitnet_common.guard import (
     check_heightmap,
     check_limits,
     check_positive,
-    check_state,
     clamp_command,
     refuse_parameter_changes,
 )
@@ -194,11 +193,7 @@ class PlannerNode(Node):
         return bool(kind)
 
     def on_state(self, msg: RobotStateMsg) -> None:
-        try:
-            why = (check_header(msg.header, (ros_io.WORLD_FRAME,))
-                   or check_state(ros_io.msg_to_state(msg)))
-        except ros_io.MessageError as exc:
-            why = str(exc)
+        why = ros_io.state_msg_problem(msg)
         if why:
             self.guard.reject('robot_state', f'tick {msg.tick}: {why}')
             return
