@@ -4,6 +4,12 @@ Runs sim + controller + planner (scripted policy, so no checkpoint is needed) th
 bring-up in realtime for GRAPH_SECONDS of sim time and in lockstep for a shorter run, and
 reads the nodes' own /diagnostics: real-time factor, tick compute, overruns, command latency
 and lag in ticks, hold and damping events with their causes, and whether the robot fell.
+The robot walks at SPEED on a flat square sized so that it stays on it for the whole run.
+
+Each realtime run ends with a verdict, the rule of issue #22: PASS when the sim reports no
+termination and the controller no damping event, and either the real-time factor is
+>= 0.95 or the command lag held its bound (p99 <= the sim's max_command_lag, RTF < 1
+reported); with the hog, hold events must also have been reported.
 
 Environment: GAITNET_BENCH_GRAPH_S (realtime length, s of sim time, default 60);
 GAITNET_BENCH_GRAPH_HOG (s: a busy-loop process on one core for that long from the start of
@@ -14,6 +20,7 @@ side-by-side comparison.
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 import subprocess
@@ -26,6 +33,9 @@ from bench.harness import Measurement, Results
 
 # The old realtime path, as node overrides: MPC in the tick, no lag bound, damping 50 ms
 # after the last state on the wall clock.
+SPEED = 0.1  # m/s forward on /cmd_vel
+MARGIN = 3.0  # m of ground left beyond the walk on each side
+
 OLD_PATH = {'sim': ['max_command_lag:=0'],
             'controller': ['mpc_worker:=false', "sim_clock_topic:=''", 'hold_timeout:=0.02',
                            'stale_timeout:=0.05']}
@@ -61,15 +71,17 @@ def _run(mode: str, seconds: float, policy: str, extra: dict[str, list[str]] | N
     node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
     pub = node.create_publisher(Twist, 'cmd_vel', 10)
     twist = Twist()
-    twist.linear.x = 0.1
+    twist.linear.x = SPEED
     node.create_timer(0.05, lambda: pub.publish(twist))
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     spin = threading.Thread(target=ex.spin, daemon=True)
     spin.start()
     logs = Path(tempfile.mkdtemp(prefix=f'bench_graph_{mode}_'))
+    extra = {node: list(v) for node, v in (extra or {}).items()}
+    extra.setdefault('sim', []).append(f'terrain.flat_size:={flat_size(seconds)}')
     graph = Graph(GraphConfig(mode=mode, terrain='flat', void_density=0.0, duration=seconds,
-                              policy=policy, log_dir=logs, extra=dict(extra or {})))
+                              policy=policy, log_dir=logs, extra=extra))
     t0 = time.monotonic()
     hog = None
     try:
@@ -89,6 +101,37 @@ def _run(mode: str, seconds: float, policy: str, extra: dict[str, list[str]] | N
         rclpy.shutdown(context=ctx)
     diag['wall'] = {'seconds': f'{time.monotonic() - t0:.1f}', 'logs': str(logs)}
     return diag
+
+
+def flat_size(seconds: float) -> float:
+    """Side of the flat square (m, whole metres) for a walk from its centre at SPEED."""
+    return float(2 * math.ceil(SPEED * seconds + MARGIN))
+
+
+def verdict(d: dict[str, dict[str, str]], hog: bool) -> tuple[bool, str]:
+    """(passed, why) for one realtime run, by the rule in the module docstring."""
+    sim = d.get('gaitnet_sim', {})
+    ctrl = d.get('controller_at_sim_end', d.get('gaitnet_control', {}))
+    termination = sim.get('termination', '?')
+    damps = _num(d, 'controller_at_sim_end', 'damp_events')
+    rtf = _num(d, 'gaitnet_sim', 'real_time_factor')
+    lag = _num(d, 'gaitnet_sim', 'command_lag_ticks_p99')
+    bound = _num(d, 'gaitnet_sim', 'max_command_lag')
+    holds = _num(d, 'gaitnet_sim', 'hold_events') + _num(d, 'controller_at_sim_end',
+                                                         'hold_events')
+    fails = []
+    if termination != '':
+        fails.append(f'termination {termination!r}')
+    if not damps == 0:
+        fails.append(f'{damps:.0f} controller damping events ({_events(ctrl)})')
+    if not (rtf >= 0.95 or lag <= bound):
+        fails.append(f'RTF {rtf:.2f} < 0.95 and command lag p99 {lag:.0f} > bound {bound:.0f}')
+    if hog and not holds > 0:
+        fails.append('no hold events reported under the hog')
+    if fails:
+        return False, '; '.join(fails)
+    held = f'RTF {rtf:.2f}' + ('' if rtf >= 0.95 else f', lag p99 {lag:.0f} <= {bound:.0f}')
+    return True, f'no fall, no damping, {held}'
 
 
 def _num(d: dict[str, dict[str, str]], name: str, key: str) -> float:
@@ -146,3 +189,6 @@ def run(results: Results) -> None:
     for label, mode, length, extra in runs:
         d = _run(mode, length, 'scripted', extra, hog_s if mode == 'realtime' else 0.0)
         _report(results, label, length, d)
+        if mode == 'realtime':
+            ok, why = verdict(d, hog_s > 0)
+            print(f'graph {label}: {"PASS" if ok else "FAIL"}: {why}', flush=True)

@@ -90,7 +90,7 @@ def test_malformed_commands_rejected_previous_stays_and_reset_works(tmp_path) ->
 
             wait_for(lambda: int(sim_diag()['rejected_commands']) >= 2, 10,
                      'two rejections in /diagnostics')
-            assert sim_diag()['last_rejection'] == 'effort contains NaN or inf'
+            assert sim_diag()['last_rejection'].endswith(': effort contains NaN or inf')
             t_reject = stamp(states[-1])
             wait_for(lambda: stamp(states[-1]) > t_reject + 1.0, 30, '1 s more')
             z_after = states[-1].base_pose.position.z

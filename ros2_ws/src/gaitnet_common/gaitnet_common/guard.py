@@ -120,10 +120,15 @@ def check_state(s: RobotState) -> str:
 def check_header(header: Any, frames: tuple[str, ...]) -> str:
     """'' if a message header has one of `frames` and a valid stamp (sec >= 0, nanosec <
     1e9), else why not."""
-    if header.frame_id not in frames:
-        return f'frame_id {header.frame_id[:40]!r}, expected {" or ".join(map(repr, frames))}'
-    if header.stamp.sec < 0 or header.stamp.nanosec >= 1_000_000_000:
-        return f'invalid stamp ({header.stamp.sec} s, {header.stamp.nanosec} ns)'
+    return check_frame_stamp(header.frame_id, header.stamp.sec, header.stamp.nanosec, frames)
+
+
+def check_frame_stamp(frame_id: str, sec: int, nanosec: int, frames: tuple[str, ...]) -> str:
+    """check_header on a header's three fields (as decoded from raw bytes)."""
+    if frame_id not in frames:
+        return f'frame_id {frame_id[:40]!r}, expected {" or ".join(map(repr, frames))}'
+    if sec < 0 or nanosec >= 1_000_000_000:
+        return f'invalid stamp ({sec} s, {nanosec} ns)'
     return ''
 
 

@@ -15,8 +15,9 @@ from gaitnet_msgs.msg import RobotState as RobotStateMsg
 from geometry_msgs.msg import Point
 import numpy as np
 
+from gaitnet_common import cdr
 from gaitnet_common.constants import NUM_JOINTS, NUM_LEGS
-from gaitnet_common.guard import check_header, check_state
+from gaitnet_common.guard import check_frame_stamp, check_state
 from gaitnet_common.types import FootstepAction, HeightMap, JointCommand, RobotState
 
 WORLD_FRAME = 'odom'
@@ -24,7 +25,12 @@ BASE_FRAME = 'base_link'
 
 
 class MessageError(ValueError):
-    """A message that cannot be used; the text says why."""
+    """A message that cannot be used; the text says why, and `tick` is the message's tick
+    where it could be read (else None)."""
+
+    def __init__(self, why: str, tick: int | None = None) -> None:
+        super().__init__(why)
+        self.tick = tick
 
 
 def stamp(t: float) -> Time:
@@ -98,13 +104,40 @@ def msg_to_state(m: RobotStateMsg) -> RobotState:
     return s
 
 
-def state_msg_problem(m: RobotStateMsg) -> str:
-    """'' if a robot_state message can be used (a world-frame header with a valid stamp,
-    every field sized and finite, values within the guard's bounds), else why not."""
+def decode_state_checked(data: bytes) -> RobotState:
+    """A raw (CDR) robot_state -> the core state, checked as every node checks one: frame
+    `odom` and a valid stamp, every value finite and within the guard's bounds, a unit
+    quaternion. Raises MessageError naming the tick (where it could be read) and what is
+    wrong."""
     try:
-        return check_header(m.header, (WORLD_FRAME,)) or check_state(msg_to_state(m))
-    except MessageError as exc:
-        return str(exc)
+        header, s = cdr.decode_state(data)
+    except cdr.CdrError as exc:
+        raise MessageError(str(exc)) from None
+    why = check_frame_stamp(header.frame_id, header.sec, header.nanosec, (WORLD_FRAME,))
+    if not why:
+        flat = np.concatenate((s.base_pos, s.base_quat, s.base_lin_vel, s.base_ang_vel,
+                               s.gravity_base, s.q, s.qd, s.tau, s.foot_pos_base.reshape(-1)))
+        if not np.isfinite(flat).all():
+            why = _first_bad_field(s)
+        else:
+            norm = float(np.linalg.norm(s.base_quat))
+            why = ('' if 0.9 < norm < 1.1 else
+                   f'base orientation is not a unit quaternion (norm {norm:.3f})')
+            why = why or check_state(s)
+    if why:
+        raise MessageError(f'tick {s.tick}: {why}', s.tick)
+    return s
+
+
+def _first_bad_field(s: RobotState) -> str:
+    names = {'base_pos': 'base_pose.position', 'base_quat': 'base_pose.orientation',
+             'base_lin_vel': 'base_lin_vel', 'base_ang_vel': 'base_ang_vel',
+             'gravity_base': 'gravity_base', 'q': 'joint_position', 'qd': 'joint_velocity',
+             'tau': 'joint_effort', 'foot_pos_base': 'foot_position_base'}
+    for field, name in names.items():
+        if not np.isfinite(getattr(s, field)).all():
+            return f'{name} contains NaN or inf'
+    return ''
 
 
 def _msg_to_state_checked(m: RobotStateMsg) -> RobotState:
@@ -155,6 +188,24 @@ def msg_to_command(m: JointCommandMsg) -> JointCommand:
     if reason is not None:
         raise MessageError(reason)
     return c
+
+
+def decode_command_checked(data: bytes) -> tuple[int, JointCommand]:
+    """A raw (CDR) joint_command -> (its tick, the command), with msg_to_command's checks:
+    raises MessageError naming the tick (where it could be read) and what is wrong."""
+    try:
+        _, tick, arrays = cdr.decode_command(data)
+    except cdr.CdrError as exc:
+        raise MessageError(str(exc)) from None
+    try:
+        c = JointCommand(*(_finite(name, a, NUM_JOINTS) for name, a in zip(
+            ('position', 'velocity', 'kp', 'kd', 'effort'), arrays)))
+        reason = c.validate()
+        if reason is not None:
+            raise MessageError(reason)
+    except MessageError as exc:
+        raise MessageError(f'tick {tick}: {exc}', tick) from None
+    return tick, c
 
 
 # ------------------------------------------------------------------------------- HeightMap

@@ -50,7 +50,7 @@ import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from gaitnet_common import ros_io
+from gaitnet_common import cdr, ros_io
 from gaitnet_common.constants import PLANNER_PERIOD_TICKS
 from gaitnet_common.guard import (
     MAX_TICK_JUMP,
@@ -68,7 +68,7 @@ from gaitnet_common.guard import (
 )
 from gaitnet_common.params import param
 from gaitnet_common.rosutil import declare_config, run_node
-from gaitnet_common.types import HeightMap
+from gaitnet_common.types import HeightMap, RobotState
 from gaitnet_msgs.msg import ControllerStatus as ControllerStatusMsg
 from gaitnet_msgs.msg import FootstepAction as FootstepActionMsg
 from gaitnet_msgs.msg import HeightMap as HeightMapMsg
@@ -215,9 +215,9 @@ class ControllerNode(Node):
         # the tick the state stream starts from: unknown (-1) at start (this node may join a
         # running graph), 0 after an episode change (the sim starts each episode at tick 0)
         self.start_tick = -1
-        self.last_reply: JointCommandMsg | None = None
+        self.last_reply: bytes | None = None  # the last JointCommand, raw
         self.last_status: ControllerStatusMsg | None = None
-        self.held: deque[RobotStateMsg] = deque()
+        self.held: deque[RobotState] = deque()  # accepted states, decoded
         self.actions: dict[int, FootstepActionMsg] = {}
         self.heightmaps: dict[int, HeightMap] = {}
         self.overruns = 0
@@ -245,6 +245,8 @@ class ControllerNode(Node):
         self.sim_now = math.nan  # newest sim time seen on the clock topic
 
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        # The 1 kHz path in raw CDR (gaitnet_common.cdr): robot_state is taken as bytes and
+        # decoded once, joint_command published as bytes; no message objects per tick.
         self.pub_cmd = self.create_publisher(JointCommandMsg, 'gaitnet/joint_command', reliable)
         self.pub_status = self.create_publisher(ControllerStatusMsg,
                                                 'gaitnet/controller_status', reliable)
@@ -256,7 +258,7 @@ class ControllerNode(Node):
         g = self.guard.wrap
         self.state_sub = self.create_subscription(
             RobotStateMsg, 'gaitnet/robot_state', g('robot_state', self.on_state),
-            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE), raw=True)
         self.skipped_states = 0  # realtime: accepted states behind a newer one, not controlled
         self.state_publishers = PublisherWatch(self.state_sub, 'robot_state',
                                                self.get_logger().warn)
@@ -356,13 +358,13 @@ class ControllerNode(Node):
     def reject_input(self, cause: str, why: str) -> None:
         self.guard.reject(cause, why)
 
-    def on_state(self, msg: RobotStateMsg) -> None:
+    def on_state(self, data: bytes) -> None:
         self.state_publishers.poll()  # a graph query at most every 0.1 s
-        msgs = [msg]
+        msgs = [data]
         if self.cfg.mode == 'realtime':
             with self.state_sub.handle:
                 while len(msgs) < 100:
-                    taken = self.state_sub.handle.take_message(RobotStateMsg, False)
+                    taken = self.state_sub.handle.take_message(RobotStateMsg, True)
                     if taken is None:
                         break
                     msgs.append(taken[0])
@@ -374,15 +376,16 @@ class ControllerNode(Node):
                 self.held.popleft()
         self.drain()
 
-    def accept_state(self, msg: RobotStateMsg) -> None:
-        """Check one robot_state; an accepted one is held for drain()."""
+    def accept_state(self, data: bytes) -> None:
+        """Check one raw robot_state; an accepted one is held, decoded, for drain()."""
         # The content first: a malformed state takes no tick from the real stream.
-        why = ros_io.state_msg_problem(msg)
-        if why:
-            self.reject_input('robot_state', f'tick {msg.tick}: {why}')
+        try:
+            state = ros_io.decode_state_checked(data)
+        except ros_io.MessageError as exc:
+            self.reject_input('robot_state', str(exc))
             return
-        tick = int(msg.tick)
-        newest = max([self.last_tick, *(int(h.tick) for h in self.held)])
+        tick = state.tick
+        newest = max([self.last_tick, *(h.tick for h in self.held)])
         base = max(newest, self.start_tick)  # after an episode change: at least 0
         lockstep = self.cfg.mode == 'lockstep'
         far = base >= 0 and tick > base + self.cfg.max_tick_jump
@@ -419,8 +422,8 @@ class ControllerNode(Node):
         self.rejected_streak = 0
         self.rejected_far_tick = -1
         self.last_state_wall = self.steady.now().nanoseconds * 1e-9
-        self.last_state_time = ros_io.stamp_to_sec(msg.header.stamp)
-        self.held.append(msg)
+        self.last_state_time = state.time
+        self.held.append(state)
 
     def drain(self) -> None:
         """Process held states in order, each once the inputs of the tick before are in.
@@ -432,8 +435,8 @@ class ControllerNode(Node):
         period = self.cfg.planner_period_ticks
         lockstep = self.cfg.mode == 'lockstep'
         while self.held:
-            msg = self.held[0]
-            tick = int(msg.tick)
+            state = self.held[0]
+            tick = state.tick
             if lockstep and tick > 0 and (tick - 1) % period == 0:
                 hm = self.heightmaps.get(tick - 1)
                 if hm is None:
@@ -448,21 +451,14 @@ class ControllerNode(Node):
                 self.actions = {t: a for t, a in self.actions.items() if t >= tick}
                 self.heightmaps = {t: h for t, h in self.heightmaps.items() if t >= tick}
             self.held.popleft()
-            self.control_tick(msg)
+            self.control_tick(state)
 
     # ---------------------------------------------------------------- the tick
-    def control_tick(self, msg: RobotStateMsg) -> None:
+    def control_tick(self, state: RobotState) -> None:
         t0 = time.perf_counter()
-        tick = int(msg.tick)
-        try:
-            state = ros_io.msg_to_state(msg)
-        except ros_io.MessageError as exc:
-            self.reject_input('robot_state', str(exc))
-            state = None
-        if state is None:
-            cmd = self.core.notify_stale()
-        elif self.worker is not None:
-            self.stale = False
+        tick = state.tick
+        self.stale = False
+        if self.worker is not None:
             done = self.worker.take()
             if done is not None and self.core.apply_mpc_result(*done):
                 self.solve_ms.append(self.core.mpc_solve_ms)
@@ -473,15 +469,14 @@ class ControllerNode(Node):
             if req is not None:
                 self.worker.submit(req)
         else:
-            self.stale = False
             solves = self.core.mpc_solves
             cmd = self.core.step(state)
             if self.core.mpc_solves != solves:
                 self.solve_ms.append(self.core.mpc_solve_ms)
         if self.last_tick >= 0:
             self.state_gap.append(tick - self.last_tick)
-        t = ros_io.stamp_to_sec(msg.header.stamp)
-        reply = ros_io.command_to_msg(cmd, tick, t)
+        t = state.time
+        reply = cdr.encode_command(cmd, tick, t)
         self.pub_cmd.publish(reply)
         self.last_reply = reply
         self.last_tick = tick
@@ -516,7 +511,7 @@ class ControllerNode(Node):
         sim_txt = 'unknown' if math.isnan(sim_age) else f'{sim_age * 1e3:.0f} ms'
         if self.core.batch.damp_events[0] != damps:
             self.stale = True
-            self.pub_cmd.publish(ros_io.command_to_msg(cmd, self.last_tick, 0.0))
+            self.pub_cmd.publish(cdr.encode_command(cmd, self.last_tick, 0.0))
             self.get_logger().warn(f'robot_state stale for {age * 1e3:.0f} ms (sim time '
                                    f'{sim_txt}): damping mode ({self.core.mode_reason})')
             self.publish_status(self.last_tick, 0.0)

@@ -45,7 +45,7 @@ from gaitnet_common.guard import (
 )
 from gaitnet_common.params import param
 from gaitnet_common.rosutil import declare_config, run_node
-from gaitnet_common.types import FootstepAction
+from gaitnet_common.types import FootstepAction, RobotState
 from gaitnet_msgs.msg import ControllerStatus as ControllerStatusMsg
 from gaitnet_msgs.msg import FootstepAction as FootstepActionMsg
 from gaitnet_msgs.msg import FootstepCandidates as FootstepCandidatesMsg
@@ -100,8 +100,9 @@ class PlannerNode(Node):
         self.clamped_cmd_vel = 0
         self.episode: int | None = None  # the sim's episode number last seen
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.states: dict[int, tuple[RobotStateMsg, float]] = {}
-        self.latest_state: tuple[RobotStateMsg, float] | None = None
+        # accepted robot_states, decoded, with their arrival (steady clock, s)
+        self.states: dict[int, tuple[RobotState, float]] = {}
+        self.latest_state: tuple[RobotState, float] | None = None
         self.statuses: dict[int, ControllerStatusMsg] = {}
         self.latest_status: ControllerStatusMsg | None = None
         self.pending_hm: deque[HeightMapMsg] = deque()
@@ -131,10 +132,12 @@ class PlannerNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         g = self.guard.wrap
         # robot_state comes at 1 kHz and this node works at 25 Hz: a deep queue, so that a
-        # stall of the planner's executor (a busy machine) loses no state uncounted.
+        # stall of the planner's executor (a busy machine) loses no state uncounted. Taken as
+        # raw CDR and decoded by gaitnet_common.cdr: no message objects at 1 kHz.
         self.create_subscription(RobotStateMsg, 'gaitnet/robot_state',
                                  g('robot_state', self.on_state),
-                                 QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+                                 QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE),
+                                 raw=True)
         self.create_subscription(HeightMapMsg, 'gaitnet/heightmap',
                                  g('heightmap', self.on_heightmap), reliable)
         self.create_subscription(ControllerStatusMsg, 'gaitnet/controller_status',
@@ -180,7 +183,7 @@ class PlannerNode(Node):
         self.episode = episode
 
     def newest_tick(self) -> int:
-        return int(self.latest_state[0].tick) if self.latest_state is not None else -1
+        return self.latest_state[0].tick if self.latest_state is not None else -1
 
     def tick_rejected(self, cause: str, order: TickOrder, tick: int) -> bool:
         """Realtime: True (rejected, counted) unless `tick` passes `order`."""
@@ -192,17 +195,18 @@ class PlannerNode(Node):
                               f'tick {self.newest_tick()})')
         return bool(kind)
 
-    def on_state(self, msg: RobotStateMsg) -> None:
-        why = ros_io.state_msg_problem(msg)
-        if why:
-            self.guard.reject('robot_state', f'tick {msg.tick}: {why}')
+    def on_state(self, data: bytes) -> None:
+        try:
+            state = ros_io.decode_state_checked(data)
+        except ros_io.MessageError as exc:
+            self.guard.reject('robot_state', str(exc))
             return
-        if self.tick_rejected('robot_state', self.state_order, int(msg.tick)):
+        if self.tick_rejected('robot_state', self.state_order, state.tick):
             return
-        entry = (msg, self.now())
+        entry = (state, self.now())
         self.latest_state = entry
-        if self.cfg.mode == 'lockstep' and int(msg.tick) % self.cfg.period_ticks == 0:
-            self.states[int(msg.tick)] = entry
+        if self.cfg.mode == 'lockstep' and state.tick % self.cfg.period_ticks == 0:
+            self.states[state.tick] = entry
             self.try_decide()
 
     def on_status(self, msg: ControllerStatusMsg) -> None:
@@ -282,7 +286,7 @@ class PlannerNode(Node):
     def inputs_in(self, tick: int) -> bool:
         return tick in self.states and tick in self.statuses
 
-    def decide(self, hm_msg: HeightMapMsg, state_entry: tuple[RobotStateMsg, float] | None,
+    def decide(self, hm_msg: HeightMapMsg, state_entry: tuple[RobotState, float] | None,
                status: ControllerStatusMsg | None) -> None:
         tick = int(hm_msg.tick)
         stamp = ros_io.stamp_to_sec(hm_msg.header.stamp)
@@ -291,8 +295,8 @@ class PlannerNode(Node):
             self.skip(why)
             self.publish_action(ros_io.action_to_msg(FootstepAction(), tick, stamp))
             return
+        state = state_entry[0]
         try:
-            state = ros_io.msg_to_state(state_entry[0])
             hm = ros_io.msg_to_heightmap(hm_msg)
         except ros_io.MessageError as exc:
             self.skip(f'rejected input: {exc}')
@@ -322,7 +326,7 @@ class PlannerNode(Node):
         self.pub_action.publish(msg)
         self.last_action = msg
 
-    def input_problem(self, state_entry: tuple[RobotStateMsg, float] | None) -> str | None:
+    def input_problem(self, state_entry: tuple[RobotState, float] | None) -> str | None:
         if state_entry is None:
             return 'no robot_state received yet: no action'
         if self.cfg.mode == 'realtime':

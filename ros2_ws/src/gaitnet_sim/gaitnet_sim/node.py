@@ -32,7 +32,7 @@ import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from gaitnet_common import ros_io
+from gaitnet_common import cdr, ros_io
 from gaitnet_common.constants import JOINT_NAMES, PLANNER_RATE_HZ
 from gaitnet_common.guard import (
     InputGuard,
@@ -143,8 +143,10 @@ class SimNode(Node):
         self.last_rejection = ''
         self.termination_reason = ''
         self.last_hm: HeightMapMsg | None = None
-        self.last_hm_state: RobotStateMsg | None = None
-        self.state_msg = RobotStateMsg()  # filled and published each tick (not kept)
+        self.last_hm_state: bytes | None = None  # the state of the last height-map tick
+        # robot_state and /clock go out as raw CDR (gaitnet_common.cdr): no message objects
+        # on the 1 kHz path
+        self.state_encoder = cdr.StateEncoder(ros_io.WORLD_FRAME)
         self.wall_start = time.monotonic()
         self.rtf = 0.0
         # realtime lag bound: the state tick the newest valid command answers, the waits at
@@ -189,7 +191,7 @@ class SimNode(Node):
         cmd_sub = self.create_subscription(
             JointCommandMsg, 'gaitnet/joint_command',
             self.guard.wrap('joint_command', self.on_command),
-            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE), raw=True)
         self.command_publishers = PublisherWatch(cmd_sub, 'joint_command',
                                                  self.get_logger().warn)
         self.create_service(ResetSim, 'gaitnet/reset', self.on_reset)
@@ -200,40 +202,42 @@ class SimNode(Node):
             f'physics {1.0 / self.sim_cfg.physics_dt:.0f} Hz')
 
     # ------------------------------------------------------------------ callbacks
-    def on_command(self, msg: JointCommandMsg) -> None:
+    def on_command(self, data: bytes) -> None:
+        """A raw (CDR) joint_command: decoded and checked without a message object."""
         self.command_publishers.poll()  # a graph query at most every 0.1 s
         try:
-            cmd: JointCommand | None = ros_io.msg_to_command(msg)
+            tick, cmd = ros_io.decode_command_checked(data)
         except ros_io.MessageError as exc:
-            cmd = None
+            cmd, tick = None, exc.tick
             with self.lock:
                 self.rejected += 1
                 self.last_rejection = str(exc)
-            self.get_logger().warn(f'rejected JointCommand for tick {msg.tick}: {exc}; '
-                                   'the previous command stays in force',
-                                   throttle_duration_sec=1.0)
+            self.get_logger().warn(f'rejected JointCommand: {exc}; the previous command stays '
+                                   'in force', throttle_duration_sec=1.0)
+            if tick is None:
+                return  # not even its tick could be read
         with self.command_arrived:
             if (cmd is not None and self.cfg.mode == 'realtime'
-                    and int(msg.tick) < self.newest_command_tick):
+                    and tick < self.newest_command_tick):
                 # Older than a command already in: a replay, a forged command or a late one;
                 # the sim never steps back to it. (Lockstep keys commands by tick.)
                 self.guard.reject('joint_command_out_of_order',
-                                  f'tick {msg.tick} after tick {self.newest_command_tick}')
+                                  f'tick {tick} after tick {self.newest_command_tick}')
                 return
-            if int(msg.tick) > self.sim.tick:
+            if tick > self.sim.tick:
                 # It answers a state this episode has not produced: one from before a
                 # reset (or forged). Applying it would step the new episode on it.
                 self.sim.stale_commands += 1
-                self.get_logger().warn(f'ignored JointCommand for tick {msg.tick}: the sim is '
+                self.get_logger().warn(f'ignored JointCommand for tick {tick}: the sim is '
                                        f'at tick {self.sim.tick} (a command from before a '
                                        'reset?)', throttle_duration_sec=1.0)
                 return
             if cmd is not None:
-                self.last_command = (cmd, int(msg.tick))
-                self.command_age.append(self.sim.tick - int(msg.tick))
-                self.newest_command_tick = max(self.newest_command_tick, int(msg.tick))
+                self.last_command = (cmd, tick)
+                self.command_age.append(self.sim.tick - tick)
+                self.newest_command_tick = max(self.newest_command_tick, tick)
                 self.lag_released = False
-            self.pending[int(msg.tick)] = cmd
+            self.pending[tick] = cmd
             self.command_arrived.notify_all()
 
     def on_reset(self, req: ResetSim.Request, resp: ResetSim.Response) -> ResetSim.Response:
@@ -274,17 +278,14 @@ class SimNode(Node):
         sim, k = self.sim, self.sim.tick
         t = sim.time
         if k % self.every_clock == 0:
-            self.pub_clock.publish(Clock(clock=ros_io.stamp(t)))
+            self.pub_clock.publish(cdr.encode_clock(t))
         state = sim.state()
-        # A height-map tick's state is kept for lockstep re-sends: its own message. Any
-        # other tick's fills the one reused message (publish serialises it at once).
-        keep = k % self.every_hm == 0
-        state_msg = ros_io.state_to_msg(state, None if keep else self.state_msg)
+        state_bytes = self.state_encoder.encode(state)
         if k % self.every_state == 0:
-            self.pub_state.publish(state_msg)
+            self.pub_state.publish(state_bytes)
         if k % self.every_hm == 0:
             self.last_hm = ros_io.heightmap_to_msg(sim.heightmap(), t)
-            self.last_hm_state = state_msg
+            self.last_hm_state = state_bytes  # kept for lockstep re-sends
             self.pub_hm.publish(self.last_hm)
         if k % self.every_tools == 0:
             self.publish_tools(state)
@@ -460,7 +461,7 @@ class SimNode(Node):
                     if self.last_hm is not None:
                         self.pub_state.publish(self.last_hm_state)
                         self.pub_hm.publish(self.last_hm)
-                    self.pub_state.publish(ros_io.state_to_msg(self.sim.state()))
+                    self.pub_state.publish(self.state_encoder.encode(self.sim.state()))
         return True
 
     def wait_for_lag(self, k: int) -> bool:

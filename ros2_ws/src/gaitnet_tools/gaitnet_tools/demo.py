@@ -78,20 +78,26 @@ class Monitor(CommandNode):
         self.last_t = 0.0
         self.status = None
         self.diag: dict[str, dict[str, str]] = {}
-        self.node.create_subscription(RobotState, 'gaitnet/robot_state', self.on_state, 100)
+        # raw: the 1 kHz states are read at their tick only, and decoded every 40th
+        self.node.create_subscription(RobotState, 'gaitnet/robot_state', self.on_state, 100,
+                                      raw=True)
         self.node.create_subscription(ControllerStatus, 'gaitnet/controller_status',
                                       self.on_status, 10)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self.on_diag, 10)
         self.spin()
 
-    def on_state(self, m) -> None:
-        if m.tick % 40:
-            return
-        p, q = m.base_pose.position, m.base_pose.orientation
-        self.samples.append(np.concatenate([[p.x, p.y, p.z, q.w, q.x, q.y, q.z],
-                                            np.asarray(m.joint_position)]))
-        self.last_x = p.x
-        self.last_t = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+    def on_state(self, data: bytes) -> None:
+        from gaitnet_common import cdr
+
+        try:
+            if cdr.state_tick(data) % 40:
+                return
+            header, s = cdr.decode_state(data)
+        except cdr.CdrError:
+            return  # not the sim's: the nodes count it
+        self.samples.append(np.concatenate([s.base_pos, s.base_quat, s.q]))
+        self.last_x = float(s.base_pos[0])
+        self.last_t = header.time
 
     def on_status(self, m) -> None:
         self.status = m

@@ -1,0 +1,127 @@
+"""gaitnet_common.cdr against rclpy.serialization: the nodes' raw 1 kHz bytes are the standard
+encoding in both directions (padding bytes aside, which Fast CDR leaves unset)."""
+
+from __future__ import annotations
+
+from gaitnet_common import cdr, ros_io
+from gaitnet_common.types import JointCommand, RobotState
+from gaitnet_msgs.msg import JointCommand as JointCommandMsg
+from gaitnet_msgs.msg import RobotState as RobotStateMsg
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
+
+FRAMES = ['odom', '', 'a', 'ab', 'abc', 'base_link', 'x' * 13, 'ödom']
+STATE_FIELDS = ('base_pos', 'base_quat', 'base_lin_vel', 'base_ang_vel', 'gravity_base', 'q',
+                'qd', 'tau', 'foot_pos_base', 'foot_contact')
+COMMAND_FIELDS = ('q', 'qd', 'kp', 'kd', 'tau')
+
+
+def _state(rng: np.random.Generator) -> RobotState:
+    quat = rng.normal(size=4)
+    return RobotState(
+        tick=int(rng.integers(0, 2**40)), time=float(rng.uniform(0, 1e4)),
+        base_pos=rng.normal(size=3), base_quat=quat / np.linalg.norm(quat),
+        base_lin_vel=rng.normal(size=3), base_ang_vel=rng.normal(size=3),
+        gravity_base=rng.normal(size=3), q=rng.normal(size=12), qd=rng.normal(size=12),
+        tau=rng.normal(size=12), foot_pos_base=rng.normal(size=(4, 3)),
+        foot_contact=rng.random(4) > 0.5)
+
+
+def _assert_same_state(a: RobotState, b: RobotState) -> None:
+    assert a.tick == b.tick
+    assert a.time == pytest.approx(b.time, abs=1e-9)
+    for f in STATE_FIELDS:
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+
+
+@pytest.mark.parametrize('frame', FRAMES)
+def test_state_both_ways(frame: str) -> None:
+    rng = np.random.default_rng(len(frame))
+    for _ in range(20):
+        s = _state(rng)
+        msg = ros_io.state_to_msg(s)
+        msg.header.frame_id = frame
+        ref = serialize_message(msg)
+        mine = cdr.StateEncoder(frame).encode(s)
+        assert len(mine) == len(ref)
+        header, decoded = cdr.decode_state(ref)
+        assert header.frame_id == frame
+        assert (header.sec, header.nanosec) == (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        _assert_same_state(decoded, s)
+        assert cdr.state_tick(ref) == s.tick
+        back = deserialize_message(mine, RobotStateMsg)
+        assert back.header.frame_id == frame
+        _assert_same_state(ros_io.msg_to_state(back), s)
+
+
+def test_state_encoder_returns_fresh_bytes() -> None:
+    rng = np.random.default_rng(1)
+    enc = cdr.StateEncoder()
+    a, b = _state(rng), _state(rng)
+    first = enc.encode(a)
+    enc.encode(b)
+    _assert_same_state(cdr.decode_state(first)[1], a)
+
+
+@pytest.mark.parametrize('n', [12, 0, 1, 13])
+@pytest.mark.parametrize('frame', ['', 'odom', 'abc'])
+def test_command_both_ways(n: int, frame: str) -> None:
+    rng = np.random.default_rng(n)
+    c = JointCommand(**{f: rng.normal(size=n) for f in COMMAND_FIELDS})
+    msg = JointCommandMsg()
+    msg.header.stamp = ros_io.stamp(12.345)
+    msg.header.frame_id = frame
+    msg.tick = 2**33 + 5
+    msg.position, msg.velocity, msg.kp, msg.kd, msg.effort = (
+        getattr(c, f).tolist() for f in COMMAND_FIELDS)
+    ref = serialize_message(msg)
+    mine = cdr.encode_command(c, msg.tick, 12.345, frame)
+    # rclpy sizes an empty sequence as if its values were aligned; Fast CDR writes the count
+    # alone, so the serialised buffer ends in unused bytes then
+    assert len(mine) == len(ref) if n else len(mine) <= len(ref)
+    header, tick, arrays = cdr.decode_command(ref)
+    assert (header.frame_id, tick) == (frame, msg.tick)
+    for a, f in zip(arrays, COMMAND_FIELDS):
+        np.testing.assert_array_equal(a, getattr(c, f))
+    back = deserialize_message(mine, JointCommandMsg)
+    assert (back.tick, back.header.frame_id) == (msg.tick, frame)
+    assert back.header.stamp == msg.header.stamp
+    for name, f in zip(('position', 'velocity', 'kp', 'kd', 'effort'), COMMAND_FIELDS):
+        np.testing.assert_array_equal(getattr(back, name), getattr(c, f))
+
+
+def test_clock() -> None:
+    msg = Clock()
+    msg.clock = ros_io.stamp(3.5)
+    assert cdr.encode_clock(3.5) == serialize_message(msg)
+    assert cdr.decode_clock(serialize_message(msg)) == 3.5
+
+
+@pytest.mark.parametrize('cut', [0, 3, 15, 20, 100, 551])
+def test_truncated_bytes_are_refused(cut: int) -> None:
+    full = cdr.encode_state(_state(np.random.default_rng(0)))
+    with pytest.raises(cdr.CdrError):
+        cdr.decode_state(full[:cut])
+    cmd = cdr.encode_command(JointCommand(), 1, 0.0)
+    if cut < len(cmd):
+        with pytest.raises(cdr.CdrError):
+            cdr.decode_command(cmd[:cut])
+
+
+def test_bad_headers_are_refused() -> None:
+    full = bytearray(cdr.encode_state(_state(np.random.default_rng(0))))
+    big_endian = bytes(b'\x00\x00' + full[2:])
+    with pytest.raises(cdr.CdrError, match='little-endian'):
+        cdr.decode_state(big_endian)
+    huge_frame = bytes(full[:12] + (10**6).to_bytes(4, 'little') + full[16:])
+    with pytest.raises(cdr.CdrError, match='frame_id'):
+        cdr.decode_state(huge_frame)
+    no_nul = bytes(full[:20] + b'x' + full[21:])  # 'odom' + its nul at 16..20
+    with pytest.raises(cdr.CdrError, match='frame_id'):
+        cdr.decode_state(no_nul)
+    count = bytearray(cdr.encode_command(JointCommand(), 1, 0.0))
+    count[28:32] = (10**6).to_bytes(4, 'little')  # frame '': tick at 20, position's count at 28
+    with pytest.raises(cdr.CdrError, match='position'):
+        cdr.decode_command(bytes(count))
