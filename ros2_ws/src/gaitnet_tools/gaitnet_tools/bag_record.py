@@ -12,6 +12,12 @@ Time base of the log times (and so of the bag's start, duration and playback tim
   one time base, the sim time of the graph's header stamps. A /clock that first appears
   later than AUTO_SWITCH_S leaves the bag on the system clock (a warning says so).
 Publish times are the DDS source timestamps (system clock), as rosbag2 writes them.
+
+Taking messages: the subscriptions live on a capture node that no executor spins; every
+DRAIN_PERIOD_S a timer takes what every subscription has queued and handles it in order of
+arrival (the DDS received timestamps), as per-message callbacks would, but with one wake
+for many messages: rclpy rebuilds its wait set from every entity on each wake, which per
+message at 1 kHz on a dozen topics costs most of a core.
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from gaitnet_tools.bag_format import BagError, BagWriter, qos_to_dict
 AUTO_SWITCH_S = 30.0
 DISCOVERY_PERIOD_S = 0.5
 FLUSH_TIMER_S = 0.05
+DRAIN_PERIOD_S = 0.01  # 10 messages per 1 kHz topic per drain
 SUBSCRIPTION_DEPTH = 500  # keep last: rides out executor stalls at 1 kHz
 MAX_HELD = 100_000  # messages kept in memory for a time-base switch (or until the 1st /clock)
 MAX_HELD_BYTES = 64 << 20
@@ -57,6 +64,7 @@ class Recorder:
     def __init__(self, node: Any, writer: BagWriter, topics: Sequence[str] | None,
                  use_sim_time: bool = False, include_hidden: bool = False,
                  regex: str | None = None, exclude_regex: str | None = None) -> None:
+        import rclpy
         from rclpy.clock import Clock, ClockType
 
         self.node = node
@@ -78,7 +86,10 @@ class Recorder:
         self.late_clock_warned = False
         self.error: OSError | None = None  # a write failed (disk full): recording stops
         self.start = time.monotonic()
+        self.capture = rclpy.create_node(f'_{node.get_name()}_capture', context=node.context,
+                                         start_parameter_services=False, enable_rosout=False)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.drain_timer = node.create_timer(DRAIN_PERIOD_S, self.drain, clock=steady)
         self.discovery_timer = node.create_timer(DISCOVERY_PERIOD_S, self.discover, clock=steady)
         self.flush_timer = node.create_timer(FLUSH_TIMER_S, self.tick, clock=steady)
         self.discover()
@@ -124,16 +135,27 @@ class Recorder:
                     self.skipped.add(topic)
                     continue
                 self.recorded.add(topic)
-            self.subscriptions[topic] = self.node.create_subscription(
-                cls, topic, self._callback(topic), _recording_qos(infos), raw=True)
+            self.subscriptions[topic] = self.capture.create_subscription(
+                cls, topic, lambda _data: None, _recording_qos(infos), raw=True)
             if record:
                 self.log.info(f"Subscribed to topic '{topic}'")
 
     # ------------------------------------------------------------------- messages
-    def _callback(self, topic: str) -> Any:
-        def on_message(data: bytes, info: dict[str, Any]) -> None:
-            self.on_message(topic, data, int(info.get('source_timestamp') or 0))
-        return on_message
+    def drain(self) -> None:
+        """Handle every queued message of every subscription, in order of arrival."""
+        batch: list[tuple[int, int, str, bytes, int]] = []
+        for topic, sub in list(self.subscriptions.items()):
+            with sub.handle:
+                for _ in range(SUBSCRIPTION_DEPTH):
+                    taken = sub.handle.take_message(sub.msg_type, True)
+                    if taken is None:
+                        break
+                    data, info = taken
+                    batch.append((int(info.get('received_timestamp') or 0), len(batch), topic,
+                                  data, int(info.get('source_timestamp') or 0)))
+        batch.sort()
+        for received_ns, _, topic, data, publish_ns in batch:
+            self.on_message(topic, data, publish_ns, received_ns)
 
     def _hold(self, item: tuple[str, bytes, int, int]) -> None:
         if len(self.held) < MAX_HELD and self.held_bytes < MAX_HELD_BYTES:
@@ -142,11 +164,14 @@ class Recorder:
         else:
             self.overflow += 1
 
-    def on_message(self, topic: str, data: bytes, publish_ns: int) -> None:
+    def on_message(self, topic: str, data: bytes, publish_ns: int,
+                   received_ns: int = 0) -> None:
+        """One message: publish_ns its DDS source time, received_ns its arrival (system
+        clock; 0 = now)."""
         if self.error is not None:
             return
         try:
-            self._on_message(topic, data, publish_ns)
+            self._on_message(topic, data, publish_ns, received_ns)
         except OSError as exc:
             self.fail(exc)
 
@@ -156,8 +181,8 @@ class Recorder:
             self.error = exc
             self.log.error(f"Writing '{self.writer.uri}' failed: {exc}: recording stops")
 
-    def _on_message(self, topic: str, data: bytes, publish_ns: int) -> None:
-        arrival = time.time_ns()
+    def _on_message(self, topic: str, data: bytes, publish_ns: int, received_ns: int) -> None:
+        arrival = received_ns or time.time_ns()
         if topic == '/clock' and self.mode != 'wall':
             self._on_clock(data)
         if topic not in self.recorded:
@@ -220,7 +245,9 @@ class Recorder:
                 self.fail(exc)
 
     def finish(self) -> None:
-        """Write what is still held (no /clock ever came: arrival times) and warn of drops."""
+        """Write what is still queued and held (no /clock ever came: arrival times) and warn
+        of drops."""
+        self.drain()
         if self.mode == 'sim' and self.sim_ns is None:
             if self.held:
                 self.log.warn(f'No /clock message arrived: {len(self.held)} messages are '
@@ -256,6 +283,7 @@ def record(output: str, topics: Sequence[str] | None, max_duration: float | None
                              start_parameter_services=False)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
+    recorder = None
     try:
         node.get_logger().info('Listening for topics...')
         recorder = Recorder(node, writer, topics, use_sim_time, include_hidden, regex,
@@ -284,6 +312,8 @@ def record(output: str, topics: Sequence[str] | None, max_duration: float | None
     finally:
         if not writer.closed:
             _close_after_failure(writer)
+        if recorder is not None:
+            recorder.capture.destroy_node()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
         for sig, handler in previous.items():

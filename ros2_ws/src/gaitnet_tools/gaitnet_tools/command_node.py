@@ -21,7 +21,10 @@ class CommandNode:
         self.rclpy = rclpy
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
-        self.node = rclpy.create_node(name, context=self.context)
+        # No parameter services: six fewer entities in the wait set rclpy rebuilds on every
+        # wake (the monitor takes robot_state at 1 kHz)
+        self.node = rclpy.create_node(name, context=self.context,
+                                      start_parameter_services=False)
         self.twist = Twist()
         self.twist.linear.x = float(speed)
         self.pub = self.node.create_publisher(Twist, 'cmd_vel', 10)
