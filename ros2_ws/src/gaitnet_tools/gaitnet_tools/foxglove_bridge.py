@@ -91,10 +91,11 @@ class FoxgloveSink:
 
 
 class LiveRecorder(Recorder):
-    """The recorder's discovery and subscriptions; each message is sent on arrival."""
+    """The recorder's discovery and subscriptions; each message is sent as the recorder's
+    drain takes it (every bag_record.DRAIN_PERIOD_S, in order of arrival)."""
 
-    def _on_message(self, topic: str, data: bytes, publish_ns: int) -> None:
-        arrival = time.time_ns()
+    def _on_message(self, topic: str, data: bytes, publish_ns: int, received_ns: int) -> None:
+        arrival = received_ns or time.time_ns()
         if topic == '/clock':
             self._on_clock_live(data)
         if topic not in self.recorded:
