@@ -12,6 +12,7 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
+  <exec_depend>gaitnet_common</exec_depend>
   <exec_depend>gaitnet_msgs</exec_depend>
   <exec_depend>gaitnet_planner</exec_depend>
   <exec_depend>gaitnet_sim</exec_depend>
