@@ -122,7 +122,7 @@ def verdict(d: dict[str, dict[str, str]], hog: bool) -> tuple[bool, str]:
     fails = []
     if termination != '':
         fails.append(f'termination {termination!r}')
-    if not damps == 0:
+    if damps != 0:  # nan (no report) fails too
         fails.append(f'{damps:.0f} controller damping events ({_events(ctrl)})')
     if not (rtf >= 0.95 or lag <= bound):
         fails.append(f'RTF {rtf:.2f} < 0.95 and command lag p99 {lag:.0f} > bound {bound:.0f}')
