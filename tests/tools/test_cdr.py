@@ -125,3 +125,49 @@ def test_bad_headers_are_refused() -> None:
     count[28:32] = (10**6).to_bytes(4, 'little')  # frame '': tick at 20, position's count at 28
     with pytest.raises(cdr.CdrError, match='position'):
         cdr.decode_command(bytes(count))
+
+
+def test_clock_ns_and_bad_clocks() -> None:
+    msg = Clock()
+    msg.clock.sec, msg.clock.nanosec = 7, 123_456_789
+    assert cdr.decode_clock_ns(serialize_message(msg)) == 7_123_456_789
+    with pytest.raises(cdr.CdrError, match='too short'):
+        cdr.decode_clock_ns(b'\x00\x01\x00\x00\x07')
+    with pytest.raises(cdr.CdrError, match='little-endian'):
+        cdr.decode_clock_ns(b'\x00\x00\x00\x00' + bytes(8))
+
+
+@pytest.mark.parametrize('field', ['base_pos', 'base_quat', 'qd', 'foot_pos_base'])
+def test_raw_and_message_decoders_agree_on_bad_values(field: str) -> None:
+    """decode_state_checked (the nodes' raw path) and msg_to_state name the same field."""
+    s = _state(np.random.default_rng(3))
+    getattr(s, field).reshape(-1)[1] = np.nan
+    want = f'{dict(ros_io._STATE_FIELDS)[field]} contains NaN or inf'
+    assert ros_io.state_value_problem(s) == want
+    with pytest.raises(ros_io.MessageError, match=want) as raw:
+        ros_io.decode_state_checked(cdr.encode_state(s))
+    assert raw.value.tick == s.tick
+    with pytest.raises(ros_io.MessageError, match=want):
+        ros_io.msg_to_state(ros_io.state_to_msg(s))
+
+
+def test_decoders_refuse_a_non_unit_quaternion() -> None:
+    s = _state(np.random.default_rng(4))
+    s.base_quat = s.base_quat * 2.0
+    with pytest.raises(ros_io.MessageError, match='unit quaternion'):
+        ros_io.decode_state_checked(cdr.encode_state(s))
+    with pytest.raises(ros_io.MessageError, match='unit quaternion'):
+        ros_io.msg_to_state(ros_io.state_to_msg(s))
+
+
+def test_command_decoders_agree() -> None:
+    c = JointCommand(**{f: np.zeros(12) for f in COMMAND_FIELDS})
+    c.kd[4] = np.inf
+    with pytest.raises(ros_io.MessageError, match='tick 9: kd contains NaN or inf'):
+        ros_io.decode_command_checked(cdr.encode_command(c, 9, 0.0))
+    with pytest.raises(ros_io.MessageError, match='kd contains NaN or inf'):
+        ros_io.msg_to_command(ros_io.command_to_msg(c, 9, 0.0))
+    short = JointCommand(**{f: np.zeros(12) for f in COMMAND_FIELDS})
+    short.q = np.zeros(11)
+    with pytest.raises(ros_io.MessageError, match='position has 11 values, expected 12'):
+        ros_io.decode_command_checked(cdr.encode_command(short, 2, 0.0))

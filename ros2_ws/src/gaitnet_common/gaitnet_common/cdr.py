@@ -54,7 +54,9 @@ def _align(offset: int, n: int) -> int:
     return offset + (-offset % n)
 
 
-def _stamp(t: float) -> tuple[int, int]:
+def stamp_parts(t: float) -> tuple[int, int]:
+    """Sim time in seconds -> builtin_interfaces/Time's (sec, nanosec), nanosecond exact for
+    t >= 0."""
     ns = int(round(t * 1e9))
     return ns // 1_000_000_000, ns % 1_000_000_000
 
@@ -62,7 +64,7 @@ def _stamp(t: float) -> tuple[int, int]:
 def _encode_header(buf: bytearray, frame_id: str, t: float) -> int:
     """Write the encapsulation and a Header into `buf`; returns the payload offset after it."""
     frame = frame_id.encode() + b'\x00'
-    sec, nanosec = _stamp(t)
+    sec, nanosec = stamp_parts(t)
     buf[0:4] = ENCAPSULATION_LE
     buf[4:16] = _HEAD.pack(sec, nanosec, len(frame))
     buf[16:16 + len(frame)] = frame
@@ -161,12 +163,14 @@ def decode_state(data: bytes) -> tuple[Header, RobotState]:
 
 
 # ---------------------------------------------------------------------------- JointCommand
-_COMMAND_FIELDS = ('q', 'qd', 'kp', 'kd', 'tau')  # the .msg's position velocity kp kd effort
+# (the .msg's field, the core JointCommand's field), in the message's order
+COMMAND_FIELDS = (('position', 'q'), ('velocity', 'qd'), ('kp', 'kp'), ('kd', 'kd'),
+                  ('effort', 'tau'))
 
 
 def encode_command(c: JointCommand, tick: int, t: float, frame_id: str = '') -> bytes:
     """A JointCommand message with `tick` and the stamp `t` (s), as bytes."""
-    arrays = [np.asarray(getattr(c, f), dtype='<f8').reshape(-1) for f in _COMMAND_FIELDS]
+    arrays = [np.asarray(getattr(c, f), dtype='<f8').reshape(-1) for _, f in COMMAND_FIELDS]
     frame = frame_id.encode() + b'\x00'
     end = 12 + len(frame)
     tick_at = _align(end, 8)
@@ -197,7 +201,7 @@ def decode_command(data: bytes) -> tuple[Header, int, list[np.ndarray]]:
     tick = _U64.unpack_from(data, tick_at)[0]
     offset = tick_at + 8 - 4  # payload offsets from here on
     arrays = []
-    for name in ('position', 'velocity', 'kp', 'kd', 'effort'):
+    for name, _ in COMMAND_FIELDS:
         count_at = _align(offset, 4)
         if len(data) < 4 + count_at + 4:
             raise CdrError(f'{len(data)} bytes: {name} is cut off')
@@ -213,12 +217,21 @@ def decode_command(data: bytes) -> tuple[Header, int, list[np.ndarray]]:
 # ---------------------------------------------------------------------- rosgraph_msgs/Clock
 def encode_clock(t: float) -> bytes:
     """rosgraph_msgs/Clock for sim time t (s)."""
-    sec, nanosec = _stamp(t)
+    sec, nanosec = stamp_parts(t)
     return ENCAPSULATION_LE + struct.pack('<iI', sec, nanosec)
 
 
-def decode_clock(data: bytes) -> float:
+def decode_clock_ns(data: bytes) -> int:
+    """An encoded rosgraph_msgs/Clock -> its time in integer nanoseconds."""
     if len(data) < 12:
         raise CdrError(f'{len(data)} bytes: too short for a Clock')
+    if bytes(data[0:2]) != ENCAPSULATION_LE[0:2]:
+        raise CdrError(f'encapsulation {bytes(data[0:4]).hex()}: only little-endian CDR is '
+                       'read')
     sec, nanosec = struct.unpack_from('<iI', data, 4)
-    return sec + nanosec * 1e-9
+    return sec * 1_000_000_000 + nanosec
+
+
+def decode_clock(data: bytes) -> float:
+    """An encoded rosgraph_msgs/Clock -> its time in seconds."""
+    return decode_clock_ns(data) / 1e9

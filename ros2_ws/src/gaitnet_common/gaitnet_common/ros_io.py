@@ -35,8 +35,8 @@ class MessageError(ValueError):
 
 def stamp(t: float) -> Time:
     """Sim time in seconds -> builtin_interfaces/Time (nanosecond exact for t >= 0)."""
-    ns = int(round(t * 1e9))
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    sec, nanosec = cdr.stamp_parts(t)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def stamp_to_sec(s: Time) -> float:
@@ -76,91 +76,70 @@ def state_to_msg(s: RobotState, out: RobotStateMsg | None = None) -> RobotStateM
     return m
 
 
-_STATE_ARRAY_SIZES = [NUM_JOINTS, NUM_JOINTS, NUM_JOINTS, 3 * NUM_LEGS]
+# (core field, message field) of every float field of a state, in the message's order
+_STATE_FIELDS = (('base_pos', 'base_pose.position'), ('base_quat', 'base_pose.orientation'),
+                 ('base_lin_vel', 'base_lin_vel'), ('base_ang_vel', 'base_ang_vel'),
+                 ('gravity_base', 'gravity_base'), ('q', 'joint_position'),
+                 ('qd', 'joint_velocity'), ('tau', 'joint_effort'),
+                 ('foot_pos_base', 'foot_position_base'))
+_STATE_ARRAYS = (('joint_position', NUM_JOINTS), ('joint_velocity', NUM_JOINTS),
+                 ('joint_effort', NUM_JOINTS), ('foot_position_base', 3 * NUM_LEGS))
+
+
+def state_value_problem(s: RobotState) -> str:
+    """'' if every value of the state is finite and its orientation a unit quaternion; else
+    what is wrong, naming the message field. Every decoder of a robot_state checks this."""
+    if not (np.isfinite(s.base_pos).all() and np.isfinite(s.base_quat).all()
+            and np.isfinite(s.base_lin_vel).all() and np.isfinite(s.base_ang_vel).all()
+            and np.isfinite(s.gravity_base).all() and np.isfinite(s.q).all()
+            and np.isfinite(s.qd).all() and np.isfinite(s.tau).all()
+            and np.isfinite(s.foot_pos_base).all()):
+        for field, name in _STATE_FIELDS:
+            if not np.isfinite(getattr(s, field)).all():
+                return f'{name} contains NaN or inf'
+    norm = float(np.linalg.norm(s.base_quat))
+    if not 0.9 < norm < 1.1:
+        return f'base orientation is not a unit quaternion (norm {norm:.3f})'
+    return ''
 
 
 def msg_to_state(m: RobotStateMsg) -> RobotState:
+    """A RobotState message -> the core state; raises MessageError on arrays of the wrong
+    size or a state_value_problem. (Frame, stamp and the guard's bounds are checked by
+    decode_state_checked, the path the nodes take.)"""
+    for name, n in _STATE_ARRAYS:
+        if len(getattr(m, name)) != n:
+            raise MessageError(f'{name} has {len(getattr(m, name))} values, expected {n}')
     p, q = m.base_pose.position, m.base_pose.orientation
     v, w, g = m.base_lin_vel, m.base_ang_vel, m.gravity_base
-    # The common case at 1 kHz in one pass: every size right and every value finite. Any
-    # other message takes the field-by-field path, which names what is wrong.
-    arrays = (m.joint_position, m.joint_velocity, m.joint_effort, m.foot_position_base)
-    flat = None
-    if [len(a) for a in arrays] == _STATE_ARRAY_SIZES:
-        flat = np.concatenate(((p.x, p.y, p.z, q.w, q.x, q.y, q.z, v.x, v.y, v.z, w.x, w.y,
-                                w.z, g.x, g.y, g.z), *arrays), dtype=np.float64)
-    if flat is not None and np.isfinite(flat).all():
-        s = RobotState(tick=int(m.tick), time=stamp_to_sec(m.header.stamp),
-                       base_pos=flat[0:3], base_quat=flat[3:7], base_lin_vel=flat[7:10],
-                       base_ang_vel=flat[10:13], gravity_base=flat[13:16], q=flat[16:28],
-                       qd=flat[28:40], tau=flat[40:52],
-                       foot_pos_base=flat[52:64].reshape(NUM_LEGS, 3),
-                       foot_contact=np.array(m.foot_contact, dtype=bool))
-    else:
-        s = _msg_to_state_checked(m)
-    norm = float(np.linalg.norm(s.base_quat))
-    if not 0.9 < norm < 1.1:
-        raise MessageError(f'base orientation is not a unit quaternion (norm {norm:.3f})')
+    flat = np.concatenate(((p.x, p.y, p.z, q.w, q.x, q.y, q.z, v.x, v.y, v.z, w.x, w.y,
+                            w.z, g.x, g.y, g.z), m.joint_position, m.joint_velocity,
+                           m.joint_effort, m.foot_position_base), dtype=np.float64)
+    s = RobotState(tick=int(m.tick), time=stamp_to_sec(m.header.stamp),
+                   base_pos=flat[0:3], base_quat=flat[3:7], base_lin_vel=flat[7:10],
+                   base_ang_vel=flat[10:13], gravity_base=flat[13:16], q=flat[16:28],
+                   qd=flat[28:40], tau=flat[40:52],
+                   foot_pos_base=flat[52:64].reshape(NUM_LEGS, 3),
+                   foot_contact=np.array(m.foot_contact, dtype=bool))
+    why = state_value_problem(s)
+    if why:
+        raise MessageError(why, s.tick)
     return s
 
 
 def decode_state_checked(data: bytes) -> RobotState:
     """A raw (CDR) robot_state -> the core state, checked as every node checks one: frame
-    `odom` and a valid stamp, every value finite and within the guard's bounds, a unit
-    quaternion. Raises MessageError naming the tick (where it could be read) and what is
-    wrong."""
+    `odom` and a valid stamp, state_value_problem, and the guard's bounds. Raises
+    MessageError naming the tick (where it could be read) and what is wrong."""
     try:
         header, s = cdr.decode_state(data)
     except cdr.CdrError as exc:
         raise MessageError(str(exc)) from None
-    why = check_frame_stamp(header.frame_id, header.sec, header.nanosec, (WORLD_FRAME,))
-    if not why:
-        flat = np.concatenate((s.base_pos, s.base_quat, s.base_lin_vel, s.base_ang_vel,
-                               s.gravity_base, s.q, s.qd, s.tau, s.foot_pos_base.reshape(-1)))
-        if not np.isfinite(flat).all():
-            why = _first_bad_field(s)
-        else:
-            norm = float(np.linalg.norm(s.base_quat))
-            why = ('' if 0.9 < norm < 1.1 else
-                   f'base orientation is not a unit quaternion (norm {norm:.3f})')
-            why = why or check_state(s)
+    why = (check_frame_stamp(header.frame_id, header.sec, header.nanosec, (WORLD_FRAME,))
+           or state_value_problem(s) or check_state(s))
     if why:
         raise MessageError(f'tick {s.tick}: {why}', s.tick)
     return s
-
-
-def _first_bad_field(s: RobotState) -> str:
-    names = {'base_pos': 'base_pose.position', 'base_quat': 'base_pose.orientation',
-             'base_lin_vel': 'base_lin_vel', 'base_ang_vel': 'base_ang_vel',
-             'gravity_base': 'gravity_base', 'q': 'joint_position', 'qd': 'joint_velocity',
-             'tau': 'joint_effort', 'foot_pos_base': 'foot_position_base'}
-    for field, name in names.items():
-        if not np.isfinite(getattr(s, field)).all():
-            return f'{name} contains NaN or inf'
-    return ''
-
-
-def _msg_to_state_checked(m: RobotStateMsg) -> RobotState:
-    """msg_to_state field by field: raises MessageError naming the first bad field."""
-    p, q = m.base_pose.position, m.base_pose.orientation
-    return RobotState(
-        tick=int(m.tick),
-        time=stamp_to_sec(m.header.stamp),
-        base_pos=_finite('base_pose.position', [p.x, p.y, p.z], 3),
-        base_quat=_finite('base_pose.orientation', [q.w, q.x, q.y, q.z], 4),
-        base_lin_vel=_finite('base_lin_vel', [m.base_lin_vel.x, m.base_lin_vel.y,
-                                              m.base_lin_vel.z], 3),
-        base_ang_vel=_finite('base_ang_vel', [m.base_ang_vel.x, m.base_ang_vel.y,
-                                              m.base_ang_vel.z], 3),
-        gravity_base=_finite('gravity_base', [m.gravity_base.x, m.gravity_base.y,
-                                              m.gravity_base.z], 3),
-        q=_finite('joint_position', m.joint_position, NUM_JOINTS),
-        qd=_finite('joint_velocity', m.joint_velocity, NUM_JOINTS),
-        tau=_finite('joint_effort', m.joint_effort, NUM_JOINTS),
-        foot_pos_base=_finite('foot_position_base', m.foot_position_base,
-                              3 * NUM_LEGS).reshape(NUM_LEGS, 3),
-        foot_contact=np.array(m.foot_contact, dtype=bool),
-    )
 
 
 # ---------------------------------------------------------------------------- JointCommand
@@ -176,18 +155,19 @@ def command_to_msg(c: JointCommand, tick: int, t: float) -> JointCommandMsg:
     return m
 
 
-def msg_to_command(m: JointCommandMsg) -> JointCommand:
-    c = JointCommand(
-        q=_finite('position', m.position, NUM_JOINTS),
-        qd=_finite('velocity', m.velocity, NUM_JOINTS),
-        kp=_finite('kp', m.kp, NUM_JOINTS),
-        kd=_finite('kd', m.kd, NUM_JOINTS),
-        tau=_finite('effort', m.effort, NUM_JOINTS),
-    )
+def _command(arrays: list) -> JointCommand:
+    """The five arrays of a JointCommand message, in its order -> the core command, with
+    sizes, finiteness and JointCommand.validate checked."""
+    c = JointCommand(**{core: _finite(name, a, NUM_JOINTS)
+                        for (name, core), a in zip(cdr.COMMAND_FIELDS, arrays)})
     reason = c.validate()
     if reason is not None:
         raise MessageError(reason)
     return c
+
+
+def msg_to_command(m: JointCommandMsg) -> JointCommand:
+    return _command([getattr(m, name) for name, _ in cdr.COMMAND_FIELDS])
 
 
 def decode_command_checked(data: bytes) -> tuple[int, JointCommand]:
@@ -198,14 +178,9 @@ def decode_command_checked(data: bytes) -> tuple[int, JointCommand]:
     except cdr.CdrError as exc:
         raise MessageError(str(exc)) from None
     try:
-        c = JointCommand(*(_finite(name, a, NUM_JOINTS) for name, a in zip(
-            ('position', 'velocity', 'kp', 'kd', 'effort'), arrays)))
-        reason = c.validate()
-        if reason is not None:
-            raise MessageError(reason)
+        return tick, _command(arrays)
     except MessageError as exc:
         raise MessageError(f'tick {tick}: {exc}', tick) from None
-    return tick, c
 
 
 # ------------------------------------------------------------------------------- HeightMap

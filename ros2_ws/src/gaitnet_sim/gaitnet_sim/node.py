@@ -279,15 +279,19 @@ class SimNode(Node):
         t = sim.time
         if k % self.every_clock == 0:
             self.pub_clock.publish(cdr.encode_clock(t))
-        state = sim.state()
-        state_bytes = self.state_encoder.encode(state)
-        if k % self.every_state == 0:
+        state_due, hm_due = k % self.every_state == 0, k % self.every_hm == 0
+        tools_due = k % self.every_tools == 0
+        if state_due or hm_due or tools_due:  # the state is read out only when sent
+            state = sim.state()
+        if state_due or hm_due:
+            state_bytes = self.state_encoder.encode(state)
+        if state_due:
             self.pub_state.publish(state_bytes)
-        if k % self.every_hm == 0:
+        if hm_due:
             self.last_hm = ros_io.heightmap_to_msg(sim.heightmap(), t)
             self.last_hm_state = state_bytes  # kept for lockstep re-sends
             self.pub_hm.publish(self.last_hm)
-        if k % self.every_tools == 0:
+        if tools_due:
             self.publish_tools(state)
         if k % self.every_tf == 0:
             self.pub_tf.publish(tf_message(self.frames.dynamic(), t))

@@ -40,6 +40,19 @@ MAX_HELD = 100_000  # messages kept in memory for a time-base switch (or until t
 MAX_HELD_BYTES = 64 << 20
 
 
+def read_clock_ns(data: bytes, log: Any) -> int | None:
+    """A raw /clock message's time in ns, or None (with a throttled warning) for bytes that
+    are not a Clock: the message itself is still recorded as received."""
+    from gaitnet_common import cdr
+
+    try:
+        return cdr.decode_clock_ns(data)
+    except cdr.CdrError as exc:
+        log.warning(f'/clock message ignored for the time base: {exc}',
+                    throttle_duration_sec=5.0)
+        return None
+
+
 def _recording_qos(infos: Sequence[Any]) -> Any:
     """Adapt to the publishers, as rosbag2 does: reliable/transient local only if all are."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -199,12 +212,11 @@ class Recorder:
             self._hold((topic, data, arrival, publish_ns))
 
     def _on_clock(self, data: bytes) -> None:
-        from rclpy.serialization import deserialize_message
-        from rosgraph_msgs.msg import Clock
-
-        clock = deserialize_message(data, Clock).clock
+        ns = read_clock_ns(data, self.log)
+        if ns is None:
+            return
         first = self.sim_ns is None
-        self.sim_ns = clock.sec * 1_000_000_000 + clock.nanosec
+        self.sim_ns = ns
         if not first:
             return
         if self.mode == 'auto':

@@ -29,7 +29,7 @@ import time
 from typing import Any
 
 from gaitnet_tools.bag_format import BagError, message_definition, normalize_type, type_hash
-from gaitnet_tools.bag_record import Recorder
+from gaitnet_tools.bag_record import Recorder, read_clock_ns
 
 DEFAULT_HOST = '127.0.0.1'
 DEFAULT_PORT = 8765
@@ -104,11 +104,9 @@ class LiveRecorder(Recorder):
         self.writer.write(topic, data, log_ns, publish_ns or arrival)
 
     def _on_clock_live(self, data: bytes) -> None:
-        from rclpy.serialization import deserialize_message
-        from rosgraph_msgs.msg import Clock
-
-        clock = deserialize_message(data, Clock).clock
-        self.sim_ns = clock.sec * 1_000_000_000 + clock.nanosec
+        ns = read_clock_ns(data, self.log)
+        if ns is not None:
+            self.sim_ns = ns
 
     def tick(self) -> None:
         """No time-base switch and nothing to flush."""
