@@ -14,9 +14,11 @@ not finishing the trial.
 Episode seeds come from (--seed, void density, velocity, trial), so a run is deterministic
 and a larger grid or more trials keep the seeds of the episodes already run. Episodes are
 appended to DIR/results.csv as they finish: a rerun with the same DIR skips them (resume).
-Parallel over processes (--workers); in each, up to --batch episodes run side by side on
-the batched rollout engine (gaitnet_training.rollout), one sim and policy per robot and a fresh
-controller per batch, so the rows do not depend on --workers or --batch. A batch's rows
+Parallel over processes (--workers: a local process pool, or Ray actors with --backend ray,
+on a local Ray instance or the cluster of --ray-address); in each, up to --batch episodes
+run side by side on the batched rollout engine (gaitnet_training.rollout), one sim and
+policy per robot and a fresh controller per batch, so the rows do not depend on --workers,
+--batch or --backend. The driver writes every row. A batch's rows
 are written when the whole batch ends: a stop (signal, --max-wall-minutes) loses the
 episodes of the batches still running.
 Ctrl-C or SIGTERM (`kill PID`, also for a `nohup ... &` background job) stops a run
@@ -64,6 +66,7 @@ from gaitnet_training.evaluation.report import (
     summarize,
 )
 from gaitnet_training.evaluation.runner import (
+    BACKENDS,
     STOP_EXIT_STATUS,
     STOPPED_SIGINT,
     STOPPED_SIGTERM,
@@ -106,7 +109,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--trials', type=int, default=50, help='episodes per cell (default 50)')
     p.add_argument('--duration', type=float, default=20.0, help='episode length, s (20)')
     p.add_argument('--seed', type=int, default=0, help='run seed (default 0)')
-    p.add_argument('--workers', type=int, default=1, help='processes (default 1)')
+    p.add_argument('--workers', type=int, default=1,
+                   help='worker processes, or Ray actors with --backend ray (default 1)')
+    p.add_argument('--backend', choices=BACKENDS, default='mp',
+                   help='mp: a local process pool (default); ray: Ray actors, on a local '
+                        'Ray instance unless --ray-address names a cluster. The rows are the '
+                        'same either way, wall times aside')
+    p.add_argument('--ray-address', default=None, metavar='ADDR',
+                   help="with --backend ray: the cluster to join (e.g. 'auto' or "
+                        "'HEAD_IP:6379'); every node needs this project set up at the same "
+                        'commit (checked)')
     p.add_argument('--batch', type=int, default=8,
                    help='episodes run side by side in each process on the batched engine '
                         '(default 8; the results do not depend on it)')
@@ -157,6 +169,10 @@ def check_args(args: argparse.Namespace) -> tuple[tuple[float, ...], tuple[float
         raise UsageError('--duration must be > 0 and a whole number of milliseconds')
     if args.workers < 1:
         raise UsageError('--workers must be >= 1')
+    if args.ray_address is not None and args.backend != 'ray':
+        raise UsageError('--ray-address needs --backend ray')
+    if args.backend == 'ray' and args.via_ros:
+        raise UsageError('--via-ros runs the graph on this machine: use --backend mp')
     if not 0.0 <= args.max_wall_minutes < math.inf:
         raise UsageError('--max-wall-minutes must be finite and >= 0')
     if Path(args.out).exists() and not Path(args.out).is_dir():
@@ -235,7 +251,7 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
             append_line(f, ','.join(CSV_FIELDS) + '\n')
         with stop_on_signals():
             episodes = execute(todo, spec, args.duration, args.workers, args.batch,
-                                not args.no_progress)
+                               not args.no_progress, args.backend, args.ray_address)
             try:
                 for row in episodes:
                     append_line(f, csv_line(row, CSV_FIELDS))
@@ -262,7 +278,7 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
     runs.append({'command': 'python training/evaluate.py ' + ' '.join(
                      _quote(a) for a in (argv if argv is not None else sys.argv[1:])),
                  'episodes_run': ran, 'stopped': stopped, 'workers': args.workers,
-                 'batch': args.batch,
+                 'batch': args.batch, 'backend': args.backend,
                  'wall_s': wall,
                  'finished': time.strftime('%Y-%m-%d %H:%M:%S %Z'), 'commit': git_commit()})
     summary.update({

@@ -1,7 +1,8 @@
 """The evaluation's episodes: a worker process's sim, controller factory and policy
 (WORKER, built by init_worker from a PolicySpec), one episode or a batch side by side on the
-batched engine, the CSV row of an episode, and the run over worker processes with the
-signal handling that stops it cleanly. trace_episode runs the same episodes."""
+batched engine, the CSV row of an episode, and the run over worker processes (a local
+process pool, or Ray actors on a local instance or a cluster) with the signal handling that
+stops it cleanly. trace_episode runs the same episodes."""
 
 from __future__ import annotations
 
@@ -156,11 +157,85 @@ def stop_on_signals() -> Any:
             signal.signal(sig, handler)
 
 
+BACKENDS = ('mp', 'ray')
+RAY_OBJECT_STORE_BYTES = 128 << 20  # a local instance's store: rows are small
+
+
+class RayWorker:
+    """One Ray actor: a worker process initialised as init_worker does, which runs chunks
+    of tasks with task_rows. `identity` lets the driver check that the actor runs the same
+    commit and checkpoints as itself (a cluster's nodes each have their own checkout)."""
+
+    def __init__(self, spec: PolicySpec, duration: float) -> None:
+        init_worker(spec, duration)
+
+    def identity(self) -> dict[str, Any]:
+        import socket
+
+        from gaitnet_training.evaluation.report import git_commit
+        from gaitnet_training.evaluation.spec import checkpoint_digests
+        return {'host': socket.gethostname(), 'commit': git_commit(),
+                'checkpoints': checkpoint_digests(WORKER['spec'])}
+
+    def rows(self, tasks: list[Task]) -> list[dict[str, Any]]:
+        return task_rows(tasks)
+
+
+def _ray_chunks(chunks: list[list[Task]], spec: PolicySpec, duration: float, workers: int,
+                address: str | None) -> Any:
+    """The chunks' rows on `workers` Ray actors, each chunk's rows as it finishes. A local
+    Ray instance of `workers` CPUs unless `address` names a cluster to join."""
+    import ray
+
+    from gaitnet_training.evaluation.report import git_commit
+    from gaitnet_training.evaluation.spec import checkpoint_digests
+    started = not ray.is_initialized()
+    if started:
+        if address:
+            ray.init(address=address, log_to_driver=False)
+        else:
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
+                     object_store_memory=RAY_OBJECT_STORE_BYTES)
+    actor_cls = ray.remote(num_cpus=1)(RayWorker)
+    actors = [actor_cls.remote(spec, duration) for _ in range(min(workers, len(chunks)))]
+    try:
+        mine = {'commit': git_commit(), 'checkpoints': checkpoint_digests(spec)}
+        for ident in ray.get([a.identity.remote() for a in actors]):
+            theirs = {k: ident[k] for k in mine}
+            if theirs != mine:
+                raise RuntimeError(f'a Ray worker on {ident["host"]} runs {theirs}, this '
+                                   f'driver {mine}: check out the same commit and models/ '
+                                   'on every node')
+        todo = iter(chunks)
+        pending: dict[Any, Any] = {}
+        for actor in actors:
+            chunk = next(todo, None)
+            if chunk is not None:
+                pending[actor.rows.remote(chunk)] = actor
+        while pending:
+            (ref,), _ = ray.wait(list(pending), num_returns=1)
+            actor = pending.pop(ref)
+            chunk = next(todo, None)
+            if chunk is not None:
+                pending[actor.rows.remote(chunk)] = actor
+            yield ray.get(ref)
+    finally:
+        for actor in actors:
+            ray.kill(actor)
+        if started:
+            ray.shutdown()
+
+
 def execute(tasks: list[Task], spec: PolicySpec, duration: float, workers: int,
-             batch: int, progress: bool) -> Any:
+            batch: int, progress: bool, backend: str = 'mp',
+            ray_address: str | None = None) -> Any:
     """Rows of the tasks' episodes as they finish: `batch` episodes side by side per
-    worker process (a batch's rows come together)."""
+    worker process (a batch's rows come together). backend 'mp': a local process pool of
+    `workers` (in this process when 1); 'ray': `workers` Ray actors. The rows are the same
+    whichever ran them (seeds are per episode), wall times aside."""
     from tqdm import tqdm
+    if backend not in BACKENDS:
+        raise ValueError(f'backend must be one of {BACKENDS}, got {backend!r}')
     bar = tqdm(total=len(tasks), disable=not progress or not tasks, unit='ep',
                desc=spec.name, file=sys.stderr)
     # No more robots per process than keep every worker busy: 16 tasks on 8 workers are 8
@@ -168,7 +243,15 @@ def execute(tasks: list[Task], spec: PolicySpec, duration: float, workers: int,
     batch = max(1, min(batch, math.ceil(len(tasks) / max(workers, 1))))
     chunks = [tasks[i:i + batch] for i in range(0, len(tasks), batch)]
     try:
-        if workers == 1 or len(chunks) <= 1:
+        if backend == 'ray':
+            if chunks:
+                with contextlib.closing(_ray_chunks(chunks, spec, duration, workers,
+                                                    ray_address)) as batches:
+                    for rows in batches:
+                        for row in rows:
+                            yield row
+                            bar.update()
+        elif workers == 1 or len(chunks) <= 1:
             if tasks:
                 init_worker(spec, duration)
             for chunk in chunks:
