@@ -27,6 +27,10 @@ python3-osqp-pip:
   '*':
     pip:
       packages: [osqp]
+python3-ray-pip:
+  '*':
+    pip:
+      packages: [ray]
 python3-torch-pip:
   '*':
     pip:

@@ -20,6 +20,7 @@
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-torch-pip</exec_depend>
   <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
+  <exec_depend>python3-ray-pip</exec_depend>
 
   <export>
     <build_type>ament_python</build_type>
