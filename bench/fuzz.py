@@ -264,9 +264,15 @@ class Generator:
         from geometry_msgs.msg import Twist
 
         m = Twist()
+        from gaitnet_common.guard import CMD_VEL_IMPLAUSIBLE
+
+        # 'huge': beyond what the nodes take as a velocity command (rejected). A value
+        # between the limits and that bound is a valid command, clamped (tested in
+        # tests/ros/test_node_guards.py), not an invalid message.
         kind = self._pick(('nan', 'huge'))
+        low = math.log10(CMD_VEL_IMPLAUSIBLE) + 0.01
         v = self.bad_float(False) if kind == 'nan' \
-            else float(self.rng.choice([-1, 1]) * 10.0 ** self.rng.uniform(-0.3, 300))
+            else float(self.rng.choice([-1, 1]) * 10.0 ** self.rng.uniform(low, 300))
         part, axis = self._pick((('linear', 'x'), ('linear', 'y'), ('angular', 'z')))
         setattr(getattr(m, part), axis, v)
         return kind, m

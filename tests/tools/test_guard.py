@@ -9,6 +9,7 @@ from gaitnet_common.guard import (
     check_heightmap,
     check_limits,
     clamp_command,
+    cmd_vel_problem,
 )
 from gaitnet_common.types import HeightMap
 import numpy as np
@@ -78,3 +79,11 @@ def test_cmd_vel_is_clamped_to_the_thesis_ranges() -> None:
     assert not changed
     with pytest.raises(ValueError, match='cmd_vel_limits'):
         check_limits((0.2, float('nan'), 0.4), 'cmd_vel_limits')
+
+
+def test_implausible_cmd_vel_is_rejected_not_clamped() -> None:
+    assert cmd_vel_problem(np.array([2.0, -0.1, -3.0])) == ''  # clamped, as above
+    assert cmd_vel_problem(np.array([10.0, 0.0, -10.0])) == ''
+    assert 'beyond 10 m/s' in cmd_vel_problem(np.array([0.0, 1e300, 0.0]))
+    assert 'beyond 10 m/s' in cmd_vel_problem(np.array([0.0, 0.0, -10.5]))
+    assert 'not finite' in cmd_vel_problem(np.array([np.nan, 0.0, 0.0]))

@@ -185,6 +185,23 @@ class TickOrder:
         self.rejected = -1
 
 
+# |v_x|, |v_y| (m/s) or |w_z| (rad/s) beyond this is not a command anyone meant (a Go1
+# tops out near 3.5 m/s): /cmd_vel is rejected, not clamped to the limits at full speed.
+CMD_VEL_IMPLAUSIBLE = 10.0
+
+
+def cmd_vel_problem(u: np.ndarray) -> str:
+    """'' for a usable (v_x, v_y, w_z) command (clamp it to the limits next); else why it is
+    rejected: a non-finite component, or one beyond CMD_VEL_IMPLAUSIBLE."""
+    u = np.asarray(u, dtype=np.float64)
+    if not np.all(np.isfinite(u)):
+        return f'{u.tolist()} is not finite'
+    if np.any(np.abs(u) > CMD_VEL_IMPLAUSIBLE):
+        return (f'{u.tolist()} has a component beyond {CMD_VEL_IMPLAUSIBLE:g} m/s or rad/s '
+                '(not a velocity command)')
+    return ''
+
+
 def clamp_command(u: np.ndarray, limits: tuple[float, ...]) -> tuple[np.ndarray, bool]:
     """u clamped to +-limits per component, and whether it had to be; u must be finite."""
     lim = np.asarray(limits, dtype=np.float64)

@@ -64,6 +64,7 @@ from gaitnet_common.guard import (
     check_limits,
     check_positive,
     clamp_command,
+    cmd_vel_problem,
     refuse_parameter_changes,
 )
 from gaitnet_common.params import param
@@ -310,8 +311,9 @@ class ControllerNode(Node):
 
     def on_cmd_vel(self, msg: Twist) -> None:
         u = np.array([msg.linear.x, msg.linear.y, msg.angular.z])
-        if not np.all(np.isfinite(u)):
-            self.reject_input('cmd_vel', f'{u.tolist()} is not finite')
+        why = cmd_vel_problem(u)
+        if why:
+            self.reject_input('cmd_vel', why)
             return
         clamped, changed = clamp_command(u, self.cfg.cmd_vel_limits)
         if changed:

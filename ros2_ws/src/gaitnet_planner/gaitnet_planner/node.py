@@ -41,6 +41,7 @@ from gaitnet_common.guard import (
     check_limits,
     check_positive,
     clamp_command,
+    cmd_vel_problem,
     refuse_parameter_changes,
 )
 from gaitnet_common.params import param
@@ -156,8 +157,9 @@ class PlannerNode(Node):
     # ---------------------------------------------------------------- inputs
     def on_cmd_vel(self, msg: Twist) -> None:
         u = np.array([msg.linear.x, msg.linear.y, msg.angular.z])
-        if not np.all(np.isfinite(u)):
-            self.guard.reject('cmd_vel', f'{u.tolist()} is not finite: ignored')
+        why = cmd_vel_problem(u)
+        if why:
+            self.guard.reject('cmd_vel', f'{why}: ignored')
             return
         self.u, changed = clamp_command(u, self.cfg.cmd_vel_limits)
         if changed:
