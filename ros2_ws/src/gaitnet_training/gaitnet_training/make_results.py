@@ -26,7 +26,13 @@ from gaitnet_training import gait_pattern
 from gaitnet_training.compare import THESIS_GRID, figure, is_reduced, load_summary, table
 from gaitnet_training.failure_census import CLASSES as CENSUS_CLASSES
 from gaitnet_training.paths import REPO
-from gaitnet_training.results_io import cell_name
+from gaitnet_training.results_io import (
+    SUPERSEDED,
+    cell_name,
+    is_legacy,
+    provenance_problem,
+    superseded,
+)
 
 ROOT = REPO
 
@@ -103,6 +109,23 @@ def _mixed_commits(s: dict[str, Any]) -> list[str]:
 
 
 PLATFORM_EXIT_M = 0.5  # the robot starts 0.5 m before the end of the 1 m solid platform
+
+
+def _legacy_note(folder: Path) -> list[str]:
+    if not is_legacy(folder / 'results.csv'):
+        return []
+    return ['Provenance: legacy. The rows of this folder were written before each row carried '
+            'its commit and config, so they cannot be checked against the commands below.', '']
+
+
+def superseded_lines(root: Path) -> list[str]:
+    """The folders left out of every table, and why."""
+    found = sorted(f for f in root.glob('*/') if superseded(f))
+    if not found:
+        return []
+    return ['## Superseded folders', '',
+            'Left out of every table above and below:', '',
+            *(f'- `{f.name}/`: {superseded(f)}' for f in found), '']
 
 
 def walking(rows: list[dict[str, str]]) -> tuple[int, int, int, float]:
@@ -201,7 +224,7 @@ def with_key_trials(root: Path, folder: Path, grid_rows: list[dict[str, str]]
     by (cell, trial)), and a note instead when that folder is another run."""
     mine = list(grid_rows)
     key = root / f'{KEY_PREFIX}{folder.name}'
-    if not (key / 'results.csv').is_file():
+    if not (key / 'results.csv').is_file() or superseded(key):
         return mine, ''
     same = ((key / 'config.json').is_file() and json.loads(
         (key / 'config.json').read_text()) == json.loads((folder / 'config.json').read_text()))
@@ -245,6 +268,12 @@ def key_cell_lines(root: Path, folders: list[Path],
         mine, note = with_key_trials(root, folder, grid_rows)
         notes += [note] if note else []
         pols.append((folder.name, mine))
+    for key in sorted(root.glob(f'{KEY_PREFIX}*/results.csv')):
+        grid = root / key.parent.name[len(KEY_PREFIX):]
+        if superseded(grid) and not superseded(key.parent):
+            pols.append((grid.name, gait_pattern.read_rows(key.parent)))
+            notes.append(f'`{grid.name}`: the trials of `{key.parent.name}/` alone (its grid '
+                         'folder is superseded).')
     if not pols:
         return []
     out = [*prose('key_cells', key_prefix=KEY_PREFIX), *key_cell_table(pols)]
@@ -366,6 +395,7 @@ def section(folder: Path, s: dict[str, Any], doc_dir: Path) -> str:
            f'Hardware: {hw["cpu"]}, {hw["cpus_visible"]} CPU(s) visible (shared with other '
            f'jobs while it ran), Python {hw["python"]}, {hw["platform"]}.', '',
            *_mixed_commits(s),
+           *_legacy_note(folder),
            'Commands (in order; each resumes the same folder):', '', '```']
     for run in s['runs']:
         out.append(f'{run["command"]}   # {run["episodes_run"]} episodes, '
@@ -387,6 +417,8 @@ def key_runs(root: Path, keep: Any) -> list[tuple[Path, dict[str, Any]]]:
     """The key_cells_* folders with results whose config.json policy entry passes keep()."""
     runs = []
     for cfg_path in sorted(root.glob(f'{KEY_PREFIX}*/config.json')):
+        if superseded(cfg_path.parent):
+            continue
         policy = json.loads(cfg_path.read_text())['policy']
         if keep(policy) and (cfg_path.parent / 'results.csv').is_file():
             runs.append((cfg_path.parent, policy))
@@ -555,8 +587,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--out', default=str(ROOT / 'docs' / 'RESULTS.md'))
     args = p.parse_args(argv)
     root = Path(args.results)
+    # One command at one commit per folder: a folder with a row of another run is refused
+    # (nothing is written); superseded folders are left out, legacy ones labelled.
+    problems = [why for f in sorted(root.glob('*/results.csv'))
+                if not superseded(f.parent) and (why := provenance_problem(f.parent))]
+    if problems:
+        for why in problems:
+            print(f'make_results.py: error: {why}', file=sys.stderr)
+        print(f'make_results.py: {args.out} not written: re-run those folders, or mark one '
+              f'superseded (a {SUPERSEDED} file saying why)', file=sys.stderr)
+        return 1
     every = sorted(f.parent for f in root.glob('*/summary.json')
-                   if not f.parent.name.startswith(KEY_PREFIX))
+                   if not f.parent.name.startswith(KEY_PREFIX) and not superseded(f.parent))
     every_summary = [load_summary(f) for f in every]
     every_rows = [gait_pattern.read_rows(f) for f in every]  # read once, for every table
     # An unfinished grid (a run stopped before its last episode) is left out of the grid
@@ -570,6 +612,7 @@ def main(argv: list[str] | None = None) -> int:
     if not summaries:
         lines += prose('no_results')
         lines += via_ros_lines(root)
+        lines += superseded_lines(root)
     else:
         fig_path = root / 'comparison.png'
         figure(summaries, fig_path)
@@ -589,6 +632,7 @@ def main(argv: list[str] | None = None) -> int:
         lines += overlap_lines(root)
         lines += gait_lines(folders, rows, summaries, out.parent)
         lines += via_ros_lines(root)
+        lines += superseded_lines(root)
         for folder, s in zip(folders, summaries):
             lines.append(section(folder, s, out.parent))
     out.write_text('\n'.join(lines).rstrip() + '\n')

@@ -4,13 +4,26 @@ One row per episode; `cell` names a grid cell (cell_name), `swings` holds the fi
 swings as leg:lift-off:duration (parse_swings). complete_rows() is the one rule for which
 rows count: evaluate.py rewrites its file with them before resuming, the report scripts
 read them without touching a file that a running evaluation may be appending to.
+
+Provenance: every row carries `provenance`, COMMIT/CONFIG (provenance_tag): the commit that
+ran it and a digest of its folder's config.json. A folder is one command at one commit:
+evaluate.py resumes only with the same tag, and provenance_problem() names any row that
+does not match its folder (copied from another folder, or run by another commit). Folders
+from before the column are legacy: their rows cannot be checked. A folder with a
+SUPERSEDED file is left out of the reports; the file says why.
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
+import json
 import math
 from pathlib import Path
+from typing import Any
+
+PROVENANCE = 'provenance'  # the results.csv column
+SUPERSEDED = 'SUPERSEDED'  # a folder's file: left out of the reports, the text says why
 
 
 def cell_name(void_density: float, velocity: float) -> str:
@@ -54,4 +67,62 @@ def read_complete_rows(path: Path) -> list[dict[str, str]]:
         return complete_rows(list(csv.DictReader(f)))
 
 
-__all__ = ['cell_name', 'complete_rows', 'parse_swings', 'read_complete_rows']
+def config_digest(config: Any) -> str:
+    """sha256 (12 hex digits) of a run config as JSON with sorted keys."""
+    text = json.dumps(config, sort_keys=True, separators=(',', ':'))
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def provenance_tag(commit: str, config: Any) -> str:
+    return f'{commit}/{config_digest(config)}'
+
+
+def is_legacy(path: Path) -> bool:
+    """A results.csv written before rows carried their provenance."""
+    with Path(path).open(newline='') as f:
+        header = next(csv.reader(f), [])
+    return bool(header) and PROVENANCE not in header
+
+
+def superseded(folder: Path) -> str:
+    """Why a results folder is superseded ('' when it is not)."""
+    path = Path(folder) / SUPERSEDED
+    return (path.read_text().strip() or 'superseded') if path.is_file() else ''
+
+
+def provenance_problem(folder: Path) -> str:
+    """'' when every row of the folder's results.csv was run by the one command its
+    summary.json and config.json record; else what is wrong. Legacy folders are not checked
+    (is_legacy)."""
+    folder = Path(folder)
+    csv_path, config_path = folder / 'results.csv', folder / 'config.json'
+    if not csv_path.is_file() or is_legacy(csv_path):
+        return ''
+    if not config_path.is_file():
+        return f'{folder.name}/: results.csv without config.json'
+    digest = config_digest(json.loads(config_path.read_text()))
+    commits: set[str] = set()
+    if (folder / 'summary.json').is_file():
+        runs = json.loads((folder / 'summary.json').read_text()).get('runs', [])
+        commits = {r['commit'] for r in runs if r.get('episodes_run', 0) > 0}
+    tags = {}
+    for r in read_complete_rows(csv_path):
+        tags.setdefault(r.get(PROVENANCE, ''), f'{r["cell"]} trial {r["trial"]}')
+    for tag, first in tags.items():
+        commit, _, row_digest = tag.rpartition('/')
+        if row_digest != digest:
+            return (f'{folder.name}/: row {first} has config {row_digest or "(none)"}, '
+                    f'config.json is {digest}: rows from another run')
+        if commits and commit not in commits:
+            return (f'{folder.name}/: row {first} was run by commit {commit}, which no run '
+                    f'in summary.json records ({", ".join(sorted(commits))})')
+    if len(tags) > 1:
+        return (f'{folder.name}/: rows of {len(tags)} commits '
+                f'({", ".join(sorted(t.rpartition("/")[0] for t in tags))}): one folder is '
+                'one command at one commit')
+    return ''
+
+
+__all__ = ['PROVENANCE', 'SUPERSEDED', 'cell_name', 'complete_rows', 'config_digest',
+           'is_legacy', 'parse_swings', 'provenance_problem', 'provenance_tag',
+           'read_complete_rows', 'superseded']

@@ -93,7 +93,7 @@ from gaitnet_training.evaluation.spec import (
     resolve_policy,
 )
 from gaitnet_training.outputs import append_line, atomic_write_text, csv_line
-from gaitnet_training.results_io import cell_name
+from gaitnet_training.results_io import PROVENANCE, cell_name, provenance_tag
 
 # ---------------------------------------------------------------------------- main
 
@@ -230,6 +230,15 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
 
     csv_path = out / 'results.csv'
     rows = read_rows(csv_path)
+    commit = git_commit()
+    tag = provenance_tag(commit, config)
+    others = sorted({r[PROVENANCE] for r in rows} - {tag})
+    if others:
+        theirs = others[0].rpartition('/')[0]
+        raise UsageError(f'--out {out} holds episodes run by commit {theirs}; this is '
+                         f'{commit}. A folder is one command at one commit: resume it '
+                         f'from a checkout of {theirs} (git worktree add DIR '
+                         f'{theirs.split("+")[0]}), or use another directory')
     done = {(r['cell'], int(r['trial'])) for r in rows}
     tasks = [Task(d, v, t, episode_seed(args.seed, d, v, t))
              for t in range(args.trials) for v in velocities for d in densities]
@@ -254,6 +263,7 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
                                not args.no_progress, args.backend, args.ray_address)
             try:
                 for row in episodes:
+                    row[PROVENANCE] = tag
                     append_line(f, csv_line(row, CSV_FIELDS))
                     ran += 1
                     if time.perf_counter() > deadline and ran < len(todo):
@@ -280,7 +290,7 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
                  'episodes_run': ran, 'stopped': stopped, 'workers': args.workers,
                  'batch': args.batch, 'backend': args.backend,
                  'wall_s': wall,
-                 'finished': time.strftime('%Y-%m-%d %H:%M:%S %Z'), 'commit': git_commit()})
+                 'finished': time.strftime('%Y-%m-%d %H:%M:%S %Z'), 'commit': commit})
     summary.update({
         'policy': spec.name, 'config': config, 'densities': list(densities),
         'velocities': list(velocities), 'trials': args.trials, 'duration': args.duration,

@@ -43,6 +43,10 @@ def read_rows(path: Path) -> list[dict[str, str]]:
         reader = csv.DictReader(f)
         rows = list(reader)
         header = reader.fieldnames
+    if header is not None and tuple(header) == CSV_FIELDS[:-1]:
+        raise UsageError(f'{path}: rows without provenance (written before rows carried '
+                         'their commit and config), so it cannot be extended: use another '
+                         'directory')
     if header is not None and tuple(header) != CSV_FIELDS:
         raise UsageError(f'{path}: not an evaluate.py results file (columns {header})')
     good = complete_rows(rows)
@@ -76,10 +80,18 @@ def hardware() -> dict[str, Any]:
 
 
 def git_commit() -> str:
+    """The checkout's short commit, '+dirty' when tracked files differ from it ('unknown'
+    outside a git checkout)."""
+    here = Path(__file__).resolve().parent
     try:
         out = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], capture_output=True,
-                             text=True, cwd=Path(__file__).resolve().parent, timeout=10)
-        return out.stdout.strip() or 'unknown'
+                             text=True, cwd=here, timeout=10)
+        commit = out.stdout.strip()
+        if not commit:
+            return 'unknown'
+        dirty = subprocess.run(['git', 'status', '--porcelain', '--untracked-files=no'],
+                               capture_output=True, text=True, cwd=here, timeout=30)
+        return commit + ('+dirty' if dirty.stdout.strip() else '')
     except (OSError, subprocess.SubprocessError):
         return 'unknown'
 

@@ -14,7 +14,7 @@ from typing import Any
 from gaitnet_planner.registry import KIND_SCRIPTED, POLICIES, POLICY_NAMES
 import numpy as np
 
-from gaitnet_training.results_io import cell_name
+from gaitnet_training.results_io import PROVENANCE, cell_name
 
 THESIS_DENSITIES = tuple(round(0.05 * i, 2) for i in range(9))
 THESIS_VELOCITIES = (0.05, 0.1, 0.15, 0.2)
@@ -25,7 +25,7 @@ DEFAULT_SCHEDULE_CELL = '0.1,0.15'  # the cell of thesis Fig 4.18
 CSV_FIELDS = ('cell', 'void_density', 'velocity', 'trial', 'seed', 'survived', 'reason',
               'time', 'distance', 'mean_speed', 'steps', 'steps_per_s', 'swings_n',
               'swing_mean', 'landing_error_median', 'rejected', 'wall_time', 'ticks',
-              'swing_durations', 'swings')
+              'swing_durations', 'swings', PROVENANCE)
 FAILURE_REASONS_NOTE = ('failure = bad_orientation, root_height_below_minimum, foot_in_void '
                         '(thesis A.2) or terrain_out_of_bounds (left the strip)')
 
