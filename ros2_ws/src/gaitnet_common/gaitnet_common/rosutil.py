@@ -3,14 +3,20 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from contextlib import ExitStack
 import dataclasses
 import math
 import sys
+import threading
 from typing import Any, TypeVar
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 import rclpy
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.exceptions import (
+    InvalidHandle,
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+)
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -18,6 +24,90 @@ from rclpy.parameter import Parameter
 from gaitnet_common.params import check_ranges, spec_of
 
 C = TypeVar('C')
+
+
+class FastLane:
+    """A node's 1 kHz subscriptions, taken raw on a thread of their own, without an executor.
+
+    On every wake rclpy's executor rebuilds its wait set from every entity of its nodes
+    (subscriptions, their and the publishers' event handlers, parameter services, timers)
+    and runs each callback through its task machinery, in Python: measured here about 1 ms
+    of CPU per message even for a node of one subscription, more than a control tick. The
+    fast lane keeps one wait set of its subscriptions, waits on it, and takes every queued
+    message (raw bytes) straight to its callback, in order per subscription. The
+    subscriptions belong to a hidden node of the lane (its name starts with '_'; no
+    parameter services, no rosout), so `ros2 topic info` counts them as usual. Callbacks
+    run on the lane's thread, concurrently with the node's executor: the node serialises
+    them (e.g. with one lock). Uses rclpy's own WaitSet binding, as its executors do.
+    """
+
+    WAKE_S = 0.1  # the longest wait before the lane checks for shutdown
+    # s: the interpreter's thread switch interval once a lane runs (process-wide; the
+    # smaller of this and the current one). With Python's 5 ms default, a thread busy in
+    # Python (the executor's callbacks, the sim's physics loop) holds the GIL for up to 5 ms
+    # each time the lane wakes.
+    SWITCH_INTERVAL_S = 0.0005
+
+    def __init__(self, parent: Node, name: str = 'fast') -> None:
+        self.context = parent.context
+        self.node = rclpy.create_node(
+            f'_{parent.get_name()}_{name}', namespace=parent.get_namespace(),
+            context=parent.context, start_parameter_services=False, enable_rosout=False)
+        self.subscriptions: list[tuple[Any, Callable[[bytes], Any]]] = []
+        self._stop = False
+        self.thread = threading.Thread(target=self._run, name=f'{parent.get_name()}_{name}',
+                                       daemon=True)
+
+    def subscribe(self, msg_type: Any, topic: str, callback: Callable[[bytes], Any],
+                  qos: Any) -> Any:
+        """A raw subscription whose messages go to callback(bytes) on the lane's thread."""
+        if self.thread.is_alive():
+            raise RuntimeError('FastLane.subscribe after start()')
+        sub = self.node.create_subscription(msg_type, topic, lambda _data: None, qos, raw=True)
+        self.subscriptions.append((sub, callback))
+        return sub
+
+    def start(self) -> None:
+        sys.setswitchinterval(min(sys.getswitchinterval(), self.SWITCH_INTERVAL_S))
+        self.thread.start()
+
+    def _run(self) -> None:
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+        subs = self.subscriptions
+        timeout_ns = int(self.WAKE_S * 1e9)
+        with self.context.handle:
+            wait_set = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, self.context.handle)
+        while not self._stop and self.context.ok():
+            try:
+                with ExitStack() as stack:
+                    for sub, _ in subs:
+                        stack.enter_context(sub.handle)
+                    stack.enter_context(self.context.handle)
+                    wait_set.clear_entities()
+                    for sub, _ in subs:
+                        wait_set.add_subscription(sub.handle)
+                    wait_set.wait(timeout_ns)
+                for sub, callback in subs:
+                    self._take_all(sub, callback)
+            except (InvalidHandle, _rclpy.RCLError):
+                if self._stop or not self.context.ok():
+                    return  # shut down while waiting
+                raise
+
+    def _take_all(self, sub: Any, callback: Callable[[bytes], Any]) -> None:
+        while not self._stop:
+            with sub.handle:
+                taken = sub.handle.take_message(sub.msg_type, True)
+            if taken is None:
+                return
+            callback(taken[0])
+
+    def close(self) -> None:
+        self._stop = True
+        if self.thread.is_alive():
+            self.thread.join(timeout=2.0)
+        self.node.destroy_node()
 
 
 def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> int:

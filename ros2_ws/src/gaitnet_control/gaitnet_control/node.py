@@ -68,7 +68,7 @@ from gaitnet_common.guard import (
     refuse_parameter_changes,
 )
 from gaitnet_common.params import param
-from gaitnet_common.rosutil import declare_config, run_node
+from gaitnet_common.rosutil import FastLane, declare_config, run_node
 from gaitnet_common.types import HeightMap, RobotState
 from gaitnet_msgs.msg import ControllerStatus as ControllerStatusMsg
 from gaitnet_msgs.msg import FootstepAction as FootstepActionMsg
@@ -256,10 +256,24 @@ class ControllerNode(Node):
         # command behind by the queue's length when the node falls behind): on_state takes
         # what is queued behind a state and checks (and counts) each, but controls only the
         # newest accepted one. Lockstep needs every state.
-        g = self.guard.wrap
-        self.state_sub = self.create_subscription(
+        # robot_state comes on the fast lane (gaitnet_common.rosutil.FastLane: a thread of
+        # its own that waits on this one subscription and takes the raw bytes, without the
+        # executor's ~1 ms per message); every callback, on either thread, runs under
+        # self.lock.
+        self.lock = threading.RLock()
+        self.fast = FastLane(self)
+
+        def g(cause, fn):
+            guarded = self.guard.wrap(cause, fn)
+
+            def locked(msg) -> None:
+                with self.lock:
+                    guarded(msg)
+            return locked
+
+        self.state_sub = self.fast.subscribe(
             RobotStateMsg, 'gaitnet/robot_state', g('robot_state', self.on_state),
-            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE), raw=True)
+            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
         self.skipped_states = 0  # realtime: accepted states behind a newer one, not controlled
         self.state_publishers = PublisherWatch(self.state_sub, 'robot_state',
                                                self.get_logger().warn)
@@ -276,8 +290,10 @@ class ControllerNode(Node):
             QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                        reliability=ReliabilityPolicy.RELIABLE))
         if self.cfg.mode == 'realtime' or self.cfg.watchdog_in_lockstep:
-            self.create_timer(1.0 / self.cfg.watchdog_rate, self.watchdog, clock=self.steady)
-        self.create_timer(1.0, self.publish_diagnostics, clock=self.steady)
+            self.create_timer(1.0 / self.cfg.watchdog_rate, self.locked(self.watchdog),
+                              clock=self.steady)
+        self.create_timer(1.0, self.locked(self.publish_diagnostics), clock=self.steady)
+        self.fast.start()
         self.get_logger().info(f'controller ready: mode {self.cfg.mode}, '
                                f'wait_for_planner {self.cfg.wait_for_planner}')
 
@@ -290,7 +306,14 @@ class ControllerNode(Node):
             self.reset()
         self.episode = episode
 
+    def locked(self, fn):
+        def call() -> None:
+            with self.lock:
+                fn()
+        return call
+
     def destroy_node(self) -> None:
+        self.fast.close()
         if self.worker is not None:
             self.worker.close()
         if self.clock_node is not None:

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
+import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -45,7 +46,7 @@ from gaitnet_common.guard import (
     refuse_parameter_changes,
 )
 from gaitnet_common.params import param
-from gaitnet_common.rosutil import declare_config, run_node
+from gaitnet_common.rosutil import FastLane, declare_config, run_node
 from gaitnet_common.types import FootstepAction, RobotState
 from gaitnet_msgs.msg import ControllerStatus as ControllerStatusMsg
 from gaitnet_msgs.msg import FootstepAction as FootstepActionMsg
@@ -131,14 +132,25 @@ class PlannerNode(Node):
             MarkerArray, 'gaitnet/planner_markers',
             QoSProfile(depth=10, durability=DurabilityPolicy.VOLATILE))
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        g = self.guard.wrap
+        # robot_state (1 kHz) comes on the fast lane (gaitnet_common.rosutil.FastLane: a
+        # thread of its own taking the raw bytes, without the executor's ~1 ms per message);
+        # every callback, on either thread, runs under self.lock.
+        self.lock = threading.RLock()
+        self.fast = FastLane(self)
+
+        def g(cause, fn):
+            guarded = self.guard.wrap(cause, fn)
+
+            def locked(msg) -> None:
+                with self.lock:
+                    guarded(msg)
+            return locked
+
         # robot_state comes at 1 kHz and this node works at 25 Hz: a deep queue, so that a
         # stall of the planner's executor (a busy machine) loses no state uncounted. Taken as
         # raw CDR and decoded by gaitnet_common.cdr: no message objects at 1 kHz.
-        self.create_subscription(RobotStateMsg, 'gaitnet/robot_state',
-                                 g('robot_state', self.on_state),
-                                 QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE),
-                                 raw=True)
+        self.fast.subscribe(RobotStateMsg, 'gaitnet/robot_state', g('robot_state', self.on_state),
+                            QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
         self.create_subscription(HeightMapMsg, 'gaitnet/heightmap',
                                  g('heightmap', self.on_heightmap), reliable)
         self.create_subscription(ControllerStatusMsg, 'gaitnet/controller_status',
@@ -148,8 +160,17 @@ class PlannerNode(Node):
             UInt64, 'gaitnet/episode', g('episode', self.on_episode),
             QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                        reliability=ReliabilityPolicy.RELIABLE))
-        self.create_timer(1.0, self.publish_diagnostics, clock=self.steady)
+        self.create_timer(1.0, self.locked_diagnostics, clock=self.steady)
+        self.fast.start()
         self.get_logger().info(f'planner ready: policy {self.policy.name}, mode {self.cfg.mode}')
+
+    def locked_diagnostics(self) -> None:
+        with self.lock:
+            self.publish_diagnostics()
+
+    def destroy_node(self) -> None:
+        self.fast.close()
+        super().destroy_node()
 
     def now(self) -> float:
         return self.steady.now().nanoseconds * 1e-9

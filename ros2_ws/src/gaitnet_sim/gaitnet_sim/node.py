@@ -41,7 +41,7 @@ from gaitnet_common.guard import (
     refuse_parameter_changes,
 )
 from gaitnet_common.params import param
-from gaitnet_common.rosutil import declare_config
+from gaitnet_common.rosutil import FastLane, declare_config
 from gaitnet_common.types import JointCommand
 from gaitnet_msgs.msg import HeightMap as HeightMapMsg
 from gaitnet_msgs.msg import JointCommand as JointCommandMsg
@@ -188,18 +188,27 @@ class SimNode(Node):
                        reliability=ReliabilityPolicy.RELIABLE))
         self.pub_episode.publish(UInt64(data=self.episode))
         self.guard = InputGuard(self.get_logger().warn)
-        cmd_sub = self.create_subscription(
+        # joint_command (1 kHz) comes on the fast lane (gaitnet_common.rosutil.FastLane: a
+        # thread of its own taking the raw bytes, without the executor's ~1 ms per message);
+        # on_command takes self.lock, as the physics loop does.
+        self.fast = FastLane(self)
+        cmd_sub = self.fast.subscribe(
             JointCommandMsg, 'gaitnet/joint_command',
             self.guard.wrap('joint_command', self.on_command),
-            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE), raw=True)
+            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
         self.command_publishers = PublisherWatch(cmd_sub, 'joint_command',
                                                  self.get_logger().warn)
         self.create_service(ResetSim, 'gaitnet/reset', self.on_reset)
         self.pub_markers.publish(terrain_markers(self.sim.terrain))
+        self.fast.start()
         self.get_logger().info(
             f'sim ready: mode {c.mode}, terrain {self.sim_cfg.terrain.kind} '
             f'({self.sim_cfg.terrain.void_density:.0%} voids, seed {self.sim_cfg.terrain.seed}), '
             f'physics {1.0 / self.sim_cfg.physics_dt:.0f} Hz')
+
+    def destroy_node(self) -> None:
+        self.fast.close()
+        super().destroy_node()
 
     # ------------------------------------------------------------------ callbacks
     def on_command(self, data: bytes) -> None:
