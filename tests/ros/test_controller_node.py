@@ -9,8 +9,9 @@ import time
 
 from gaitnet_msgs.msg import ControllerStatus, FootstepAction, RobotState
 from nodes import ros2_run, wait_log
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosutil import spinning_node, wait_for
+from std_msgs.msg import UInt64
 
 
 def test_stands_rejects_bad_actions_and_damps_on_stale_state(tmp_path) -> None:
@@ -23,6 +24,9 @@ def test_stands_rejects_bad_actions_and_damps_on_stale_state(tmp_path) -> None:
                                  statuses.append, reliable)
         node.create_subscription(RobotState, 'gaitnet/robot_state', states.append, 10)
         pub = node.create_publisher(FootstepAction, 'gaitnet/footstep_action', reliable)
+        episode_pub = node.create_publisher(UInt64, 'gaitnet/episode', QoSProfile(
+            depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+            reliability=ReliabilityPolicy.RELIABLE))
         # Lockstep, so the test holds however loaded the machine is; the watchdog is the
         # realtime one, switched on for lockstep here, on wall time alone (no sim clock: a
         # frozen sim would otherwise be held, tests/ros/test_realtime_hold.py) with a
@@ -30,7 +34,7 @@ def test_stands_rejects_bad_actions_and_damps_on_stale_state(tmp_path) -> None:
         # are holds).
         ctrl_params = {'mode': 'lockstep', 'watchdog_in_lockstep': True,
                        'sim_clock_topic': "''", 'stale_timeout': 0.4}
-        with ros2_run('gaitnet_control', 'controller', ctrl_params, ctrl_log), \
+        with ros2_run('gaitnet_control', 'controller', ctrl_params, ctrl_log) as ctrl, \
                 ros2_run('gaitnet_sim', 'sim', {'mode': 'lockstep', 'terrain.kind': 'flat'},
                          sim_log) as sim:
             wait_log(ctrl_log, 'controller ready', 60)
@@ -75,4 +79,17 @@ def test_stands_rejects_bad_actions_and_damps_on_stale_state(tmp_path) -> None:
                                  for s in statuses[n:]), 30, 'standing again')
             time.sleep(1.0)
             assert states[-1].base_pose.position.z > 0.22
+
+            # A new episode while no state comes (a sim rebuilding its terrain): the watchdog
+            # waits for the episode's first state, as at start-up. It neither damps nor
+            # publishes a command for the tick before the first (-1, which ended the node).
+            damping_lines = ctrl_log.read_text().count('damping mode')
+            os.kill(sim.pid, signal.SIGSTOP)
+            episode_pub.publish(UInt64(data=987_654_321))
+            wait_log(ctrl_log, 'sim episode 987654321: controller reset', 10)
+            time.sleep(0.8)  # twice stale_timeout
+            os.kill(sim.pid, signal.SIGCONT)
+            time.sleep(0.5)
+            assert ctrl.poll() is None, ctrl_log.read_text()[-2000:]
+            assert ctrl_log.read_text().count('damping mode') == damping_lines
     assert 'damping mode' in ctrl_log.read_text()

@@ -323,6 +323,9 @@ class ControllerNode(Node):
     def reset(self) -> None:
         self.core.reset()  # a solve in flight belongs to the old episode: dropped
         self.last_tick = -1
+        # The watchdog waits for the new episode's first state, as at start-up: the sim's
+        # reset (a terrain rebuild) is not a stale stream.
+        self.last_state_wall = None
         self.start_tick = 0
         self.last_reply = None
         self.actions.clear()
@@ -536,10 +539,11 @@ class ControllerNode(Node):
         sim_txt = 'unknown' if math.isnan(sim_age) else f'{sim_age * 1e3:.0f} ms'
         if self.core.batch.damp_events[0] != damps:
             self.stale = True
-            self.pub_cmd.publish(cdr.encode_command(cmd, self.last_tick, 0.0))
+            tick = max(self.last_tick, 0)  # -1 before the episode's first command
+            self.pub_cmd.publish(cdr.encode_command(cmd, tick, 0.0))
             self.get_logger().warn(f'robot_state stale for {age * 1e3:.0f} ms (sim time '
                                    f'{sim_txt}): damping mode ({self.core.mode_reason})')
-            self.publish_status(self.last_tick, 0.0)
+            self.publish_status(tick, 0.0)
         elif self.core.batch.hold_events[0] != holds:
             # At most one line a second, checked here: rclpy's own throttle runs after its
             # caller lookup, which costs milliseconds per call.
