@@ -95,3 +95,12 @@ def test_legacy_folder_is_labelled_and_not_extended(runs: tuple[Path, Path],
     assert 'Provenance: legacy' in page.read_text()
     grid = [a if a != '2' else '3' for a in GRID]
     assert evaluate.main([*grid, '--seed', '1', '--out', str(legacy)]) == 2
+
+
+def test_the_protocol_is_recorded_thesis_by_default(runs: tuple[Path, Path]) -> None:
+    s1, _ = runs
+    config = json.loads((s1 / 'config.json').read_text())
+    assert config['policy']['protocol'] == 'thesis'
+    assert config['protocol']['name'] == 'thesis'
+    assert config['protocol']['min_base_height'] == 0.15
+    assert config['protocol']['init_joint_scale'] == [0.45, 0.55]

@@ -61,12 +61,13 @@ def test_census_reruns_the_failures_of_an_evaluation(tmp_path, capsys) -> None:
     from gaitnet_training.evaluation import cli as evaluate
 
     out = tmp_path / 'eval'
-    # Without the stance hold and the contact-loss rule: the controller before them fails
-    # often enough in 4 s (the census re-runs with the folder's own settings, which must
-    # then be off too).
+    # Without the stance hold and the contact-loss rule, under the project protocol: the
+    # controller before them fails often enough in 4 s on these seeds (the census re-runs
+    # with the folder's own settings and protocol, which must then be the same).
     assert evaluate.main(['--policy', 'scripted', '--void-densities', '0.4', '--velocities',
                           '0.2', '--duration', '4', '--trials', '3', '--no-progress',
-                          '--stance-hold', '0,0', '--contact-loss', '0',
+                          '--stance-hold', '0,0', '--contact-loss', '0', '--protocol',
+                          'project',
                           '--out', str(out)]) == 0
     with (out / 'results.csv').open() as f:
         rows = list(csv.DictReader(f))

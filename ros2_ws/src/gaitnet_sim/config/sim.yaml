@@ -11,6 +11,8 @@ sim:
     init_joint_pos: [0.0, 0.9, -1.8, 0.0, 0.9, -1.8, 0.0, 0.9, -1.8, 0.0, 0.9, -1.8]  # rad
     spawn_clearance: 0.002         # m, lowest foot above the platform at reset
     init_yaw_range: 0.0            # rad, reset yaw uniform in +-this (0: face +x)
+    init_xy_range: 0.0             # m, reset base x, y uniform in +-this (thesis code: 0.1)
+    init_joint_scale: [1.0, 1.0]   # reset joints = init_joint_pos x U(lo, hi) each (thesis: 0.45-0.55)
     visual_meshes: false           # keep the Go1 visual meshes in the model (viewers)
     foot_solimp: [0.9, 0.95, 0.001, 0.5, 2.0]  # foot contact impedance: stiff (~1 mm sink);
                                    # [0.015, 1.0, 0.031, 0.5, 2.0] = the MJCF's soft feet

@@ -76,6 +76,16 @@ class SimConfig:
     init_yaw_range: float = param(
         0.0,
         'Reset yaw drawn uniformly in +-this, rad, from the terrain seed (0: face +x).', lo=0.0)
+    init_xy_range: float = param(
+        0.0,
+        "Reset base x and y each drawn uniformly in +-this around the terrain's spawn pose, m, "
+        "from the terrain seed (the thesis code's reset: 0.1).", lo=0.0, hi=0.5)
+    init_joint_scale: tuple[float, ...] = param(
+        (1.0, 1.0),
+        'Reset joint positions: init_joint_pos, each joint times a factor drawn uniformly in '
+        "[lo, hi] from the terrain seed (the thesis code's reset, Isaac Lab's "
+        'reset_joints_by_scale: 0.45-0.55); the base starts just above the platform either way.',
+        lo=0.0, hi=2.0, constraint='2 entries, lo <= hi')
     visual_meshes: bool = param(
         False,
         "Keep the Go1's visual meshes in `model` (for viewers). Physics is the same; a model "
@@ -98,6 +108,9 @@ class SimConfig:
     def validate(self) -> None:
         """Raise ValueError naming the first bad field."""
         check_ranges(self)
+        lo_hi = self.init_joint_scale
+        if len(lo_hi) != 2 or not lo_hi[0] <= lo_hi[1]:
+            raise ValueError(f'init_joint_scale must be (lo, hi) with lo <= hi, got {lo_hi}')
         ticks = self.episode_duration / self.physics_dt
         if abs(ticks - round(ticks)) > 1e-6:
             raise ValueError('episode_duration must be a whole number of physics_dt steps')
@@ -287,11 +300,21 @@ class Go1Sim:
         if self.cfg.init_yaw_range > 0.0:
             rng = np.random.default_rng([terrain_cfg.seed, 1])
             yaw += rng.uniform(-self.cfg.init_yaw_range, self.cfg.init_yaw_range)
+        x, y, z = spawn.x, spawn.y, self._spawn_z
+        if self.cfg.init_xy_range > 0.0:
+            r = self.cfg.init_xy_range
+            x, y = np.array([x, y]) + np.random.default_rng([terrain_cfg.seed, 2]).uniform(
+                -r, r, 2)
+        q = np.array(self.cfg.init_joint_pos, dtype=np.float64)
+        if tuple(self.cfg.init_joint_scale) != (1.0, 1.0):
+            q *= np.random.default_rng([terrain_cfg.seed, 3]).uniform(
+                *self.cfg.init_joint_scale, NUM_JOINTS)
+            z = standing_base_height(self.model, self.index, q) + self.cfg.spawn_clearance
         d.qpos[:] = self.index.home_qpos
         b = self._b
-        d.qpos[b:b + 3] = (spawn.x, spawn.y, self._spawn_z)
+        d.qpos[b:b + 3] = (x, y, z)
         d.qpos[b + 3:b + 7] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
-        d.qpos[self._qj] = self.cfg.init_joint_pos
+        d.qpos[self._qj] = q
         self.tick = 0
         self._set_command(self._pack(JointCommand.damping(self.cfg.default_kd)))
         self._tau = np.zeros(NUM_JOINTS)  # applied torque of the last step, N*m

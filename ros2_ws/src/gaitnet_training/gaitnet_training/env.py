@@ -44,14 +44,17 @@ Each term is multiplied by its weight and, like Isaac Lab's RewardManager, by th
 duration dt = 0.04 s (`scale_by_dt`), so the thesis weights keep their meaning: e.g. a
 fall costs -200 * 0.04 = -8 and a surviving step earns at most (0.4 + 0.5 + 0.5) * 0.04.
 
-Terminations (A.2) come from the sim (gaitnet_sim.terminations, thresholds there):
+Terminations (A.2) come from the sim (gaitnet_sim.terminations), with the thresholds of
+`EnvConfig.protocol` (gaitnet_sim.protocol; 'thesis' by default, as the evaluation; the reset
+randomisation of a protocol is the evaluation's alone, since robots here restore one
+warmed-up start):
 bad_orientation, root_height_below_minimum, foot_in_void (and physics_unstable) are
 failures; time_out (20 s) and terrain_out_of_bounds are time-outs (the value is
 bootstrapped from the terminal observation, which `step` returns for those robots).
 One more failure, checked every tick: controller_damping, the controller's latched safety
 stop (roll or pitch beyond its tilt_limit, 0.8 rad). The robot cannot walk again without a
 reset, and without this term PPO found an absorbing state: a robot lying tilted at ~40 deg
-(inside the sim's 1.0 rad bad_orientation limit and above its minimum height), where the
+(inside the project protocol's 1.0 rad bad_orientation limit, above its minimum height), where the
 reward per step (the exp tracking kernels give ~0.93 for standing still at these small
 commands) roughly equals the discounted termination penalty.
 
@@ -69,7 +72,7 @@ part); the cost maps, candidates and networks stay in the main process.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 import math
 import multiprocessing as mp
 from multiprocessing.connection import Connection
@@ -95,6 +98,7 @@ from gaitnet_planner.policies import (
     make_obs,
     overlap_blocked,
 )
+from gaitnet_sim.protocol import protocol
 from gaitnet_sim.sim import Go1Sim, SimConfig, SimSnapshot
 from gaitnet_sim.terrain import TerrainConfig
 import numpy as np
@@ -178,6 +182,9 @@ class EnvConfig:
     # The controller's MPC QP solver (ControllerConfig.mpc_solver): 'daqp', the deployed
     # default, or 'osqp' (agrees within tests/control/test_mpc_solvers.py's bounds).
     mpc_solver: str = 'daqp'
+    # The termination thresholds of an episode protocol (gaitnet_sim.protocol), the
+    # evaluation's: 'thesis' (the thesis code's) or 'project' (the earlier, more lenient ones).
+    protocol: str = 'thesis'
     rewards: RewardWeights = field(default_factory=RewardWeights)  # reward weights
     commands: CommandConfig = field(default_factory=CommandConfig)  # command sampling
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)  # terrain levels
@@ -366,9 +373,11 @@ class RobotGroup:
         levels = list(levels) if levels is not None else [start] * len(self.indices)
         self.robots = [_Robot(cfg, k, np.random.default_rng([cfg.seed, i, 7]), int(lv))
                        for k, (i, lv) in enumerate(zip(self.indices, levels))]
+        termination = protocol(cfg.protocol).termination
         sims = [Go1Sim(SimConfig(physics_dt=cfg.physics_dt,
                                  episode_duration=cfg.episode_duration,
-                                 terrain=cfg.terrain_config(r.level))) for r in self.robots]
+                                 terrain=cfg.terrain_config(r.level),
+                                 termination=replace(termination))) for r in self.robots]
         ctrl = BatchController(len(sims), ControllerConfig(control_dt=cfg.physics_dt,
                                                            mpc_solver=cfg.mpc_solver))
         self.eng = Rollout(sims, ctrl, damping_ends=True)

@@ -109,7 +109,9 @@ def run_graph_episode(spec: Any, task: Any, duration: float, log_dir: Path,
                                   extra={'planner': planner_params(spec, task.seed),
                                          'controller': overrides},
                                   **common))
-    sim = Graph(GraphConfig(nodes=('sim',), extra={'sim': ['exit_on_termination:=true']},
+    from gaitnet_sim.protocol import protocol
+    sim_params = ['exit_on_termination:=true', *protocol(spec.protocol).sim_params()]
+    sim = Graph(GraphConfig(nodes=('sim',), extra={'sim': sim_params},
                             **common))
     probe = _Probe(task.velocity)
     wall0 = time.monotonic()

@@ -11,6 +11,13 @@ terrain_out_of_bounds (the base left the strip lengthwise before the duration) a
 as a failure here, although the sim reports it as a time-out: leaving the test track is
 not finishing the trial.
 
+--protocol (gaitnet_sim.protocol) sets the termination thresholds and the reset
+randomisation: 'thesis' by default (the thesis code's: 20 degrees of tilt, 0.15 m base
+height, a foot centre below z = -0.05 m; base x, y within +-0.1 m of the spawn, joints at
+0.45-0.55 of the stand, both drawn from the episode seed), 'project' for the earlier,
+more lenient thresholds without randomisation that the folders from before it ran. The
+protocol is part of the run's config.json.
+
 Episode seeds come from (--seed, void density, velocity, trial), so a run is deterministic
 and a larger grid or more trials keep the seeds of the episodes already run. Episodes are
 appended to DIR/results.csv as they finish: a rerun with the same DIR skips them (resume).
@@ -54,6 +61,7 @@ from typing import Any
 
 from gaitnet_common.constants import PLANNER_RATE_HZ
 from gaitnet_planner.registry import KIND_SCRIPTED
+from gaitnet_sim.protocol import PROTOCOLS, protocol
 
 from gaitnet_training.evaluation.report import (
     git_commit,
@@ -95,6 +103,8 @@ from gaitnet_training.evaluation.spec import (
 from gaitnet_training.outputs import append_line, atomic_write_text, csv_line
 from gaitnet_training.results_io import PROVENANCE, cell_name, provenance_tag
 
+PROTOCOL_NAMES = tuple(PROTOCOLS)
+
 # ---------------------------------------------------------------------------- main
 
 def build_parser() -> argparse.ArgumentParser:
@@ -108,6 +118,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help='commanded forward velocities, m/s (default: 0.05,0.1,0.15,0.2)')
     p.add_argument('--trials', type=int, default=50, help='episodes per cell (default 50)')
     p.add_argument('--duration', type=float, default=20.0, help='episode length, s (20)')
+    p.add_argument('--protocol', choices=PROTOCOL_NAMES, default='thesis',
+                   help="terminations and reset randomisation (gaitnet_sim.protocol): "
+                        "'thesis' (default: the thesis code's 20 deg tilt, 0.15 m base "
+                        "height, feet below -0.05 m, +-0.1 m spawn jitter, joints at "
+                        "0.45-0.55 of the stand) or 'project' (this project's earlier, more "
+                        'lenient thresholds, no jitter: the folders made before protocols)')
     p.add_argument('--seed', type=int, default=0, help='run seed (default 0)')
     p.add_argument('--workers', type=int, default=1,
                    help='worker processes, or Ray actors with --backend ray (default 1)')
@@ -192,7 +208,8 @@ def check_args(args: argparse.Namespace) -> tuple[tuple[float, ...], tuple[float
 
 def run_config(args: argparse.Namespace, spec: PolicySpec) -> dict[str, Any]:
     """The settings that must match for a resumed run to add to the same results."""
-    return {'policy': spec.to_dict(), 'checkpoints': checkpoint_digests(spec),
+    return {'policy': spec.to_dict(), 'protocol': protocol(spec.protocol).to_dict(),
+            'checkpoints': checkpoint_digests(spec),
             'duration': args.duration, 'seed': args.seed,
             'terrain': 'strip', 'physics_dt': 0.001, 'planner_rate_hz': PLANNER_RATE_HZ}
 
@@ -207,7 +224,8 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
             raise UsageError('--support-margin needs a cost-map policy and a finite margin')
         spec = dataclasses.replace(spec, support_margin=args.support_margin,
                                    name=f'{spec.name}+support{args.support_margin * 100:+g}cm')
-    spec = spec.with_overlap_min_speed(args.overlap_min_speed)
+    spec = dataclasses.replace(spec.with_overlap_min_speed(args.overlap_min_speed),
+                               protocol=args.protocol)
     spec = spec.with_controller(args.stance_hold, args.contact_loss)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

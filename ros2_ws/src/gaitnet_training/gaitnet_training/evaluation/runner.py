@@ -32,10 +32,8 @@ def init_worker(spec: PolicySpec, duration: float) -> None:
     import torch
     torch.set_num_threads(1)
     from gaitnet_control.controller import Controller, ControllerConfig
-    from gaitnet_sim.sim import Go1Sim, SimConfig
-    from gaitnet_sim.terrain import TerrainConfig
-    WORKER['sim'] = Go1Sim(SimConfig(terrain=TerrainConfig(kind='strip'),
-                                     episode_duration=duration))
+    from gaitnet_sim.sim import Go1Sim
+    WORKER['sim'] = Go1Sim(spec.sim_config(duration))
     overrides = spec.controller_overrides()
     WORKER['make_controller'] = lambda: Controller(ControllerConfig(**overrides))
     WORKER['controller_config'] = ControllerConfig(**overrides)
@@ -75,13 +73,12 @@ def run_task_batch(tasks: list[Task]) -> list[EpisodeResult]:
     controllers, one sim and policy per robot); each result's wall_time is its share of the
     batch's (see loop.run_episodes)."""
     from gaitnet_control.batch_controller import BatchController
-    from gaitnet_sim.sim import Go1Sim, SimConfig
+    from gaitnet_sim.sim import Go1Sim
     from gaitnet_sim.terrain import TerrainConfig
     sims, policies = WORKER.setdefault('sims', [WORKER['sim']]), WORKER.setdefault(
         'policies', [WORKER['policy']])
     while len(sims) < len(tasks):
-        sims.append(Go1Sim(SimConfig(terrain=TerrainConfig(kind='strip'),
-                                     episode_duration=WORKER['duration'])))
+        sims.append(Go1Sim(WORKER['spec'].sim_config(WORKER['duration'])))
         policies.append(build_policy(WORKER['spec']))
     n = len(tasks)
     terrains = [TerrainConfig(kind='strip', void_density=t.void_density, seed=t.seed)

@@ -53,6 +53,9 @@ class PolicySpec:
     # (folders from before the rule existed have no entry, and ran without it).
     # with_overlap_min_speed() sets it.
     overlap_min_speed: float | None = None
+    # The episode protocol (gaitnet_sim.protocol: terminations and reset randomisation);
+    # folders from before protocols existed have no entry, and ran 'project'.
+    protocol: str = 'project'
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {'kind': self.kind, 'costmap': self.costmap,
@@ -65,7 +68,17 @@ class PolicySpec:
             d['contact_loss'] = self.contact_loss
         if self.overlap_min_speed is not None:
             d['overlap_min_speed'] = self.overlap_min_speed
+        if self.protocol != 'project':
+            d['protocol'] = self.protocol
         return d
+
+    def sim_config(self, duration: float) -> Any:
+        """The sim of an evaluation episode: the strip, `duration` s, this spec's protocol."""
+        from gaitnet_sim.protocol import protocol
+        from gaitnet_sim.sim import SimConfig
+        from gaitnet_sim.terrain import TerrainConfig
+        return protocol(self.protocol).apply(
+            SimConfig(terrain=TerrainConfig(kind='strip'), episode_duration=duration))
 
     def controller_overrides(self) -> dict[str, float]:
         """The ControllerConfig fields this spec sets (always the hold and the contact-loss
