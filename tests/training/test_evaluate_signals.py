@@ -27,13 +27,18 @@ def data_rows(path: Path) -> int:
         return len(list(csv.DictReader(f)))
 
 
-@pytest.mark.parametrize(('sig', 'workers'), [(signal.SIGINT, 1), (signal.SIGTERM, 2)])
+@pytest.mark.parametrize(('sig', 'workers', 'backend'), [
+    (signal.SIGINT, 1, 'mp'), (signal.SIGTERM, 2, 'mp'),
+    # Ray installs a SIGTERM handler of its own, and a handler raising inside its waits
+    # would surface as a SystemError: the run must stop the same way.
+    (signal.SIGTERM, 2, 'ray')])
 def test_signal_stops_the_run_and_keeps_episodes(tmp_path: Path, sig: signal.Signals,
-                                                  workers: int) -> None:
+                                                  workers: int, backend: str) -> None:
     out = tmp_path / 'run'
     cmd = [sys.executable, str(ROOT / 'training' / 'evaluate.py'), '--policy', 'scripted',
            '--void-densities', '0', '--velocities', '0.1', '--trials', '40', '--duration', '1',
-           '--workers', str(workers), '--out', str(out), '--no-progress']
+           '--workers', str(workers), '--backend', backend, '--batch', '1', '--out', str(out),
+           '--no-progress']
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, preexec_fn=ignore_sigint)
     try:

@@ -89,14 +89,9 @@ _STATE_ARRAYS = (('joint_position', NUM_JOINTS), ('joint_velocity', NUM_JOINTS),
 def state_value_problem(s: RobotState) -> str:
     """'' if every value of the state is finite and its orientation a unit quaternion; else
     what is wrong, naming the message field. Every decoder of a robot_state checks this."""
-    if not (np.isfinite(s.base_pos).all() and np.isfinite(s.base_quat).all()
-            and np.isfinite(s.base_lin_vel).all() and np.isfinite(s.base_ang_vel).all()
-            and np.isfinite(s.gravity_base).all() and np.isfinite(s.q).all()
-            and np.isfinite(s.qd).all() and np.isfinite(s.tau).all()
-            and np.isfinite(s.foot_pos_base).all()):
-        for field, name in _STATE_FIELDS:
-            if not np.isfinite(getattr(s, field)).all():
-                return f'{name} contains NaN or inf'
+    for field, name in _STATE_FIELDS:
+        if not np.isfinite(getattr(s, field)).all():
+            return f'{name} contains NaN or inf'
     norm = float(np.linalg.norm(s.base_quat))
     if not 0.9 < norm < 1.1:
         return f'base orientation is not a unit quaternion (norm {norm:.3f})'

@@ -50,6 +50,7 @@ class FastLane:
 
     def __init__(self, parent: Node, name: str = 'fast') -> None:
         self.context = parent.context
+        self.log = parent.get_logger()
         self.node = rclpy.create_node(
             f'_{parent.get_name()}_{name}', namespace=parent.get_namespace(),
             context=parent.context, start_parameter_services=False, enable_rosout=False)
@@ -72,6 +73,15 @@ class FastLane:
         self.thread.start()
 
     def _run(self) -> None:
+        try:
+            self._loop()
+        except Exception as exc:  # noqa: BLE001 - the node must not live on without its input
+            # Callbacks catch their own errors (gaitnet_common.guard); this is the lane
+            # itself failing. The process ends, as a node whose executor raised does.
+            self.log.fatal(f'fast lane failed: {type(exc).__name__}: {exc}: shutting down')
+            rclpy.try_shutdown(context=self.context)
+
+    def _loop(self) -> None:
         from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
         subs = self.subscriptions

@@ -34,7 +34,8 @@ following the one before, with none accepted, realtime re-synchronises to the st
 the sim's /gaitnet/episode id changes (each /gaitnet/reset), never on a tick 0 alone.
 Every callback rejects what it cannot use (counted per cause in /diagnostics, one log line
 per cause per second): height maps must have the declared grid and bounds, /cmd_vel is
-clamped to `cmd_vel_limits` (the thesis' A.3 ranges by default); realtime height maps must
+clamped to `cmd_vel_limits` (the thesis' A.3 ranges by default; beyond 10 m/s or rad/s it is
+rejected); realtime height maps must
 come in tick order. A second publisher on robot_state is warned about and counted (the
 publisher count is taken at most every 0.1 s as states come, and with each diagnostics).
 Parameters are checked at start and read-only afterwards.
@@ -53,6 +54,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from gaitnet_common import cdr, ros_io
 from gaitnet_common.constants import PLANNER_PERIOD_TICKS
 from gaitnet_common.guard import (
+    CMD_VEL_IMPLAUSIBLE,
     MAX_TICK_JUMP,
     RESYNC_AFTER,
     THESIS_COMMAND_LIMITS,
@@ -112,7 +114,9 @@ class ControllerNodeConfig:
         'slow peer is not a fault: for tests of the damping path)')
     cmd_vel_limits: tuple[float, ...] = param(
         THESIS_COMMAND_LIMITS,
-        '/cmd_vel clamp: |v_x|, |v_y| m/s, |w_z| rad/s', lo=0.0, constraint='3 entries')
+        '/cmd_vel clamp: |v_x|, |v_y| m/s, |w_z| rad/s (a component beyond '
+        'guard.CMD_VEL_IMPLAUSIBLE, 10, is rejected)', lo=0.0, hi=CMD_VEL_IMPLAUSIBLE,
+        constraint='3 entries')
     heightmap_rows: int = param(25, "cells per leg patch along x (the sim's heightmap.rows)", lo=1)
     heightmap_cols: int = param(25, "cells per leg patch along y (the sim's heightmap.cols)", lo=1)
     max_tick_jump: int = param(
@@ -127,7 +131,8 @@ class ControllerNodeConfig:
     switch_interval: float = param(
         0.0002,
         "s, the interpreter's thread switch interval with the worker on (Python's 5 ms default "
-        'would let a solve hold the tick thread off for up to that long)',
+        'would let a solve hold the tick thread off for up to that long); the fast lane caps '
+        'it at FastLane.SWITCH_INTERVAL_S (0.5 ms) in every mode',
         lo=0.0, hi=0.005, lo_open=True)
     sim_clock_topic: str = param(
         '/clock',

@@ -18,7 +18,8 @@ episode change: of tick 0, where the sim starts it; at node start the first is t
 comes). Every callback rejects what it cannot use (counted per cause in /diagnostics, one
 log line per cause per second): height maps must have the declared grid (`heightmap_rows`
 x `heightmap_cols`) and bounds, /cmd_vel is clamped to `cmd_vel_limits` (the thesis' A.3
-ranges by default). Parameters are checked at start and read-only afterwards.
+ranges by default; beyond 10 m/s or rad/s it is rejected). Parameters are checked at start
+and read-only afterwards.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from gaitnet_common import ros_io
 from gaitnet_common.constants import COSTMAP_PITCH, NO_ACTION, NUM_LEGS, PLANNER_PERIOD_TICKS
 from gaitnet_common.geometry import nominal_foot_world, yaw_of
 from gaitnet_common.guard import (
+    CMD_VEL_IMPLAUSIBLE,
     MAX_TICK_JUMP,
     THESIS_COMMAND_LIMITS,
     InputGuard,
@@ -79,7 +81,9 @@ class PlannerNodeConfig:
     publish_markers: bool = param(True, '/gaitnet/planner_markers: candidates and the chosen step')
     cmd_vel_limits: tuple[float, ...] = param(
         THESIS_COMMAND_LIMITS,
-        '/cmd_vel clamp: |v_x|, |v_y| m/s, |w_z| rad/s', lo=0.0, constraint='3 entries')
+        '/cmd_vel clamp: |v_x|, |v_y| m/s, |w_z| rad/s (a component beyond '
+        'guard.CMD_VEL_IMPLAUSIBLE, 10, is rejected)', lo=0.0, hi=CMD_VEL_IMPLAUSIBLE,
+        constraint='3 entries')
     heightmap_rows: int = param(25, "cells per leg patch along x (the sim's heightmap.rows)", lo=1)
     heightmap_cols: int = param(25, "cells per leg patch along y (the sim's heightmap.cols)", lo=1)
 

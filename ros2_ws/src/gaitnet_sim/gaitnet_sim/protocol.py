@@ -70,7 +70,10 @@ THESIS = Protocol(
     TerminationConfig(max_tilt=THESIS_MAX_TILT, min_base_height=THESIS_MIN_BASE_HEIGHT,
                       foot_void_margin=-THESIS_FOOT_VOID_Z - FOOT_RADIUS),
     init_xy_range=THESIS_INIT_XY_RANGE, init_joint_scale=THESIS_INIT_JOINT_SCALE)
-PROJECT = Protocol('project', TerminationConfig())
+# Pinned: what the folders from before protocols ran, whatever TerminationConfig's defaults
+# become.
+PROJECT = Protocol('project', TerminationConfig(max_tilt=1.0, min_base_height=0.12,
+                                                foot_void_margin=0.02))
 PROTOCOLS: dict[str, Protocol] = {p.name: p for p in (THESIS, PROJECT)}
 
 

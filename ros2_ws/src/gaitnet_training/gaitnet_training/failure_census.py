@@ -108,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
 
     torch.set_num_threads(1)
     config = json.loads((args.dir / 'config.json').read_text())
-    spec = PolicySpec(**config['policy'])
+    spec = PolicySpec.from_dict(config['policy'])
     with (args.dir / 'results.csv').open() as f:
         rows = [r for r in csv.DictReader(f) if r['survived'] == '0']
     if args.cells:

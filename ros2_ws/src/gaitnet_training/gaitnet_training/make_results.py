@@ -218,6 +218,15 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
+def run_commits(folder: Path) -> set[str]:
+    """The commits of a folder's runs that added episodes (summary.json)."""
+    path = folder / 'summary.json'
+    if not path.is_file():
+        return set()
+    return {r['commit'] for r in json.loads(path.read_text()).get('runs', [])
+            if r.get('episodes_run', 0) > 0}
+
+
 def with_key_trials(root: Path, folder: Path, grid_rows: list[dict[str, str]]
                     ) -> tuple[list[dict[str, str]], str]:
     """A grid folder's episodes plus the trials its key_cells_<name> folder adds (the union
@@ -231,6 +240,11 @@ def with_key_trials(root: Path, folder: Path, grid_rows: list[dict[str, str]]
     if not same:
         return mine, (f'`{key.name}/` is left out: its config.json differs from '
                       f"`{folder.name}/`'s (another policy, checkpoint or seed).")
+    if run_commits(key) != run_commits(folder) and not (
+            is_legacy(key / 'results.csv') and is_legacy(folder / 'results.csv')):
+        return mine, (f'`{key.name}/` is left out: run by other commits than '
+                      f'`{folder.name}/` ({", ".join(sorted(run_commits(key)))} against '
+                      f'{", ".join(sorted(run_commits(folder)))}).')
     seen = {(r['cell'], r['trial']) for r in mine}
     return mine + [r for r in gait_pattern.read_rows(key)
                    if (r['cell'], r['trial']) not in seen], ''

@@ -21,6 +21,7 @@ import sys
 from typing import Any
 
 from gaitnet_common.types import FootstepAction
+from gaitnet_sim.protocol import PROTOCOLS
 import numpy as np
 
 from gaitnet_training.evaluation import runner
@@ -47,6 +48,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument('--trial', type=int, required=True)
     p.add_argument('--seed', type=int, default=0, help='evaluate.py run seed (default 0)')
     p.add_argument('--duration', type=float, default=20.0, help='episode length, s (20)')
+    p.add_argument('--protocol', choices=tuple(PROTOCOLS), default='thesis',
+                   help="as in evaluate.py: the folder's config.json protocol name (folders "
+                        "without one ran 'project')")
     p.add_argument('--since', type=float, default=0.0, help='first traced sim time, s')
     p.add_argument('--costmap', default='', help='cost-map checkpoint (default models/)')
     p.add_argument('--gaitnet', default='', help='GaitNet checkpoint (default models/)')
@@ -133,6 +137,7 @@ def main(argv: list[str] | None = None) -> int:
     except UsageError as exc:
         print(f'trace_episode.py: {exc}', file=sys.stderr)
         return 2
+    spec = replace(spec, protocol=args.protocol)
     if args.support_margin is not None:
         spec = replace(spec, support_margin=args.support_margin)
     try:

@@ -71,17 +71,17 @@ class GraphEpisode:
     wall_s: float
 
 
-def start_x(task: Any) -> float:
+def start_x(task: Any, spec: Any) -> float:
     """x of the base after the sim's reset for this episode (the sim node's first state).
 
     The probe may match the sim after its first lockstep ticks went by; the reset state is
     deterministic, so it is computed here rather than taken from the first message seen.
     """
-    from gaitnet_sim.sim import Go1Sim, SimConfig
+    from gaitnet_sim.sim import Go1Sim
     from gaitnet_sim.terrain import TerrainConfig
 
     terrain = TerrainConfig(kind='strip', void_density=task.void_density, seed=task.seed)
-    sim = Go1Sim(SimConfig(terrain=terrain))
+    sim = Go1Sim(spec.sim_config(1.0))  # the evaluation's sim, reset jitter included
     return float(sim.reset(task.seed, terrain=terrain).base_pos[0])
 
 
@@ -142,7 +142,7 @@ def run_graph_episode(spec: Any, task: Any, duration: float, log_dir: Path,
     term = TERMINATION_RE.search(log)
     stopped = STOPPED_RE.search(log)
     t_end = float(stopped.group(1)) if stopped else math.nan
-    distance = probe.last_x - start_x(task)
+    distance = probe.last_x - start_x(task, spec)
     return GraphEpisode(survived=term is None, reason=term.group(2) if term else 'time_out',
                         time=t_end, distance=float(distance), steps=probe.accepted,
                         wall_s=wall)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from collections import Counter
 import csv
+import hashlib
 import json
 import math
 import os
@@ -19,7 +20,7 @@ import numpy as np
 
 from gaitnet_training.evaluation.spec import CSV_FIELDS, UsageError
 from gaitnet_training.outputs import atomic_write_text, csv_line
-from gaitnet_training.results_io import cell_name, complete_rows, parse_swings
+from gaitnet_training.results_io import PROVENANCE, cell_name, complete_rows, parse_swings
 
 # ---------------------------------------------------------------------------- results
 
@@ -43,7 +44,7 @@ def read_rows(path: Path) -> list[dict[str, str]]:
         reader = csv.DictReader(f)
         rows = list(reader)
         header = reader.fieldnames
-    if header is not None and tuple(header) == CSV_FIELDS[:-1]:
+    if header is not None and tuple(header) == tuple(f for f in CSV_FIELDS if f != PROVENANCE):
         raise UsageError(f'{path}: rows without provenance (written before rows carried '
                          'their commit and config), so it cannot be extended: use another '
                          'directory')
@@ -79,21 +80,33 @@ def hardware() -> dict[str, Any]:
             'python': platform.python_version(), 'platform': platform.platform()}
 
 
+# Outputs the scripts write into the checkout, left out of the dirty check: regenerating
+# RESULTS.md between two parts of a run does not change the code that ran it.
+GENERATED_PATHS = (':(top,exclude)results', ':(top,exclude)docs/RESULTS.md')
+
+
 def git_commit() -> str:
-    """The checkout's short commit, '+dirty' when tracked files differ from it ('unknown'
-    outside a git checkout)."""
+    """The checkout's commit (12 hex digits), with '+dirty-' and a digest of the diff when
+    tracked files other than the generated outputs differ from it; 'unknown' outside a git
+    checkout."""
     here = Path(__file__).resolve().parent
+
+    def git(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run(['git', *args], capture_output=True, text=True, cwd=here,
+                              timeout=30)
     try:
-        out = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], capture_output=True,
-                             text=True, cwd=here, timeout=10)
-        commit = out.stdout.strip()
-        if not commit:
+        head = git('rev-parse', '--short=12', 'HEAD')
+        if head.returncode != 0 or not head.stdout.strip():
             return 'unknown'
-        dirty = subprocess.run(['git', 'status', '--porcelain', '--untracked-files=no'],
-                               capture_output=True, text=True, cwd=here, timeout=30)
-        return commit + ('+dirty' if dirty.stdout.strip() else '')
+        diff = git('diff', 'HEAD', '--', '.', *GENERATED_PATHS)
+        if diff.returncode != 0:
+            return 'unknown'
     except (OSError, subprocess.SubprocessError):
         return 'unknown'
+    commit = head.stdout.strip()
+    if not diff.stdout:
+        return commit
+    return f'{commit}+dirty-{hashlib.sha256(diff.stdout.encode()).hexdigest()[:8]}'
 
 
 def summarize(rows: list[dict[str, str]], densities: tuple[float, ...],

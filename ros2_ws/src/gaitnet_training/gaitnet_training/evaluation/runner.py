@@ -13,6 +13,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from typing import Any
 
 import numpy as np
@@ -156,6 +157,8 @@ def stop_on_signals() -> Any:
 
 BACKENDS = ('mp', 'ray')
 RAY_OBJECT_STORE_BYTES = 128 << 20  # a local instance's store: rows are small
+RAY_START_TIMEOUT_S = 300.0  # for every actor to build its sim and policy
+RAY_POLL_S = 0.2  # s between two checks for a signal while Ray works
 
 
 class RayWorker:
@@ -187,17 +190,46 @@ def _ray_chunks(chunks: list[list[Task]], spec: PolicySpec, duration: float, wor
     from gaitnet_training.evaluation.report import git_commit
     from gaitnet_training.evaluation.spec import checkpoint_digests
     started = not ray.is_initialized()
+    main = threading.current_thread() is threading.main_thread()
+    handlers = ({sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+                if main else {})
     if started:
         if address:
             ray.init(address=address, log_to_driver=False)
         else:
             ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
                      object_store_memory=RAY_OBJECT_STORE_BYTES)
-    actor_cls = ray.remote(num_cpus=1)(RayWorker)
-    actors = [actor_cls.remote(spec, duration) for _ in range(min(workers, len(chunks)))]
+    # A signal handler that raises inside Ray's C++ waits surfaces as a SystemError (and
+    # ray.init installs a SIGTERM handler of its own). While Ray runs, a signal is only
+    # noted; the run's own handler (stop_on_signals) is called between two short waits.
+    caught: list[int] = []
+    for sig in handlers:
+        signal.signal(sig, lambda signum, frame: caught.append(signum))
+
+    def wait(refs: list[Any], num_returns: int, timeout: float) -> list[Any]:
+        end = time.monotonic() + timeout
+        while True:
+            ready, _ = ray.wait(refs, num_returns=num_returns,
+                                timeout=min(RAY_POLL_S, max(0.0, end - time.monotonic())))
+            if caught:
+                for sig, handler in handlers.items():
+                    signal.signal(sig, handler)
+                if callable(handlers.get(caught[0])):
+                    handlers[caught[0]](caught[0], None)  # raises: the run stops
+                raise KeyboardInterrupt()
+            if len(ready) == num_returns or time.monotonic() >= end:
+                return ready
+
+    actors: list[Any] = []
     try:
+        actor_cls = ray.remote(num_cpus=1)(RayWorker)
+        actors = [actor_cls.remote(spec, duration) for _ in range(min(workers, len(chunks)))]
         mine = {'commit': git_commit(), 'checkpoints': checkpoint_digests(spec)}
-        for ident in ray.get([a.identity.remote() for a in actors]):
+        idents = [a.identity.remote() for a in actors]
+        if len(wait(idents, len(idents), RAY_START_TIMEOUT_S)) < len(idents):
+            raise RuntimeError(f'not every Ray worker started in {RAY_START_TIMEOUT_S:.0f} s '
+                               '(fewer free CPUs than --workers?)')
+        for ident in ray.get(idents):
             theirs = {k: ident[k] for k in mine}
             if theirs != mine:
                 raise RuntimeError(f'a Ray worker on {ident["host"]} runs {theirs}, this '
@@ -210,7 +242,7 @@ def _ray_chunks(chunks: list[list[Task]], spec: PolicySpec, duration: float, wor
             if chunk is not None:
                 pending[actor.rows.remote(chunk)] = actor
         while pending:
-            (ref,), _ = ray.wait(list(pending), num_returns=1)
+            (ref,) = wait(list(pending), 1, math.inf)
             actor = pending.pop(ref)
             chunk = next(todo, None)
             if chunk is not None:
@@ -221,6 +253,9 @@ def _ray_chunks(chunks: list[list[Task]], spec: PolicySpec, duration: float, wor
             ray.kill(actor)
         if started:
             ray.shutdown()
+        if not caught:  # else the run's handler has already taken over (and ignores more)
+            for sig, handler in handlers.items():
+                signal.signal(sig, handler)
 
 
 def execute(tasks: list[Task], spec: PolicySpec, duration: float, workers: int,

@@ -54,8 +54,17 @@ class PolicySpec:
     # with_overlap_min_speed() sets it.
     overlap_min_speed: float | None = None
     # The episode protocol (gaitnet_sim.protocol: terminations and reset randomisation);
-    # folders from before protocols existed have no entry, and ran 'project'.
-    protocol: str = 'project'
+    # folders from before protocols existed have no entry, and ran 'project' (from_dict).
+    protocol: str = 'thesis'
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> PolicySpec:
+        """The spec of a results folder's config.json 'policy' entry (to_dict's inverse)."""
+        d = dict(d)
+        d.setdefault('protocol', 'project')
+        if d.get('stance_hold') is not None:
+            d['stance_hold'] = tuple(d['stance_hold'])
+        return cls(**d)
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {'kind': self.kind, 'costmap': self.costmap,
@@ -68,8 +77,7 @@ class PolicySpec:
             d['contact_loss'] = self.contact_loss
         if self.overlap_min_speed is not None:
             d['overlap_min_speed'] = self.overlap_min_speed
-        if self.protocol != 'project':
-            d['protocol'] = self.protocol
+        d['protocol'] = self.protocol
         return d
 
     def sim_config(self, duration: float) -> Any:
