@@ -9,6 +9,7 @@ from pathlib import Path
 
 from gaitnet_training import make_results
 from gaitnet_training.evaluation import cli as evaluate
+from gaitnet_training.results_io import provenance_tag
 
 
 def test_via_ros_agrees_with_in_process(tmp_path: Path) -> None:
@@ -25,6 +26,8 @@ def test_via_ros_agrees_with_in_process(tmp_path: Path) -> None:
     row = rows[0]
     assert row['agree'] == '1', row
     assert int(row['ros_steps']) > 0, 'the GaitNet stepped through the graph'
+    config = json.loads((out / 'config.json').read_text())
+    assert row['provenance'] == provenance_tag(row['provenance'].rpartition('/')[0], config)
     summary = json.loads((out / 'via_ros.json').read_text())
     assert summary['episodes'] == 1 and summary['agree'] == 1
     # Resumed: nothing is rerun.

@@ -25,10 +25,12 @@ from typing import Any
 
 from gaitnet_tools.command_node import CommandNode
 
+from gaitnet_training.results_io import PROVENANCE
+
 ROS_FIELDS = ('cell', 'void_density', 'velocity', 'trial', 'seed',
               'ros_survived', 'ros_reason', 'ros_time', 'ros_distance', 'ros_steps',
               'inproc_survived', 'inproc_reason', 'inproc_time', 'inproc_distance',
-              'inproc_steps', 'agree', 'ros_wall_s', 'ros_real_time_factor')
+              'inproc_steps', 'agree', 'ros_wall_s', 'ros_real_time_factor', PROVENANCE)
 DISTANCE_TOLERANCE = 0.01  # m: the graph and the loop may differ in the last float digits
 TIME_TOLERANCE = 0.0015  # s: one physics tick
 TERMINATION_RE = re.compile(r'termination at t = ([0-9.]+) s: (\w+)')
@@ -162,8 +164,10 @@ def agree(ros: GraphEpisode, row: dict[str, Any]) -> bool:
 
 
 def run(tasks: list[Any], spec: Any, duration: float, out: Path, run_task: Any,
-        init_worker: Any, progress: bool = True) -> dict[str, Any]:
-    """Run the tasks through the graph and in-process; write via_ros.csv/json in out."""
+        init_worker: Any, progress: bool = True, tag: str = '') -> dict[str, Any]:
+    """Run the tasks through the graph and in-process; write via_ros.csv/json in out.
+    tag: the run's provenance (results_io.provenance_tag), carried by every row; rows of
+    another tag (or none: a legacy file) are not added to (ValueError)."""
     from tqdm import tqdm
 
     path = out / 'via_ros.csv'
@@ -171,6 +175,10 @@ def run(tasks: list[Any], spec: Any, duration: float, out: Path, run_task: Any,
     if path.is_file():
         with path.open(newline='') as f:
             rows = list(csv.DictReader(f))
+    others = sorted({r.get(PROVENANCE) or '(none)' for r in rows} - {tag})
+    if others:
+        raise ValueError(f'{path} holds episodes of another run ({others[0]}; this is {tag}):'
+                         ' use another directory')
     done = {(r['cell'], int(r['trial'])) for r in rows}
     todo = [t for t in tasks if t.key not in done]
     if todo:
@@ -192,7 +200,8 @@ def run(tasks: list[Any], spec: Any, duration: float, out: Path, run_task: Any,
                    'inproc_reason': ref['reason'], 'inproc_time': ref['time'],
                    'inproc_distance': ref['distance'], 'inproc_steps': ref['steps'],
                    'agree': int(agree(ros, ref)), 'ros_wall_s': f'{ros.wall_s:.1f}',
-                   'ros_real_time_factor': f'{ros.time / max(ros.wall_s, 1e-9):.3f}'}
+                   'ros_real_time_factor': f'{ros.time / max(ros.wall_s, 1e-9):.3f}',
+                   PROVENANCE: tag}
             writer.writerow(row)
             f.flush()
             rows.append({k: str(v) for k, v in row.items()})

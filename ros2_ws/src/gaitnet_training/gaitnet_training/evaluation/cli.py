@@ -262,8 +262,11 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
              for t in range(args.trials) for v in velocities for d in densities]
     if args.via_ros:
         from gaitnet_training import via_ros
-        return via_ros.run(tasks, spec, args.duration, out, task_row, init_worker,
-                           not args.no_progress)
+        try:
+            return via_ros.run(tasks, spec, args.duration, out, task_row, init_worker,
+                               not args.no_progress, tag)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
     todo = [t for t in tasks if t.key not in done]
     wall0 = time.perf_counter()
     deadline = wall0 + 60.0 * args.max_wall_minutes if args.max_wall_minutes > 0 else math.inf
