@@ -52,8 +52,10 @@ def test_bag_play_of_robot_state_onto_a_live_graph_is_ignored_and_warned(tmp_pat
                 ros2_run('gaitnet_control', 'controller', {'mode': 'realtime'},
                          ctrl_log) as ctrl:
             wait_log(ctrl_log, 'controller ready', 60)
-            wait_for(lambda: diag.get('gaitnet_control', {}).get('mode') == 'STAND', 90,
-                     'the controller standing')
+            # STAND, or WALK right after it (no planner: no steps, it stands); /diagnostics
+            # comes at 1 Hz and may not catch a short STAND phase.
+            wait_for(lambda: diag.get('gaitnet_control', {}).get('mode') in ('STAND', 'WALK'),
+                     90, 'the controller standing')
             recording['on'] = True
             time.sleep(RECORD_S)
             recording['on'] = False
