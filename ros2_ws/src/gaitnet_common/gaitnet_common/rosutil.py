@@ -26,6 +26,14 @@ from gaitnet_common.params import check_ranges, spec_of
 C = TypeVar('C')
 
 
+def under(lock: Any, fn: Callable[..., Any]) -> Callable[..., Any]:
+    """fn, called with `lock` held: how a node with a FastLane serialises its callbacks."""
+    def call(*args: Any) -> Any:
+        with lock:
+            return fn(*args)
+    return call
+
+
 class FastLane:
     """A node's 1 kHz subscriptions, taken raw on a thread of their own, without an executor.
 

@@ -70,7 +70,7 @@ from gaitnet_common.guard import (
     refuse_parameter_changes,
 )
 from gaitnet_common.params import param
-from gaitnet_common.rosutil import FastLane, declare_config, run_node
+from gaitnet_common.rosutil import FastLane, declare_config, run_node, under
 from gaitnet_common.types import HeightMap, RobotState
 from gaitnet_msgs.msg import ControllerStatus as ControllerStatusMsg
 from gaitnet_msgs.msg import FootstepAction as FootstepActionMsg
@@ -269,12 +269,7 @@ class ControllerNode(Node):
         self.fast = FastLane(self)
 
         def g(cause, fn):
-            guarded = self.guard.wrap(cause, fn)
-
-            def locked(msg) -> None:
-                with self.lock:
-                    guarded(msg)
-            return locked
+            return under(self.lock, self.guard.wrap(cause, fn))
 
         self.state_sub = self.fast.subscribe(
             RobotStateMsg, 'gaitnet/robot_state', g('robot_state', self.on_state),
@@ -295,9 +290,9 @@ class ControllerNode(Node):
             QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                        reliability=ReliabilityPolicy.RELIABLE))
         if self.cfg.mode == 'realtime' or self.cfg.watchdog_in_lockstep:
-            self.create_timer(1.0 / self.cfg.watchdog_rate, self.locked(self.watchdog),
+            self.create_timer(1.0 / self.cfg.watchdog_rate, under(self.lock, self.watchdog),
                               clock=self.steady)
-        self.create_timer(1.0, self.locked(self.publish_diagnostics), clock=self.steady)
+        self.create_timer(1.0, under(self.lock, self.publish_diagnostics), clock=self.steady)
         self.fast.start()
         self.get_logger().info(f'controller ready: mode {self.cfg.mode}, '
                                f'wait_for_planner {self.cfg.wait_for_planner}')
@@ -310,12 +305,6 @@ class ControllerNode(Node):
             self.get_logger().info(f'sim episode {episode}: controller reset')
             self.reset()
         self.episode = episode
-
-    def locked(self, fn):
-        def call() -> None:
-            with self.lock:
-                fn()
-        return call
 
     def destroy_node(self) -> None:
         self.fast.close()

@@ -48,7 +48,7 @@ from gaitnet_common.guard import (
     refuse_parameter_changes,
 )
 from gaitnet_common.params import param
-from gaitnet_common.rosutil import FastLane, declare_config, run_node
+from gaitnet_common.rosutil import FastLane, declare_config, run_node, under
 from gaitnet_common.types import FootstepAction, RobotState
 from gaitnet_msgs.msg import ControllerStatus as ControllerStatusMsg
 from gaitnet_msgs.msg import FootstepAction as FootstepActionMsg
@@ -143,12 +143,7 @@ class PlannerNode(Node):
         self.fast = FastLane(self)
 
         def g(cause, fn):
-            guarded = self.guard.wrap(cause, fn)
-
-            def locked(msg) -> None:
-                with self.lock:
-                    guarded(msg)
-            return locked
+            return under(self.lock, self.guard.wrap(cause, fn))
 
         # robot_state comes at 1 kHz and this node works at 25 Hz: a deep queue, so that a
         # stall of the planner's executor (a busy machine) loses no state uncounted. Taken as
@@ -164,13 +159,9 @@ class PlannerNode(Node):
             UInt64, 'gaitnet/episode', g('episode', self.on_episode),
             QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                        reliability=ReliabilityPolicy.RELIABLE))
-        self.create_timer(1.0, self.locked_diagnostics, clock=self.steady)
+        self.create_timer(1.0, under(self.lock, self.publish_diagnostics), clock=self.steady)
         self.fast.start()
         self.get_logger().info(f'planner ready: policy {self.policy.name}, mode {self.cfg.mode}')
-
-    def locked_diagnostics(self) -> None:
-        with self.lock:
-            self.publish_diagnostics()
 
     def destroy_node(self) -> None:
         self.fast.close()
