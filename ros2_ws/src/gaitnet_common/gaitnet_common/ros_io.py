@@ -142,11 +142,8 @@ def command_to_msg(c: JointCommand, tick: int, t: float) -> JointCommandMsg:
     m = JointCommandMsg()
     m.header.stamp = stamp(t)
     m.tick = int(tick)
-    m.position = np.asarray(c.q, dtype=np.float64).tolist()
-    m.velocity = np.asarray(c.qd, dtype=np.float64).tolist()
-    m.kp = np.asarray(c.kp, dtype=np.float64).tolist()
-    m.kd = np.asarray(c.kd, dtype=np.float64).tolist()
-    m.effort = np.asarray(c.tau, dtype=np.float64).tolist()
+    for name, core in cdr.COMMAND_FIELDS:
+        setattr(m, name, np.asarray(getattr(c, core), dtype=np.float64).tolist())
     return m
 
 
