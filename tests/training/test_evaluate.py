@@ -11,7 +11,15 @@ from gaitnet_planner.checkpoints import save_checkpoint
 from gaitnet_planner.networks import CostMapModel, GaitNetActorCritic, GaitNetConfig
 from gaitnet_training.evaluation import cli as evaluate
 from gaitnet_training.evaluation.report import read_rows
-from gaitnet_training.evaluation.spec import CSV_FIELDS, PolicySpec, UsageError
+from gaitnet_training.evaluation.spec import (
+    CSV_FIELDS,
+    DEFAULT_SEED_SET,
+    SEED_SETS,
+    PolicySpec,
+    UsageError,
+    run_seed,
+    seed_set_name,
+)
 import pytest
 import torch
 
@@ -160,6 +168,8 @@ def test_untrained_network_policies(checkpoints: Path, tmp_path: Path) -> None:
     ['--policy', 'single_leg', '--costmap', '/nonexistent/costmap.pt'],
     ['--policy', '/nonexistent/model.pt'],
     ['--policy', 'scripted', '--support-margin', '-0.03'],
+    ['--policy', 'scripted', '--seed', 'held_out'],
+    ['--policy', 'scripted', '--seed', '-1'],
 ])
 def test_bad_arguments_exit_2(bad: list[str], tmp_path: Path,
                               capsys: pytest.CaptureFixture[str]) -> None:
@@ -401,3 +411,23 @@ def test_contact_loss_in_the_spec_and_the_run_config() -> None:
     for bad in ('-0.01', 'nan', 'a', 'inf'):
         with pytest.raises(UsageError):
             base.with_contact_loss(bad)
+
+
+def test_named_seed_sets() -> None:
+    """--seed takes a set's name or an integer; the reporting default is the held-out set,
+    which is not the tuning set that every earlier grid ran on."""
+    assert DEFAULT_SEED_SET == 'heldout'
+    assert SEED_SETS['tuning'] == 0 and SEED_SETS['heldout'] != SEED_SETS['tuning']
+    assert run_seed('tuning') == 0 and run_seed('heldout') == SEED_SETS['heldout']
+    assert run_seed('7') == 7 and run_seed(7) == 7
+    assert seed_set_name(0) == 'tuning' and seed_set_name(7) == 'seed 7'
+    for bad in ('held_out', '-3', '1.5', ''):
+        with pytest.raises(UsageError, match='--seed'):
+            run_seed(bad)
+    parsed = evaluate.build_parser().parse_args(['--policy', 'scripted', '--out', 'x'])
+    assert parsed.seed == DEFAULT_SEED_SET
+
+
+def test_summary_names_the_seed_set(scripted_run: Path) -> None:
+    summary = json.loads((scripted_run / 'summary.json').read_text())
+    assert summary['seed_set'] == 'seed 7' and summary['config']['seed'] == 7

@@ -264,7 +264,8 @@ class ControllerNode(Node):
         # robot_state comes on the fast lane (gaitnet_common.rosutil.FastLane: a thread of
         # its own that waits on this one subscription and takes the raw bytes, without the
         # executor's ~1 ms per message); every callback, on either thread, runs under
-        # self.lock.
+        # self.lock. The queue holds ~1 s at 1 kHz, so that a stalled lane loses no state
+        # uncounted.
         self.lock = threading.RLock()
         self.fast = FastLane(self)
 
@@ -273,7 +274,7 @@ class ControllerNode(Node):
 
         self.state_sub = self.fast.subscribe(
             RobotStateMsg, 'gaitnet/robot_state', g('robot_state', self.on_state),
-            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+            QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
         self.skipped_states = 0  # realtime: accepted states behind a newer one, not controlled
         self.state_publishers = PublisherWatch(self.state_sub, 'robot_state',
                                                self.get_logger().warn)

@@ -190,12 +190,14 @@ class SimNode(Node):
         self.guard = InputGuard(self.get_logger().warn)
         # joint_command (1 kHz) comes on the fast lane (gaitnet_common.rosutil.FastLane: a
         # thread of its own taking the raw bytes, without the executor's ~1 ms per message);
-        # on_command takes self.lock, as the physics loop does.
+        # on_command takes self.lock, as the physics loop does. A deep queue (~1 s at 1 kHz):
+        # a lane stalled behind the physics loop (a busy machine, an input flood) loses no
+        # command uncounted; what waits is checked and counted, and the newest one applies.
         self.fast = FastLane(self)
         cmd_sub = self.fast.subscribe(
             JointCommandMsg, 'gaitnet/joint_command',
             self.guard.wrap('joint_command', self.on_command),
-            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+            QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
         self.command_publishers = PublisherWatch(cmd_sub, 'joint_command',
                                                  self.get_logger().warn)
         self.create_service(ResetSim, 'gaitnet/reset', self.on_reset)

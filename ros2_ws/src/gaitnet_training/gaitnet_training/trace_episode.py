@@ -25,7 +25,15 @@ from gaitnet_sim.protocol import PROTOCOLS
 import numpy as np
 
 from gaitnet_training.evaluation import runner
-from gaitnet_training.evaluation.spec import Task, UsageError, episode_seed, resolve_policy
+from gaitnet_training.evaluation.spec import (
+    DEFAULT_SEED_SET,
+    SEED_SETS,
+    Task,
+    UsageError,
+    episode_seed,
+    resolve_policy,
+    run_seed,
+)
 
 EDGE_SEARCH_M = 0.1  # feet farther than this from any void print as '>0.10'
 EDGE_STEP_M = 0.0025  # radius step of the search, m
@@ -46,7 +54,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument('--void-density', type=float, required=True)
     p.add_argument('--velocity', type=float, required=True, help='commanded vx, m/s')
     p.add_argument('--trial', type=int, required=True)
-    p.add_argument('--seed', type=int, default=0, help='evaluate.py run seed (default 0)')
+    p.add_argument('--seed', default=DEFAULT_SEED_SET, metavar='NAME|N',
+                   help=f'evaluate.py run seed: {", ".join(SEED_SETS)} or an integer '
+                        f'(default {DEFAULT_SEED_SET}, as evaluate.py)')
     p.add_argument('--duration', type=float, default=20.0, help='episode length, s (20)')
     p.add_argument('--protocol', choices=tuple(PROTOCOLS), default='thesis',
                    help="as in evaluate.py: the folder's config.json protocol name (folders "
@@ -64,6 +74,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument('--contact-loss', default=None, metavar='S',
                    help="the controller's contact-loss time, as in evaluate.py")
     args = p.parse_args(argv)
+    try:
+        args.seed = run_seed(args.seed)
+    except UsageError as exc:
+        p.error(str(exc))
     if not 0.0 <= args.void_density <= 0.4:
         p.error(f'--void-density {args.void_density}: must be in [0, 0.4]')
     if args.trial < 0 or args.duration <= 0:

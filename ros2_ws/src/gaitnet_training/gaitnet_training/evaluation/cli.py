@@ -19,7 +19,9 @@ more lenient thresholds without randomisation that the folders from before it ra
 protocol is part of the run's config.json.
 
 Episode seeds come from (--seed, void density, velocity, trial), so a run is deterministic
-and a larger grid or more trials keep the seeds of the episodes already run. Episodes are
+and a larger grid or more trials keep the seeds of the episodes already run. --seed names
+a set (evaluation.spec.SEED_SETS): 'heldout' (the default) for reported figures, 'tuning'
+for choosing settings; every grid before the sets existed ran on 'tuning'. Episodes are
 appended to DIR/results.csv as they finish: a rerun with the same DIR skips them (resume).
 Parallel over processes (--workers: a local process pool, or Ray actors with --backend ray,
 on a local Ray instance or the cluster of --ray-address); in each, up to --batch episodes
@@ -87,9 +89,11 @@ from gaitnet_training.evaluation.runner import (
 from gaitnet_training.evaluation.spec import (
     CSV_FIELDS,
     DEFAULT_SCHEDULE_CELL,
+    DEFAULT_SEED_SET,
     FAILURE_REASONS_NOTE,
     MAX_VOID_DENSITY,
     NAMED_POLICIES,
+    SEED_SETS,
     THESIS_DENSITIES,
     THESIS_VELOCITIES,
     PolicySpec,
@@ -99,6 +103,8 @@ from gaitnet_training.evaluation.spec import (
     episode_seed,
     parse_floats,
     resolve_policy,
+    run_seed,
+    seed_set_name,
 )
 from gaitnet_training.outputs import append_line, atomic_write_text, csv_line
 from gaitnet_training.results_io import PROVENANCE, cell_name, provenance_tag
@@ -124,7 +130,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "height, feet below -0.05 m, +-0.1 m spawn jitter, joints at "
                         "0.45-0.55 of the stand) or 'project' (this project's earlier, more "
                         'lenient thresholds, no jitter: the folders made before protocols)')
-    p.add_argument('--seed', type=int, default=0, help='run seed (default 0)')
+    p.add_argument('--seed', default=DEFAULT_SEED_SET, metavar='NAME|N',
+                   help=f"run seed: {', '.join(f'{k} (= {v})' for k, v in SEED_SETS.items())} "
+                        f'or an integer (default {DEFAULT_SEED_SET}, the held-out reporting '
+                        'set; every grid before it ran on tuning)')
     p.add_argument('--workers', type=int, default=1,
                    help='worker processes, or Ray actors with --backend ray (default 1)')
     p.add_argument('--backend', choices=BACKENDS, default='mp',
@@ -217,6 +226,7 @@ def run_config(args: argparse.Namespace, spec: PolicySpec) -> dict[str, Any]:
 def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
     """Run (or resume) an evaluation; returns the summary. Raises UsageError."""
     args = build_parser().parse_args(argv)
+    args.seed = run_seed(args.seed)
     densities, velocities, sched = check_args(args)
     spec = resolve_policy(args.policy, args.costmap, args.gaitnet)
     if args.support_margin is not None:
@@ -315,6 +325,7 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
     summary.update({
         'policy': spec.name, 'config': config, 'densities': list(densities),
         'velocities': list(velocities), 'trials': args.trials, 'duration': args.duration,
+        'seed_set': seed_set_name(args.seed),
         'success_rule': FAILURE_REASONS_NOTE, 'hardware': hardware(), 'runs': runs,
         'wall_s_total': float(sum(r['wall_s'] for r in runs)),
         'command': runs[-1]['command'],

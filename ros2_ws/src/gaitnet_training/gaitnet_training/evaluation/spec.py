@@ -182,6 +182,35 @@ class Task:
         return self.cell, self.trial
 
 
+# Named run seeds (evaluate.py --seed, trace_episode.py --seed). Every grid before the
+# seventeenth session ran on 'tuning' (run seed 0), and the planner's overlap rule, the
+# controller's stance hold and its contact-loss gate were chosen from the losses seen there.
+# 'heldout' is the reporting set: nothing was chosen on its episodes. An integer is accepted
+# too, and is neither.
+SEED_SETS = {'tuning': 0, 'heldout': 1}
+DEFAULT_SEED_SET = 'heldout'
+
+
+def run_seed(text: str | int) -> int:
+    """The run seed named by `text`: a name of SEED_SETS or a non-negative integer."""
+    if isinstance(text, str) and text in SEED_SETS:
+        return SEED_SETS[text]
+    try:
+        value = int(text)
+    except (TypeError, ValueError):
+        raise UsageError(f'--seed: a name of {sorted(SEED_SETS)} or an integer >= 0, '
+                         f'got {text!r}') from None
+    if value < 0:
+        raise UsageError(f'--seed must be >= 0, got {value}')
+    return value
+
+
+def seed_set_name(seed: int) -> str:
+    """The name of run seed `seed` ('tuning', 'heldout'), or 'seed N' for another."""
+    names = [k for k, v in SEED_SETS.items() if v == seed]
+    return names[0] if names else f'seed {seed}'
+
+
 def episode_seed(seed: int, void_density: float, velocity: float, trial: int) -> int:
     """Terrain/policy seed of one episode, from the run seed and the episode's grid point."""
     ss = np.random.SeedSequence([int(seed), int(round(void_density * 1000)),
