@@ -23,6 +23,8 @@ announced itself, then supervises:
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 import os
 from pathlib import Path
@@ -203,6 +205,28 @@ class Stopped(Exception):
         self.signum = signum
 
 
+@contextmanager
+def signals_stop(cleanup: Callable[[], None]) -> Iterator[None]:
+    """SIGINT and SIGTERM raise Stopped inside the block; `cleanup` (stopping the graph) runs
+    when the block ends, however it ends, with both signals ignored while it runs, so that a
+    second signal cannot orphan the nodes."""
+
+    def on_signal(signum: int, _frame) -> None:
+        raise Stopped(signum)
+
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig in previous:
+            signal.signal(sig, signal.SIG_IGN)
+        try:
+            cleanup()
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+
+
 def exit_code(code: int) -> int:
     """A failed node's exit code as the bring-up's: 1 for 0, 128 + N for killed by N."""
     return code if code > 0 else 128 - code if code < 0 else 1
@@ -291,27 +315,16 @@ def parse_args(argv: list[str]) -> tuple[GraphConfig, str, int, float | None]:
 def main(argv: list[str] | None = None) -> int:
     cfg, restart, max_restarts, timeout = parse_args(sys.argv[1:] if argv is None else argv)
     graph = Graph(cfg)
-
-    def on_signal(signum: int, _frame) -> None:
-        raise Stopped(signum)
-
-    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        graph.start()
-        return supervise(graph, restart, max_restarts, timeout)
+        with signals_stop(graph.stop):
+            graph.start()
+            return supervise(graph, restart, max_restarts, timeout)
     except RuntimeError as exc:
         print(f'bringup: {exc}', file=sys.stderr)
         return 1
     except Stopped as exc:
         print(f'bringup: {exc}: stopping the graph', file=sys.stderr)
         return 128 + exc.signum
-    finally:
-        # A second signal while stopping must not orphan the nodes: ignored until done.
-        for sig in previous:
-            signal.signal(sig, signal.SIG_IGN)
-        graph.stop()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
 
 
 if __name__ == '__main__':

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import json
 import os
 from pathlib import Path
+import signal
 import subprocess
 import sys
 import time
@@ -20,7 +21,7 @@ import time
 from gaitnet_planner.registry import DEFAULT_POLICY, POLICY_NAMES
 import numpy as np
 
-from gaitnet_tools.bringup import Graph, GraphConfig
+from gaitnet_tools.bringup import Graph, GraphConfig, Stopped, signals_stop
 from gaitnet_tools.command_node import CommandNode
 
 
@@ -175,25 +176,36 @@ def main(argv: list[str] | None = None) -> int:
     graph = Graph(cfg)
     t0 = time.monotonic()
     sim_exit = 1
-    try:
-        time.sleep(2.0)  # recorder and monitor discover the graph as it comes up
-        graph.start()
-        t0 = time.monotonic()
-        node, code = graph.wait(timeout=args.duration * 50 + 120)
-        sim_exit = code if node == 'sim' else 1
-        if node != 'sim':
-            print(f'demo: {node} exited with code {code}{graph.tail(node)}', file=sys.stderr)
-        time.sleep(0.5)  # last diagnostics
-    except RuntimeError as exc:
-        print(f'demo: {exc}', file=sys.stderr)
-    finally:
+    wall = 0.0
+
+    def stop_all() -> None:
+        nonlocal wall
         wall = time.monotonic() - t0
         graph.stop()
-        recorder.send_signal(2)
+        recorder.send_signal(signal.SIGINT)  # the bag keeps what was recorded
         try:
             recorder.wait(timeout=20)
         except subprocess.TimeoutExpired:
             recorder.kill()
+
+    try:
+        with signals_stop(stop_all):
+            time.sleep(2.0)  # recorder and monitor discover the graph as it comes up
+            graph.start()
+            t0 = time.monotonic()
+            node, code = graph.wait(timeout=args.duration * 50 + 120)
+            sim_exit = code if node == 'sim' else 1
+            if node != 'sim':
+                print(f'demo: {node} exited with code {code}{graph.tail(node)}',
+                      file=sys.stderr)
+            time.sleep(0.5)  # last diagnostics
+    except RuntimeError as exc:
+        print(f'demo: {exc}', file=sys.stderr)
+    except Stopped as exc:
+        mon.close()
+        print(f'demo: {exc}: stopped the graph and the recorder (bag {args.out})',
+              file=sys.stderr)
+        return 128 + exc.signum
     summary = summarise(args, mon, wall, sim_exit)
     mon.close()
     if args.render:
