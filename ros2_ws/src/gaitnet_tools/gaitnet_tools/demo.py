@@ -18,6 +18,7 @@ import subprocess
 import sys
 import time
 
+from gaitnet_common.constants import NUM_JOINTS
 from gaitnet_planner.registry import DEFAULT_POLICY, POLICY_NAMES
 import numpy as np
 
@@ -64,41 +65,54 @@ def parse_args(argv: list[str]) -> DemoArgs:
                     not a.no_render)
 
 
+SAMPLE_TICKS = 40  # ticks between the samples of the GIF (25 Hz)
+
+
 class Monitor(CommandNode):
     """A node in the demo process: publishes /cmd_vel, collects what the summary needs."""
 
     def __init__(self, speed: float) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
-        from gaitnet_msgs.msg import ControllerStatus, RobotState
+        from gaitnet_msgs.msg import ControllerStatus
+        from nav_msgs.msg import Odometry
+        from sensor_msgs.msg import JointState
 
         super().__init__('demo_monitor', speed, 0.05)
-        self.samples: list[np.ndarray] = []  # qpos every 40 ticks
+        self.samples: list[np.ndarray] = []  # qpos every SAMPLE_TICKS ticks
         self.first_walk_x: float | None = None
         self.first_walk_t: float | None = None
         self.last_x = 0.0
         self.last_t = 0.0
         self.status = None
         self.diag: dict[str, dict[str, str]] = {}
-        # raw: the 1 kHz states are read at their tick only, and decoded every 40th
-        self.node.create_subscription(RobotState, 'gaitnet/robot_state', self.on_state, 100,
-                                      raw=True)
+        self.joints: tuple[int, np.ndarray] | None = None  # (tick, q) of the newest state
+        # The sim's 50 Hz /joint_states and /odom (one pair per tick, joints first), not the
+        # 1 kHz robot_state: a reader more on robot_state costs the sim's every tick.
+        self.node.create_subscription(JointState, '/joint_states', self.on_joints, 100)
+        self.node.create_subscription(Odometry, '/odom', self.on_odom, 100)
         self.node.create_subscription(ControllerStatus, 'gaitnet/controller_status',
                                       self.on_status, 10)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self.on_diag, 10)
         self.spin()
 
-    def on_state(self, data: bytes) -> None:
-        from gaitnet_common import cdr
+    @staticmethod
+    def _tick(stamp) -> int:
+        return round((stamp.sec + stamp.nanosec * 1e-9) * 1000.0)
 
-        try:
-            if cdr.state_tick(data) % 40:
-                return
-            header, s = cdr.decode_state(data)
-        except cdr.CdrError:
-            return  # not the sim's: the nodes count it
-        self.samples.append(np.concatenate([s.base_pos, s.base_quat, s.q]))
-        self.last_x = float(s.base_pos[0])
-        self.last_t = header.time
+    def on_joints(self, m) -> None:
+        if len(m.position) == NUM_JOINTS:
+            self.joints = self._tick(m.header.stamp), np.asarray(m.position, dtype=float)
+
+    def on_odom(self, m) -> None:
+        tick = self._tick(m.header.stamp)
+        if self.joints is None or self.joints[0] != tick:
+            return  # no joint state of this tick (not the sim's, or lost)
+        p, q = m.pose.pose.position, m.pose.pose.orientation
+        self.last_x = float(p.x)
+        self.last_t = tick / 1000.0
+        if tick % SAMPLE_TICKS == 0:
+            self.samples.append(np.concatenate([[p.x, p.y, p.z], [q.w, q.x, q.y, q.z],
+                                                self.joints[1]]))
 
     def on_status(self, m) -> None:
         self.status = m
