@@ -34,6 +34,12 @@ def under(lock: Any, fn: Callable[..., Any]) -> Callable[..., Any]:
     return call
 
 
+def _rclpy() -> Any:
+    """rclpy's C binding (its WaitSet and RCLError), as rclpy's executors use it."""
+    from rclpy.impl.implementation_singleton import rclpy_implementation
+    return rclpy_implementation
+
+
 class FastLane:
     """A node's 1 kHz subscriptions, taken raw on a thread of their own, without an executor.
 
@@ -64,21 +70,44 @@ class FastLane:
             context=parent.context, start_parameter_services=False, enable_rosout=False)
         self.subscriptions: list[tuple[Any, Callable[[bytes], Any]]] = []
         self._stop = False
+        self._polled = False  # poll() was used: the owner takes the messages
+        self._wait_set: Any = None
         self.thread = threading.Thread(target=self._run, name=f'{parent.get_name()}_{name}',
                                        daemon=True)
 
     def subscribe(self, msg_type: Any, topic: str, callback: Callable[[bytes], Any],
                   qos: Any) -> Any:
         """A raw subscription whose messages go to callback(bytes) on the lane's thread."""
-        if self.thread.is_alive():
-            raise RuntimeError('FastLane.subscribe after start()')
+        if self.thread.is_alive() or self._wait_set is not None:
+            raise RuntimeError('FastLane.subscribe after start() or poll()')
         sub = self.node.create_subscription(msg_type, topic, lambda _data: None, qos, raw=True)
         self.subscriptions.append((sub, callback))
         return sub
 
     def start(self) -> None:
+        """Run the lane on its thread (or take its messages with poll(), never both)."""
+        if self._polled:
+            raise RuntimeError('FastLane.start after poll(): the owner takes the messages')
         sys.setswitchinterval(min(sys.getswitchinterval(), self.SWITCH_INTERVAL_S))
         self.thread.start()
+
+    def poll(self, timeout_s: float) -> bool:
+        """Wait up to timeout_s for messages and run their callbacks on the calling thread:
+        for an owner that has nothing else to do while it waits (the lockstep sim), so that
+        no thread switch stands between a message and the work it starts. Only without
+        start(). False once the context is shut down or the lane closed."""
+        if self.thread.is_alive():
+            raise RuntimeError('FastLane.poll while the lane runs on its thread')
+        self._polled = True
+        if self._stop or not self.context.ok():
+            return False
+        try:
+            self._wait_and_take(max(0, int(timeout_s * 1e9)))
+        except (InvalidHandle, _rclpy().RCLError):
+            if self._stop or not self.context.ok():
+                return False
+            raise
+        return True
 
     def _run(self) -> None:
         try:
@@ -90,28 +119,32 @@ class FastLane:
             rclpy.try_shutdown(context=self.context)
 
     def _loop(self) -> None:
-        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-
-        subs = self.subscriptions
         timeout_ns = int(self.WAKE_S * 1e9)
-        with self.context.handle:
-            wait_set = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, self.context.handle)
         while not self._stop and self.context.ok():
             try:
-                with ExitStack() as stack:
-                    for sub, _ in subs:
-                        stack.enter_context(sub.handle)
-                    stack.enter_context(self.context.handle)
-                    wait_set.clear_entities()
-                    for sub, _ in subs:
-                        wait_set.add_subscription(sub.handle)
-                    wait_set.wait(timeout_ns)
-                for sub, callback in subs:
-                    self._take_all(sub, callback)
-            except (InvalidHandle, _rclpy.RCLError):
+                self._wait_and_take(timeout_ns)
+            except (InvalidHandle, _rclpy().RCLError):
                 if self._stop or not self.context.ok():
                     return  # shut down while waiting
                 raise
+
+    def _wait_and_take(self, timeout_ns: int) -> None:
+        """One wait on the lane's subscriptions, then every queued message to its callback."""
+        subs = self.subscriptions
+        if self._wait_set is None:
+            with self.context.handle:
+                self._wait_set = _rclpy().WaitSet(len(subs), 0, 0, 0, 0, 0, self.context.handle)
+        wait_set = self._wait_set
+        with ExitStack() as stack:
+            for sub, _ in subs:
+                stack.enter_context(sub.handle)
+            stack.enter_context(self.context.handle)
+            wait_set.clear_entities()
+            for sub, _ in subs:
+                wait_set.add_subscription(sub.handle)
+            wait_set.wait(timeout_ns)
+        for sub, callback in subs:
+            self._take_all(sub, callback)
 
     def _take_all(self, sub: Any, callback: Callable[[bytes], Any]) -> None:
         while not self._stop:

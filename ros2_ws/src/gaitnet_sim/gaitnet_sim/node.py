@@ -109,6 +109,8 @@ class SimNodeConfig:
 
 
 class SimNode(Node):
+    POLL_S = 0.05  # s, the longest wait on the commands before a lockstep wait looks again
+
     def __init__(self) -> None:
         super().__init__('sim')
         self.cfg = declare_config(self, SimNodeConfig())
@@ -202,7 +204,12 @@ class SimNode(Node):
                                                  self.get_logger().warn)
         self.create_service(ResetSim, 'gaitnet/reset', self.on_reset)
         self.pub_markers.publish(terrain_markers(self.sim.terrain))
-        self.fast.start()
+        # Lockstep: the physics loop has nothing to do while it waits for the command, so
+        # it takes the commands itself (FastLane.poll), with no thread switch between the
+        # command and the step. Realtime: the lane's own thread, while the loop paces.
+        self.polled = c.mode == 'lockstep'
+        if not self.polled:
+            self.fast.start()
         self.get_logger().info(
             f'sim ready: mode {c.mode}, terrain {self.sim_cfg.terrain.kind} '
             f'({self.sim_cfg.terrain.void_density:.0%} voids, seed {self.sim_cfg.terrain.seed}), '
@@ -286,10 +293,10 @@ class SimNode(Node):
 
     # ------------------------------------------------------------------ publishing
     def publish_tick(self) -> None:
+        """This tick's messages, robot_state first: the controller (in lockstep the next
+        step waits for it) starts on it while the rest is sent."""
         sim, k = self.sim, self.sim.tick
         t = sim.time
-        if k % self.every_clock == 0:
-            self.pub_clock.publish(cdr.encode_clock(t))
         state_due, hm_due = k % self.every_state == 0, k % self.every_hm == 0
         tools_due = k % self.every_tools == 0
         if state_due or hm_due or tools_due:  # the state is read out only when sent
@@ -298,6 +305,8 @@ class SimNode(Node):
             state_bytes = self.state_encoder.encode(state)
         if state_due:
             self.pub_state.publish(state_bytes)
+        if k % self.every_clock == 0:
+            self.pub_clock.publish(cdr.encode_clock(t))
         if hm_due:
             self.last_hm = ros_io.heightmap_to_msg(sim.heightmap(), t)
             self.last_hm_state = state_bytes  # kept for lockstep re-sends
@@ -465,19 +474,42 @@ class SimNode(Node):
 
     def wait_for_command(self, k: int, episode: int | None = None) -> bool:
         """Wait for the command of tick k; True when it is in (or a reset ended the wait)."""
+        if self.polled:
+            return self._poll_for_command(k, episode)
         with self.command_arrived:
             while k not in self.pending and (episode is None or episode == self.episode):
                 if not rclpy.ok(context=self.context):
                     return False
                 if not self.command_arrived.wait(timeout=self.cfg.lockstep_republish):
-                    # A peer that matched late may have missed them: send the waiting
-                    # state, and the latest height map with the state of its tick (what the
-                    # planner decides on), again; receivers drop duplicates.
-                    if self.last_hm is not None:
-                        self.pub_state.publish(self.last_hm_state)
-                        self.pub_hm.publish(self.last_hm)
-                    self.pub_state.publish(self.state_encoder.encode(self.sim.state()))
+                    self.republish_waiting_state()
         return True
+
+    def _poll_for_command(self, k: int, episode: int | None) -> bool:
+        """wait_for_command in lockstep: this thread takes the commands (FastLane.poll) until
+        the one of tick k is in, a reset ends the wait, or the node shuts down."""
+        republish_at = time.monotonic() + self.cfg.lockstep_republish
+        while True:
+            with self.lock:
+                if k in self.pending or (episode is not None and episode != self.episode):
+                    return True
+            now = time.monotonic()
+            if now >= republish_at:
+                with self.lock:
+                    self.republish_waiting_state()
+                republish_at = now + self.cfg.lockstep_republish
+            # Short waits: a reset (the service, on the executor's thread) ends the wait too.
+            if not self.fast.poll(min(republish_at - now, self.POLL_S)) \
+                    or not rclpy.ok(context=self.context):
+                return False
+
+    def republish_waiting_state(self) -> None:
+        """A peer that matched late may have missed them: the waiting state, and the latest
+        height map with the state of its tick (what the planner decides on), again;
+        receivers drop duplicates."""
+        if self.last_hm is not None:
+            self.pub_state.publish(self.last_hm_state)
+            self.pub_hm.publish(self.last_hm)
+        self.pub_state.publish(self.state_encoder.encode(self.sim.state()))
 
     def wait_for_lag(self, k: int) -> bool:
         """Realtime lag bound: before stepping tick k, wait until the newest command answers
