@@ -86,6 +86,10 @@ class Monitor(CommandNode):
         self.status = None
         self.diag: dict[str, dict[str, str]] = {}
         self.joints: tuple[int, np.ndarray] | None = None  # (tick, q) of the newest state
+        # (sim time, wall time) of the first and the newest /odom: the real-time factor is
+        # taken over the stepping only, not the nodes' start-up
+        self.first_seen: tuple[float, float] | None = None
+        self.last_seen: tuple[float, float] | None = None
         # The sim's 50 Hz /joint_states and /odom (one pair per tick, joints first), not the
         # 1 kHz robot_state: a reader more on robot_state costs the sim's every tick.
         self.node.create_subscription(JointState, '/joint_states', self.on_joints, 100)
@@ -110,6 +114,9 @@ class Monitor(CommandNode):
         p, q = m.pose.pose.position, m.pose.pose.orientation
         self.last_x = float(p.x)
         self.last_t = tick / 1000.0
+        self.last_seen = (self.last_t, time.monotonic())
+        if self.first_seen is None:
+            self.first_seen = self.last_seen
         if tick % SAMPLE_TICKS == 0:
             self.samples.append(np.concatenate([[p.x, p.y, p.z], [q.w, q.x, q.y, q.z],
                                                 self.joints[1]]))
@@ -123,6 +130,15 @@ class Monitor(CommandNode):
     def on_diag(self, m) -> None:
         for s in m.status:
             self.diag[s.name] = {kv.key: kv.value for kv in s.values}
+
+
+def real_time_factor(mon: Monitor) -> float | None:
+    """Sim time over wall time between the first and the last /odom the monitor saw: the
+    graph stepping, without the nodes' start-up (None: fewer than two seen)."""
+    if mon.first_seen is None or mon.last_seen is None:
+        return None
+    (t0, w0), (t1, w1) = mon.first_seen, mon.last_seen
+    return round((t1 - t0) / (w1 - w0), 3) if w1 > w0 else None
 
 
 def summarise(args: DemoArgs, mon: Monitor, wall: float, sim_exit: int) -> dict:
@@ -152,7 +168,8 @@ def summarise(args: DemoArgs, mon: Monitor, wall: float, sim_exit: int) -> dict:
         'mean_speed': round(float(mon.last_x - walk_x) / walk_time, 4),
         'steps': int(mon.status.accepted_actions) if mon.status else 0,
         'rejected_actions': int(mon.status.rejected_actions) if mon.status else 0,
-        'real_time_factor': round(args.duration / wall, 3) if wall > 0 else None,
+        'real_time_factor': real_time_factor(mon),
+        'wall_s': round(wall, 1),
         'controller_overruns': int(mon.status.overruns) if mon.status else None,
         'planner_latency_ms_p50': num(plan, 'latency_ms_p50'),
         'planner_latency_ms_p99': num(plan, 'latency_ms_p99'),
