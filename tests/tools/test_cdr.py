@@ -171,3 +171,62 @@ def test_command_decoders_agree() -> None:
     short.q = np.zeros(11)
     with pytest.raises(ros_io.MessageError, match='position has 11 values, expected 12'):
         ros_io.decode_command_checked(cdr.encode_command(short, 2, 0.0))
+
+
+def _checked_by_field(data: bytes) -> str:
+    """decode_state_checked's verdict by the checks one by one ('' = accepted)."""
+    header, s = cdr.decode_state(data)
+    from gaitnet_common.guard import check_frame_stamp, check_state
+    return (check_frame_stamp(header.frame_id, header.sec, header.nanosec, ('odom',))
+            or ros_io.state_value_problem(s) or check_state(s))
+
+
+def _command_by_field(c: JointCommand) -> str:
+    """decode_command_checked's verdict by the checks one by one ('' = accepted)."""
+    try:
+        for name, core in cdr.COMMAND_FIELDS:
+            ros_io._finite(name, getattr(c, core), 12)
+    except ros_io.MessageError as exc:
+        return str(exc)
+    return c.validate() or ''
+
+
+def test_checked_decoders_fast_paths_agree_with_the_checks_one_by_one() -> None:
+    """decode_state_checked and decode_command_checked take a few array calls where every
+    value is fine; their verdicts (and the field they name) must be those of the checks
+    one by one, also at the quaternion's and the bound's edges."""
+    rng = np.random.default_rng(5)
+    values = (np.nan, np.inf, -np.inf, 1e4, -1e4, 1e4 + 1e-9, 1e300, 0.0)
+    for k in range(400):
+        s = _state(rng)
+        if k % 4 == 1:  # one bad or edge value somewhere
+            field = STATE_FIELDS[int(rng.integers(0, 9))]
+            arr = getattr(s, field).reshape(-1)
+            arr[int(rng.integers(0, arr.size))] = values[int(rng.integers(0, len(values)))]
+        elif k % 4 == 2:  # a quaternion's norm near the (0.9, 1.1) edges
+            s.base_quat *= float(rng.choice([0.9, 1.1, 0.9001, 1.0999, 0.8999, 1.1001]))
+        data = cdr.encode_state(s)
+        expected = _checked_by_field(data)
+        if expected:
+            with pytest.raises(ros_io.MessageError) as err:
+                ros_io.decode_state_checked(data)
+            assert str(err.value) == f'tick {s.tick}: {expected}'
+        else:
+            _assert_same_state(ros_io.decode_state_checked(data), s)
+    for k in range(300):
+        c = JointCommand(**{f: rng.normal(size=12) for f in COMMAND_FIELDS})
+        c.kp, c.kd = np.abs(c.kp), np.abs(c.kd)
+        if k % 3 == 1:
+            arr = getattr(c, COMMAND_FIELDS[int(rng.integers(0, 5))])
+            arr[int(rng.integers(0, 12))] = float(rng.choice([np.nan, np.inf, -1e-12, -0.0]))
+        data = cdr.encode_command(c, k, 0.001 * k)
+        expected = _command_by_field(c)
+        if expected:
+            with pytest.raises(ros_io.MessageError) as err:
+                ros_io.decode_command_checked(data)
+            assert str(err.value) == f'tick {k}: {expected}'
+        else:
+            tick, got = ros_io.decode_command_checked(data)
+            assert tick == k
+            for f in COMMAND_FIELDS:
+                np.testing.assert_array_equal(getattr(got, f), getattr(c, f))

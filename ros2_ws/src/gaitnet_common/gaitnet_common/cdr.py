@@ -144,6 +144,13 @@ def state_tick(data: bytes) -> int:
 def decode_state(data: bytes) -> tuple[Header, RobotState]:
     """An encoded RobotState -> (its header, the core state). The values are not checked
     (ros_io.decode_state_checked does that); raises CdrError on bytes of the wrong shape."""
+    header, s, _ = decode_state_values(data)
+    return header, s
+
+
+def decode_state_values(data: bytes) -> tuple[Header, RobotState, np.ndarray]:
+    """decode_state, and the STATE_DOUBLES float values in the message's order, of which the
+    state's arrays (all but base_quat, reordered w first) are views."""
     header, end = _decode_header(data)
     tick_at, doubles_at, size = _state_offsets(end)
     if len(data) < size:
@@ -159,7 +166,7 @@ def decode_state(data: bytes) -> tuple[Header, RobotState]:
                    base_ang_vel=d[10:13], gravity_base=d[13:16], q=d[16:28], qd=d[28:40],
                    tau=d[40:52], foot_pos_base=d[52:64].reshape(NUM_LEGS, 3),
                    foot_contact=contact)
-    return header, s
+    return header, s, d
 
 
 # ---------------------------------------------------------------------------- JointCommand

@@ -17,7 +17,7 @@ import numpy as np
 
 from gaitnet_common import cdr
 from gaitnet_common.constants import NUM_JOINTS, NUM_LEGS
-from gaitnet_common.guard import check_frame_stamp, check_state
+from gaitnet_common.guard import STATE_MAX_ABS, check_frame_stamp, check_state
 from gaitnet_common.types import FootstepAction, HeightMap, JointCommand, RobotState
 
 WORLD_FRAME = 'odom'
@@ -127,11 +127,18 @@ def decode_state_checked(data: bytes) -> RobotState:
     `odom` and a valid stamp, state_value_problem, and the guard's bounds. Raises
     MessageError naming the tick (where it could be read) and what is wrong."""
     try:
-        header, s = cdr.decode_state(data)
+        header, s, values = cdr.decode_state_values(data)
     except cdr.CdrError as exc:
         raise MessageError(str(exc)) from None
-    why = (check_frame_stamp(header.frame_id, header.sec, header.nanosec, (WORLD_FRAME,))
-           or state_value_problem(s) or check_state(s))
+    why = check_frame_stamp(header.frame_id, header.sec, header.nanosec, (WORLD_FRAME,))
+    # The common case in two array calls: every value finite (a NaN fails the comparison)
+    # and within the guard's bound, and the quaternion's norm well inside (0.9, 1.1) (its
+    # values count to the bound too, which such a quaternion is far inside). Else the
+    # checks one by one, which decide and name the field.
+    q = values[3:7]
+    if why or not (float(np.abs(values).max()) <= STATE_MAX_ABS
+                   and 0.8101 < float(q @ q) < 1.2099):
+        why = why or state_value_problem(s) or check_state(s)
     if why:
         raise MessageError(f'tick {s.tick}: {why}', s.tick)
     return s
@@ -150,6 +157,15 @@ def command_to_msg(c: JointCommand, tick: int, t: float) -> JointCommandMsg:
 def _command(arrays: list) -> JointCommand:
     """The five arrays of a JointCommand message, in its order -> the core command, with
     sizes, finiteness and JointCommand.validate checked."""
+    if len(arrays) == len(cdr.COMMAND_FIELDS) and all(
+            isinstance(a, np.ndarray) and a.shape == (NUM_JOINTS,) for a in arrays):
+        # The common case in a few array calls (the same checks; a NaN fails both
+        # comparisons): finite, and the gains kp, kd (arrays 2 and 3) not negative.
+        values = np.concatenate(arrays)
+        gains = values[2 * NUM_JOINTS:4 * NUM_JOINTS]
+        if np.isfinite(values).all() and float(gains.min()) >= 0.0:
+            return JointCommand(**{core: np.asarray(a, dtype=np.float64)
+                                   for (_, core), a in zip(cdr.COMMAND_FIELDS, arrays)})
     c = JointCommand(**{core: _finite(name, a, NUM_JOINTS)
                         for (name, core), a in zip(cdr.COMMAND_FIELDS, arrays)})
     reason = c.validate()
