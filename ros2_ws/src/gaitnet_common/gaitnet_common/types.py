@@ -120,6 +120,11 @@ def as_float32(a: FootstepAction) -> FootstepAction:
 _STATE_ARRAYS = ('base_pos', 'base_quat', 'base_lin_vel', 'base_ang_vel', 'gravity_base',
                  'q', 'qd', 'tau', 'foot_pos_base', 'foot_contact')
 _COMMAND_ARRAYS = ('q', 'qd', 'kp', 'kd', 'tau')
+# The float arrays of a state and their shapes per robot, in RobotStateBatch.values' order.
+_FLOAT_SHAPES = (('base_pos', (3,)), ('base_quat', (4,)), ('base_lin_vel', (3,)),
+                 ('base_ang_vel', (3,)), ('gravity_base', (3,)), ('q', (NUM_JOINTS,)),
+                 ('qd', (NUM_JOINTS,)), ('tau', (NUM_JOINTS,)), ('foot_pos_base', (NUM_LEGS, 3)))
+STATE_FLOATS = sum(int(np.prod(shape)) for _, shape in _FLOAT_SHAPES)
 
 
 @dataclass
@@ -138,16 +143,24 @@ class RobotStateBatch:
     tau: np.ndarray  # (N, 12)
     foot_pos_base: np.ndarray  # (N, 4, 3)
     foot_contact: np.ndarray  # (N, 4) bool
+    # (N, STATE_FLOATS): every float of each state but the time, of which the float arrays
+    # above are views (written in place, never rebound), so that a check over all of them
+    # is one array call
+    values: np.ndarray
 
     @staticmethod
     def empty(n: int) -> RobotStateBatch:
-        return RobotStateBatch(
-            tick=np.zeros(n, dtype=np.int64), time=np.zeros(n), base_pos=np.zeros((n, 3)),
-            base_quat=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)), base_lin_vel=np.zeros((n, 3)),
-            base_ang_vel=np.zeros((n, 3)), gravity_base=np.tile([0.0, 0.0, -1.0], (n, 1)),
-            q=np.zeros((n, NUM_JOINTS)), qd=np.zeros((n, NUM_JOINTS)),
-            tau=np.zeros((n, NUM_JOINTS)), foot_pos_base=np.zeros((n, NUM_LEGS, 3)),
-            foot_contact=np.zeros((n, NUM_LEGS), dtype=bool))
+        values = np.zeros((n, STATE_FLOATS))
+        views, at = {}, 0
+        for name, shape in _FLOAT_SHAPES:
+            size = int(np.prod(shape))
+            views[name] = values[:, at:at + size].reshape(n, *shape)
+            at += size
+        views['base_quat'][:, 0] = 1.0
+        views['gravity_base'][:, 2] = -1.0
+        return RobotStateBatch(tick=np.zeros(n, dtype=np.int64), time=np.zeros(n), **views,
+                               foot_contact=np.zeros((n, NUM_LEGS), dtype=bool),
+                               values=values)
 
     @staticmethod
     def stack(states: list[RobotState]) -> RobotStateBatch:

@@ -93,8 +93,6 @@ STANDUP, STAND, WALK, DAMPING = range(4)
 # DAMPING reasons that a fresh state does not end (a reset does): a tilt, failing MPC.
 LATCHED = ('tilt', 'mpc failed')
 _CODE = {m: k for k, m in enumerate(MODES)}
-_FINITE_ARRAYS = ('base_pos', 'base_quat', 'base_lin_vel', 'base_ang_vel', 'gravity_base',
-                  'q', 'qd', 'tau', 'foot_pos_base')
 # Per-robot arrays of the controller that evolve (a snapshot copies row i of each); the
 # kinematics outputs are included so that a restored robot reads as it did.
 _ROW_ARRAYS = ('mode', 'mode_time', 'entry_q', 'entry_set', 'tick', 'mpc_countdown', 'u',
@@ -404,10 +402,11 @@ class BatchController:
         n = age.size
         holds: list[str | None] = [None] * n
         damps: list[tuple[str, str] | None] = [None] * n
+        if not ((age > cfg.hold_timeout).any()
+                or (sim_age is not None and (sim_age > cfg.hold_timeout).any())):
+            return holds, damps  # the common case: every state fresh (nan compares False)
         if sim_age is None:
             sim_age = np.full(n, math.nan)
-        if not np.any((age > cfg.hold_timeout) | (sim_age > cfg.hold_timeout)):
-            return holds, damps  # the common case: every state fresh (nan compares False)
         for i in range(n):
             wall, sim = float(age[i]), float(sim_age[i])
             known = not math.isnan(sim)
@@ -505,8 +504,8 @@ class BatchController:
         if sim is not None and np.any(sim < 0):
             raise ValueError(f'sim_age must be >= 0 or nan, got {sim.tolist()}')
         holds, stale_damps = self._staleness(age, sim)
-        held = np.array([h is not None for h in holds]) & act & np.isfinite(age)
-        if held.any():
+        if any(h is not None for h in holds):
+            held = np.array([h is not None for h in holds]) & act & np.isfinite(age)
             for i in np.flatnonzero(held):
                 self._hold(i, holds[i])
             act = act & ~held
@@ -517,9 +516,8 @@ class BatchController:
         self.dt_ticks = np.where(act, ticks, 1).astype(np.int64)
         self.dt = self.dt_ticks * cfg.control_dt
         self.last_time[act] = states.time[act]
-        total = np.array(states.time, dtype=float)
-        for name in _FINITE_ARRAYS:  # NaN/inf propagate through a sum
-            total += np.add.reduce(getattr(states, name).reshape(n, -1), axis=1)
+        # NaN/inf propagate through a sum: every float of each state, and its time.
+        total = states.values.sum(axis=1) + states.time
         finite = np.isfinite(total) & np.isfinite(age)
         damp = np.zeros(n, dtype=bool)
         go = act & finite
@@ -528,8 +526,8 @@ class BatchController:
                 self.input_rejects[i] += 1
                 self._enter(i, DAMPING, 'state contains NaN or inf', 'damp_nan_state')
                 damp[i] = True
-        stale = go & np.array([d is not None for d in stale_damps])
-        if stale.any():
+        if any(d is not None for d in stale_damps):
+            stale = go & np.array([d is not None for d in stale_damps])
             for i in np.flatnonzero(stale):
                 cause, reason = stale_damps[i]
                 self._enter(i, DAMPING, reason, cause)
@@ -841,7 +839,7 @@ class BatchController:
         if over.any():
             p_des[over] = base[over] + np.clip(lead[over], -lim, lim)
         dyaw = np.array([math.remainder(d, 2 * math.pi) for d in (yaw_des - yaw).tolist()])
-        yaw_des = yaw + np.clip(dyaw, -cfg.yaw_lead_limit, cfg.yaw_lead_limit)
+        yaw_des = yaw + np.minimum(np.maximum(dyaw, -cfg.yaw_lead_limit), cfg.yaw_lead_limit)
         # Without footsteps the body must not walk off its support: once no leg has swung
         # for idle_hold_time, the target may lead the centroid of the feet by
         # support_lead_limit only and the MPC's velocity reference is zero (the robot
