@@ -166,6 +166,7 @@ class BatchController:
         # The MJCF's passive joint damping, cancelled along the swing (feed-forward).
         self._joint_damping = first.joint_damping * cfg.swing_damping_compensation
         self._leg_damping = self._joint_damping.reshape(NUM_LEGS, JOINTS_PER_LEG)
+        self._swing_reg = 1e-4 * np.eye(3)  # regularises the swing legs' J^T J
         # Kinematics outputs, written for every robot by the closed-form BatchKinematics
         # (equal to MuJoCo's to 1e-9, tests/control/test_batch_kinematics.py); each robot's
         # Kinematics object views its rows (Controller.kin) and gives the rigid-body model.
@@ -705,9 +706,10 @@ class BatchController:
         cfg = self.cfg
         walking = self.mode[sl] == WALK
         changed = np.zeros(rows.size, dtype=bool)
-        for k in np.flatnonzero(walking):
-            if self.pending[rows[k]]:
-                changed[k] = self._start_pending(rows[k], states)
+        if any(self.pending):
+            for k in np.flatnonzero(walking):
+                if self.pending[rows[k]]:
+                    changed[k] = self._start_pending(rows[k], states)
         contact = states.foot_contact[sl].astype(bool)
         ended, _ = self.legs.advance(rows, self.dt[sl][:, None], contact, self.foot_pos[sl],
                                      states.time[sl])
@@ -728,7 +730,8 @@ class BatchController:
 
     def _leg_torques(self, rows: np.ndarray, states: RobotStateBatch) -> None:
         """Stance and swing torques of robots `rows` (STAND/WALK) into the command arrays."""
-        sl = _sel(rows, self.n)
+        n = self.n
+        sl = _sel(rows, n)
         cfg = self.cfg
         k = rows.size
         jac = self.leg_jac[sl]  # (k, 4, 3, 3)
@@ -750,21 +753,23 @@ class BatchController:
             tau += (jac_t @ pull[..., None])[..., 0]
         if swing.any():
             legs = self.legs
-            sj, sjt = jac[swing], jac_t[swing]  # (m, 3, 3)
+            r, leg = np.nonzero(swing)  # the swing legs: local row, leg
+            i = rows[r]  # their robots
+            sj, sjt = jac[r, leg], jac_t[r, leg]  # (m, 3, 3)
+            duration = legs.duration[i, leg]
             pos, vel, _ = swing_reference(
-                legs.start_pos[sl][swing], legs.target[sl][swing], cfg.swing_height,
-                np.minimum(legs.elapsed[sl][swing] / legs.duration[sl][swing], 1.0),
-                legs.duration[sl][swing])
-            force = swing_force(self.swing_gains, pos, vel, foot[swing], foot_vel[swing])
+                legs.start_pos[i, leg], legs.target[i, leg], cfg.swing_height,
+                np.minimum(legs.elapsed[i, leg] / duration, 1.0), duration)
+            fv = foot_vel[r, leg]
+            force = swing_force(self.swing_gains, pos, vel, foot[r, leg], fv)
             # Joint velocity that realises the desired foot velocity, given the part of the
             # foot's velocity that comes from the moving base.
-            qd = states.qd[sl].reshape(k, NUM_LEGS, JOINTS_PER_LEG)[swing]
-            from_base = foot_vel[swing] - (sj @ qd[..., None])[..., 0]
-            qd_des = np.linalg.solve(sjt @ sj + 1e-4 * np.eye(3),
+            qd = states.qd.reshape(n, NUM_LEGS, JOINTS_PER_LEG)[i, leg]
+            from_base = fv - (sj @ qd[..., None])[..., 0]
+            qd_des = np.linalg.solve(sjt @ sj + self._swing_reg,
                                      sjt @ (vel - from_base)[..., None])[..., 0]
-            damping = self._leg_damping[np.nonzero(swing)[1]]
-            tau[swing] = ((sjt @ force[..., None])[..., 0] + self.leg_gravity[sl][swing]
-                          + damping * qd_des)
+            tau[r, leg] = ((sjt @ force[..., None])[..., 0] + self.leg_gravity[i, leg]
+                           + self._leg_damping[leg] * qd_des)
         if cfg.contact_loss_replan:  # unloaded stance feet: to their spot, down
             for r, leg in zip(*np.nonzero(stance & self.unloaded[sl]), strict=True):
                 i = rows[r]

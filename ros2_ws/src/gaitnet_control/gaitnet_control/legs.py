@@ -185,6 +185,8 @@ class LegBatch:
         early = swing & ~timer_done & contact & (phase >= self.cfg.early_contact_phase)
         ended = timer_done | early
         events = []
+        if not ended.any():
+            return np.zeros(len(rows), dtype=bool), events
         for k, leg in zip(*np.nonzero(ended), strict=True):
             i = int(rows[k])
             td = Touchdown(int(leg), float(now[k]), self.target[i, leg].copy(),
