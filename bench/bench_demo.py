@@ -5,7 +5,7 @@ the MCAP recorder on every topic, 0.15 m/s on 20 % voids) for DEMO_S of sim time
 tree and on commit OLD_COMMIT (a temporary git worktree whose packages come first on
 PYTHONPATH; the messages and the parameter files are this tree's), alternating REPS times
 so that both see the same machine. Each run is timed by bench.rtf_probe, a listener beside
-the graph (this tree's code for both sides): sim time over wall time between the first and
+the graph (this tree's code for both sides): sim time over wall time between the second and
 the last /odom, the nodes' start-up excluded. The demo's own figure is shown as demo_rtf
 (the old demo tool's includes the start-up). Reports each run's summary (real-time factor,
 controller overruns, MPC and planner latencies, survival) and the ratio of the median
@@ -52,7 +52,11 @@ def _demo(env: dict | None, seconds: float, tmp: Path, tag: str) -> dict:
                              timeout=RUN_TIMEOUT_S, cwd=ROOT)
     finally:
         probe.send_signal(signal.SIGINT)
-        probe.wait(timeout=30)
+        try:
+            probe.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            probe.kill()
+            probe.wait()
     lines = [ln for ln in res.stdout.strip().splitlines() if ln.startswith('{')]
     if res.returncode != 0 or not lines:
         raise RuntimeError(f'demo ({tag}) exited {res.returncode}:\n{res.stdout[-2000:]}\n'

@@ -1,5 +1,5 @@
 """A listener that times a running graph from outside: sim time over wall time between the
-first and the last /odom it receives (the sim publishes /odom at tools_rate, stamped with
+second and the last /odom it receives (the sim publishes /odom at tools_rate, stamped with
 the sim time). The demo bench runs it beside each demo, old or new, so that both sides are
 timed by the same code, start-up excluded.
 
@@ -23,10 +23,16 @@ def main(argv: list[str]) -> int:
     from nav_msgs.msg import Odometry
     import rclpy
 
-    seen: list[tuple[float, float]] = []  # (sim time, wall time) of the first and the newest
+    # (sim time, wall time) of the second /odom and the newest (the first, of tick 0, goes
+    # out before the sim's first wait for a command)
+    seen: list[tuple[float, float]] = []
+    count = [0]
 
     def on_odom(m: Odometry) -> None:
         entry = (m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, time.monotonic())
+        count[0] += 1
+        if count[0] < 2:
+            return
         if len(seen) < 2:
             seen.append(entry)
         else:

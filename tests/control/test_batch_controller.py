@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 from dataclasses import dataclass
 import math
+import pickle
 
 from control_harness import make_sim
 from gaitnet_common.types import FootstepAction, RobotState, RobotStateBatch
@@ -249,3 +250,20 @@ def test_config_fields_are_range_checked(field: str, value: object, fragment: st
 def test_the_default_config_passes_its_checks() -> None:
     cfg = ControllerConfig()
     assert cfg.mpc_config().solver == cfg.mpc_solver == 'daqp'
+
+
+def test_state_batch_arrays_stay_views_of_values() -> None:
+    """The controller's finite check reads RobotStateBatch.values, whose views the float
+    arrays are: copies (copy, deepcopy, pickle) keep that, and rebinding an array is refused."""
+
+    b = RobotStateBatch.empty(3)
+    b.q[1, 2] = 5.0
+    for c in (b.copy(), copy.deepcopy(b), pickle.loads(pickle.dumps(b))):
+        np.testing.assert_array_equal(c.q, b.q)
+        c.qd[0, 3] = np.nan
+        assert not np.isfinite(c.values[0]).all() and np.isfinite(b.values[0]).all()
+    with pytest.raises(AttributeError, match='view of values'):
+        b.q = np.zeros((3, 12))
+    nan_state = RobotStateBatch.empty(2)
+    nan_state.foot_pos_base[1, 2, 0] = np.inf
+    assert np.isfinite(nan_state.values.sum(axis=1)).tolist() == [True, False]

@@ -1,6 +1,6 @@
 """`make demo` (gaitnet_tools.demo) stopped by SIGTERM while the graph runs: it stops every
-node and the recorder, exits 128 + 15, and the bag keeps what was recorded. (Before, the
-demo died at once and left the controller, the planner and the recorder running.)"""
+node and the recorder, exits 128 + 15, leaves no process of its own running, and the bag
+keeps what was recorded."""
 
 from __future__ import annotations
 

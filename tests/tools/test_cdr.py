@@ -4,6 +4,7 @@ encoding in both directions (padding bytes aside, which Fast CDR leaves unset)."
 from __future__ import annotations
 
 from gaitnet_common import cdr, ros_io
+from gaitnet_common.guard import check_frame_stamp, check_state
 from gaitnet_common.types import JointCommand, RobotState
 from gaitnet_msgs.msg import JointCommand as JointCommandMsg
 from gaitnet_msgs.msg import RobotState as RobotStateMsg
@@ -176,7 +177,6 @@ def test_command_decoders_agree() -> None:
 def _checked_by_field(data: bytes) -> str:
     """decode_state_checked's verdict by the checks one by one ('' = accepted)."""
     header, s = cdr.decode_state(data)
-    from gaitnet_common.guard import check_frame_stamp, check_state
     return (check_frame_stamp(header.frame_id, header.sec, header.nanosec, ('odom',))
             or ros_io.state_value_problem(s) or check_state(s))
 

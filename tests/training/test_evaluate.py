@@ -431,3 +431,10 @@ def test_named_seed_sets() -> None:
 def test_summary_names_the_seed_set(scripted_run: Path) -> None:
     summary = json.loads((scripted_run / 'summary.json').read_text())
     assert summary['seed_set'] == 'seed 7' and summary['config']['seed'] == 7
+    assert summary['runs'][0]['seed'] == 7 and summary['runs'][0]['seed_set'] == 'seed 7'
+
+
+def test_a_folder_of_another_seed_says_so(scripted_run: Path, capsys) -> None:
+    assert evaluate.main(['--policy', 'scripted', *GRID[:-3], '--no-progress', '--trials', '2',
+                          '--seed', 'tuning', '--out', str(scripted_run)]) == 2
+    assert 'only the run seed differs: it ran --seed 7' in capsys.readouterr().err

@@ -67,7 +67,7 @@ def test_census_reruns_the_failures_of_an_evaluation(tmp_path, capsys) -> None:
     assert evaluate.main(['--policy', 'scripted', '--void-densities', '0.4', '--velocities',
                           '0.2', '--duration', '4', '--trials', '3', '--no-progress',
                           '--stance-hold', '0,0', '--contact-loss', '0', '--protocol',
-                          'project',
+                          'project', '--seed', 'tuning',
                           '--out', str(out)]) == 0
     with (out / 'results.csv').open() as f:
         rows = list(csv.DictReader(f))

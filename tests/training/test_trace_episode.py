@@ -8,7 +8,8 @@ import pytest
 
 def test_trace_prints_every_planner_tick_and_the_episode_end(capsys) -> None:
     code = trace_episode.main(['--policy', 'scripted', '--void-density', '0.2', '--velocity',
-                               '0.1', '--trial', '3', '--duration', '1.5', '--since', '1.0'])
+                               '0.1', '--trial', '3', '--duration', '1.5', '--since', '1.0',
+                               '--seed', 'tuning'])
     assert code == 0
     out = capsys.readouterr().out.splitlines()
     assert out[0].startswith('scripted+hold: void density 0.2, 0.1 m/s, trial 3 (episode seed ')

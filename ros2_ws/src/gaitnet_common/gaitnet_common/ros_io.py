@@ -154,16 +154,21 @@ def command_to_msg(c: JointCommand, tick: int, t: float) -> JointCommandMsg:
     return m
 
 
+# rows of a command's arrays, in COMMAND_FIELDS order, that are gains (must not be negative)
+_GAIN_ROWS = [k for k, (_, core) in enumerate(cdr.COMMAND_FIELDS) if core in ('kp', 'kd')]
+
+
 def _command(arrays: list) -> JointCommand:
     """The five arrays of a JointCommand message, in its order -> the core command, with
     sizes, finiteness and JointCommand.validate checked."""
     if len(arrays) == len(cdr.COMMAND_FIELDS) and all(
-            isinstance(a, np.ndarray) and a.shape == (NUM_JOINTS,) for a in arrays):
-        # The common case in a few array calls (the same checks; a NaN fails both
-        # comparisons): finite, and the gains kp, kd (arrays 2 and 3) not negative.
-        values = np.concatenate(arrays)
-        gains = values[2 * NUM_JOINTS:4 * NUM_JOINTS]
-        if np.isfinite(values).all() and float(gains.min()) >= 0.0:
+            isinstance(a, np.ndarray) and a.dtype == np.float64 and a.shape == (NUM_JOINTS,)
+            for a in arrays):
+        # The common case in a few array calls, with the checks of _finite and
+        # JointCommand.validate (keep the two alike): finite, and the gains not negative
+        # (a NaN fails both comparisons).
+        values = np.stack(arrays)
+        if np.isfinite(values).all() and float(values[_GAIN_ROWS].min()) >= 0.0:
             return JointCommand(**{core: np.asarray(a, dtype=np.float64)
                                    for (_, core), a in zip(cdr.COMMAND_FIELDS, arrays)})
     c = JointCommand(**{core: _finite(name, a, NUM_JOINTS)

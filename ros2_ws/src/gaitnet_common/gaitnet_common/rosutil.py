@@ -51,8 +51,9 @@ class FastLane:
     message (raw bytes) straight to its callback, in order per subscription. The
     subscriptions belong to a hidden node of the lane (its name starts with '_'; no
     parameter services, no rosout), so `ros2 topic info` counts them as usual. Callbacks
-    run on the lane's thread, concurrently with the node's executor: the node serialises
-    them (e.g. with one lock). Uses rclpy's own WaitSet binding, as its executors do.
+    run on the lane's thread (start()), or on the thread that calls poll(), concurrently
+    with the node's executor either way: the node serialises them (e.g. with one lock).
+    Uses rclpy's own WaitSet binding, as its executors do.
     """
 
     WAKE_S = 0.1  # the longest wait before the lane checks for shutdown

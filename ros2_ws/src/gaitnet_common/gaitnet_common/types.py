@@ -9,6 +9,7 @@ base frame rotated by the base yaw only (roll/pitch removed).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -125,6 +126,7 @@ _FLOAT_SHAPES = (('base_pos', (3,)), ('base_quat', (4,)), ('base_lin_vel', (3,))
                  ('base_ang_vel', (3,)), ('gravity_base', (3,)), ('q', (NUM_JOINTS,)),
                  ('qd', (NUM_JOINTS,)), ('tau', (NUM_JOINTS,)), ('foot_pos_base', (NUM_LEGS, 3)))
 STATE_FLOATS = sum(int(np.prod(shape)) for _, shape in _FLOAT_SHAPES)
+_FLOAT_NAMES = frozenset(name for name, _ in _FLOAT_SHAPES)
 
 
 @dataclass
@@ -169,6 +171,26 @@ class RobotStateBatch:
             out.set_row(i, s)
         return out
 
+    def __setattr__(self, name: str, value: Any) -> None:
+        # The float arrays are views of `values`: rebinding one would leave `values` stale.
+        if 'values' in self.__dict__ and (name in _FLOAT_NAMES or name == 'values'):
+            raise AttributeError(f'RobotStateBatch.{name} is a view of values: write into it '
+                                 f'(batch.{name}[...] = ...), do not rebind it')
+        object.__setattr__(self, name, value)
+
+    def copy(self) -> RobotStateBatch:
+        """An independent batch with the same contents (its arrays views of its own values)."""
+        out = RobotStateBatch.empty(len(self))
+        out.tick[:], out.time[:], out.values[:] = self.tick, self.time, self.values
+        out.foot_contact[:] = self.foot_contact
+        return out
+
+    def __deepcopy__(self, memo: dict) -> RobotStateBatch:
+        return self.copy()
+
+    def __reduce__(self) -> tuple:
+        return _batch_from, (self.tick, self.time, self.values, self.foot_contact)
+
     def __len__(self) -> int:
         return int(self.tick.shape[0])
 
@@ -182,6 +204,15 @@ class RobotStateBatch:
         """Robot i as a RobotState (copies)."""
         return RobotState(tick=int(self.tick[i]), time=float(self.time[i]),
                           **{n: getattr(self, n)[i].copy() for n in _STATE_ARRAYS})
+
+
+def _batch_from(tick: np.ndarray, time: np.ndarray, values: np.ndarray,
+                foot_contact: np.ndarray) -> RobotStateBatch:
+    """A RobotStateBatch of these contents (unpickling)."""
+    out = RobotStateBatch.empty(len(tick))
+    out.tick[:], out.time[:], out.values[:], out.foot_contact[:] = tick, time, values, \
+        foot_contact
+    return out
 
 
 @dataclass

@@ -190,11 +190,12 @@ class SimNode(Node):
                        reliability=ReliabilityPolicy.RELIABLE))
         self.pub_episode.publish(UInt64(data=self.episode))
         self.guard = InputGuard(self.get_logger().warn)
-        # joint_command (1 kHz) comes on the fast lane (gaitnet_common.rosutil.FastLane: a
-        # thread of its own taking the raw bytes, without the executor's ~1 ms per message);
-        # on_command takes self.lock, as the physics loop does. A deep queue (~1 s at 1 kHz):
-        # a lane stalled behind the physics loop (a busy machine, an input flood) loses no
-        # command uncounted; what waits is checked and counted, and the newest one applies.
+        # joint_command (1 kHz) comes on the fast lane (gaitnet_common.rosutil.FastLane: the
+        # raw bytes taken without the executor's ~1 ms per message; realtime on a thread of
+        # its own, lockstep on the physics thread, see below); on_command takes self.lock, as
+        # the physics loop does. A deep queue (~1 s at 1 kHz): a lane stalled for less than
+        # that (a busy machine, an input flood) loses no command uncounted; what waits is
+        # checked and counted, and the newest one applies.
         self.fast = FastLane(self)
         cmd_sub = self.fast.subscribe(
             JointCommandMsg, 'gaitnet/joint_command',
@@ -293,10 +294,10 @@ class SimNode(Node):
 
     # ------------------------------------------------------------------ publishing
     def publish_tick(self) -> None:
-        """This tick's messages, robot_state first: the controller (in lockstep the next
-        step waits for it) starts on it while the rest is sent."""
         sim, k = self.sim, self.sim.tick
         t = sim.time
+        if k % self.every_clock == 0:
+            self.pub_clock.publish(cdr.encode_clock(t))
         state_due, hm_due = k % self.every_state == 0, k % self.every_hm == 0
         tools_due = k % self.every_tools == 0
         if state_due or hm_due or tools_due:  # the state is read out only when sent
@@ -305,8 +306,6 @@ class SimNode(Node):
             state_bytes = self.state_encoder.encode(state)
         if state_due:
             self.pub_state.publish(state_bytes)
-        if k % self.every_clock == 0:
-            self.pub_clock.publish(cdr.encode_clock(t))
         if hm_due:
             self.last_hm = ros_io.heightmap_to_msg(sim.heightmap(), t)
             self.last_hm_state = state_bytes  # kept for lockstep re-sends
@@ -497,7 +496,8 @@ class SimNode(Node):
                 with self.lock:
                     self.republish_waiting_state()
                 republish_at = now + self.cfg.lockstep_republish
-            # Short waits: a reset (the service, on the executor's thread) ends the wait too.
+            # Short waits: a reset (the service, on the executor's thread) ends the wait
+            # within POLL_S.
             if not self.fast.poll(min(republish_at - now, self.POLL_S)) \
                     or not rclpy.ok(context=self.context):
                 return False

@@ -86,8 +86,10 @@ class Monitor(CommandNode):
         self.status = None
         self.diag: dict[str, dict[str, str]] = {}
         self.joints: tuple[int, np.ndarray] | None = None  # (tick, q) of the newest state
-        # (sim time, wall time) of the first and the newest /odom: the real-time factor is
-        # taken over the stepping only, not the nodes' start-up
+        # (sim time, wall time) of the second and the newest /odom: the real-time factor is
+        # taken over the stepping only (the first /odom, of tick 0, goes out before the
+        # sim's first wait for a command), not the nodes' start-up
+        self.odom_seen = 0
         self.first_seen: tuple[float, float] | None = None
         self.last_seen: tuple[float, float] | None = None
         # The sim's 50 Hz /joint_states and /odom (one pair per tick, joints first), not the
@@ -115,7 +117,8 @@ class Monitor(CommandNode):
         self.last_x = float(p.x)
         self.last_t = tick / 1000.0
         self.last_seen = (self.last_t, time.monotonic())
-        if self.first_seen is None:
+        self.odom_seen += 1
+        if self.odom_seen == 2:
             self.first_seen = self.last_seen
         if tick % SAMPLE_TICKS == 0:
             self.samples.append(np.concatenate([[p.x, p.y, p.z], [q.w, q.x, q.y, q.z],
@@ -133,8 +136,8 @@ class Monitor(CommandNode):
 
 
 def real_time_factor(mon: Monitor) -> float | None:
-    """Sim time over wall time between the first and the last /odom the monitor saw: the
-    graph stepping, without the nodes' start-up (None: fewer than two seen)."""
+    """Sim time over wall time between the second and the last /odom the monitor saw: the
+    graph stepping, without the nodes' start-up (None: fewer than three seen)."""
     if mon.first_seen is None or mon.last_seen is None:
         return None
     (t0, w0), (t1, w1) = mon.first_seen, mon.last_seen

@@ -21,7 +21,8 @@ protocol is part of the run's config.json.
 Episode seeds come from (--seed, void density, velocity, trial), so a run is deterministic
 and a larger grid or more trials keep the seeds of the episodes already run. --seed names
 a set (evaluation.spec.SEED_SETS): 'heldout' (the default) for reported figures, 'tuning'
-for choosing settings; every grid before the sets existed ran on 'tuning'. Episodes are
+for choosing settings (the folders in results/ from before the sets: pass --seed tuning to
+resume or extend them). Episodes are
 appended to DIR/results.csv as they finish: a rerun with the same DIR skips them (resume).
 Parallel over processes (--workers: a local process pool, or Ray actors with --backend ray,
 on a local Ray instance or the cluster of --ray-address); in each, up to --batch episodes
@@ -251,7 +252,12 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
     if config_path.is_file():
         old = read_json(config_path)
         if old != config:
-            raise UsageError(f'--out {out} holds results of a different run '
+            hint = ''
+            if isinstance(old, dict) and old.get('seed') != config['seed'] and all(
+                    old.get(k) == v for k, v in config.items() if k != 'seed'):
+                hint = (f' (only the run seed differs: it ran --seed {old.get("seed")}, '
+                        f'{seed_set_name(old.get("seed"))}; this is --seed {args.seed})')
+            raise UsageError(f'--out {out} holds results of a different run{hint} '
                              f'({config_path}: {old}); use another directory')
     else:
         atomic_write_text(config_path, json.dumps(config, indent=1) + '\n')
@@ -318,6 +324,7 @@ def evaluate(argv: list[str] | None = None) -> dict[str, Any]:
     runs = list(previous.get('runs', []))
     runs.append({'command': 'python training/evaluate.py ' + ' '.join(
                      _quote(a) for a in (argv if argv is not None else sys.argv[1:])),
+                 'seed': args.seed, 'seed_set': seed_set_name(args.seed),
                  'episodes_run': ran, 'stopped': stopped, 'workers': args.workers,
                  'batch': args.batch, 'backend': args.backend,
                  'wall_s': wall,

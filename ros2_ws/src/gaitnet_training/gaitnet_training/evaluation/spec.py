@@ -182,12 +182,13 @@ class Task:
         return self.cell, self.trial
 
 
-# Named run seeds (evaluate.py --seed, trace_episode.py --seed). Every grid before the
-# seventeenth session ran on 'tuning' (run seed 0), and the planner's overlap rule, the
-# controller's stance hold and its contact-loss gate were chosen from the losses seen there.
-# 'heldout' is the reporting set: nothing was chosen on its episodes. An integer is accepted
-# too, and is neither.
-SEED_SETS = {'tuning': 0, 'heldout': 1}
+# Named run seeds (evaluate.py --seed, trace_episode.py --seed). 'tuning' (run seed 0) is
+# where settings are chosen: every folder in results/ from before the sets ran on it, and
+# the planner's overlap rule, the controller's stance hold and its contact-loss gate were
+# chosen from its losses. Run seeds 1 and 2 chose gaitnet_strip_ppo's checkpoint (its model
+# card). 'heldout' is the reporting set: a run seed no choice was made on. An integer is
+# accepted too, and is neither.
+SEED_SETS = {'tuning': 0, 'heldout': 2026}
 DEFAULT_SEED_SET = 'heldout'
 
 
