@@ -1,12 +1,16 @@
 """The prose template of docs/RESULTS.md (gaitnet_training/templates/results.md): its
-sections are the ones make_results fills, and a section fills in its values."""
+sections are the ones make_results fills, and a section fills in its values; the held-out
+thesis-protocol section."""
 
 from __future__ import annotations
 
+import csv
+import json
 from pathlib import Path
 import re
 
 from gaitnet_training import make_results
+from gaitnet_training.evaluation.spec import CSV_FIELDS, SEED_SETS
 import pytest
 
 
@@ -27,3 +31,40 @@ def test_sections_run_to_the_next_marker(tmp_path: Path) -> None:
     f = tmp_path / 't.md'
     f.write_text('preamble\n<!-- section a -->\nx {v}\n\n<!-- section b -->\ny\n')
     assert make_results.template_sections(f) == {'a': 'x {v}\n', 'b': 'y'}
+
+
+def test_heldout_section_pairs_runs_and_reports_the_hard_block(tmp_path: Path) -> None:
+    """Thesis-protocol runs on the held-out seeds get their own section: survival over all
+    episodes run and over the hard block, and each pair by seed; other runs stay out."""
+
+    def run(name: str, protocol: str, seed: int, lost: set[tuple[str, int]]) -> None:
+        folder = tmp_path / name
+        folder.mkdir()
+        (folder / 'config.json').write_text(json.dumps(
+            {'policy': {'name': name}, 'protocol': {'name': protocol}, 'seed': seed}))
+        (folder / 'summary.json').write_text(json.dumps(
+            {'policy': name, 'densities': [0.1, 0.3], 'velocities': [0.05, 0.2], 'trials': 5}))
+        with (folder / 'results.csv').open('w', newline='') as f:
+            w = csv.DictWriter(f, CSV_FIELDS, restval='0')
+            w.writeheader()
+            for d in (0.1, 0.3):
+                for v in (0.05, 0.2):
+                    for t in range(2):
+                        cell = f'd{d:.2f}_v{v:.2f}'
+                        w.writerow({'cell': cell, 'void_density': f'{d:.2f}',
+                                    'velocity': f'{v:.2f}', 'trial': t,
+                                    'survived': int((cell, t) not in lost)})
+
+    heldout = SEED_SETS['heldout']
+    run('a', 'thesis', heldout, {('d0.30_v0.20', 0), ('d0.30_v0.20', 1)})
+    run('b', 'thesis', heldout, {('d0.10_v0.05', 0)})
+    run('c_tuning', 'thesis', SEED_SETS['tuning'], set())
+    run('d_project', 'project', heldout, set())
+    text = '\n'.join(make_results.heldout_lines(tmp_path))
+    assert '`a/`' in text and '`b/`' in text
+    assert 'c_tuning' not in text and 'd_project' not in text
+    assert '| `a/` | a | 8 of 20 | 6/8 (75.0%' in text
+    assert '| 0/2 (0.0%' in text  # a's hard block: the two 30 % x 0.2 m/s episodes
+    # paired: a alone survived 1 (b lost d0.10_v0.05 trial 0), b alone 2 (a's hard block)
+    assert '| `a` vs `b` | 8 | 1 | 2 | 1 | 2 | 0 | 2 | 0.5 |' in text
+    assert make_results.heldout_lines(tmp_path / 'none') == []

@@ -569,6 +569,78 @@ def overlap_lines(root: Path) -> list[str]:
     return out
 
 
+# The hard block of the thesis grid, reported on its own (#25): 0.15-0.2 m/s x 25-40 % voids.
+HARD_VELOCITIES = (0.15, 0.2)
+HARD_DENSITIES = (0.25, 0.4)
+
+
+def in_hard_block(row: dict[str, str]) -> bool:
+    v, d = float(row['velocity']), float(row['void_density'])
+    return (HARD_VELOCITIES[0] - 1e-9 <= v <= HARD_VELOCITIES[1] + 1e-9
+            and HARD_DENSITIES[0] - 1e-9 <= d <= HARD_DENSITIES[1] + 1e-9)
+
+
+def heldout_runs(root: Path) -> list[tuple[Path, dict[str, Any], list[dict[str, str]]]]:
+    """The folders of thesis-protocol runs on the held-out seeds (finished or not): (folder,
+    config, rows), by folder name."""
+    from gaitnet_training.evaluation.spec import SEED_SETS
+
+    out = []
+    for cfg_path in sorted(root.glob('*/config.json')):
+        folder = cfg_path.parent
+        if superseded(folder) or not (folder / 'results.csv').is_file():
+            continue
+        config = json.loads(cfg_path.read_text())
+        if (config.get('protocol') or {}).get('name') == 'thesis' \
+                and config.get('seed') == SEED_SETS['heldout']:
+            out.append((folder, config, gait_pattern.read_rows(folder)))
+    return out
+
+
+def _survival_cell(rows: list[dict[str, str]]) -> str:
+    k = sum(r['survived'] == '1' for r in rows)
+    if not rows:
+        return 'n/a'
+    lo, hi = wilson(k, len(rows))
+    return f'{k}/{len(rows)} ({100 * k / len(rows):.1f}%, {100 * lo:.0f}-{100 * hi:.0f}%)'
+
+
+def heldout_lines(root: Path) -> list[str]:
+    """Thesis-protocol runs on the held-out seeds: survival over the grid and over the hard
+    block, and every pair of them paired by seed (all episodes both ran, and the hard
+    block's)."""
+    runs = heldout_runs(root)
+    if not runs:
+        return []
+    out = [*prose('heldout', hard=f'{HARD_VELOCITIES[0]:g}-{HARD_VELOCITIES[1]:g} m/s x '
+                  f'{100 * HARD_DENSITIES[0]:.0f}-{100 * HARD_DENSITIES[1]:.0f} % voids'),
+           '| folder | policy | episodes run | survived, all (95% CI) | survived, hard block |',
+           '|---|---|---|---|---|']
+    for folder, config, rows in runs:
+        summary = json.loads((folder / 'summary.json').read_text()) \
+            if (folder / 'summary.json').is_file() else {}
+        planned = (len(summary.get('densities', [])) * len(summary.get('velocities', []))
+                   * int(summary.get('trials', 0)))
+        of = f' of {planned}' if planned else ''
+        out.append(f'| `{folder.name}/` | {summary.get("policy", config["policy"]["name"])} | '
+                   f'{len(rows)}{of} | {_survival_cell(rows)} | '
+                   f'{_survival_cell([r for r in rows if in_hard_block(r)])} |')
+    out += ['', '| pair (a vs b) | paired episodes | only a survived | only b survived | p | '
+            'hard block: paired | only a | only b | p |', '|---|---|---|---|---|---|---|---|---|']
+    for i, (fa, _, ra) in enumerate(runs):
+        for fb, _, rb in runs[i + 1:]:
+            both = paired_rows(ra, rb)
+            hard = [(r, x, y) for r, x, y in both if in_hard_block(r)]
+            cells = []
+            for group in (both, hard):
+                only_a = sum(x and not y for _, x, y in group)
+                only_b = sum(y and not x for _, x, y in group)
+                cells += [str(len(group)), str(only_a), str(only_b),
+                          f'{mcnemar_p(only_a, only_b):.3g}']
+            out.append(f'| `{fa.name}` vs `{fb.name}` | ' + ' | '.join(cells) + ' |')
+    return out + ['']
+
+
 def _median(sorted_values: list[float]) -> str:
     return f'{sorted_values[len(sorted_values) // 2]:.3f}' if sorted_values else 'n/a'
 
@@ -625,6 +697,7 @@ def main(argv: list[str] | None = None) -> int:
     lines = prose('header', generated=time.strftime('%Y-%m-%d %H:%M %Z'))
     if not summaries:
         lines += prose('no_results')
+        lines += heldout_lines(root)
         lines += via_ros_lines(root)
         lines += superseded_lines(root)
     else:
@@ -637,6 +710,7 @@ def main(argv: list[str] | None = None) -> int:
             lines += prose('unfinished', folders='; '.join(
                 f'`{f.name}/` ({s["episodes"]} of {s["cells_expected"] * s["trials"]} episodes)'
                 for f, s in unfinished))
+        lines += heldout_lines(root)
         lines += key_cell_lines(root, every, every_rows)
         lines += grid_pair_lines(folders, rows)
         lines += census_lines(root)
