@@ -191,6 +191,12 @@ def _command_by_field(c: JointCommand) -> str:
     return c.validate() or ''
 
 
+def _assert_refused(decode, data: bytes, why: str) -> None:
+    with pytest.raises(ros_io.MessageError) as err:
+        decode(data)
+    assert str(err.value) == why
+
+
 def test_checked_decoders_fast_paths_agree_with_the_checks_one_by_one() -> None:
     """decode_state_checked and decode_command_checked take a few array calls where every
     value is fine; their verdicts (and the field they name) must be those of the checks
@@ -208,9 +214,7 @@ def test_checked_decoders_fast_paths_agree_with_the_checks_one_by_one() -> None:
         data = cdr.encode_state(s)
         expected = _checked_by_field(data)
         if expected:
-            with pytest.raises(ros_io.MessageError) as err:
-                ros_io.decode_state_checked(data)
-            assert str(err.value) == f'tick {s.tick}: {expected}'
+            _assert_refused(ros_io.decode_state_checked, data, f'tick {s.tick}: {expected}')
         else:
             _assert_same_state(ros_io.decode_state_checked(data), s)
     for k in range(300):
@@ -222,9 +226,7 @@ def test_checked_decoders_fast_paths_agree_with_the_checks_one_by_one() -> None:
         data = cdr.encode_command(c, k, 0.001 * k)
         expected = _command_by_field(c)
         if expected:
-            with pytest.raises(ros_io.MessageError) as err:
-                ros_io.decode_command_checked(data)
-            assert str(err.value) == f'tick {k}: {expected}'
+            _assert_refused(ros_io.decode_command_checked, data, f'tick {k}: {expected}')
         else:
             tick, got = ros_io.decode_command_checked(data)
             assert tick == k
