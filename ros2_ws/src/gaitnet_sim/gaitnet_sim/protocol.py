@@ -9,6 +9,10 @@ the training environment uses the same one.
   At reset the base x and y are uniform within +-0.1 m of the spawn pose, the yaw is 0 (the
   evaluation's override of training's +-pi), and each joint starts at its default position
   times a factor uniform in [0.45, 0.55] (Isaac Lab's reset_joints_by_scale), at rest.
+- `extended`: the thesis protocol's terminations and reset on harder cells than the thesis
+  grid (faster commands, denser voids: gaitnet_training.evaluation.spec.GRIDS). It has its
+  own name so that its rows are never counted with thesis rows; it is an extension of this
+  project, not the thesis' protocol.
 - `project`: this project's thresholds before the thesis protocol (tilt 1.0 rad, base
   0.12 m, a foot centre 0.043 m below the surface) and no reset randomisation. Every
   evaluation folder made before the protocol existed ran it.
@@ -70,11 +74,12 @@ THESIS = Protocol(
     TerminationConfig(max_tilt=THESIS_MAX_TILT, min_base_height=THESIS_MIN_BASE_HEIGHT,
                       foot_void_margin=-THESIS_FOOT_VOID_Z - FOOT_RADIUS),
     init_xy_range=THESIS_INIT_XY_RANGE, init_joint_scale=THESIS_INIT_JOINT_SCALE)
+EXTENDED = replace(THESIS, name='extended')
 # Pinned: what the folders from before protocols ran, whatever TerminationConfig's defaults
 # become.
 PROJECT = Protocol('project', TerminationConfig(max_tilt=1.0, min_base_height=0.12,
                                                 foot_void_margin=0.02))
-PROTOCOLS: dict[str, Protocol] = {p.name: p for p in (THESIS, PROJECT)}
+PROTOCOLS: dict[str, Protocol] = {p.name: p for p in (THESIS, EXTENDED, PROJECT)}
 
 
 def protocol(name: str) -> Protocol:
@@ -83,4 +88,4 @@ def protocol(name: str) -> Protocol:
     return PROTOCOLS[name]
 
 
-__all__ = ['PROJECT', 'PROTOCOLS', 'THESIS', 'Protocol', 'protocol']
+__all__ = ['EXTENDED', 'PROJECT', 'PROTOCOLS', 'THESIS', 'Protocol', 'protocol']

@@ -29,7 +29,9 @@ from gaitnet_common.params import check_ranges, param
 import numpy as np
 
 TERRAIN_KINDS: tuple[str, ...] = ('flat', 'strip', 'curriculum')
-MAX_VOID_DENSITY = 0.4  # the thesis' hardest terrain
+MAX_VOID_DENSITY = 0.4  # the thesis' hardest terrain (its grid and its curriculum)
+# The strip goes beyond it for the extended evaluation (gaitnet_sim.protocol.EXTENDED).
+MAX_STRIP_VOID_DENSITY = 0.6
 
 
 @dataclass
@@ -39,8 +41,9 @@ class TerrainConfig:
     kind: str = param('strip', "'flat' | 'strip' | 'curriculum'.", choices=TERRAIN_KINDS)
     void_density: float = param(
         0.0,
-        'Fraction of the void-eligible cells that are holes, in [0, 0.4] (strip only).',
-        lo=0.0, hi=MAX_VOID_DENSITY)
+        "Fraction of the void-eligible cells that are holes, in [0, 0.6] (strip only; the "
+        "thesis' grid ends at 0.4).",
+        lo=0.0, hi=MAX_STRIP_VOID_DENSITY)
     cell_size: float = param(
         0.125,
         "Side of one grid square, m (the thesis' code: 12.5 cm squares).", lo=0.0, lo_open=True)

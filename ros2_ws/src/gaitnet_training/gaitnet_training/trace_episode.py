@@ -27,6 +27,7 @@ import numpy as np
 from gaitnet_training.evaluation import runner
 from gaitnet_training.evaluation.spec import (
     DEFAULT_SEED_SET,
+    MAX_DENSITY,
     SEED_SETS,
     Task,
     UsageError,
@@ -78,8 +79,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         args.seed = run_seed(args.seed)
     except UsageError as exc:
         p.error(str(exc))
-    if not 0.0 <= args.void_density <= 0.4:
-        p.error(f'--void-density {args.void_density}: must be in [0, 0.4]')
+    cap = MAX_DENSITY[args.protocol]
+    if not 0.0 <= args.void_density <= cap:
+        p.error(f'--void-density {args.void_density}: must be in [0, {cap}] with --protocol '
+                f'{args.protocol}')
     if args.trial < 0 or args.duration <= 0:
         p.error('--trial must be >= 0 and --duration > 0')
     return args

@@ -4,8 +4,8 @@ density x commanded forward velocity on the strip terrain.
     python training/evaluate.py --policy scripted --trials 5 --out results/scripted
     python training/evaluate.py --policy single_leg --out results/single_leg   # thesis grid
 
-Grid: void densities x velocities (default the thesis' 9 x 4), `--trials` episodes of
-`--duration` s per cell. Success = the full duration without a failure termination
+Grid: void densities x velocities (default the protocol's: the thesis' 9 x 4), `--trials`
+episodes of `--duration` s per cell. Success = the full duration without a failure termination
 (thesis A.2: bad_orientation, root_height_below_minimum, foot_in_void). On the strip,
 terrain_out_of_bounds (the base left the strip lengthwise before the duration) also counts
 as a failure here, although the sim reports it as a time-out: leaving the test track is
@@ -15,8 +15,11 @@ not finishing the trial.
 randomisation: 'thesis' by default (the thesis code's: 20 degrees of tilt, 0.15 m base
 height, a foot centre below z = -0.05 m; base x, y within +-0.1 m of the spawn, joints at
 0.45-0.55 of the stand, both drawn from the episode seed), 'project' for the earlier,
-more lenient thresholds without randomisation that the folders from before it ran. The
-protocol is part of the run's config.json.
+more lenient thresholds without randomisation that the folders from before it ran, and
+'extended' for the thesis' terminations and reset on a harder block (spec.GRIDS: 45-50 %
+voids at 0.25-0.3 m/s by default, up to 60 % voids), an extension reported apart from the
+thesis rows. The protocol picks the default grid and is part of the run's config.json. The
+strip is longer than its default 6 m where a cell's speed needs it (spec.strip_terrain).
 
 Episode seeds come from (--seed, void density, velocity, trial), so a run is deterministic
 and a larger grid or more trials keep the seeds of the episodes already run. --seed names
@@ -91,11 +94,13 @@ from gaitnet_training.evaluation.spec import (
     CSV_FIELDS,
     DEFAULT_SCHEDULE_CELL,
     DEFAULT_SEED_SET,
+    EXTENDED_DENSITIES,
+    EXTENDED_VELOCITIES,
     FAILURE_REASONS_NOTE,
-    MAX_VOID_DENSITY,
+    GRIDS,
+    MAX_DENSITY,
     NAMED_POLICIES,
     SEED_SETS,
-    THESIS_DENSITIES,
     THESIS_VELOCITIES,
     PolicySpec,
     Task,
@@ -119,18 +124,25 @@ def build_parser() -> argparse.ArgumentParser:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--policy', required=True,
                    help=f'{", ".join(NAMED_POLICIES)}, or a checkpoint .pt path')
-    p.add_argument('--void-densities', default=','.join(f'{d:g}' for d in THESIS_DENSITIES),
-                   help='comma-separated, each in [0, 0.4] (default: 0,0.05,...,0.4)')
-    p.add_argument('--velocities', default=','.join(f'{v:g}' for v in THESIS_VELOCITIES),
-                   help='commanded forward velocities, m/s (default: 0.05,0.1,0.15,0.2)')
+    p.add_argument('--void-densities', default=None,
+                   help='comma-separated, each in [0, 0.4] (0.6 with --protocol extended); '
+                        "default: the protocol's grid, 0,0.05,...,0.4 ("
+                        + ','.join(f'{d:g}' for d in EXTENDED_DENSITIES) + ' extended)')
+    p.add_argument('--velocities', default=None,
+                   help="commanded forward velocities, m/s; default: the protocol's grid, "
+                        + ','.join(f'{v:g}' for v in THESIS_VELOCITIES) + ' ('
+                        + ','.join(f'{v:g}' for v in EXTENDED_VELOCITIES) + ' extended)')
     p.add_argument('--trials', type=int, default=50, help='episodes per cell (default 50)')
     p.add_argument('--duration', type=float, default=20.0, help='episode length, s (20)')
     p.add_argument('--protocol', choices=PROTOCOL_NAMES, default='thesis',
-                   help="terminations and reset randomisation (gaitnet_sim.protocol): "
-                        "'thesis' (default: the thesis code's 20 deg tilt, 0.15 m base "
+                   help="terminations, reset randomisation (gaitnet_sim.protocol) and default "
+                        "grid: 'thesis' (default: the thesis code's 20 deg tilt, 0.15 m base "
                         "height, feet below -0.05 m, +-0.1 m spawn jitter, joints at "
-                        "0.45-0.55 of the stand) or 'project' (this project's earlier, more "
-                        'lenient thresholds, no jitter: the folders made before protocols)')
+                        "0.45-0.55 of the stand; the thesis grid), 'extended' (the same "
+                        'terminations and reset on a faster, denser block: an extension, '
+                        "reported apart from thesis rows) or 'project' (this project's "
+                        'earlier, more lenient thresholds, no jitter: the folders made before '
+                        'protocols)')
     p.add_argument('--seed', default=DEFAULT_SEED_SET, metavar='NAME|N',
                    help=f"run seed: {', '.join(f'{k} (= {v})' for k, v in SEED_SETS.items())} "
                         f'or an integer (default {DEFAULT_SEED_SET}, the held-out reporting '
@@ -180,11 +192,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 def check_args(args: argparse.Namespace) -> tuple[tuple[float, ...], tuple[float, ...],
                                                   tuple[float, float] | None]:
-    densities = parse_floats(args.void_densities, 'void-densities')
-    if any(not 0.0 <= d <= MAX_VOID_DENSITY for d in densities):
-        raise UsageError(f'--void-densities: each must be in [0, {MAX_VOID_DENSITY}], '
-                         f'got {densities}')
-    velocities = parse_floats(args.velocities, 'velocities')
+    grid_densities, grid_velocities = GRIDS[args.protocol]
+    densities = parse_floats(args.void_densities, 'void-densities') \
+        if args.void_densities is not None else grid_densities
+    cap = MAX_DENSITY[args.protocol]
+    if any(not 0.0 <= d <= cap for d in densities):
+        more = '' if args.protocol == 'extended' else ' (denser: --protocol extended)'
+        raise UsageError(f'--void-densities: each must be in [0, {cap}] with --protocol '
+                         f'{args.protocol}{more}, got {densities}')
+    velocities = parse_floats(args.velocities, 'velocities') \
+        if args.velocities is not None else grid_velocities
     if any(not 0.0 < v <= 1.0 for v in velocities):
         raise UsageError(f'--velocities: each must be in (0, 1] m/s, got {velocities}')
     if args.trials < 1:

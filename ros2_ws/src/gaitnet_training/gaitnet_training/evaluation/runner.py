@@ -57,11 +57,9 @@ def run_task_episode(task: Task, controller: Any = None) -> EpisodeResult:
     the same one. controller: a fresh one per episode when None (a reused one carries its MPC
     solvers' warm start over, see loop.py, and an episode would depend on the worker's
     history)."""
-    from gaitnet_sim.terrain import TerrainConfig
-    terrain = TerrainConfig(kind='strip', void_density=task.void_density, seed=task.seed)
     return run_episode(WORKER['sim'], controller or WORKER['make_controller'](),
                        WORKER['policy'], task.velocity, task.seed, WORKER['duration'],
-                       terrain=terrain)
+                       terrain=task.terrain(WORKER['duration']))
 
 
 def task_row(task: Task) -> dict[str, Any]:
@@ -75,15 +73,13 @@ def run_task_batch(tasks: list[Task]) -> list[EpisodeResult]:
     batch's (see loop.run_episodes)."""
     from gaitnet_control.batch_controller import BatchController
     from gaitnet_sim.sim import Go1Sim
-    from gaitnet_sim.terrain import TerrainConfig
     sims, policies = WORKER.setdefault('sims', [WORKER['sim']]), WORKER.setdefault(
         'policies', [WORKER['policy']])
     while len(sims) < len(tasks):
         sims.append(Go1Sim(WORKER['spec'].sim_config(WORKER['duration'])))
         policies.append(build_policy(WORKER['spec']))
     n = len(tasks)
-    terrains = [TerrainConfig(kind='strip', void_density=t.void_density, seed=t.seed)
-                for t in tasks]
+    terrains = [t.terrain(WORKER['duration']) for t in tasks]
     ctrl = BatchController(n, WORKER['controller_config'])
     results = run_episodes(sims[:n], ctrl, policies[:n], [t.velocity for t in tasks],
                            [t.seed for t in tasks], WORKER['duration'], terrains=terrains)

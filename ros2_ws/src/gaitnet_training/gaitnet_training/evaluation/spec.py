@@ -12,14 +12,25 @@ from pathlib import Path
 from typing import Any
 
 from gaitnet_planner.registry import KIND_SCRIPTED, POLICIES, POLICY_NAMES
+from gaitnet_sim.terrain import MAX_STRIP_VOID_DENSITY, MAX_VOID_DENSITY, TerrainConfig
 import numpy as np
 
 from gaitnet_training.results_io import PROVENANCE, cell_name
 
 THESIS_DENSITIES = tuple(round(0.05 * i, 2) for i in range(9))
 THESIS_VELOCITIES = (0.05, 0.1, 0.15, 0.2)
+# The extended block (--protocol extended): faster and denser than the thesis grid, chosen on
+# the tuning seeds so that the single-leg baseline survives < 70 % of it (docs/HISTORY.md,
+# eighteenth session).
+EXTENDED_DENSITIES = (0.45, 0.5)
+EXTENDED_VELOCITIES = (0.25, 0.3)
+# Each protocol's default grid (void densities, velocities) and the densest strip it takes.
+GRIDS = {'thesis': (THESIS_DENSITIES, THESIS_VELOCITIES),
+         'project': (THESIS_DENSITIES, THESIS_VELOCITIES),
+         'extended': (EXTENDED_DENSITIES, EXTENDED_VELOCITIES)}
+MAX_DENSITY = {'thesis': MAX_VOID_DENSITY, 'project': MAX_VOID_DENSITY,
+               'extended': MAX_STRIP_VOID_DENSITY}
 NAMED_POLICIES = POLICY_NAMES  # gaitnet_planner.registry
-MAX_VOID_DENSITY = 0.4
 CONTACT_LOSS_REFERENCE_S = 0.02  # --contact-loss of the key-cell runs: named '+cl'
 DEFAULT_SCHEDULE_CELL = '0.1,0.15'  # the cell of thesis Fig 4.18
 CSV_FIELDS = ('cell', 'void_density', 'velocity', 'trial', 'seed', 'survived', 'reason',
@@ -84,7 +95,6 @@ class PolicySpec:
         """The sim of an evaluation episode: the strip, `duration` s, this spec's protocol."""
         from gaitnet_sim.protocol import protocol
         from gaitnet_sim.sim import SimConfig
-        from gaitnet_sim.terrain import TerrainConfig
         return protocol(self.protocol).apply(
             SimConfig(terrain=TerrainConfig(kind='strip'), episode_duration=duration))
 
@@ -164,6 +174,22 @@ class PolicySpec:
                                    name=f'{self.name}+overlap{value:g}')
 
 
+# The strip is long enough for a robot walking 25 % faster than commanded for the whole
+# episode, plus 1 m (the spawn point and a margin): the default 6 m strip up to 0.2 m/s for
+# 20 s, longer for the extended block's speeds, so that a survivor does not walk off its end.
+STRIP_SPEED_MARGIN = 1.25
+STRIP_EXTRA_M = 1.0
+
+
+def strip_terrain(void_density: float, velocity: float, duration: float,
+                  seed: int) -> TerrainConfig:
+    """The evaluation strip of one episode."""
+    cfg = TerrainConfig(kind='strip', void_density=void_density, seed=seed)
+    need = STRIP_SPEED_MARGIN * velocity * duration + STRIP_EXTRA_M
+    cells = math.ceil(need / cfg.cell_size - 1e-9)
+    return dataclasses.replace(cfg, strip_length=max(cfg.strip_length, cells * cfg.cell_size))
+
+
 @dataclass(frozen=True)
 class Task:
     """One episode of the grid."""
@@ -180,6 +206,9 @@ class Task:
     @property
     def key(self) -> tuple[str, int]:
         return self.cell, self.trial
+
+    def terrain(self, duration: float) -> TerrainConfig:
+        return strip_terrain(self.void_density, self.velocity, duration, self.seed)
 
 
 # Named run seeds (evaluate.py --seed, trace_episode.py --seed). 'tuning' (run seed 0) is
