@@ -7,7 +7,7 @@ import math
 
 from gaitnet_common.constants import FOOT_RADIUS, STAND_JOINT_POS
 from gaitnet_sim import terminations
-from gaitnet_sim.protocol import PROJECT, THESIS, protocol
+from gaitnet_sim.protocol import EXTENDED, PROJECT, THESIS, protocol
 from gaitnet_sim.sim import Go1Sim, SimConfig
 from gaitnet_sim.terrain import TerrainConfig
 import numpy as np
@@ -40,6 +40,11 @@ def test_thesis_thresholds() -> None:
     assert codes(p, foot_z=-0.04) is None
     with pytest.raises(ValueError, match='unknown protocol'):
         protocol('easy')
+    # the extended block keeps the thesis' terminations and reset under its own name
+    assert protocol('extended') is EXTENDED and EXTENDED.name == 'extended'
+    assert EXTENDED.termination == THESIS.termination
+    assert (EXTENDED.init_xy_range, EXTENDED.init_joint_scale) == (
+        THESIS.init_xy_range, THESIS.init_joint_scale)
 
 
 def test_thesis_reset_jitter_is_seeded_and_in_range() -> None:

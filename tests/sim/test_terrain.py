@@ -9,7 +9,8 @@ import pytest
 
 @pytest.mark.parametrize('kwargs, match', [
     ({'kind': 'stairs'}, 'terrain kind'),
-    ({'void_density': 0.5}, 'void_density'),
+    ({'void_density': 0.65}, 'void_density'),
+    ({'kind': 'curriculum', 'max_void_density': 0.5}, 'max_void_density'),
     ({'void_density': -0.01}, 'void_density'),
     ({'kind': 'curriculum', 'level': 10}, 'level'),
     ({'cell_size': 0.0}, 'cell_size'),
@@ -20,7 +21,7 @@ def test_bad_config_is_a_clear_value_error(kwargs: dict, match: str) -> None:
         Terrain(TerrainConfig(**kwargs))
 
 
-@pytest.mark.parametrize('density', [0.1, 0.2, 0.4])
+@pytest.mark.parametrize('density', [0.1, 0.2, 0.4, 0.6])
 def test_strip_void_fraction_matches_request(density: float) -> None:
     for seed in range(10):
         terrain = Terrain(TerrainConfig(kind='strip', void_density=density, seed=seed))

@@ -14,11 +14,16 @@ from gaitnet_training.evaluation.report import read_rows
 from gaitnet_training.evaluation.spec import (
     CSV_FIELDS,
     DEFAULT_SEED_SET,
+    EXTENDED_DENSITIES,
+    EXTENDED_VELOCITIES,
     SEED_SETS,
+    THESIS_DENSITIES,
+    THESIS_VELOCITIES,
     PolicySpec,
     UsageError,
     run_seed,
     seed_set_name,
+    strip_terrain,
 )
 import pytest
 import torch
@@ -195,7 +200,7 @@ def test_compare_and_results_page(scripted_run: Path, tmp_path: Path) -> None:
     assert compare.main([str(root / 'scripted'), '--markdown', str(md),
                          '--figure', str(tmp_path / 'cmp.png')]) == 0
     text = md.read_text()
-    assert '| scripted+hold | this repo (reduced protocol) | 2/2 | 2 |' in text
+    assert '| scripted+hold | this repo, thesis protocol, seed 7 (reduced) | 2/2 | 2 |' in text
     assert '69.4%' in text and '25.6%' in text and '77.7%' in text and '67.2%' in text
     page = tmp_path / 'docs' / 'RESULTS.md'
     assert make_results.main(['--results', str(root), '--out', str(page)]) == 0
@@ -438,3 +443,50 @@ def test_a_folder_of_another_seed_says_so(scripted_run: Path, capsys) -> None:
     assert evaluate.main(['--policy', 'scripted', *GRID[:-3], '--no-progress', '--trials', '2',
                           '--seed', 'tuning', '--out', str(scripted_run)]) == 2
     assert 'only the run seed differs: it ran --seed 7' in capsys.readouterr().err
+
+
+def test_each_protocol_has_its_grid_and_density_cap() -> None:
+    """--protocol picks the default grid: the thesis' for thesis and project, the extended
+    block for extended, which alone takes voids beyond the thesis' 40 %."""
+    def grid(*extra: str) -> tuple:
+        args = evaluate.build_parser().parse_args(['--policy', 'scripted', '--out', 'x',
+                                                   *extra])
+        return evaluate.check_args(args)[:2]
+
+    assert grid() == (THESIS_DENSITIES, THESIS_VELOCITIES)
+    assert grid('--protocol', 'project') == (THESIS_DENSITIES, THESIS_VELOCITIES)
+    assert grid('--protocol', 'extended') == (EXTENDED_DENSITIES, EXTENDED_VELOCITIES)
+    assert min(EXTENDED_DENSITIES) > max(THESIS_DENSITIES)
+    assert min(EXTENDED_VELOCITIES) > max(THESIS_VELOCITIES)
+    assert grid('--protocol', 'extended', '--void-densities', '0.6') == ((0.6,),
+                                                                         EXTENDED_VELOCITIES)
+    with pytest.raises(UsageError, match='--protocol extended'):
+        grid('--void-densities', '0.45')
+    with pytest.raises(UsageError, match=r'\[0, 0.6\]'):
+        grid('--protocol', 'extended', '--void-densities', '0.65')
+
+
+def test_the_strip_is_long_enough_for_the_speed_and_unchanged_on_the_thesis_grid() -> None:
+    from gaitnet_sim.terrain import TerrainConfig
+
+    default = TerrainConfig(kind='strip', void_density=0.4, seed=3)
+    for v in THESIS_VELOCITIES:
+        assert strip_terrain(0.4, v, 20.0, 3) == default  # the thesis rows' terrain
+    for v in EXTENDED_VELOCITIES:
+        t = strip_terrain(0.5, v, 20.0, 3)
+        t.validate()
+        # spawn at the platform's centre, 25 % faster than commanded, still on the strip
+        assert t.strip_length - t.platform_length / 2 > 1.25 * v * 20.0
+        assert t.strip_length > default.strip_length
+
+
+def test_an_extended_episode_runs_on_its_longer_denser_strip(tmp_path: Path) -> None:
+    out = tmp_path / 'ext'
+    assert evaluate.main(['--policy', 'scripted', '--protocol', 'extended', '--trials', '1',
+                          '--void-densities', '0.55', '--velocities', '0.3', '--duration', '1',
+                          '--seed', '7', '--no-progress', '--out', str(out)]) == 0
+    (row,) = rows_of(out)
+    assert row['cell'] == 'd0.55_v0.30' and int(row['ticks']) > 0
+    config = json.loads((out / 'config.json').read_text())
+    assert config['protocol']['name'] == 'extended'
+    assert config['protocol']['max_tilt'] == pytest.approx(0.3490658503988659)

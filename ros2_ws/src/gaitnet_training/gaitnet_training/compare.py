@@ -39,6 +39,21 @@ def is_reduced(s: dict[str, Any]) -> bool:
             or s['duration'] < THESIS_GRID['duration'] or not s['complete'])
 
 
+def protocol_name(s: dict[str, Any]) -> str:
+    """The episode protocol of a run's summary ('project' for folders from before
+    protocols)."""
+    return ((s.get('config') or {}).get('protocol') or {}).get('name', 'project')
+
+
+def run_label(s: dict[str, Any]) -> str:
+    """'<protocol> protocol, <seed set> seeds' of a run's summary."""
+    from gaitnet_training.evaluation.spec import seed_set_name
+    seed = (s.get('config') or {}).get('seed', 0)
+    name = seed_set_name(seed)
+    return f'{protocol_name(s)} protocol, ' + (f'{name} seeds' if name in ('tuning', 'heldout')
+                                              else name)
+
+
 def by_velocity(s: dict[str, Any]) -> dict[float, float]:
     """Survival per commanded velocity, averaged over the densities run."""
     out: dict[float, list[float]] = {}
@@ -79,7 +94,7 @@ def table(summaries: list[dict[str, Any]], thesis_rows: bool = True) -> str:
         bv = by_velocity(s)
         sm, sd = pooled_swing(s)
         sps = np.mean([c['steps_per_s_mean'] for c in s['cells'].values()])
-        source = 'this repo' + (' (reduced protocol)' if is_reduced(s) else '')
+        source = f'this repo, {run_label(s)}' + (' (reduced)' if is_reduced(s) else '')
         lines.append('| ' + ' | '.join([
             s['policy'], source, f'{s["cells_done"]}/{s["cells_expected"]}',
             str(s['trials']), f'{s["duration"]:g} s', _pct(s['survival_mean']),

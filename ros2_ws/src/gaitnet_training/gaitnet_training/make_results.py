@@ -23,7 +23,15 @@ import time
 from typing import Any
 
 from gaitnet_training import gait_pattern
-from gaitnet_training.compare import THESIS_GRID, figure, is_reduced, load_summary, table
+from gaitnet_training.compare import (
+    THESIS_GRID,
+    figure,
+    is_reduced,
+    load_summary,
+    protocol_name,
+    run_label,
+    table,
+)
 from gaitnet_training.failure_census import CLASSES as CENSUS_CLASSES
 from gaitnet_training.paths import REPO
 from gaitnet_training.results_io import (
@@ -78,9 +86,12 @@ def cell_table(s: dict[str, Any]) -> str:
 
 def protocol_line(s: dict[str, Any]) -> str:
     done = (f'{s["cells_done"]} of {s["cells_expected"]} cells, {s["trials"]} trial(s) per '
-            f'cell, {s["duration"]:g} s episodes, {s["episodes"]} episodes')
+            f'cell, {s["duration"]:g} s episodes, {s["episodes"]} episodes; {run_label(s)}')
     if not is_reduced(s):
-        return f'Full thesis protocol: {done}.'
+        if protocol_name(s) == 'thesis':
+            return f'Full thesis protocol: {done}.'
+        return (f'Full thesis grid, not the terminations and reset of the thesis '
+                f'(gaitnet_sim.protocol): {done}.')
     parts = []
     if s['cells_done'] < THESIS_GRID['cells']:
         parts.append(f'{s["cells_done"]} cells instead of {THESIS_GRID["cells"]}')
@@ -580,21 +591,29 @@ def in_hard_block(row: dict[str, str]) -> bool:
             and HARD_DENSITIES[0] - 1e-9 <= d <= HARD_DENSITIES[1] + 1e-9)
 
 
-def heldout_runs(root: Path) -> list[tuple[Path, dict[str, Any], list[dict[str, str]]]]:
-    """The folders of thesis-protocol runs on the held-out seeds (finished or not): (folder,
-    config, rows), by folder name."""
+def protocol_runs(root: Path, name: str, seeds: tuple[str, ...] = ('heldout',)
+                  ) -> list[tuple[Path, dict[str, Any], list[dict[str, str]]]]:
+    """The folders of protocol `name`'s runs on the seed sets `seeds` (finished or not):
+    (folder, config, rows), by folder name."""
     from gaitnet_training.evaluation.spec import SEED_SETS
 
+    want = {SEED_SETS[k] for k in seeds}
     out = []
     for cfg_path in sorted(root.glob('*/config.json')):
         folder = cfg_path.parent
         if superseded(folder) or not (folder / 'results.csv').is_file():
             continue
         config = json.loads(cfg_path.read_text())
-        if (config.get('protocol') or {}).get('name') == 'thesis' \
-                and config.get('seed') == SEED_SETS['heldout']:
+        if (config.get('protocol') or {}).get('name') == name and config.get('seed') in want:
             out.append((folder, config, gait_pattern.read_rows(folder)))
     return out
+
+
+def is_extended(folder: Path) -> bool:
+    """True for a folder of the extended protocol: reported apart from thesis-grid rows."""
+    path = folder / 'config.json'
+    return path.is_file() and (json.loads(path.read_text()).get('protocol') or {}).get(
+        'name') == 'extended'
 
 
 def _survival_cell(rows: list[dict[str, str]]) -> str:
@@ -609,12 +628,66 @@ def heldout_lines(root: Path) -> list[str]:
     """Thesis-protocol runs on the held-out seeds: survival over the grid and over the hard
     block, and every pair of them paired by seed (all episodes both ran, and the hard
     block's)."""
-    runs = heldout_runs(root)
+    runs = protocol_runs(root, 'thesis')
     if not runs:
         return []
-    out = [*prose('heldout', hard=f'{HARD_VELOCITIES[0]:g}-{HARD_VELOCITIES[1]:g} m/s x '
-                  f'{100 * HARD_DENSITIES[0]:.0f}-{100 * HARD_DENSITIES[1]:.0f} % voids'),
-           '| folder | policy | episodes run | survived, all (95% CI) | survived, hard block |',
+    return [*prose('heldout', hard=f'{HARD_VELOCITIES[0]:g}-{HARD_VELOCITIES[1]:g} m/s x '
+                   f'{100 * HARD_DENSITIES[0]:.0f}-{100 * HARD_DENSITIES[1]:.0f} % voids'),
+            *survival_pair_lines(runs, in_hard_block, 'hard block')]
+
+
+def extended_lines(root: Path) -> list[str]:
+    """Extended-protocol runs: the tuning runs that chose the block, then the held-out runs
+    with their pairs; never in a table with thesis-grid rows."""
+    from gaitnet_training.evaluation.spec import EXTENDED_DENSITIES, EXTENDED_VELOCITIES
+
+    tuning = protocol_runs(root, 'extended', ('tuning',))
+    runs = protocol_runs(root, 'extended')
+    if not tuning and not runs:
+        return []
+    block = (f'{100 * EXTENDED_DENSITIES[0]:.0f}-{100 * EXTENDED_DENSITIES[-1]:.0f} % voids x '
+             f'{EXTENDED_VELOCITIES[0]:g}-{EXTENDED_VELOCITIES[-1]:g} m/s')
+    out = prose('extended', block=block)
+    if tuning:
+        out += ['Tuning seeds (where the block was chosen), survival per cell:', '']
+        for folder, _, rows in tuning:
+            out += [f'`{folder.name}/`:', '', _cell_survival_table(rows), '']
+    if runs:
+        out += ['Held-out seeds:', '']
+        out += survival_pair_lines(runs, in_extended_block, 'default block')
+    return out
+
+
+def in_extended_block(row: dict[str, str]) -> bool:
+    from gaitnet_training.evaluation.spec import EXTENDED_DENSITIES, EXTENDED_VELOCITIES
+
+    v, d = float(row['velocity']), float(row['void_density'])
+    return (any(abs(v - x) < 1e-6 for x in EXTENDED_VELOCITIES)
+            and any(abs(d - x) < 1e-6 for x in EXTENDED_DENSITIES))
+
+
+def _cell_survival_table(rows: list[dict[str, str]]) -> str:
+    """Survived/run per cell: rows velocity, columns void density."""
+    densities = sorted({float(r['void_density']) for r in rows})
+    velocities = sorted({float(r['velocity']) for r in rows})
+    lines = ['| v (m/s) \\ void density | ' + ' | '.join(f'{100 * d:.0f}%' for d in densities)
+             + ' |', '|' + '---|' * (len(densities) + 1)]
+    for v in velocities:
+        cells = []
+        for d in densities:
+            mine = [r for r in rows if abs(float(r['velocity']) - v) < 1e-6
+                    and abs(float(r['void_density']) - d) < 1e-6]
+            k = sum(r['survived'] == '1' for r in mine)
+            cells.append(f'{k}/{len(mine)}' if mine else 'n/a')
+        lines.append(f'| {v:.2f} | ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines) + f'\n\nAll cells: {_survival_cell(rows)}.'
+
+
+def survival_pair_lines(runs: list[tuple[Path, dict[str, Any], list[dict[str, str]]]],
+                        in_block: Any, block: str) -> list[str]:
+    """Survival of each run over its episodes and over a block of cells (in_block(row)), and
+    every pair of runs paired by seed, with McNemar's exact p."""
+    out = [f'| folder | policy | episodes run | survived, all (95% CI) | survived, {block} |',
            '|---|---|---|---|---|']
     for folder, config, rows in runs:
         summary = json.loads((folder / 'summary.json').read_text()) \
@@ -626,11 +699,11 @@ def heldout_lines(root: Path) -> list[str]:
                    f'{len(rows)}{of} | {_survival_cell(rows)} | '
                    f'{_survival_cell([r for r in rows if in_hard_block(r)])} |')
     out += ['', '| pair (a vs b) | paired episodes | only a survived | only b survived | p | '
-            'hard block: paired | only a | only b | p |', '|---|---|---|---|---|---|---|---|---|']
+            f'{block}: paired | only a | only b | p |', '|---|---|---|---|---|---|---|---|---|']
     for i, (fa, _, ra) in enumerate(runs):
         for fb, _, rb in runs[i + 1:]:
             both = paired_rows(ra, rb)
-            hard = [(r, x, y) for r, x, y in both if in_hard_block(r)]
+            hard = [(r, x, y) for r, x, y in both if in_block(r)]
             cells = []
             for group in (both, hard):
                 only_a = sum(x and not y for _, x, y in group)
@@ -684,7 +757,8 @@ def main(argv: list[str] | None = None) -> int:
               f'superseded (a {SUPERSEDED} file saying why)', file=sys.stderr)
         return 1
     every = sorted(f.parent for f in root.glob('*/summary.json')
-                   if not f.parent.name.startswith(KEY_PREFIX) and not superseded(f.parent))
+                   if not f.parent.name.startswith(KEY_PREFIX) and not superseded(f.parent)
+                   and not is_extended(f.parent))
     every_summary = [load_summary(f) for f in every]
     every_rows = [gait_pattern.read_rows(f) for f in every]  # read once, for every table
     # An unfinished grid (a run stopped before its last episode) is left out of the grid
@@ -698,6 +772,7 @@ def main(argv: list[str] | None = None) -> int:
     if not summaries:
         lines += prose('no_results')
         lines += heldout_lines(root)
+        lines += extended_lines(root)
         lines += via_ros_lines(root)
         lines += superseded_lines(root)
     else:
@@ -711,6 +786,7 @@ def main(argv: list[str] | None = None) -> int:
                 f'`{f.name}/` ({s["episodes"]} of {s["cells_expected"] * s["trials"]} episodes)'
                 for f, s in unfinished))
         lines += heldout_lines(root)
+        lines += extended_lines(root)
         lines += key_cell_lines(root, every, every_rows)
         lines += grid_pair_lines(folders, rows)
         lines += census_lines(root)
