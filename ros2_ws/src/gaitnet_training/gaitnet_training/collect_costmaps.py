@@ -47,12 +47,14 @@ samples are withdrawn (layout dim 'discarded_nodes').
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, replace
+import functools
 import math
 import os
 from pathlib import Path
 import pickle
 import shutil
 import signal
+import threading
 import time
 from typing import Any
 
@@ -75,6 +77,8 @@ from tqdm import tqdm
 
 from gaitnet_training import costs
 from gaitnet_training.cli import parse_dataclass
+from gaitnet_training.fanout import check_backend, fan_out
+from gaitnet_training.outputs import atomic_write_text
 from gaitnet_training.rollout import Rollout
 
 GRID = COSTMAP_GRID  # cost-map cells per side
@@ -99,7 +103,12 @@ class Args:
     seed: int = 0
     """seed of the search (worker k draws from the seed sequence (seed, k))"""
     workers: int = 1
-    """worker processes, each with its own trees and shards"""
+    """worker processes (or Ray actors), each with its own trees and shards"""
+    backend: str = 'mp'
+    """the workers on a local process pool ('mp') or on Ray actors ('ray': a local instance
+    unless --ray-address names a cluster; OUT must then be storage every node shares)"""
+    ray_address: str = ''
+    """with --backend ray: the cluster to join (e.g. 'auto' or 'HEAD_IP:6379')"""
     resume: bool = False
     """continue the search saved in OUT (otherwise OUT must hold no state)"""
     smoke: bool = False
@@ -567,8 +576,9 @@ def worker_main(worker: int, args: Args) -> dict[str, Any]:
     def on_signal(signum: int, frame: object) -> None:
         stop['flag'] = True
 
-    signal.signal(signal.SIGTERM, on_signal)
-    signal.signal(signal.SIGINT, on_signal)
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, on_signal)
+        signal.signal(signal.SIGINT, on_signal)
     t_start = time.monotonic()
     budget = args.budget_minutes * 60.0
     done_here = 0
@@ -628,6 +638,23 @@ def worker_main(worker: int, args: Args) -> dict[str, Any]:
     return summary
 
 
+RUN_TOKEN = '.collect_run'  # written by the driver; each worker checks it sees the same
+
+
+def _worker_job(job: tuple[int, Args]) -> dict[str, Any]:
+    return worker_main(*job)
+
+
+def collector_identity(out: Path) -> dict[str, Any]:
+    """What every Ray worker must share with the driver: the commit, and OUT (the token the
+    driver wrote there)."""
+    from gaitnet_training.evaluation.report import git_commit
+
+    token = out / RUN_TOKEN
+    return {'commit': git_commit(),
+            'out': token.read_text().strip() if token.is_file() else f'no {token} here'}
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_dataclass(Args, argv, __doc__)
     if args.smoke:
@@ -645,13 +672,20 @@ def main(argv: list[str] | None = None) -> int:
         controller_config(args)
     except ValueError as exc:
         raise SystemExit(f'collect_costmaps: error: {exc}') from None
+    if (why := check_backend(args.backend, args.ray_address or None)) is not None:
+        raise SystemExit(f'collect_costmaps: error: {why}')
     print(f'collect_costmaps: {asdict(args)}', flush=True)
-    if args.workers == 1:
-        summaries = [worker_main(0, args)]
-    else:
-        import multiprocessing as mp
-        with mp.get_context('spawn').Pool(args.workers) as pool:
-            summaries = pool.starmap(worker_main, [(k, args) for k in range(args.workers)])
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    # Every worker writes its shards into OUT: on a cluster it must see the driver's folder.
+    atomic_write_text(out / RUN_TOKEN, f'{os.getpid()}-{time.time_ns()}\n')
+    jobs = fan_out(_worker_job, [(k, args) for k in range(args.workers)], args.workers,
+                   args.backend, args.ray_address or None, ordered=True,
+                   identity=functools.partial(collector_identity, out))
+    try:
+        summaries = list(jobs)
+    finally:
+        jobs.close()
     for s in summaries:
         print('collect_costmaps: ' + ', '.join(
             f'{k}={v:.2f}' if isinstance(v, float) else f'{k}={v}' for k, v in s.items()),

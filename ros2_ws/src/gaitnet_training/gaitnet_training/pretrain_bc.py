@@ -22,7 +22,10 @@ GaitNet checkpoint (same format as train_ppo.py --export) that the planner loads
 Episodes: the evaluation's strip terrain with void densities U{0..0.4} and forward commands
 U(0.05, 0.2) m/s, seeds from --seed (disjoint from evaluate.py's episode seeds, which are
 hashes of the grid point). Collection is resumable: episodes already in OUT/demos.npz are
-kept and skipped. An existing checkpoint (OUT/<name>.pt, its card) or --export file is
+kept and skipped. It runs on --workers processes of --backend (gaitnet_training.fanout: a
+local process pool, or Ray actors with --backend ray, on a local instance or the cluster of
+--ray-address); the driver writes every episode, in the plan's order, so demos.npz is the
+same whichever ran it. An existing checkpoint (OUT/<name>.pt, its card) or --export file is
 not overwritten without --force; the check runs before any collection. Progress bars over
 the collection episodes and the training epochs draw on stderr when it is a terminal
 (--no-progress: none); the per-episode and per-epoch log lines go to stdout either way.
@@ -32,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 from dataclasses import asdict, dataclass
+import functools
 import json
 import math
 import os
@@ -46,6 +50,7 @@ from gaitnet_common.constants import SWING_DURATION_RANGE
 import numpy as np
 import torch
 
+from gaitnet_training.fanout import BACKENDS, check_backend, fan_out
 from gaitnet_training.loop import run_episode
 from gaitnet_training.outputs import atomic_write_text, refuse_existing
 from gaitnet_training.progress import progress_bar, say
@@ -74,7 +79,7 @@ class BCArgs:
     export: str = ''  # also write the checkpoint + planner model card here
     threads: int = 2  # torch threads for training
     teacher: str = 'crawl'  # scripted pattern imitated: 'crawl' or 'free' (acyclic)
-    workers: int = 1  # collection processes
+    workers: int = 1  # collection processes (or Ray actors with --backend ray)
     export_from: str = ''  # skip training: export this checkpoint (with --export)
     smoke: bool = False
     max_minutes: float = 0.0  # collection wall budget (0 = none)
@@ -222,8 +227,6 @@ def collect_episode(plan: tuple[int, float, float]) -> tuple[dict[str, np.ndarra
 
 
 def collect(args: BCArgs, out: Path) -> dict[str, Any]:
-    import multiprocessing as mp
-
     path = out / 'demos.npz'
     data: dict[str, list[np.ndarray]] = {k: [] for k in ('xg', 'cand', 'noaction', 'label',
                                                           'duration', 'episode')}
@@ -245,13 +248,11 @@ def collect(args: BCArgs, out: Path) -> dict[str, Any]:
     todo = [p for p in episode_plan(args) if p[0] not in done]
     t0 = time.perf_counter()
     bar = progress_bar(no_progress(args), total=len(todo), unit='ep', desc='collect')
-    if args.workers > 1:
-        pool = mp.get_context('spawn').Pool(args.workers, _init_collector, (args,))
-        results = pool.imap(collect_episode, todo)
-    else:
-        pool = None
-        _init_collector(args)
-        results = map(collect_episode, todo)
+    # In the plan's order whichever backend ran them: demos.npz does not depend on it.
+    results = fan_out(collect_episode, todo, args.workers, getattr(args, 'backend', 'mp'),
+                      getattr(args, 'ray_address', None),
+                      init=_init_collector, initargs=(args,), ordered=True,
+                      identity=functools.partial(collector_identity, args))
     try:
         for arrays, entry in results:
             entry['teacher'] = args.teacher
@@ -272,10 +273,22 @@ def collect(args: BCArgs, out: Path) -> dict[str, Any]:
                 bar.write('collection: wall budget reached; rerun to resume', file=sys.stderr)
                 break
     finally:
+        results.close()  # stops the workers; their unfinished episodes are lost
         bar.close()
-        if pool is not None:
-            pool.terminate()
     return dict(log_stats(log), decisions=int(sum(e['decisions'] for e in log)))
+
+
+def collector_identity(args: BCArgs) -> dict[str, Any]:
+    """What every Ray worker must share with the driver: the commit and the cost-map net
+    (and the student of DAgger)."""
+    from gaitnet_planner.checkpoints import default_model_path, file_digest
+
+    from gaitnet_training.evaluation.report import git_commit
+
+    nets = {'costmap': file_digest(args.costmap or default_model_path('costmap'))[:12]}
+    if args.student:
+        nets['student'] = file_digest(args.student)[:12]
+    return {'commit': git_commit(), 'checkpoints': nets}
 
 
 def log_stats(log: list[dict[str, Any]]) -> dict[str, Any]:
@@ -469,7 +482,15 @@ def parse(argv: list[str] | None) -> BCArgs:
                    help='also write the planner checkpoint and its model card here')
     p.add_argument('--export-from', default='', help='export this trained checkpoint only')
     p.add_argument('--threads', type=int, default=2, help='torch threads for training (2)')
-    p.add_argument('--workers', type=int, default=1, help='collection processes')
+    p.add_argument('--workers', type=int, default=1,
+                   help='collection processes, or Ray actors with --backend ray (default 1)')
+    p.add_argument('--backend', choices=BACKENDS, default='mp',
+                   help='the collection on a local process pool (mp, default) or on Ray '
+                        'actors (ray: a local instance unless --ray-address names a '
+                        'cluster); the demonstrations are the same either way')
+    p.add_argument('--ray-address', default=None, metavar='ADDR',
+                   help="with --backend ray: the cluster to join (e.g. 'auto' or "
+                        "'HEAD_IP:6379'); every node needs this project at the same commit")
     p.add_argument('--teacher', choices=('crawl', 'free'), default='crawl',
                    help="scripted pattern to imitate: 'crawl' or 'free' (acyclic, two legs "
                         'in swing at times; gaitnet_planner.scripted)')
@@ -493,13 +514,17 @@ def parse(argv: list[str] | None) -> BCArgs:
                         'either when stderr is not a terminal)')
     ns = vars(p.parse_args(argv))
     force, quiet = ns.pop('force'), ns.pop('no_progress')
+    backend, address = ns.pop('backend'), ns.pop('ray_address')
     a = BCArgs(**ns)
     a.force = force  # type: ignore[attr-defined]  # not a training setting: not in bc_args
     a.no_progress = quiet  # type: ignore[attr-defined]  # nor is this
+    a.backend, a.ray_address = backend, address  # type: ignore[attr-defined]  # nor these
     if a.smoke:
         a.episodes, a.duration, a.epochs = 2, 2.5, 2
     if a.student and not Path(a.student).is_file():
         p.error(f'--student {a.student}: no such checkpoint')
+    if (why := check_backend(backend, address)) is not None:
+        p.error(why)
     if a.episodes < 1 or a.epochs < 1 or a.duration <= 0 or a.top_k < 1 or a.workers < 1:
         p.error('--episodes, --epochs, --top-k, --workers must be >= 1 and --duration > 0')
     if not all(math.isfinite(getattr(a, k)) for k in ('duration', 'lr', 'noise_std',

@@ -80,7 +80,6 @@ from gaitnet_training.evaluation.report import (
     summarize,
 )
 from gaitnet_training.evaluation.runner import (
-    BACKENDS,
     STOP_EXIT_STATUS,
     STOPPED_SIGINT,
     STOPPED_SIGTERM,
@@ -112,6 +111,7 @@ from gaitnet_training.evaluation.spec import (
     run_seed,
     seed_set_name,
 )
+from gaitnet_training.fanout import BACKENDS
 from gaitnet_training.outputs import append_line, atomic_write_text, csv_line
 from gaitnet_training.results_io import PROVENANCE, cell_name, provenance_tag
 

@@ -7,13 +7,12 @@ stops it cleanly. trace_episode runs the same episodes."""
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
-import multiprocessing as mp
 import os
 import signal
 import sys
 import threading
-import time
 from typing import Any
 
 import numpy as np
@@ -43,13 +42,6 @@ def init_worker(spec: PolicySpec, duration: float) -> None:
     WORKER['duration'] = duration
     WORKER.pop('sims', None)
     WORKER.pop('policies', None)
-
-
-def init_pool_worker(spec: PolicySpec, duration: float) -> None:
-    # Ctrl-C reaches the whole process group: the main process stops the pool, so the
-    # workers ignore it (instead of each printing a traceback).
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    init_worker(spec, duration)
 
 
 def run_task_episode(task: Task, controller: Any = None) -> EpisodeResult:
@@ -151,148 +143,37 @@ def stop_on_signals() -> Any:
             signal.signal(sig, handler)
 
 
-BACKENDS = ('mp', 'ray')
-RAY_OBJECT_STORE_BYTES = 128 << 20  # a local instance's store: rows are small
-RAY_START_TIMEOUT_S = 300.0  # for every actor to build its sim and policy
-RAY_POLL_S = 0.2  # s between two checks for a signal while Ray works
-
-
-class RayWorker:
-    """One Ray actor: a worker process initialised as init_worker does, which runs chunks
-    of tasks with task_rows. `identity` lets the driver check that the actor runs the same
-    commit and checkpoints as itself (a cluster's nodes each have their own checkout)."""
-
-    def __init__(self, spec: PolicySpec, duration: float) -> None:
-        init_worker(spec, duration)
-
-    def identity(self) -> dict[str, Any]:
-        import socket
-
-        from gaitnet_training.evaluation.report import git_commit
-        from gaitnet_training.evaluation.spec import checkpoint_digests
-        return {'host': socket.gethostname(), 'commit': git_commit(),
-                'checkpoints': checkpoint_digests(WORKER['spec'])}
-
-    def rows(self, tasks: list[Task]) -> list[dict[str, Any]]:
-        return task_rows(tasks)
-
-
-def _ray_chunks(chunks: list[list[Task]], spec: PolicySpec, duration: float, workers: int,
-                address: str | None) -> Any:
-    """The chunks' rows on `workers` Ray actors, each chunk's rows as it finishes. A local
-    Ray instance of `workers` CPUs unless `address` names a cluster to join."""
-    import ray
-
+def run_identity(spec: PolicySpec) -> dict[str, Any]:
+    """What every Ray worker must share with the driver: the commit and the checkpoints."""
     from gaitnet_training.evaluation.report import git_commit
     from gaitnet_training.evaluation.spec import checkpoint_digests
-    started = not ray.is_initialized()
-    main = threading.current_thread() is threading.main_thread()
-    handlers = ({sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
-                if main else {})
-    if started:
-        if address:
-            ray.init(address=address, log_to_driver=False)
-        else:
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
-                     object_store_memory=RAY_OBJECT_STORE_BYTES)
-    # A signal handler that raises inside Ray's C++ waits surfaces as a SystemError (and
-    # ray.init installs a SIGTERM handler of its own). While Ray runs, a signal is only
-    # noted; the run's own handler (stop_on_signals) is called between two short waits.
-    caught: list[int] = []
-    for sig in handlers:
-        signal.signal(sig, lambda signum, frame: caught.append(signum))
-
-    def wait(refs: list[Any], num_returns: int, timeout: float) -> list[Any]:
-        end = time.monotonic() + timeout
-        while True:
-            ready, _ = ray.wait(refs, num_returns=num_returns,
-                                timeout=min(RAY_POLL_S, max(0.0, end - time.monotonic())))
-            if caught:
-                for sig, handler in handlers.items():
-                    signal.signal(sig, handler)
-                if callable(handlers.get(caught[0])):
-                    handlers[caught[0]](caught[0], None)  # raises: the run stops
-                raise KeyboardInterrupt()
-            if len(ready) == num_returns or time.monotonic() >= end:
-                return ready
-
-    actors: list[Any] = []
-    try:
-        actor_cls = ray.remote(num_cpus=1)(RayWorker)
-        actors = [actor_cls.remote(spec, duration) for _ in range(min(workers, len(chunks)))]
-        mine = {'commit': git_commit(), 'checkpoints': checkpoint_digests(spec)}
-        idents = [a.identity.remote() for a in actors]
-        if len(wait(idents, len(idents), RAY_START_TIMEOUT_S)) < len(idents):
-            raise RuntimeError(f'not every Ray worker started in {RAY_START_TIMEOUT_S:.0f} s '
-                               '(fewer free CPUs than --workers?)')
-        for ident in ray.get(idents):
-            theirs = {k: ident[k] for k in mine}
-            if theirs != mine:
-                raise RuntimeError(f'a Ray worker on {ident["host"]} runs {theirs}, this '
-                                   f'driver {mine}: check out the same commit and models/ '
-                                   'on every node')
-        todo = iter(chunks)
-        pending: dict[Any, Any] = {}
-        for actor in actors:
-            chunk = next(todo, None)
-            if chunk is not None:
-                pending[actor.rows.remote(chunk)] = actor
-        while pending:
-            (ref,) = wait(list(pending), 1, math.inf)
-            actor = pending.pop(ref)
-            chunk = next(todo, None)
-            if chunk is not None:
-                pending[actor.rows.remote(chunk)] = actor
-            yield ray.get(ref)
-    finally:
-        for actor in actors:
-            ray.kill(actor)
-        if started:
-            ray.shutdown()
-        if not caught:  # else the run's handler has already taken over (and ignores more)
-            for sig, handler in handlers.items():
-                signal.signal(sig, handler)
+    return {'commit': git_commit(), 'checkpoints': checkpoint_digests(spec)}
 
 
 def execute(tasks: list[Task], spec: PolicySpec, duration: float, workers: int,
             batch: int, progress: bool, backend: str = 'mp',
             ray_address: str | None = None) -> Any:
     """Rows of the tasks' episodes as they finish: `batch` episodes side by side per
-    worker process (a batch's rows come together). backend 'mp': a local process pool of
-    `workers` (in this process when 1); 'ray': `workers` Ray actors. The rows are the same
-    whichever ran them (seeds are per episode), wall times aside."""
+    worker process (a batch's rows come together), on `workers` processes of `backend`
+    (gaitnet_training.fanout: a local process pool, in this process when 1, or Ray actors).
+    The rows are the same whichever ran them (seeds are per episode), wall times aside."""
     from tqdm import tqdm
-    if backend not in BACKENDS:
-        raise ValueError(f'backend must be one of {BACKENDS}, got {backend!r}')
+
+    from gaitnet_training.fanout import fan_out
     bar = tqdm(total=len(tasks), disable=not progress or not tasks, unit='ep',
                desc=spec.name, file=sys.stderr)
     # No more robots per process than keep every worker busy: 16 tasks on 8 workers are 8
     # batches of 2, not 2 of 8.
     batch = max(1, min(batch, math.ceil(len(tasks) / max(workers, 1))))
     chunks = [tasks[i:i + batch] for i in range(0, len(tasks), batch)]
+    batches = fan_out(task_rows, chunks, workers, backend, ray_address, init=init_worker,
+                      initargs=(spec, duration),
+                      identity=functools.partial(run_identity, spec))
     try:
-        if backend == 'ray':
-            if chunks:
-                with contextlib.closing(_ray_chunks(chunks, spec, duration, workers,
-                                                    ray_address)) as batches:
-                    for rows in batches:
-                        for row in rows:
-                            yield row
-                            bar.update()
-        elif workers == 1 or len(chunks) <= 1:
-            if tasks:
-                init_worker(spec, duration)
-            for chunk in chunks:
-                for row in task_rows(chunk):
-                    yield row
-                    bar.update()
-        else:
-            ctx = mp.get_context('spawn')
-            with ctx.Pool(min(workers, len(chunks)), initializer=init_pool_worker,
-                          initargs=(spec, duration)) as pool:
-                for rows in pool.imap_unordered(task_rows, chunks):
-                    for row in rows:
-                        yield row
-                        bar.update()
+        for rows in batches:
+            for row in rows:
+                yield row
+                bar.update()
     finally:
+        batches.close()
         bar.close()
