@@ -457,7 +457,7 @@ def test_each_protocol_has_its_grid_and_density_cap() -> None:
     assert grid('--protocol', 'project') == (THESIS_DENSITIES, THESIS_VELOCITIES)
     assert grid('--protocol', 'extended') == (EXTENDED_DENSITIES, EXTENDED_VELOCITIES)
     assert min(EXTENDED_DENSITIES) > max(THESIS_DENSITIES)
-    assert min(EXTENDED_VELOCITIES) > max(THESIS_VELOCITIES)
+    assert max(EXTENDED_VELOCITIES) > max(THESIS_VELOCITIES)
     assert grid('--protocol', 'extended', '--void-densities', '0.6') == ((0.6,),
                                                                          EXTENDED_VELOCITIES)
     with pytest.raises(UsageError, match='--protocol extended'):
@@ -472,12 +472,12 @@ def test_the_strip_is_long_enough_for_the_speed_and_unchanged_on_the_thesis_grid
     default = TerrainConfig(kind='strip', void_density=0.4, seed=3)
     for v in THESIS_VELOCITIES:
         assert strip_terrain(0.4, v, 20.0, 3) == default  # the thesis rows' terrain
-    for v in EXTENDED_VELOCITIES:
+    for v in (*THESIS_VELOCITIES, *EXTENDED_VELOCITIES, 0.3):
         t = strip_terrain(0.5, v, 20.0, 3)
         t.validate()
         # spawn at the platform's centre, 25 % faster than commanded, still on the strip
         assert t.strip_length - t.platform_length / 2 > 1.25 * v * 20.0
-        assert t.strip_length > default.strip_length
+        assert (t.strip_length > default.strip_length) == (v > max(THESIS_VELOCITIES))
 
 
 def test_an_extended_episode_runs_on_its_longer_denser_strip(tmp_path: Path) -> None:

@@ -17,7 +17,7 @@ height, a foot centre below z = -0.05 m; base x, y within +-0.1 m of the spawn, 
 0.45-0.55 of the stand, both drawn from the episode seed), 'project' for the earlier,
 more lenient thresholds without randomisation that the folders from before it ran, and
 'extended' for the thesis' terminations and reset on a harder block (spec.GRIDS: 45-50 %
-voids at 0.25-0.3 m/s by default, up to 60 % voids), an extension reported apart from the
+voids at 0.2-0.25 m/s by default, up to 60 % voids), an extension reported apart from the
 thesis rows. The protocol picks the default grid and is part of the run's config.json. The
 strip is longer than its default 6 m where a cell's speed needs it (spec.strip_terrain).
 

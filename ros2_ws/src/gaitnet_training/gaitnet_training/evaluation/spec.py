@@ -19,11 +19,12 @@ from gaitnet_training.results_io import PROVENANCE, cell_name
 
 THESIS_DENSITIES = tuple(round(0.05 * i, 2) for i in range(9))
 THESIS_VELOCITIES = (0.05, 0.1, 0.15, 0.2)
-# The extended block (--protocol extended): faster and denser than the thesis grid, chosen on
-# the tuning seeds so that the single-leg baseline survives < 70 % of it (docs/HISTORY.md,
-# eighteenth session).
+# The extended block (--protocol extended): denser than the thesis grid, at its top speed and
+# the next, chosen on the tuning seeds so that the single-leg baseline survives < 70 % of it
+# (results/extended_tuning_single_leg/: 7/24 here; at 0.25-0.3 m/s x 45-50 % it survived
+# 1/24, a floor that would separate nothing).
 EXTENDED_DENSITIES = (0.45, 0.5)
-EXTENDED_VELOCITIES = (0.25, 0.3)
+EXTENDED_VELOCITIES = (0.2, 0.25)
 # Each protocol's default grid (void densities, velocities) and the densest strip it takes.
 GRIDS = {'thesis': (THESIS_DENSITIES, THESIS_VELOCITIES),
          'project': (THESIS_DENSITIES, THESIS_VELOCITIES),
