@@ -453,6 +453,10 @@ def test_each_protocol_has_its_grid_and_density_cap() -> None:
                                                    *extra])
         return evaluate.check_args(args)[:2]
 
+    from gaitnet_sim.protocol import PROTOCOLS
+    from gaitnet_training.evaluation.spec import GRIDS, MAX_DENSITY
+
+    assert set(GRIDS) == set(MAX_DENSITY) == set(PROTOCOLS)  # every protocol has both
     assert grid() == (THESIS_DENSITIES, THESIS_VELOCITIES)
     assert grid('--protocol', 'project') == (THESIS_DENSITIES, THESIS_VELOCITIES)
     assert grid('--protocol', 'extended') == (EXTENDED_DENSITIES, EXTENDED_VELOCITIES)
@@ -480,13 +484,20 @@ def test_the_strip_is_long_enough_for_the_speed_and_unchanged_on_the_thesis_grid
         assert (t.strip_length > default.strip_length) == (v > max(THESIS_VELOCITIES))
 
 
-def test_an_extended_episode_runs_on_its_longer_denser_strip(tmp_path: Path) -> None:
+def test_an_extended_episode_runs_on_its_longer_denser_strip(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from gaitnet_training.evaluation import runner, spec
+
+    # a 1 s episode needs no longer strip: a larger margin makes it need one
+    monkeypatch.setattr(spec, 'STRIP_EXTRA_M', 6.0)
     out = tmp_path / 'ext'
     assert evaluate.main(['--policy', 'scripted', '--protocol', 'extended', '--trials', '1',
                           '--void-densities', '0.55', '--velocities', '0.3', '--duration', '1',
                           '--seed', '7', '--no-progress', '--out', str(out)]) == 0
     (row,) = rows_of(out)
     assert row['cell'] == 'd0.55_v0.30' and int(row['ticks']) > 0
+    built = runner.WORKER['sim'].terrain.cfg  # the episode ran in this process
+    assert (built.void_density, built.strip_length) == (0.55, 6.375)
     config = json.loads((out / 'config.json').read_text())
     assert config['protocol']['name'] == 'extended'
     assert config['protocol']['max_tilt'] == pytest.approx(0.3490658503988659)

@@ -93,7 +93,7 @@ def test_extended_runs_have_their_own_section_and_stay_out_of_the_thesis_tables(
     text = '\n'.join(make_results.extended_lines(tmp_path))
     assert 'thesis_a' not in text
     assert '`ext_tune/`' in text and '| 0.30 | 2/2 | 2/2 |' in text
-    assert '| `ext_a/` | ext_a | 8 of 20 | 7/8 (87.5%' in text
+    assert '| `ext_a/` | ext_a | 8 of 20 | 7/8 (87.5%, 53-98%) | 7/8 (87.5%, 53-98%) |' in text
     assert '| `ext_a` vs `ext_b` | 8 | 0 | 1 | 1 | 8 | 0 | 1 | 1 |' in text
     held = '\n'.join(make_results.heldout_lines(tmp_path))
     assert '`thesis_a/`' in held and 'ext_' not in held

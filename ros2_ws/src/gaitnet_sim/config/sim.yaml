@@ -18,7 +18,7 @@ sim:
                                    # [0.015, 1.0, 0.031, 0.5, 2.0] = the MJCF's soft feet
     terrain:
       kind: strip                  # flat | strip | curriculum
-      void_density: 0.0            # fraction of holes among eligible cells, [0, 0.4] (strip)
+      void_density: 0.0            # fraction of holes among eligible cells, [0, 0.6] (strip)
       cell_size: 0.125             # m, grid square side
       void_depth: 0.5              # m, hole depth (hole floor at z = -void_depth)
       platform_length: 1.0         # m, solid spawn platform side

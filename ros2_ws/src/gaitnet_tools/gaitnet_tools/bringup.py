@@ -298,8 +298,9 @@ def parse_args(argv: list[str]) -> tuple[GraphConfig, str, int, float | None]:
         p.error('--max-restarts must be >= 0')
     if a.timeout is not None and not a.timeout > 0:
         p.error('--timeout must be > 0 s')
-    if not 0.0 <= a.void_density <= 0.4:
-        p.error('--void-density must be in [0, 0.4]')
+    from gaitnet_sim.terrain import MAX_STRIP_VOID_DENSITY
+    if not 0.0 <= a.void_density <= MAX_STRIP_VOID_DENSITY:
+        p.error(f'--void-density must be in [0, {MAX_STRIP_VOID_DENSITY}]')
     if not 0 <= a.foxglove_port <= 65535:
         p.error('--foxglove-port must be a port number (0 = any free port)')
     nodes = ('sim', 'controller') if a.no_planner else ('sim', 'controller', 'planner')

@@ -53,8 +53,9 @@ def parse_args(argv: list[str]) -> DemoArgs:
     p.add_argument('--out', type=Path, default=None, help='bag folder (default bags/demo_*)')
     p.add_argument('--no-render', action='store_true')
     a = p.parse_args(argv)
-    if not 0.0 <= a.void_density <= 0.4:
-        p.error('--void-density must be in [0, 0.4]')
+    from gaitnet_sim.terrain import MAX_STRIP_VOID_DENSITY
+    if not 0.0 <= a.void_density <= MAX_STRIP_VOID_DENSITY:
+        p.error(f'--void-density must be in [0, {MAX_STRIP_VOID_DENSITY}]')
     if a.duration <= 0:
         p.error('--duration must be positive')
     root = Path(os.environ.get('GAITNET_ROOT', '.'))

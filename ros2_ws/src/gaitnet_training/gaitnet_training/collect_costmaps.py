@@ -674,18 +674,31 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f'collect_costmaps: error: {exc}') from None
     if (why := check_backend(args.backend, args.ray_address or None)) is not None:
         raise SystemExit(f'collect_costmaps: error: {why}')
+    # Absolute: on a Ray cluster every worker resolves it in its own working directory.
+    out = Path(args.out).resolve()
+    args = replace(args, out=str(out))
+    for k in range(args.workers):  # before any worker starts (a worker's exit would hang)
+        if state_path(out, k).exists() and not args.resume:
+            raise SystemExit(f'{state_path(out, k)} exists: pass --resume to continue, or use '
+                             'another --out')
     print(f'collect_costmaps: {asdict(args)}', flush=True)
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     # Every worker writes its shards into OUT: on a cluster it must see the driver's folder.
     atomic_write_text(out / RUN_TOKEN, f'{os.getpid()}-{time.time_ns()}\n')
     jobs = fan_out(_worker_job, [(k, args) for k in range(args.workers)], args.workers,
                    args.backend, args.ray_address or None, ordered=True,
                    identity=functools.partial(collector_identity, out))
+    # Pool workers stop themselves on Ctrl-C (it reaches the process group: each saves its
+    # state and returns its summary), so the driver waits for them instead of terminating
+    # the pool under them.
+    pool = args.backend == 'mp' and args.workers > 1
+    old_sigint = signal.signal(signal.SIGINT, signal.SIG_IGN) if pool else None
     try:
         summaries = list(jobs)
     finally:
         jobs.close()
+        if pool:
+            signal.signal(signal.SIGINT, old_sigint)
     for s in summaries:
         print('collect_costmaps: ' + ', '.join(
             f'{k}={v:.2f}' if isinstance(v, float) else f'{k}={v}' for k, v in s.items()),

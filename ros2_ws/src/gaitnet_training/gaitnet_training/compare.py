@@ -119,7 +119,7 @@ def figure(summaries: list[dict[str, Any]], path: Path | str) -> None:
     values = [100 * s['survival_mean'] for s in summaries]
     ref_names = [label.split(' (')[0] + ' [thesis]' for label, _ in THESIS_SURVIVAL.values()]
     ref_values = [100 * v for _, v in THESIS_SURVIVAL.values()]
-    ax0.barh(names, values, color='tab:blue', label='this repo (* reduced protocol)')
+    ax0.barh(names, values, color='tab:blue', label='this repo (* reduced)')
     ax0.barh(ref_names, ref_values, color='lightgrey', hatch='//', edgecolor='grey',
              label='thesis, 36 cells x 50 x 20 s')
     for i, v in enumerate(values + ref_values):

@@ -12,9 +12,13 @@ Two backends (`--backend`):
 Each worker process runs `init(*initargs)` once and then `fn(item)` for the items it is
 given; the driver gets the results back and writes every output itself. Before a Ray
 actor gets work, `identity()` runs in it and in the driver and must agree (the same commit
-and checkpoints on every node). A Ctrl-C or SIGTERM of the driver reaches the caller's
-handler while Ray works (as it would without Ray) and the actors are killed: their
-unfinished items are lost.
+and checkpoints on every node). `fn` and `init` are sent to Ray by reference, so they must
+live in an importable module (not `__main__`).
+
+Signals while Ray works: a SIGINT or SIGTERM that the driver does not ignore is noted and
+then handed to the driver's handler between two short waits (a Python handler is called; a
+default one becomes KeyboardInterrupt), and the actors are killed: their unfinished items
+are lost. With 'mp' the pool's workers ignore SIGINT (the driver stops the pool).
 """
 
 from __future__ import annotations
@@ -74,6 +78,10 @@ def fan_out(fn: Callable[[Any], Any], items: Iterable[Any], workers: int,
     reason = check_backend(backend, address)
     if reason:
         raise ValueError(reason)
+    if backend == 'ray' and '__main__' in (getattr(fn, '__module__', ''),
+                                           getattr(init, '__module__', '')):
+        raise ValueError('fan_out on Ray needs fn and init from an importable module, not '
+                         '__main__ (run the command through its training/ script)')
     items = list(items)
     if not items:
         return
@@ -98,8 +106,8 @@ def _ray(fn: Callable[[Any], Any], items: list[Any], workers: int, address: str 
 
     started = not ray.is_initialized()
     main = threading.current_thread() is threading.main_thread()
-    handlers = ({sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
-                if main else {})
+    handlers = ({sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)
+                 if signal.getsignal(sig) is not signal.SIG_IGN} if main else {})
     if started:
         if address:
             ray.init(address=address, log_to_driver=False)

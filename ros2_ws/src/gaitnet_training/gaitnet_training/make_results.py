@@ -442,7 +442,7 @@ def key_runs(root: Path, keep: Any) -> list[tuple[Path, dict[str, Any]]]:
     """The key_cells_* folders with results whose config.json policy entry passes keep()."""
     runs = []
     for cfg_path in sorted(root.glob(f'{KEY_PREFIX}*/config.json')):
-        if superseded(cfg_path.parent):
+        if superseded(cfg_path.parent) or is_extended(cfg_path.parent):
             continue
         policy = json.loads(cfg_path.read_text())['policy']
         if keep(policy) and (cfg_path.parent / 'results.csv').is_file():
@@ -697,7 +697,7 @@ def survival_pair_lines(runs: list[tuple[Path, dict[str, Any], list[dict[str, st
         of = f' of {planned}' if planned else ''
         out.append(f'| `{folder.name}/` | {summary.get("policy", config["policy"]["name"])} | '
                    f'{len(rows)}{of} | {_survival_cell(rows)} | '
-                   f'{_survival_cell([r for r in rows if in_hard_block(r)])} |')
+                   f'{_survival_cell([r for r in rows if in_block(r)])} |')
     out += ['', '| pair (a vs b) | paired episodes | only a survived | only b survived | p | '
             f'{block}: paired | only a | only b | p |', '|---|---|---|---|---|---|---|---|---|']
     for i, (fa, _, ra) in enumerate(runs):

@@ -580,4 +580,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    # Through the importable module: Ray sends its functions by reference (fanout).
+    from gaitnet_training.pretrain_bc import main as _main
+    sys.exit(_main())

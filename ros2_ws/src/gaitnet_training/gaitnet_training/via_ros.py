@@ -112,7 +112,9 @@ def run_graph_episode(spec: Any, task: Any, duration: float, log_dir: Path,
                                          'controller': overrides},
                                   **common))
     from gaitnet_sim.protocol import protocol
-    sim_params = ['exit_on_termination:=true', *protocol(spec.protocol).sim_params()]
+    # The evaluation's strip for this cell (longer than the default at speeds above 0.2 m/s)
+    sim_params = ['exit_on_termination:=true', *protocol(spec.protocol).sim_params(),
+                  f'terrain.strip_length:={float(task.terrain(duration).strip_length)!r}']
     sim = Graph(GraphConfig(nodes=('sim',), extra={'sim': sim_params},
                             **common))
     probe = _Probe(task.velocity)
