@@ -1,0 +1,63 @@
+"""training/track_commands.py (gaitnet_training.command_tracking): the velocity measurement
+on known motions, and a tiny table end to end with its resume and argument checks."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+from gaitnet_training import command_tracking as ct
+import pytest
+
+
+def test_measured_velocities_of_a_circle_and_a_side_step() -> None:
+    # 0.1 m/s forward while turning at 0.3 rad/s: a circle of radius 1/3 m, from t = 1 s
+    v, w = 0.1, 0.3
+    ts = [0.04 * k for k in range(301)]
+    circle = [(t, v / w * math.sin(w * t), v / w * (1 - math.cos(w * t)), w * t) for t in ts]
+    walk, vx, vy, wz = ct.measured([(0.0, 5.0, 5.0, 0.0), *circle[25:]], since=1.0)
+    assert walk == pytest.approx(ts[-1] - 1.0)
+    assert vx == pytest.approx(v, rel=1e-3) and abs(vy) < 1e-3 and wz == pytest.approx(w)
+    # facing +y (yaw pi/2) and moving -x in the world: +0.1 m/s to the robot's left
+    side = [(t, -0.1 * t, 0.0, math.pi / 2) for t in ts]
+    _, vx, vy, wz = ct.measured(side, since=0.0)
+    assert abs(vx) < 1e-9 and vy == pytest.approx(0.1) and abs(wz) < 1e-9
+    # the yaw is unwrapped across +-pi
+    spin = [(t, 0.0, 0.0, math.remainder(0.3 * t + 3.0, 2 * math.pi)) for t in ts]
+    assert ct.measured(spin, since=0.0)[3] == pytest.approx(0.3)
+    assert math.isnan(ct.measured(side[:1], since=0.0)[1])
+    assert math.isnan(ct.measured(side, since=math.nan)[1])  # never walked
+
+
+def test_a_tiny_table_end_to_end(tmp_path: Path) -> None:
+    out = tmp_path / 'trk'
+    args = ['--policy', 'scripted', '--vx', '0.1', '--vy', '0', '--wz', '0,0.3',
+            '--terrains', 'flat', '--episodes', '1', '--duration', '2.5', '--seed', '5',
+            '--out', str(out)]
+    assert ct.main([*args, '--doc', str(tmp_path / 'doc.md')]) == 0
+    with (out / 'tracking.csv').open(newline='') as f:
+        rows = list(csv.DictReader(f))
+    assert [(r['wz_cmd'], r['survived']) for r in rows] == [('0.00', '1'), ('0.30', '1')]
+    turned = float(rows[1]['wz'])
+    assert 0.15 < turned < 0.45  # the scripted crawl turns (the controller follows w_z)
+    text = (out / 'tracking.md').read_text()
+    assert '| flat | 0.10 | 0.00 | 0.30 | 1/1 |' in text
+    assert 'yaw rate within 30 % of the command in' in text
+    assert (tmp_path / 'doc.md').read_text().startswith('# Command tracking')
+    # a rerun resumes (nothing new to run); another config is refused; --doc is kept
+    assert ct.main(args) == 0
+    with (out / 'tracking.csv').open(newline='') as f:
+        assert len(list(csv.DictReader(f))) == 2
+    assert ct.main([*args[:-2], '--duration', '3', '--out', str(out)]) == 2
+    with pytest.raises(SystemExit):
+        ct.main([*args, '--doc', str(tmp_path / 'doc.md')])
+
+
+@pytest.mark.parametrize('bad', [['--vx', '0.3'], ['--wz', '0.5'], ['--terrains', 'stairs'],
+                                 ['--episodes', '0'], ['--policy', 'nope']])
+def test_bad_arguments(bad: list[str], tmp_path: Path) -> None:
+    with pytest.raises(SystemExit) as exc:
+        ct.main(['--policy', 'scripted', '--out', str(tmp_path / 'x'), *bad])
+    assert exc.value.code == 2
+    assert not (tmp_path / 'x').exists()
