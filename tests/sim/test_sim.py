@@ -274,7 +274,7 @@ def test_bad_sim_config_is_a_clear_value_error() -> None:
     with pytest.raises(ValueError, match='whole number'):
         Go1Sim(SimConfig(episode_duration=20.0005))
     with pytest.raises(ValueError, match='void_density'):
-        Go1Sim(strip_cfg(density=0.45))
+        Go1Sim(strip_cfg(density=0.65))
 
 
 def test_foot_velocities_and_joint_accelerations() -> None:
