@@ -305,7 +305,7 @@ def main(argv: list[str] | None = None) -> int:
         argv if argv is not None else sys.argv[1:])
     head = (f'Command tracking of `{spec.name}` ({a.protocol} protocol, '
             f'{seed_set_name(seed)} seeds, {a.episodes} episodes of {a.duration:g} s per row, '
-            f'commit {git_commit()}):\n\n    {command}\n\n')
+            f'table written at commit {git_commit()}):\n\n    {command}\n\n')
     tail = (f'\nFlat ground: survival {100 * goal["flat_survival"]:.1f} % (target >= 95 %); '
             f'yaw rate within 30 % of the command in {goal["yaw_rows_within"][0]} of '
             f'{goal["yaw_rows_within"][1]} rows, lateral velocity in '
