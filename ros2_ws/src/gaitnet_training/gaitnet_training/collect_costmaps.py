@@ -642,7 +642,15 @@ RUN_TOKEN = '.collect_run'  # written by the driver; each worker checks it sees 
 
 
 def _worker_job(job: tuple[int, Args]) -> dict[str, Any]:
-    return worker_main(*job)
+    """worker_main(k, args), with this process's signal handlers as they were afterwards: a
+    pool worker left with worker_main's would ignore the pool's SIGTERM when it ends."""
+    main = threading.current_thread() is threading.main_thread()
+    old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)} if main else {}
+    try:
+        return worker_main(*job)
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
 
 
 def collector_identity(out: Path) -> dict[str, Any]:

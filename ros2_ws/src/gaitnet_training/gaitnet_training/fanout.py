@@ -97,6 +97,8 @@ def fan_out(fn: Callable[[Any], Any], items: Iterable[Any], workers: int,
         with mp.get_context('spawn').Pool(min(workers, len(items)), initializer=_pool_init,
                                           initargs=(init, initargs)) as pool:
             yield from (pool.imap if ordered else pool.imap_unordered)(fn, items)
+            pool.close()  # every item done: the workers exit on their own
+            pool.join()  # (a stop before this terminates them on leaving the block)
 
 
 def _ray(fn: Callable[[Any], Any], items: list[Any], workers: int, address: str | None,
