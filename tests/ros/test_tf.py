@@ -96,8 +96,11 @@ def test_tf_matches_odom_and_the_foot_positions(tmp_path) -> None:
                                  reliable)
         with ros2_run('gaitnet_sim', 'sim', params, log):
             wait_log(log, 'sim ready', 60)
-            wait_for(lambda: len(buf.tf_stamps) >= 30 and len(odoms) >= 30 and buf.static,
-                     60, '30 /tf and /odom messages and /tf_static')
+            # a busy reader drops some 1 kHz states: wait until 20 /odom stamps have one
+            wait_for(lambda: len(buf.tf_stamps) >= 30 and len(odoms) >= 30 and buf.static
+                     and sum(stamp_ns(o.header.stamp) in states for o in list(odoms)) >= 20,
+                     60, '30 /tf and /odom messages, 20 robot states at /odom stamps and '
+                     '/tf_static')
         odom_list, tf_stamps = list(odoms), sorted(set(buf.tf_stamps))
 
     # the documented rate: 50 Hz of sim time
