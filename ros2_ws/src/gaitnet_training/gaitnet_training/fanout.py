@@ -46,6 +46,21 @@ def check_backend(backend: str, address: str | None) -> str | None:
     return None
 
 
+def add_arguments(p: Any, what: str, same: str) -> None:
+    """--workers, --backend and --ray-address on argparse parser `p`: `what` runs on them
+    (e.g. 'the grid'), and `same` is what does not depend on the backend (e.g. 'the rows')."""
+    p.add_argument('--workers', type=int, default=1,
+                   help='worker processes, or Ray actors with --backend ray (default 1)')
+    p.add_argument('--backend', choices=BACKENDS, default='mp',
+                   help=f'{what} on a local process pool (mp, the default) or on Ray actors '
+                        '(ray: a local Ray instance unless --ray-address names a cluster); '
+                        f'{same} the same either way')
+    p.add_argument('--ray-address', default=None, metavar='ADDR',
+                   help="with --backend ray: the cluster to join (e.g. 'auto' or "
+                        "'HEAD_IP:6379'); every node needs this project set up at the same "
+                        'commit (checked)')
+
+
 def _pool_init(init: Callable[..., None] | None, initargs: tuple) -> None:
     # Ctrl-C reaches the whole process group: the driver stops the pool, so the workers
     # ignore it (instead of each printing a traceback).
@@ -186,4 +201,4 @@ def _ray(fn: Callable[[Any], Any], items: list[Any], workers: int, address: str 
                 signal.signal(sig, handler)
 
 
-__all__ = ['BACKENDS', 'RayWorker', 'check_backend', 'fan_out']
+__all__ = ['BACKENDS', 'RayWorker', 'add_arguments', 'check_backend', 'fan_out']

@@ -50,7 +50,7 @@ from gaitnet_common.constants import SWING_DURATION_RANGE
 import numpy as np
 import torch
 
-from gaitnet_training.fanout import BACKENDS, check_backend, fan_out
+from gaitnet_training.fanout import add_arguments, check_backend, fan_out
 from gaitnet_training.loop import run_episode
 from gaitnet_training.outputs import atomic_write_text, refuse_existing
 from gaitnet_training.progress import progress_bar, say
@@ -482,15 +482,7 @@ def parse(argv: list[str] | None) -> BCArgs:
                    help='also write the planner checkpoint and its model card here')
     p.add_argument('--export-from', default='', help='export this trained checkpoint only')
     p.add_argument('--threads', type=int, default=2, help='torch threads for training (2)')
-    p.add_argument('--workers', type=int, default=1,
-                   help='collection processes, or Ray actors with --backend ray (default 1)')
-    p.add_argument('--backend', choices=BACKENDS, default='mp',
-                   help='the collection on a local process pool (mp, default) or on Ray '
-                        'actors (ray: a local instance unless --ray-address names a '
-                        'cluster); the demonstrations are the same either way')
-    p.add_argument('--ray-address', default=None, metavar='ADDR',
-                   help="with --backend ray: the cluster to join (e.g. 'auto' or "
-                        "'HEAD_IP:6379'); every node needs this project at the same commit")
+    add_arguments(p, 'the collection', 'the demonstrations are')
     p.add_argument('--teacher', choices=('crawl', 'free'), default='crawl',
                    help="scripted pattern to imitate: 'crawl' or 'free' (acyclic, two legs "
                         'in swing at times; gaitnet_planner.scripted)')

@@ -69,6 +69,7 @@ from gaitnet_common.constants import PLANNER_RATE_HZ
 from gaitnet_planner.registry import KIND_SCRIPTED
 from gaitnet_sim.protocol import PROTOCOLS, protocol
 
+from gaitnet_training import fanout
 from gaitnet_training.evaluation.report import (
     git_commit,
     hardware,
@@ -111,7 +112,6 @@ from gaitnet_training.evaluation.spec import (
     run_seed,
     seed_set_name,
 )
-from gaitnet_training.fanout import BACKENDS
 from gaitnet_training.outputs import append_line, atomic_write_text, csv_line
 from gaitnet_training.results_io import PROVENANCE, cell_name, provenance_tag
 
@@ -147,16 +147,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"run seed: {', '.join(f'{k} (= {v})' for k, v in SEED_SETS.items())} "
                         f'or an integer (default {DEFAULT_SEED_SET}, the held-out reporting '
                         'set; every grid before it ran on tuning)')
-    p.add_argument('--workers', type=int, default=1,
-                   help='worker processes, or Ray actors with --backend ray (default 1)')
-    p.add_argument('--backend', choices=BACKENDS, default='mp',
-                   help='mp: a local process pool (default); ray: Ray actors, on a local '
-                        'Ray instance unless --ray-address names a cluster. The rows are the '
-                        'same either way, wall times aside')
-    p.add_argument('--ray-address', default=None, metavar='ADDR',
-                   help="with --backend ray: the cluster to join (e.g. 'auto' or "
-                        "'HEAD_IP:6379'); every node needs this project set up at the same "
-                        'commit (checked)')
+    fanout.add_arguments(p, 'the grid', 'the rows (wall times aside) are')
     p.add_argument('--batch', type=int, default=8,
                    help='episodes run side by side in each process on the batched engine '
                         '(default 8; the results do not depend on it)')
@@ -212,8 +203,8 @@ def check_args(args: argparse.Namespace) -> tuple[tuple[float, ...], tuple[float
         raise UsageError('--duration must be > 0 and a whole number of milliseconds')
     if args.workers < 1:
         raise UsageError('--workers must be >= 1')
-    if args.ray_address is not None and args.backend != 'ray':
-        raise UsageError('--ray-address needs --backend ray')
+    if (why := fanout.check_backend(args.backend, args.ray_address)) is not None:
+        raise UsageError(why)
     if args.backend == 'ray' and args.via_ros:
         raise UsageError('--via-ros runs the graph on this machine: use --backend mp')
     if not 0.0 <= args.max_wall_minutes < math.inf:
