@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 from pathlib import Path
 import sys
 
@@ -144,3 +145,49 @@ def test_cost_footholds_label_the_cheapest_candidate_of_the_teachers_leg(
     assert json.loads((out / 'episodes.json').read_text())[0]['foothold'] == 'cost'
     with pytest.raises(SystemExit, match='foothold'):  # one kind of label per folder
         pretrain_bc.main(['--smoke', '--costmap', str(costmap), '--out', str(out), '--force'])
+
+
+def test_strip_plan_is_the_forward_plan_of_earlier_collections(tmp_path: Path) -> None:
+    """--commands strip (the default) draws what every earlier collection drew: the density
+    then the forward speed of each episode from one generator seeded with --seed."""
+    args = pretrain_bc.parse(['--out', str(tmp_path), '--seed', '1000', '--episodes', '5'])
+    rng = np.random.default_rng(1000)
+    want = [(1000 + i, float(rng.choice(pretrain_bc.DENSITIES)), float(rng.uniform(0.05, 0.2)))
+            for i in range(5)]
+    plan = pretrain_bc.episode_plan(args)
+    assert [(e.seed, e.void_density, e.u[0]) for e in plan] == want
+    assert all(e.u[1:] == (0.0, 0.0) and e.terrain == 'strip' for e in plan)
+
+
+def test_thesis_plan_draws_a3_commands_on_void_tiles(tmp_path: Path) -> None:
+    from gaitnet_training.env import CommandConfig
+
+    a3 = CommandConfig()
+    args = pretrain_bc.parse(['--out', str(tmp_path), '--commands', 'thesis', '--episodes',
+                              '200'])
+    plan = pretrain_bc.episode_plan(args)
+    assert plan == pretrain_bc.episode_plan(args)  # the same plan for the same arguments
+    u = np.array([e.u for e in plan])
+    for axis, (lo, hi) in enumerate((a3.vx_range, a3.vy_range, a3.wz_range)):
+        assert lo <= u[:, axis].min() < 0.5 * lo and 0.5 * hi < u[:, axis].max() <= hi
+    assert 1 <= int(np.all(u == 0, axis=1).sum()) <= 25  # A.3's 5 % zero commands
+    assert {e.terrain for e in plan} == {'tile'}
+    cfg = plan[0].terrain_config()
+    assert cfg.kind == 'curriculum' and cfg.tile_size == pretrain_bc.TILE_M
+    assert math.isclose(cfg.density(), plan[0].void_density)
+
+
+def test_side_by_side_collection_equals_one_episode_at_a_time(costmap: Path,
+                                                             tmp_path: Path) -> None:
+    """--robots only changes how many episodes one process steps at once."""
+    common = ['--smoke', '--costmap', str(costmap), '--commands', 'thesis', '--teacher',
+              'free', '--no-progress']
+    assert pretrain_bc.main([*common, '--robots', '1', '--out', str(tmp_path / 'one')]) == 0
+    assert pretrain_bc.main([*common, '--robots', '2', '--out', str(tmp_path / 'two')]) == 0
+    a, b = np.load(tmp_path / 'one' / 'demos.npz'), np.load(tmp_path / 'two' / 'demos.npz')
+    assert len(a['label']) > 20
+    for k in a.files:
+        assert np.array_equal(a[k], b[k]), k
+    log = json.loads((tmp_path / 'two' / 'episodes.json').read_text())
+    assert [e['terrain'] for e in log] == ['tile', 'tile']
+    assert all(e['protocol'] == 'thesis' and len(e['command']) == 3 for e in log)

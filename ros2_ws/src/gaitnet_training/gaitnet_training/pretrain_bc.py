@@ -19,13 +19,20 @@ GaitNet checkpoint (same format as train_ppo.py --export) that the planner loads
     python training/pretrain_bc.py --out runs/bc --train-only             # retrain on data
     python training/pretrain_bc.py --smoke --out /tmp/bc_smoke             # seconds
 
-Episodes: the evaluation's strip terrain with void densities U{0..0.4} and forward commands
-U(0.05, 0.2) m/s, seeds from --seed (disjoint from evaluate.py's episode seeds, which are
-hashes of the grid point). Collection is resumable: episodes already in OUT/demos.npz are
-kept and skipped. It runs on --workers processes of --backend (gaitnet_training.fanout: a
+Episodes (--commands): 'strip', the evaluation's strip terrain with void densities U{0..0.4}
+and one forward command U(0.05, 0.2) m/s; or 'thesis', a void tile (TILE_M square, the same
+densities) with one command drawn from the thesis' A.3 ranges (gaitnet_training.env
+.CommandConfig: v_x, v_y U(-0.2, 0.2) m/s, w_z U(-0.4, 0.4) rad/s, 5 % zero), held for the
+episode. Seeds from --seed (disjoint from evaluate.py's episode seeds, which are hashes of the
+grid point); the sim runs --protocol's terminations and spawn jitter (gaitnet_sim.protocol).
+One OUT may hold episodes of both kinds (each entry of episodes.json records its command,
+terrain and protocol). Collection is resumable: episodes already in OUT/demos.npz are kept
+and skipped. It runs on --workers processes of --backend (gaitnet_training.fanout: a
 local process pool, or Ray actors with --backend ray, on a local instance or the cluster of
 --ray-address); the driver writes every episode, in the plan's order, so demos.npz is the
-same whichever ran it. An existing checkpoint (OUT/<name>.pt, its card) or --export file is
+same whichever ran it. Each process runs --robots episodes side by side on the batched engine
+(gaitnet_training.loop.run_episodes), which gives each the episode it would have alone. An
+existing checkpoint (OUT/<name>.pt, its card) or --export file is
 not overwritten without --force; the check runs before any collection. Progress bars over
 the collection episodes and the training epochs draw on stderr when it is a terminal
 (--no-progress: none); the per-episode and per-epoch log lines go to stdout either way.
@@ -51,11 +58,12 @@ import numpy as np
 import torch
 
 from gaitnet_training.fanout import add_arguments, check_backend, fan_out
-from gaitnet_training.loop import run_episode
 from gaitnet_training.outputs import atomic_write_text, refuse_existing
 from gaitnet_training.progress import progress_bar, say
 
 DENSITIES = tuple(round(0.05 * i, 2) for i in range(9))
+COMMAND_PLANS = ('strip', 'thesis')
+TILE_M = 10.0  # m, side of the void tile of --commands thesis (20 s at 0.28 m/s stays on it)
 
 
 @dataclass
@@ -90,6 +98,11 @@ class BCArgs:
     # foothold, or 'cost' = the lowest-cost one (the teacher picks the leg and when, the cost
     # map picks where, as the single-leg baseline does).
     foothold: str = 'nearest'
+    # The episodes' commands and terrain: 'strip' (forward speed on the void strip) or
+    # 'thesis' (an A.3 command on a void tile); see the module docstring.
+    commands: str = 'strip'
+    protocol: str = 'thesis'  # terminations and spawn jitter (gaitnet_sim.protocol)
+    robots: int = 16  # episodes side by side in one process (the batched engine)
 
 
 class Teacher:
@@ -161,28 +174,60 @@ class Teacher:
                         np.zeros(k, np.float32), chosen, xg[:XC_DIM])
 
 
-def episode_plan(args: BCArgs) -> list[tuple[int, float, float]]:
-    rng = np.random.default_rng(args.seed)
-    return [(args.seed + i, float(rng.choice(DENSITIES)), float(rng.uniform(0.05, 0.2)))
-            for i in range(args.episodes)]
+@dataclass(frozen=True)
+class Episode:
+    """One planned demonstration episode."""
+
+    seed: int
+    void_density: float
+    u: tuple[float, float, float]  # the command held for the episode: v_x, v_y (m/s), w_z
+    terrain: str  # 'strip' or 'tile'
+
+    def terrain_config(self) -> Any:
+        from gaitnet_sim.terrain import TerrainConfig
+
+        if self.terrain == 'strip':
+            return TerrainConfig(kind='strip', void_density=self.void_density, seed=self.seed)
+        top = TerrainConfig(kind='curriculum').n_levels - 1  # the level at max_void_density
+        return TerrainConfig(kind='curriculum', tile_size=TILE_M, level=top,
+                             max_void_density=self.void_density, seed=self.seed)
+
+
+def episode_plan(args: BCArgs) -> list[Episode]:
+    """--episodes episodes from --seed on: the same plan for the same arguments."""
+    if args.commands == 'strip':
+        rng = np.random.default_rng(args.seed)
+        return [Episode(args.seed + i, float(rng.choice(DENSITIES)),
+                        (float(rng.uniform(0.05, 0.2)), 0.0, 0.0), 'strip')
+                for i in range(args.episodes)]
+    from gaitnet_training.env import CommandConfig
+
+    a3 = CommandConfig()
+    rng = np.random.default_rng([args.seed, 3])
+    plan = []
+    for i in range(args.episodes):
+        density = float(rng.choice(DENSITIES))
+        u = tuple(float(rng.uniform(*r)) for r in (a3.vx_range, a3.vy_range, a3.wz_range))
+        if rng.random() < a3.zero_probability:
+            u = (0.0, 0.0, 0.0)
+        plan.append(Episode(args.seed + i, density, u, 'tile'))
+    return plan
 
 
 COLLECT: dict[str, Any] = {}
 
 
 def _init_collector(args: BCArgs) -> None:
-    """This process's sim, cost-map net and candidate settings for collect_episode."""
+    """This process's cost-map net and candidate settings for collect_episodes (its sims
+    are made as the batches need them)."""
     from gaitnet_planner.candidates import CandidateConfig
     from gaitnet_planner.checkpoints import default_model_path, load_costmap
-    from gaitnet_sim.sim import Go1Sim, SimConfig
-    from gaitnet_sim.terrain import TerrainConfig
 
     torch.set_num_threads(1)
     COLLECT['args'] = args
     COLLECT['costmap'] = load_costmap(args.costmap or default_model_path('costmap'))
     COLLECT['cfg'] = CandidateConfig(top_k=args.top_k, noise=True, noise_std=args.noise_std)
-    COLLECT['sim'] = Go1Sim(SimConfig(terrain=TerrainConfig(kind='strip'),
-                                      episode_duration=args.duration))
+    COLLECT['sims'] = []
     COLLECT['student'] = None
     if args.student:
         from gaitnet_planner.checkpoints import load_gaitnet
@@ -190,19 +235,34 @@ def _init_collector(args: BCArgs) -> None:
         COLLECT['student'] = load_gaitnet(args.student)
 
 
-def collect_episode(plan: tuple[int, float, float]) -> tuple[dict[str, np.ndarray] | None,
-                                                             dict[str, Any]]:
-    """One demonstration episode (in an initialised process): its WALK decisions, its log."""
-    from gaitnet_control.controller import Controller
+def collect_episodes(plans: tuple[Episode, ...]
+                     ) -> list[tuple[dict[str, np.ndarray] | None, dict[str, Any]]]:
+    """Demonstration episodes side by side (in an initialised process): per episode its WALK
+    decisions and its log entry, in the order of `plans`."""
+    from gaitnet_control.batch_controller import BatchController
+    from gaitnet_control.controller import ControllerConfig
+    from gaitnet_sim.protocol import protocol
+    from gaitnet_sim.sim import Go1Sim, SimConfig
     from gaitnet_sim.terrain import TerrainConfig
 
-    seed, density, speed = plan
+    from gaitnet_training.loop import run_episodes
+
     args = COLLECT['args']
-    teacher = Teacher(COLLECT['costmap'], COLLECT['cfg'], args.teacher, COLLECT['student'],
-                      args.foothold)
-    terrain = TerrainConfig(kind='strip', void_density=density, seed=seed)
-    r = run_episode(COLLECT['sim'], Controller(), teacher, speed, seed, args.duration,
-                    terrain=terrain)
+    sims = COLLECT['sims']
+    while len(sims) < len(plans):
+        sims.append(Go1Sim(protocol(args.protocol).apply(SimConfig(
+            terrain=TerrainConfig(kind='strip'), episode_duration=args.duration))))
+    teachers = [Teacher(COLLECT['costmap'], COLLECT['cfg'], args.teacher, COLLECT['student'],
+                        args.foothold) for _ in plans]
+    results = run_episodes(sims[:len(plans)], BatchController(len(plans), ControllerConfig()),
+                           teachers, [np.array(p.u) for p in plans], [p.seed for p in plans],
+                           args.duration, terrains=[p.terrain_config() for p in plans])
+    return [_episode_record(args, p, t, r, len(plans))
+            for p, t, r in zip(plans, teachers, results)]
+
+
+def _episode_record(args: BCArgs, plan: Episode, teacher: Teacher, r: Any, batch: int
+                    ) -> tuple[dict[str, np.ndarray] | None, dict[str, Any]]:
     # Only the decisions in WALK: before it the controller rejects every footstep (the
     # PPO environment gives no decisions there either).
     walking = [math.isfinite(r.walk_start) and t >= r.walk_start for t in teacher.times]
@@ -212,13 +272,16 @@ def collect_episode(plan: tuple[int, float, float]) -> tuple[dict[str, np.ndarra
         cols = list(zip(*recs))
         arrays = {'xg': np.stack(cols[0]), 'cand': np.stack(cols[1]),
                   'noaction': np.stack(cols[2]), 'label': np.array(cols[3]),
-                  'duration': np.array(cols[4]), 'episode': np.full(len(recs), seed)}
-    entry = {'seed': seed, 'void_density': density, 'speed': speed,
+                  'duration': np.array(cols[4]), 'episode': np.full(len(recs), plan.seed)}
+    entry = {'seed': plan.seed, 'void_density': plan.void_density, 'speed': plan.u[0],
+             'command': list(plan.u), 'terrain': plan.terrain, 'protocol': args.protocol,
              'survived': r.survived, 'reason': r.reason, 'time': r.time,
              'distance': r.distance, 'steps': r.steps, 'decisions': len(recs),
              'match_median_m': float(np.median(teacher.match_dist))
              if teacher.match_dist else math.nan,
-             'unmatched': teacher.unmatched, 'wall_s': r.wall_time}
+             'unmatched': teacher.unmatched,
+             # the batch's wall time shared out: the entries sum to the collection's
+             'wall_s': r.wall_time / batch}
     if args.student:  # who drove, and how often the student did what the teacher labels
         entry['student'] = args.student
         agreed = [a for a, w in zip(teacher.agreed, walking) if w]
@@ -245,24 +308,27 @@ def collect(args: BCArgs, out: Path) -> dict[str, Any]:
             raise SystemExit(f'pretrain_bc.py: error: {out} holds --foothold '
                              f'{log[0].get("foothold", "nearest")!r} demonstrations, not '
                              f'{args.foothold!r}')
-    todo = [p for p in episode_plan(args) if p[0] not in done]
+    todo = [p for p in episode_plan(args) if p.seed not in done]
+    batches = [tuple(todo[i:i + args.robots]) for i in range(0, len(todo), args.robots)]
     t0 = time.perf_counter()
     bar = progress_bar(no_progress(args), total=len(todo), unit='ep', desc='collect')
     # In the plan's order whichever backend ran them: demos.npz does not depend on it.
-    results = fan_out(collect_episode, todo, args.workers, getattr(args, 'backend', 'mp'),
+    results = fan_out(collect_episodes, batches, args.workers, getattr(args, 'backend', 'mp'),
                       getattr(args, 'ray_address', None),
                       init=_init_collector, initargs=(args,), ordered=True,
                       identity=functools.partial(collector_identity, args))
     try:
-        for arrays, entry in results:
+        for arrays, entry in (e for batch in results for e in batch):
             entry['teacher'] = args.teacher
             entry['foothold'] = args.foothold
             if arrays is not None:
                 for k, v in arrays.items():
                     data[k].append(v)
             log.append(entry)
-            say(bar, f'episode {entry["seed"]}: density {entry["void_density"]:.2f} speed '
-                     f'{entry["speed"]:.3f} -> {entry["reason"]} at {entry["time"]:.1f} s, '
+            cmd = ', '.join(f'{c:.2f}' for c in entry['command'])
+            say(bar, f'episode {entry["seed"]}: {entry["terrain"]} density '
+                     f'{entry["void_density"]:.2f} command ({cmd}) -> {entry["reason"]} at '
+                     f'{entry["time"]:.1f} s, '
                      f'{entry["steps"]} steps, match {entry["match_median_m"]:.3f} m')
             np.savez_compressed(path.with_suffix('.tmp.npz'),
                                 **{k: np.concatenate(v) for k, v in data.items()})
@@ -300,6 +366,11 @@ def log_stats(log: list[dict[str, Any]]) -> dict[str, Any]:
         'episodes': len(log),
         'teacher_survival': float(np.mean([e['survived'] for e in taught])) if taught else 0.0,
         'collection_wall_s': float(sum(e['wall_s'] for e in log)),
+        # episodes per terrain ('strip': forward commands, 'tile': A.3 commands) and
+        # protocol (an entry without one predates --protocol: 'project')
+        'terrains': {k: sum(e.get('terrain', 'strip') == k for e in log)
+                     for k in sorted({e.get('terrain', 'strip') for e in log})},
+        'protocols': sorted({e.get('protocol', 'project') for e in log}),
         'foothold': log[0].get('foothold', 'nearest') if log else 'nearest'}
     if dagger:
         stats.update(dagger_episodes=len(dagger),
@@ -386,7 +457,8 @@ def train(args: BCArgs, out: Path, stats: dict[str, Any]) -> Path:
     data = (f'Behaviour cloning (training/pretrain_bc.py) of the scripted {args.teacher} '
             f'planner through GaitNet candidates (top {args.top_k} per leg, noise '
             f'{args.noise_std}; label: {labels}): '
-            f'{stats.get("episodes")} strip episodes, {len(label)} decisions '
+            f'{stats.get("episodes")} episodes ({episode_kinds(stats)}; protocol '
+            f'{"/".join(stats.get("protocols", ["project"]))}), {len(label)} decisions '
             f'({int(step_rows.sum())} footsteps), teacher survival '
             f'{stats.get("teacher_survival", math.nan):.2f}{dagger_text(stats)}, collection '
             f'{stats.get("collection_wall_s", 0.0) / 60:.1f} min. Cost maps: {costmap_path} '
@@ -399,6 +471,15 @@ def train(args: BCArgs, out: Path, stats: dict[str, Any]) -> Path:
     if args.export:
         export(args, model, data, metrics, meta, stats)
     return path
+
+
+def episode_kinds(stats: dict[str, Any]) -> str:
+    """'100 strip episodes with a forward command, 150 void-tile episodes with an A.3
+    command' for the model card."""
+    terrains = stats.get('terrains') or {'strip': stats.get('episodes', 0)}
+    what = {'strip': 'on the void strip with a forward command',
+            'tile': 'on a void tile with an A.3 command'}
+    return ', '.join(f'{n} {what.get(k, k)}' for k, n in terrains.items())
 
 
 def dagger_text(stats: dict[str, Any]) -> str:
@@ -453,6 +534,8 @@ def export(args: BCArgs, model: Any, data: str, metrics: dict[str, Any],
 
 
 def parse(argv: list[str] | None) -> BCArgs:
+    from gaitnet_sim.protocol import PROTOCOLS
+
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     defaults = BCArgs(out='')
     help_of = {
@@ -489,6 +572,14 @@ def parse(argv: list[str] | None) -> BCArgs:
     p.add_argument('--foothold', choices=('nearest', 'cost'), default='nearest',
                    help="the label among the teacher's leg's candidates: 'nearest' to its "
                         "own foothold or the lowest-'cost' one")
+    p.add_argument('--commands', choices=COMMAND_PLANS, default='strip',
+                   help="the episodes: 'strip' (one forward speed on the void strip) or "
+                        "'thesis' (one A.3 command on a void tile); default strip")
+    p.add_argument('--protocol', choices=tuple(PROTOCOLS), default='thesis',
+                   help='terminations and spawn jitter (gaitnet_sim.protocol; thesis)')
+    p.add_argument('--robots', type=int, default=16,
+                   help='episodes side by side in one process (16); the demonstrations do not '
+                        'depend on it')
     p.add_argument('--student', default='',
                    help='DAgger: this GaitNet checkpoint executes its own choices and the '
                         'teacher labels the states it reaches (default: the teacher executes)')
@@ -517,8 +608,10 @@ def parse(argv: list[str] | None) -> BCArgs:
         p.error(f'--student {a.student}: no such checkpoint')
     if (why := check_backend(backend, address)) is not None:
         p.error(why)
-    if a.episodes < 1 or a.epochs < 1 or a.duration <= 0 or a.top_k < 1 or a.workers < 1:
-        p.error('--episodes, --epochs, --top-k, --workers must be >= 1 and --duration > 0')
+    if (a.episodes < 1 or a.epochs < 1 or a.duration <= 0 or a.top_k < 1 or a.workers < 1
+            or a.robots < 1):
+        p.error('--episodes, --epochs, --top-k, --workers, --robots must be >= 1 and '
+                '--duration > 0')
     if not all(math.isfinite(getattr(a, k)) for k in ('duration', 'lr', 'noise_std',
                                                       'duration_weight', 'max_minutes')):
         p.error('--duration, --lr, --noise-std, --duration-weight, --max-minutes must be finite')
