@@ -61,3 +61,17 @@ def test_bad_arguments(bad: list[str], tmp_path: Path) -> None:
         ct.main(['--policy', 'scripted', '--out', str(tmp_path / 'x'), *bad])
     assert exc.value.code == 2
     assert not (tmp_path / 'x').exists()
+
+
+def test_workers_write_the_rows_of_one_process(tmp_path: Path) -> None:
+    """--workers fans the batches out; the driver writes the same rows (order aside)."""
+    args = ['--policy', 'scripted', '--vx', '0.1', '--vy', '0', '--wz', '0,-0.3',
+            '--terrains', 'flat', '--episodes', '1', '--duration', '2', '--batch', '1']
+
+    def rows(name: str, *extra: str) -> list[dict[str, str]]:
+        assert ct.main([*args, *extra, '--out', str(tmp_path / name)]) == 0
+        with (tmp_path / name / 'tracking.csv').open(newline='') as f:
+            return sorted(csv.DictReader(f), key=lambda r: r['wz_cmd'])
+
+    one, two = rows('one'), rows('two', '--workers', '2')
+    assert len(one) == 2 and one == two

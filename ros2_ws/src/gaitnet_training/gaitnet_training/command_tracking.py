@@ -23,10 +23,13 @@ unwrapped yaw change over the time. Survival: no failure termination (leaving th
 is a time-out, as in the thesis code's evaluation). Where an axis is commanded 0 the table
 gives the measured value; elsewhere measured / commanded.
 
-Outputs in OUT: tracking.csv (one row per episode, written as they finish; a rerun with the
-same OUT skips them), config.json (what must match to resume), and tracking.md (the table,
-one line per terrain and command). --doc PATH also writes the table with its command there
-(docs/command_tracking.md); an existing file is replaced only with --force.
+Episodes run --batch side by side on the batched engine; the batches fan out over --workers
+processes of --backend (gaitnet_training.fanout), and the driver writes every row, so the
+rows do not depend on either. Outputs in OUT: tracking.csv (one row per episode, written as
+the batches finish; a rerun with the same OUT skips them), config.json (what must match to
+resume), and tracking.md (the table, one line per terrain and command). --doc PATH also
+writes the table with its command there (docs/command_tracking.md); an existing file is
+replaced only with --force.
 """
 
 from __future__ import annotations
@@ -46,6 +49,7 @@ from typing import Any
 
 import numpy as np
 
+from gaitnet_training.fanout import add_arguments, check_backend, fan_out
 from gaitnet_training.outputs import append_line, atomic_write_text, csv_line
 
 TILE_M = 10.0  # m, the void tile's side: 20 s at 0.2 m/s from its centre stays on it
@@ -156,6 +160,11 @@ def run_rows(rows: list[Row], spec: Any, duration: float) -> list[dict[str, Any]
     return out
 
 
+def run_batch(job: tuple[list[Row], Any, float]) -> list[dict[str, Any]]:
+    """run_rows of one fan-out item (rows, policy spec, duration)."""
+    return run_rows(*job)
+
+
 def _ratio(measured_values: list[float], cmd: float, unit: str) -> str:
     v = [m for m in measured_values if math.isfinite(m)]
     if not v:
@@ -228,6 +237,7 @@ def build_parser() -> argparse.ArgumentParser:
                         f'(default {DEFAULT_SEED_SET})')
     p.add_argument('--batch', type=int, default=27, help='episodes side by side (27)')
     p.add_argument('--out', required=True, help='output folder (resumed if it exists)')
+    add_arguments(p, 'the batches run', 'the rows are')
     p.add_argument('--doc', default='', help='also write the table here (e.g. '
                    'docs/command_tracking.md)')
     p.add_argument('--force', action='store_true', help='replace an existing --doc file')
@@ -256,8 +266,10 @@ def main(argv: list[str] | None = None) -> int:
     if any(abs(v) > 0.2 + 1e-9 for v in (*axes[0], *axes[1])) or any(
             abs(w) > 0.4 + 1e-9 for w in axes[2]):
         p.error('commands beyond the thesis range (|v| <= 0.2 m/s, |w_z| <= 0.4 rad/s)')
-    if a.episodes < 1 or a.batch < 1 or not 0 < a.duration < math.inf:
-        p.error('--episodes and --batch must be >= 1 and --duration > 0')
+    if a.episodes < 1 or a.batch < 1 or a.workers < 1 or not 0 < a.duration < math.inf:
+        p.error('--episodes, --batch and --workers must be >= 1 and --duration > 0')
+    if (why := check_backend(a.backend, a.ray_address)) is not None:
+        p.error(why)
     doc = Path(a.doc) if a.doc else None
     if doc is not None and doc.exists() and not a.force:
         p.error(f'--doc {doc} exists: pass --force to replace it')
@@ -293,12 +305,17 @@ def main(argv: list[str] | None = None) -> int:
     with csv_path.open('a', newline='') as f:
         if not done and f.tell() == 0:
             append_line(f, ','.join(FIELDS) + '\n')
-        for i in range(0, len(todo), a.batch):
-            for row in run_rows(todo[i:i + a.batch], spec, a.duration):
-                append_line(f, csv_line(row, FIELDS))
-                done.append({k: str(v) for k, v in row.items()})
-            print(f'track_commands.py: {len(done)} episodes ({time.perf_counter() - t0:.0f} s)',
-                  flush=True)
+        jobs = [(todo[i:i + a.batch], spec, a.duration) for i in range(0, len(todo), a.batch)]
+        results = fan_out(run_batch, jobs, a.workers, a.backend, a.ray_address)
+        try:
+            for rows in results:
+                for row in rows:
+                    append_line(f, csv_line(row, FIELDS))
+                    done.append({k: str(v) for k, v in row.items()})
+                print(f'track_commands.py: {len(done)} episodes '
+                      f'({time.perf_counter() - t0:.0f} s)', flush=True)
+        finally:
+            results.close()
     text = table(done)
     goal = targets(done)
     command = 'python training/track_commands.py ' + ' '.join(
