@@ -257,11 +257,10 @@ def collect_episodes(plans: tuple[Episode, ...]
     results = run_episodes(sims[:len(plans)], BatchController(len(plans), ControllerConfig()),
                            teachers, [np.array(p.u) for p in plans], [p.seed for p in plans],
                            args.duration, terrains=[p.terrain_config() for p in plans])
-    return [_episode_record(args, p, t, r, len(plans))
-            for p, t, r in zip(plans, teachers, results)]
+    return [_episode_record(args, p, t, r) for p, t, r in zip(plans, teachers, results)]
 
 
-def _episode_record(args: BCArgs, plan: Episode, teacher: Teacher, r: Any, batch: int
+def _episode_record(args: BCArgs, plan: Episode, teacher: Teacher, r: Any
                     ) -> tuple[dict[str, np.ndarray] | None, dict[str, Any]]:
     # Only the decisions in WALK: before it the controller rejects every footstep (the
     # PPO environment gives no decisions there either).
@@ -280,8 +279,7 @@ def _episode_record(args: BCArgs, plan: Episode, teacher: Teacher, r: Any, batch
              'match_median_m': float(np.median(teacher.match_dist))
              if teacher.match_dist else math.nan,
              'unmatched': teacher.unmatched,
-             # the batch's wall time shared out: the entries sum to the collection's
-             'wall_s': r.wall_time / batch}
+             'wall_s': r.wall_time}  # the batch's wall time shared out over its episodes
     if args.student:  # who drove, and how often the student did what the teacher labels
         entry['student'] = args.student
         agreed = [a for a, w in zip(teacher.agreed, walking) if w]
