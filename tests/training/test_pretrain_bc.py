@@ -191,3 +191,21 @@ def test_side_by_side_collection_equals_one_episode_at_a_time(costmap: Path,
     log = json.loads((tmp_path / 'two' / 'episodes.json').read_text())
     assert [e['terrain'] for e in log] == ['tile', 'tile']
     assert all(e['protocol'] == 'thesis' and len(e['command']) == 3 for e in log)
+
+
+def test_collections_name_the_commands_an_episode_log_came_from(tmp_path: Path) -> None:
+    def entry(seed: int, terrain: str = 'strip', student: str = '') -> dict:
+        e = {'seed': seed, 'terrain': terrain, 'protocol': 'thesis'}
+        return dict(e, student=student) if student else e
+
+    log = [entry(5100, 'tile', 's.pt'), entry(5101, 'tile', 's.pt'), entry(5000, 'tile'),
+           entry(6000), entry(6001), {'seed': 1000}]  # the last predates the fields
+    runs = pretrain_bc.collections(log)
+    assert [(r['commands'], r['seed'], r['episodes'], r['student'], r['protocol'])
+            for r in runs] == [('thesis', 5100, 2, 's.pt', 'thesis'),
+                               ('thesis', 5000, 1, '', 'thesis'),
+                               ('strip', 6000, 2, '', 'thesis'), ('strip', 1000, 1, '', 'project')]
+    args = pretrain_bc.parse(['--out', str(tmp_path), '--teacher', 'free'])
+    assert pretrain_bc.collection_command(args, runs[0]) == (
+        '`python training/pretrain_bc.py --teacher free --foothold nearest --commands thesis '
+        '--protocol thesis --seed 5100 --episodes 2 --student s.pt --out OUT`')

@@ -355,6 +355,30 @@ def collector_identity(args: BCArgs) -> dict[str, Any]:
     return {'commit': git_commit(), 'checkpoints': nets}
 
 
+def collections(log: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The collection commands an episodes.json log came from: runs of consecutive seeds
+    with the same commands, protocol and student, in the order they were recorded."""
+    runs: list[dict[str, Any]] = []
+    for e in log:
+        kind = {'commands': 'thesis' if e.get('terrain') == 'tile' else 'strip',
+                'protocol': e.get('protocol', 'project'), 'student': e.get('student', '')}
+        last = runs[-1] if runs else None
+        if last and all(last[k] == v for k, v in kind.items()) and \
+                e['seed'] == last['seed'] + last['episodes']:
+            last['episodes'] += 1
+        else:
+            runs.append(dict(kind, seed=int(e['seed']), episodes=1))
+    return runs
+
+
+def collection_command(args: BCArgs, run: dict[str, Any]) -> str:
+    """The pretrain_bc.py line of one entry of collections()."""
+    student = f' --student {run["student"]}' if run['student'] else ''
+    return (f'`python training/pretrain_bc.py --teacher {args.teacher} --foothold '
+            f'{args.foothold} --commands {run["commands"]} --protocol {run["protocol"]} '
+            f'--seed {run["seed"]} --episodes {run["episodes"]}{student} --out OUT`')
+
+
 def log_stats(log: list[dict[str, Any]]) -> dict[str, Any]:
     """Episode counts, survival of the teacher-driven and the student-driven (DAgger)
     episodes, and the collection wall time of an episodes.json log."""
@@ -369,6 +393,7 @@ def log_stats(log: list[dict[str, Any]]) -> dict[str, Any]:
         'terrains': {k: sum(e.get('terrain', 'strip') == k for e in log)
                      for k in sorted({e.get('terrain', 'strip') for e in log})},
         'protocols': sorted({e.get('protocol', 'project') for e in log}),
+        'collections': collections(log),
         'foothold': log[0].get('foothold', 'nearest') if log else 'nearest'}
     if dagger:
         stats.update(dagger_episodes=len(dagger),
@@ -514,14 +539,22 @@ def export(args: BCArgs, model: Any, data: str, metrics: dict[str, Any],
              "decisions, ~1000x this machine's budget (docs/ppo_training.md). No PPO "
              'iteration was run on top (the critic is untrained). What it adds over its '
              'teacher is choosing among the cost-map candidates on void terrain. Metrics '
-             'are validation imitation metrics; survival is in docs/RESULTS.md. Reproduce: '
-             f'`python training/pretrain_bc.py --teacher {args.teacher} --foothold '
-             f'{stats.get("foothold", "nearest")} --episodes '
-             f'{stats.get("episodes", 0) - stats.get("dagger_episodes", 0)} --out OUT` '
-             '(collection + training; an ablation '
-             'retrains on the same demonstrations with --train-only --ablate-cost / '
-             '--fixed-duration 0.247).')
-    if stats.get('dagger_episodes'):
+             'are validation imitation metrics; survival is in docs/RESULTS.md. Reproduce: ')
+    runs = stats.get('collections')
+    if runs:  # a log that records every episode's commands, protocol and student
+        notes += ('collect into one OUT with ' + '; then '.join(
+            collection_command(args, r) for r in runs) + f', then train on all '
+            f'{stats["episodes"]} episodes (`--train-only --epochs {args.epochs}`; an '
+            'ablation retrains on the same demonstrations with --ablate-cost / '
+            '--fixed-duration 0.247).')
+    else:
+        notes += (f'`python training/pretrain_bc.py --teacher {args.teacher} --foothold '
+                  f'{stats.get("foothold", "nearest")} --episodes '
+                  f'{stats.get("episodes", 0) - stats.get("dagger_episodes", 0)} --out OUT` '
+                  '(collection + training; an ablation '
+                  'retrains on the same demonstrations with --train-only --ablate-cost / '
+                  '--fixed-duration 0.247).')
+    if stats.get('dagger_episodes') and not runs:
         notes += (f' DAgger: {stats["dagger_episodes"]} more episodes were then collected '
                   'into the same OUT with `--student CHECKPOINT --seed S` (new seeds; the '
                   'student drives, the teacher labels; students: '
