@@ -1,6 +1,7 @@
 """Fan-out of independent work items over processes, for the evaluation grid
-(evaluation.runner), the cost-map collector's workers (collect_costmaps.py) and the
-behaviour-cloning demonstrations (pretrain_bc.py).
+(evaluation.runner), the cost-map collector's workers (collect_costmaps.py), the
+behaviour-cloning demonstrations (pretrain_bc.py) and the command-tracking batches
+(command_tracking.py).
 
 Two backends (`--backend`):
 - 'mp' (the default): a local process pool (spawned processes; in this process when there
