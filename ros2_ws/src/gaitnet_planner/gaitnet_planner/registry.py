@@ -46,6 +46,8 @@ POLICIES: dict[str, PolicyEntry] = {e.name: e for e in (
     _gaitnet('gaitnet_dagger', 'GaitNet cloned from the free teacher with DAgger episodes'),
     _gaitnet('gaitnet_dagger_ppo', 'gaitnet_dagger fine-tuned with PPO on the curriculum'),
     _gaitnet('gaitnet_strip_ppo', 'gaitnet_dagger fine-tuned with PPO on the void strip'),
+    _gaitnet('gaitnet_omni', 'GaitNet cloned from the free teacher with DAgger on A.3 '
+                             'commands: turns and side-steps'),
     _gaitnet('gaitnet_ppo', 'gaitnet fine-tuned with PPO on the curriculum'),
     _gaitnet('gaitnet_cost_ablated', 'ablation: GaitNet cloned without the candidate costs'),
     _gaitnet('gaitnet_duration_ablated', 'ablation: GaitNet cloned with a fixed swing duration'),
