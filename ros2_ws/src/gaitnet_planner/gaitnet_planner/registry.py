@@ -53,7 +53,7 @@ POLICIES: dict[str, PolicyEntry] = {e.name: e for e in (
     _gaitnet('gaitnet_duration_ablated', 'ablation: GaitNet cloned with a fixed swing duration'),
 )}
 POLICY_NAMES: tuple[str, ...] = tuple(POLICIES)
-DEFAULT_POLICY = 'gaitnet_strip_ppo'
+DEFAULT_POLICY = 'gaitnet_omni'
 
 
 def policy_entry(name: str) -> PolicyEntry:
