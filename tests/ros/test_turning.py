@@ -57,7 +57,7 @@ def test_the_graph_turns_on_a_yaw_rate_command(tmp_path) -> None:
         node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
         try:
             graph.start()
-            node_name, code = graph.wait(timeout=900)
+            node_name, code = graph.wait(timeout=540)  # inside pytest's 600 s
             assert (node_name, code) == ('sim', 0), graph.tail(node_name)
         finally:
             graph.stop()

@@ -58,8 +58,7 @@ def test_ray_collects_the_demonstrations_of_the_process_pool(tmp_path: Path) -> 
 
     torch.manual_seed(0)
     net = save_checkpoint(tmp_path / 'costmap.pt', CostMapModel(), data='untrained test net')
-    common = ['--smoke', '--costmap', str(net), '--workers', '2', '--robots', '1',
-              '--no-progress']  # one episode per job: both workers run one
+    common = ['--smoke', '--costmap', str(net), '--workers', '2', '--no-progress']
     assert pretrain_bc.main([*common, '--out', str(tmp_path / 'mp')]) == 0
     assert pretrain_bc.main([*common, '--backend', 'ray', '--out', str(tmp_path / 'ray')]) == 0
     a, b = np.load(tmp_path / 'mp' / 'demos.npz'), np.load(tmp_path / 'ray' / 'demos.npz')

@@ -148,8 +148,9 @@ def test_cost_footholds_label_the_cheapest_candidate_of_the_teachers_leg(
 
 
 def test_strip_plan_is_the_forward_plan_of_earlier_collections(tmp_path: Path) -> None:
-    """--commands strip (the default) draws what every earlier collection drew: the density
-    then the forward speed of each episode from one generator seeded with --seed."""
+    """--commands strip (the default) plans what every earlier collection planned: the
+    density then the forward speed of each episode from one generator seeded with --seed
+    (those collections ran the project protocol: --protocol project reruns them)."""
     args = pretrain_bc.parse(['--out', str(tmp_path), '--seed', '1000', '--episodes', '5'])
     rng = np.random.default_rng(1000)
     want = [(1000 + i, float(rng.choice(pretrain_bc.DENSITIES)), float(rng.uniform(0.05, 0.2)))
@@ -166,7 +167,6 @@ def test_thesis_plan_draws_a3_commands_on_void_tiles(tmp_path: Path) -> None:
     args = pretrain_bc.parse(['--out', str(tmp_path), '--commands', 'thesis', '--episodes',
                               '200'])
     plan = pretrain_bc.episode_plan(args)
-    assert plan == pretrain_bc.episode_plan(args)  # the same plan for the same arguments
     u = np.array([e.u for e in plan])
     for axis, (lo, hi) in enumerate((a3.vx_range, a3.vy_range, a3.wz_range)):
         assert lo <= u[:, axis].min() < 0.5 * lo and 0.5 * hi < u[:, axis].max() <= hi
@@ -189,23 +189,48 @@ def test_side_by_side_collection_equals_one_episode_at_a_time(costmap: Path,
     for k in a.files:
         assert np.array_equal(a[k], b[k]), k
     log = json.loads((tmp_path / 'two' / 'episodes.json').read_text())
+    assert len({e['wall_s'] for e in log}) == 1  # one batch: its wall time shared out
     assert [e['terrain'] for e in log] == ['tile', 'tile']
     assert all(e['protocol'] == 'thesis' and len(e['command']) == 3 for e in log)
 
 
-def test_collections_name_the_commands_an_episode_log_came_from(tmp_path: Path) -> None:
-    def entry(seed: int, terrain: str = 'strip', student: str = '') -> dict:
-        e = {'seed': seed, 'terrain': terrain, 'protocol': 'thesis'}
+def test_collections_name_the_commands_an_episode_log_came_from() -> None:
+    def entry(seed: int, plan: int, commands: str = 'strip', student: str = '') -> dict:
+        e = {'seed': seed, 'plan_seed': plan, 'commands': commands, 'protocol': 'thesis',
+             'teacher': 'free', 'foothold': 'nearest',
+             'terrain': 'tile' if commands == 'thesis' else 'strip'}
         return dict(e, student=student) if student else e
 
-    log = [entry(5100, 'tile', 's.pt'), entry(5101, 'tile', 's.pt'), entry(5000, 'tile'),
-           entry(6000), entry(6001), {'seed': 1000}]  # the last predates the fields
+    # --seed 1000 --episodes 3 then --seed 1003: adjacent seeds, two plans (a plan's draws
+    # depend on its --seed); the first resumed after the second; an entry without the plan
+    # fields predates them
+    log = [entry(1000, 1000, 'thesis', 's.pt'), entry(1003, 1003), entry(1001, 1000,
+           'thesis', 's.pt'), entry(1002, 1000, 'thesis', 's.pt'), {'seed': 7}, {'seed': 8}]
     runs = pretrain_bc.collections(log)
     assert [(r['commands'], r['seed'], r['episodes'], r['student'], r['protocol'])
-            for r in runs] == [('thesis', 5100, 2, 's.pt', 'thesis'),
-                               ('thesis', 5000, 1, '', 'thesis'),
-                               ('strip', 6000, 2, '', 'thesis'), ('strip', 1000, 1, '', 'project')]
-    args = pretrain_bc.parse(['--out', str(tmp_path), '--teacher', 'free'])
-    assert pretrain_bc.collection_command(args, runs[0]) == (
+            for r in runs] == [('thesis', 1000, 3, 's.pt', 'thesis'),
+                               ('strip', 1003, 1, '', 'thesis'), ('strip', 7, 2, '', 'project')]
+    assert pretrain_bc.collection_command(runs[0]) == (
         '`python training/pretrain_bc.py --teacher free --foothold nearest --commands thesis '
-        '--protocol thesis --seed 5100 --episodes 2 --student s.pt --out OUT`')
+        '--protocol thesis --seed 1000 --episodes 3 --student s.pt --collect-only --out OUT`')
+    assert runs[2]['teacher'] == 'crawl'  # the default before the field
+
+
+def test_resume_refuses_an_episode_of_another_collection(tmp_path: Path) -> None:
+    """The thesis plan numbers its episodes from --seed as the strip plan does: a recorded
+    seed is resumed only when it is this collection's episode."""
+    strip = pretrain_bc.parse(['--out', str(tmp_path), '--episodes', '2'])
+    a3 = pretrain_bc.parse(['--out', str(tmp_path), '--episodes', '2', '--commands', 'thesis'])
+    ep = pretrain_bc.episode_plan(strip)[0]
+    old = {'seed': ep.seed, 'command': list(ep.u)}  # predates terrain and protocol
+    assert pretrain_bc.differs(old, ep, strip) == "protocol 'project', not 'thesis'"
+    project = pretrain_bc.parse(['--out', str(tmp_path), '--protocol', 'project'])
+    assert pretrain_bc.differs(old, ep, project) == ''
+    assert 'terrain' in pretrain_bc.differs(old, pretrain_bc.episode_plan(a3)[0], a3)
+    # in collect(): refused before anything runs
+    (tmp_path / 'episodes.json').write_text(json.dumps([dict(old, teacher='crawl')]))
+    np.savez(tmp_path / 'demos.npz', **{k: np.zeros(0) for k in
+                                        ('xg', 'cand', 'noaction', 'label', 'duration',
+                                         'episode')})
+    with pytest.raises(SystemExit, match='another collection'):
+        pretrain_bc.collect(strip, tmp_path)

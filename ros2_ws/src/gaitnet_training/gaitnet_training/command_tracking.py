@@ -306,7 +306,8 @@ def main(argv: list[str] | None = None) -> int:
         if not done and f.tell() == 0:
             append_line(f, ','.join(FIELDS) + '\n')
         jobs = [(todo[i:i + a.batch], spec, a.duration) for i in range(0, len(todo), a.batch)]
-        results = fan_out(run_batch, jobs, a.workers, a.backend, a.ray_address)
+        results = fan_out(run_batch, jobs, a.workers, a.backend, a.ray_address,
+                          ordered=True)  # rows in the same order whatever ran them
         try:
             for rows in results:
                 for row in rows:

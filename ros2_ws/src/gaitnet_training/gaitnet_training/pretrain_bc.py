@@ -18,24 +18,30 @@ GaitNet checkpoint (same format as train_ppo.py --export) that the planner loads
     python training/pretrain_bc.py --episodes 120 --out runs/bc            # collect + train
     python training/pretrain_bc.py --out runs/bc --train-only             # retrain on data
     python training/pretrain_bc.py --smoke --out /tmp/bc_smoke             # seconds
+    python training/pretrain_bc.py --commands thesis --seed 5000 --collect-only --out runs/bc
 
 Episodes (--commands): 'strip', the evaluation's strip terrain with void densities U{0..0.4}
 and one forward command U(0.05, 0.2) m/s; or 'thesis', a void tile (TILE_M square, the same
 densities) with one command drawn from the thesis' A.3 ranges (gaitnet_training.env
 .CommandConfig: v_x, v_y U(-0.2, 0.2) m/s, w_z U(-0.4, 0.4) rad/s, 5 % zero), held for the
 episode. Seeds from --seed (disjoint from evaluate.py's episode seeds, which are hashes of the
-grid point); the sim runs --protocol's terminations and spawn jitter (gaitnet_sim.protocol).
-One OUT may hold episodes of both kinds (each entry of episodes.json records its command,
-terrain and protocol). Collection is resumable: episodes already in OUT/demos.npz are kept
-and skipped. It runs on --workers processes of --backend (gaitnet_training.fanout: a
-local process pool, or Ray actors with --backend ray, on a local instance or the cluster of
---ray-address); the driver writes every episode, in the plan's order, so demos.npz is the
-same whichever ran it. Each process runs --robots episodes side by side on the batched engine
-(gaitnet_training.loop.run_episodes), which gives each the episode it would have alone. An
-existing checkpoint (OUT/<name>.pt, its card) or --export file is
-not overwritten without --force; the check runs before any collection. Progress bars over
-the collection episodes and the training epochs draw on stderr when it is a terminal
-(--no-progress: none); the per-episode and per-epoch log lines go to stdout either way.
+grid point); the sim runs --protocol's terminations and spawn jitter (gaitnet_sim.protocol;
+collections before 2026-12-24 ran the `project` protocol, the sim's defaults). One OUT may
+hold episodes of several collections (--collect-only adds one without training; each entry
+of episodes.json records its command, terrain, protocol, student and --seed), and the model
+card lists the collection commands. Collection is resumable: episodes already in
+OUT/demos.npz are kept and skipped, and a recorded episode of another collection (another
+terrain, command, protocol or student under the same seed) stops the run. It runs on
+--workers processes of --backend (gaitnet_training.fanout: a local process pool, or Ray
+actors with --backend ray, on a local instance or the cluster of --ray-address); the driver
+writes every episode, in the plan's order, so demos.npz is the same whichever ran it. Each
+process runs batches of up to --robots episodes side by side on the batched engine
+(gaitnet_training.loop.run_episodes, which gives each the episode it would have alone);
+--max-minutes is checked between batches. An existing checkpoint (OUT/<name>.pt, its card)
+or --export file is not overwritten without --force; the check runs before any collection.
+Progress bars over the collection episodes and the training epochs draw on stderr when it is
+a terminal (--no-progress: none); the per-episode and per-epoch log lines go to stdout
+either way.
 """
 
 from __future__ import annotations
@@ -63,7 +69,9 @@ from gaitnet_training.progress import progress_bar, say
 
 DENSITIES = tuple(round(0.05 * i, 2) for i in range(9))
 COMMAND_PLANS = ('strip', 'thesis')
-TILE_M = 10.0  # m, side of the void tile of --commands thesis (20 s at 0.28 m/s stays on it)
+# m, side of the void tile of --commands thesis: 20 s at 0.25 m/s from its centre stays on
+# it; a faster diagonal command reaches the solid border around the tile
+TILE_M = 10.0
 
 
 @dataclass
@@ -83,6 +91,7 @@ class BCArgs:
     duration_weight: float = 400.0  # on (s)^2: 0.02 s error ~ 0.16 nats
     val_fraction: float = 0.1
     train_only: bool = False
+    collect_only: bool = False  # collect into OUT, train nothing
     name: str = ''  # checkpoint name in OUT ('' = bc, bc_cost_ablated, bc_duration_ablated)
     export: str = ''  # also write the checkpoint + planner model card here
     threads: int = 2  # torch threads for training
@@ -291,14 +300,12 @@ def collect(args: BCArgs, out: Path) -> dict[str, Any]:
     path = out / 'demos.npz'
     data: dict[str, list[np.ndarray]] = {k: [] for k in ('xg', 'cand', 'noaction', 'label',
                                                           'duration', 'episode')}
-    done: set[int] = set()
     log: list[dict[str, Any]] = []
     if path.is_file():
         old = np.load(path)
         for k in data:
             data[k] = [old[k]]
         log = json.loads((out / 'episodes.json').read_text())
-        done = set(int(e['seed']) for e in log)
         if log and log[0].get('teacher', 'crawl') != args.teacher:
             raise SystemExit(f'pretrain_bc.py: error: {out} holds {log[0].get("teacher")!r} '
                              f'demonstrations, not --teacher {args.teacher!r}')
@@ -306,8 +313,18 @@ def collect(args: BCArgs, out: Path) -> dict[str, Any]:
             raise SystemExit(f'pretrain_bc.py: error: {out} holds --foothold '
                              f'{log[0].get("foothold", "nearest")!r} demonstrations, not '
                              f'{args.foothold!r}')
-    todo = [p for p in episode_plan(args) if p.seed not in done]
-    batches = [tuple(todo[i:i + args.robots]) for i in range(0, len(todo), args.robots)]
+    recorded = {int(e['seed']): e for e in log}
+    plan = episode_plan(args)
+    for ep in plan:  # a recorded seed must be this plan's episode, else it is not resumed
+        if ep.seed in recorded and (why := differs(recorded[ep.seed], ep, args)):
+            raise SystemExit(f'pretrain_bc.py: error: {out} holds episode {ep.seed} of '
+                             f'another collection ({why}); pass other --seed values or '
+                             'another --out')
+    todo = [ep for ep in plan if ep.seed not in recorded]
+    # Batches of --robots, smaller when that leaves a worker idle; the episodes are the
+    # same whatever the batch (run_episodes).
+    size = max(1, min(args.robots, math.ceil(len(todo) / max(1, args.workers))))
+    batches = [tuple(todo[i:i + size]) for i in range(0, len(todo), size)]
     t0 = time.perf_counter()
     bar = progress_bar(no_progress(args), total=len(todo), unit='ep', desc='collect')
     # In the plan's order whichever backend ran them: demos.npz does not depend on it.
@@ -316,30 +333,46 @@ def collect(args: BCArgs, out: Path) -> dict[str, Any]:
                       init=_init_collector, initargs=(args,), ordered=True,
                       identity=functools.partial(collector_identity, args))
     try:
-        for arrays, entry in (e for batch in results for e in batch):
-            entry['teacher'] = args.teacher
-            entry['foothold'] = args.foothold
-            if arrays is not None:
-                for k, v in arrays.items():
-                    data[k].append(v)
-            log.append(entry)
-            cmd = ', '.join(f'{c:.2f}' for c in entry['command'])
-            say(bar, f'episode {entry["seed"]}: {entry["terrain"]} density '
-                     f'{entry["void_density"]:.2f} command ({cmd}) -> {entry["reason"]} at '
-                     f'{entry["time"]:.1f} s, '
-                     f'{entry["steps"]} steps, match {entry["match_median_m"]:.3f} m')
+        for batch in results:
+            for arrays, entry in batch:
+                entry.update(teacher=args.teacher, foothold=args.foothold,
+                             plan_seed=args.seed, commands=args.commands)
+                if arrays is not None:
+                    for k, v in arrays.items():
+                        data[k].append(v)
+                log.append(entry)
+                cmd = ', '.join(f'{c:.2f}' for c in entry['command'])
+                say(bar, f'episode {entry["seed"]}: {entry["terrain"]} density '
+                         f'{entry["void_density"]:.2f} command ({cmd}) -> {entry["reason"]} '
+                         f'at {entry["time"]:.1f} s, {entry["steps"]} steps, match '
+                         f'{entry["match_median_m"]:.3f} m')
+                bar.update()
             np.savez_compressed(path.with_suffix('.tmp.npz'),
                                 **{k: np.concatenate(v) for k, v in data.items()})
             path.with_suffix('.tmp.npz').replace(path)
             atomic_write_text(out / 'episodes.json', json.dumps(log, indent=1))
-            bar.update()
+            # checked between batches: a batch is kept whole
             if args.max_minutes > 0 and time.perf_counter() - t0 > 60 * args.max_minutes:
                 bar.write('collection: wall budget reached; rerun to resume', file=sys.stderr)
                 break
     finally:
-        results.close()  # stops the workers; their unfinished episodes are lost
+        results.close()  # stops the workers; their unfinished batches are lost
         bar.close()
     return dict(log_stats(log), decisions=int(sum(e['decisions'] for e in log)))
+
+
+def differs(entry: dict[str, Any], ep: Episode, args: BCArgs) -> str:
+    """Why a recorded episode is not episode `ep` of this collection ('' when it is). An
+    entry without a field predates it: strip terrain, the project protocol."""
+    checks = (('terrain', entry.get('terrain', 'strip'), ep.terrain),
+              ('protocol', entry.get('protocol', 'project'), args.protocol),
+              ('student', entry.get('student', ''), args.student))
+    for name, have, want in checks:
+        if have != want:
+            return f'{name} {have!r}, not {want!r}'
+    if 'command' in entry and not np.allclose(entry['command'], ep.u, rtol=0, atol=1e-12):
+        return f'command {entry["command"]}, not {list(ep.u)}'
+    return ''
 
 
 def collector_identity(args: BCArgs) -> dict[str, Any]:
@@ -356,27 +389,40 @@ def collector_identity(args: BCArgs) -> dict[str, Any]:
 
 
 def collections(log: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """The collection commands an episodes.json log came from: runs of consecutive seeds
-    with the same commands, protocol and student, in the order they were recorded."""
+    """The collection commands an episodes.json log came from, in the order they were first
+    recorded: entries that name their --seed (plan_seed) group by it; older ones by runs of
+    consecutive seeds with the same commands, protocol and student."""
     runs: list[dict[str, Any]] = []
     for e in log:
-        kind = {'commands': 'thesis' if e.get('terrain') == 'tile' else 'strip',
-                'protocol': e.get('protocol', 'project'), 'student': e.get('student', '')}
+        kind = {'commands': e.get('commands', 'thesis' if e.get('terrain') == 'tile'
+                                  else 'strip'),
+                'protocol': e.get('protocol', 'project'), 'student': e.get('student', ''),
+                'teacher': e.get('teacher', 'crawl'), 'foothold': e.get('foothold', 'nearest')}
+        seed = int(e['seed'])
+        if 'plan_seed' in e:
+            run = next((r for r in runs if r.get('plan_seed') and r['seed'] == e['plan_seed']
+                        and all(r[k] == v for k, v in kind.items())), None)
+            if run is None:
+                runs.append(run := dict(kind, seed=int(e['plan_seed']), episodes=0,
+                                        plan_seed=True))
+            run['episodes'] = max(run['episodes'], seed - run['seed'] + 1)
+            continue
         last = runs[-1] if runs else None
-        if last and all(last[k] == v for k, v in kind.items()) and \
-                e['seed'] == last['seed'] + last['episodes']:
+        if last and not last.get('plan_seed') and all(last[k] == v for k, v in kind.items()) \
+                and seed == last['seed'] + last['episodes']:
             last['episodes'] += 1
         else:
-            runs.append(dict(kind, seed=int(e['seed']), episodes=1))
-    return runs
+            runs.append(dict(kind, seed=seed, episodes=1))
+    return [{k: v for k, v in r.items() if k != 'plan_seed'} for r in runs]
 
 
-def collection_command(args: BCArgs, run: dict[str, Any]) -> str:
+def collection_command(run: dict[str, Any]) -> str:
     """The pretrain_bc.py line of one entry of collections()."""
     student = f' --student {run["student"]}' if run['student'] else ''
-    return (f'`python training/pretrain_bc.py --teacher {args.teacher} --foothold '
-            f'{args.foothold} --commands {run["commands"]} --protocol {run["protocol"]} '
-            f'--seed {run["seed"]} --episodes {run["episodes"]}{student} --out OUT`')
+    return (f'`python training/pretrain_bc.py --teacher {run["teacher"]} --foothold '
+            f'{run["foothold"]} --commands {run["commands"]} --protocol {run["protocol"]} '
+            f'--seed {run["seed"]} --episodes {run["episodes"]}{student} --collect-only '
+            '--out OUT`')
 
 
 def log_stats(log: list[dict[str, Any]]) -> dict[str, Any]:
@@ -541,25 +587,14 @@ def export(args: BCArgs, model: Any, data: str, metrics: dict[str, Any],
              'teacher is choosing among the cost-map candidates on void terrain. Metrics '
              'are validation imitation metrics; survival is in docs/RESULTS.md. Reproduce: ')
     runs = stats.get('collections')
-    if runs:  # a log that records every episode's commands, protocol and student
+    if runs:
         notes += ('collect into one OUT with ' + '; then '.join(
-            collection_command(args, r) for r in runs) + f', then train on all '
+            collection_command(r) for r in runs) + f', then train on all '
             f'{stats["episodes"]} episodes (`--train-only --epochs {args.epochs}`; an '
             'ablation retrains on the same demonstrations with --ablate-cost / '
             '--fixed-duration 0.247).')
-    else:
-        notes += (f'`python training/pretrain_bc.py --teacher {args.teacher} --foothold '
-                  f'{stats.get("foothold", "nearest")} --episodes '
-                  f'{stats.get("episodes", 0) - stats.get("dagger_episodes", 0)} --out OUT` '
-                  '(collection + training; an ablation '
-                  'retrains on the same demonstrations with --train-only --ablate-cost / '
-                  '--fixed-duration 0.247).')
-    if stats.get('dagger_episodes') and not runs:
-        notes += (f' DAgger: {stats["dagger_episodes"]} more episodes were then collected '
-                  'into the same OUT with `--student CHECKPOINT --seed S` (new seeds; the '
-                  'student drives, the teacher labels; students: '
-                  f'{", ".join(stats["student"])}), and the policy was trained on all '
-                  f'{stats["episodes"]}.')
+    else:  # exported without the run's episodes.json
+        notes += 'the collection commands are not known (no episodes.json).'
     return save_checkpoint(args.export, model, data=data, metrics=metrics, meta=meta,
                            notes=notes)
 
@@ -620,6 +655,8 @@ def parse(argv: list[str] | None) -> BCArgs:
                    help='Duration-Ablated GaitNet: every swing lasts S s (e.g. 0.247)')
     p.add_argument('--train-only', action='store_true',
                    help="train on OUT's recorded demonstrations, collect nothing")
+    p.add_argument('--collect-only', action='store_true',
+                   help='collect into OUT and train nothing (then --train-only on all)')
     p.add_argument('--smoke', action='store_true', help='2 short episodes, 2 epochs')
     p.add_argument('--force', action='store_true',
                    help='overwrite an existing OUT/<name>.pt and --export file (and cards)')
@@ -646,6 +683,9 @@ def parse(argv: list[str] | None) -> BCArgs:
     if not all(math.isfinite(getattr(a, k)) for k in ('duration', 'lr', 'noise_std',
                                                       'duration_weight', 'max_minutes')):
         p.error('--duration, --lr, --noise-std, --duration-weight, --max-minutes must be finite')
+    if a.collect_only and (a.train_only or a.export or a.export_from):
+        p.error('--collect-only trains and exports nothing: not with --train-only, --export or '
+                '--export-from')
     return a
 
 
@@ -661,7 +701,7 @@ def checkpoint_name(args: BCArgs) -> str:
 
 def check_outputs(args: BCArgs, out: Path) -> None:
     """Refuse (exit 2) to overwrite a trained checkpoint or an --export file."""
-    if getattr(args, 'force', False):
+    if getattr(args, 'force', False) or args.collect_only:
         return
     paths = [] if args.export_from else [out / f'{checkpoint_name(args)}.pt']
     if args.export:
@@ -678,6 +718,8 @@ def main(argv: list[str] | None = None) -> int:
     if not args.train_only:
         stats = collect(args, out)
         print(json.dumps(stats))
+        if args.collect_only:
+            return 0
     elif (out / 'episodes.json').is_file():
         stats = log_stats(json.loads((out / 'episodes.json').read_text()))
     if not (out / 'demos.npz').is_file():
