@@ -9,7 +9,7 @@ import math
 import threading
 
 from diagnostic_msgs.msg import DiagnosticArray
-from gaitnet_common.geometry import yaw_of
+from gaitnet_common.geometry import quat_to_mat, yaw_of
 from gaitnet_sim.protocol import THESIS_MAX_TILT, THESIS_MIN_BASE_HEIGHT
 from gaitnet_tools.bringup import Graph, GraphConfig
 from geometry_msgs.msg import Twist
@@ -23,12 +23,6 @@ YAW_RATE = 0.3  # rad/s
 MIN_TURN = 2.0  # rad in SIM_SECONDS (issue #24)
 
 
-def _tilt(q) -> float:
-    """Angle between the trunk's z axis and the world's, rad (q: a geometry_msgs quaternion)."""
-    zz = 1.0 - 2.0 * (q.x * q.x + q.y * q.y)
-    return math.acos(max(-1.0, min(1.0, zz)))
-
-
 def test_the_graph_turns_on_a_yaw_rate_command(tmp_path) -> None:
     cfg = GraphConfig(mode='lockstep', terrain='flat', void_density=0.0, seed=3,
                       duration=SIM_SECONDS, log_dir=tmp_path / 'logs')
@@ -39,8 +33,11 @@ def test_the_graph_turns_on_a_yaw_rate_command(tmp_path) -> None:
     def on_odom(msg: Odometry) -> None:
         p, q = msg.pose.pose.position, msg.pose.pose.orientation
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        quat = np.array([q.w, q.x, q.y, q.z])
+        # tilt: the angle between the trunk's z axis and the world's
+        tilt = math.acos(float(np.clip(quat_to_mat(quat)[2, 2], -1.0, 1.0)))
         with lock:
-            poses.append((t, yaw_of(np.array([q.w, q.x, q.y, q.z])), _tilt(q), p.z))
+            poses.append((t, yaw_of(quat), tilt, p.z))
 
     def on_diag(msg: DiagnosticArray) -> None:
         with lock:
