@@ -393,6 +393,7 @@ def collections(log: list[dict[str, Any]]) -> list[dict[str, Any]]:
     recorded: entries that name their --seed (plan_seed) group by it; older ones by runs of
     consecutive seeds with the same commands, protocol and student."""
     runs: list[dict[str, Any]] = []
+    planned: dict[tuple, dict[str, Any]] = {}  # (--seed, kind) -> its run
     for e in log:
         kind = {'commands': e.get('commands', 'thesis' if e.get('terrain') == 'tile'
                                   else 'strip'),
@@ -400,20 +401,20 @@ def collections(log: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 'teacher': e.get('teacher', 'crawl'), 'foothold': e.get('foothold', 'nearest')}
         seed = int(e['seed'])
         if 'plan_seed' in e:
-            run = next((r for r in runs if r.get('plan_seed') and r['seed'] == e['plan_seed']
-                        and all(r[k] == v for k, v in kind.items())), None)
-            if run is None:
-                runs.append(run := dict(kind, seed=int(e['plan_seed']), episodes=0,
-                                        plan_seed=True))
+            key = (int(e['plan_seed']), *kind.values())
+            if key not in planned:
+                runs.append(planned.setdefault(key, dict(kind, seed=key[0], episodes=0)))
+            run = planned[key]
             run['episodes'] = max(run['episodes'], seed - run['seed'] + 1)
             continue
         last = runs[-1] if runs else None
-        if last and not last.get('plan_seed') and all(last[k] == v for k, v in kind.items()) \
+        if last and all(last is not r for r in planned.values()) \
+                and all(last[k] == v for k, v in kind.items()) \
                 and seed == last['seed'] + last['episodes']:
             last['episodes'] += 1
         else:
             runs.append(dict(kind, seed=seed, episodes=1))
-    return [{k: v for k, v in r.items() if k != 'plan_seed'} for r in runs]
+    return runs
 
 
 def collection_command(run: dict[str, Any]) -> str:
