@@ -136,6 +136,30 @@ def test_a_strip_robot_walks_the_evaluation_strip() -> None:
     env.close()
 
 
+def test_a_mixed_env_walks_odd_robots_on_the_strip_under_held_forward_speeds() -> None:
+    cfg = EnvConfig(terrain='mixed')
+    assert [cfg.robot_terrain(i) for i in range(4)] == ['curriculum', 'strip'] * 2
+    assert cfg.terrain_config(5, seed=4, robot=3).kind == 'strip'
+    assert cfg.terrain_config(5, seed=4, robot=2).kind == 'curriculum'
+    assert EnvConfig(terrain='strip').robot_commands(1) is not STRIP_COMMANDS
+    torch.manual_seed(0)
+    cfg = EnvConfig(num_envs=2, seed=2, terrain='mixed')  # A.3 commands on the tiles
+    cfg.curriculum.start_level = 5
+    env = GaitNetVecEnv(cfg, CostMapModel())
+    env.reset()
+    group = env.groups[0]
+    tile_robot, strip_robot = group.robots
+    assert tile_robot.commands is cfg.commands and strip_robot.commands is STRIP_COMMANDS
+    for _ in range(2):  # the first episode, then a new one: each robot keeps its terrain
+        kinds = [sim.terrain.cfg.kind for sim in group.eng.sims]
+        assert kinds == ['curriculum', 'strip']
+        assert 0.05 <= strip_robot.u[0] <= 0.2 and not strip_robot.u[1:].any()
+        assert strip_robot.next_resample > 3600.0
+        assert tile_robot.next_resample < 11.0  # A.3 resamples every 2.5-10 s
+        group._reset([0, 1])
+    env.close()
+
+
 def test_curriculum_promotes_demotes_and_clamps() -> None:
     cfg = CurriculumConfig()
     assert next_level(3, failed=True, moved=5.0, commanded=1.0, cfg=cfg) == 2

@@ -143,7 +143,7 @@ FORWARD_COMMANDS = CommandConfig(vx_range=(0.05, 0.2), vy_range=(0.0, 0.0), wz_r
 # never zero, held for the whole episode (the resample time is past any episode's end).
 STRIP_COMMANDS = CommandConfig(vx_range=(0.05, 0.2), vy_range=(0.0, 0.0), wz_range=(0.0, 0.0),
                                resample_range=(1e6, 1e6), zero_probability=0.0)
-TERRAIN_CHOICES = ('curriculum', 'strip')  # EnvConfig.terrain
+TERRAIN_CHOICES = ('curriculum', 'strip', 'mixed')  # EnvConfig.terrain
 
 
 @dataclass
@@ -163,7 +163,9 @@ class EnvConfig:
     num_envs: int = 8  # robots simulated in parallel
     seed: int = 0  # seeds terrains, commands and candidate noise
     # 'curriculum': the thesis' 4 x 4 m void tiles; 'strip': the evaluation's 1 m wide strip
-    # (gaitnet_sim.terrain), its void density set by the level as a tile's (level / 9 * 40 %)
+    # (gaitnet_sim.terrain), its void density set by the level as a tile's (level / 9 * 40 %);
+    # 'mixed': robots alternate, even ones on tiles under `commands`, odd ones on the strip
+    # under STRIP_COMMANDS (robot_terrain, robot_commands)
     terrain: str = 'curriculum'
     decision_ticks: int = PLANNER_PERIOD_TICKS  # physics ticks per decision
     episode_duration: float = 20.0  # s, time_out (warm-up included)
@@ -193,13 +195,28 @@ class EnvConfig:
     def decision_dt(self) -> float:
         return self.decision_ticks * self.physics_dt
 
-    def terrain_config(self, level: int, seed: int = 0) -> TerrainConfig:
-        """The terrain one robot walks on at curriculum `level` (hole layout `seed`)."""
+    def robot_terrain(self, robot: int) -> str:
+        """'curriculum' or 'strip': the terrain robot `robot` (its index in the env) walks."""
         if self.terrain not in TERRAIN_CHOICES:
             raise ValueError(f'terrain {self.terrain!r} is not one of {TERRAIN_CHOICES}')
+        if self.terrain == 'mixed':
+            return 'strip' if robot % 2 else 'curriculum'
+        return self.terrain
+
+    def robot_commands(self, robot: int) -> CommandConfig:
+        """The command sampling of robot `robot`: `commands`, except a strip robot of a
+        'mixed' env, which walks the strip evaluation's held forward speed (STRIP_COMMANDS):
+        the strip is 1 m wide, so a turn or a side step would only walk it off the edge."""
+        if self.terrain == 'mixed' and self.robot_terrain(robot) == 'strip':
+            return STRIP_COMMANDS
+        return self.commands
+
+    def terrain_config(self, level: int, seed: int = 0, robot: int = 0) -> TerrainConfig:
+        """The terrain robot `robot` walks on at curriculum `level` (hole layout `seed`)."""
+        kind = self.robot_terrain(robot)
         tile = TerrainConfig(kind='curriculum', level=level, n_levels=self.curriculum.n_levels,
                              seed=seed)
-        if self.terrain == 'curriculum':
+        if kind == 'curriculum':
             return tile
         return TerrainConfig(kind='strip', void_density=tile.density(), seed=seed)
 
@@ -328,8 +345,11 @@ class _Robot:
     """One robot's episode book-keeping: command, curriculum level, RNG, returns. Its sim
     and controller row live in the group's rollout engine (row `i`)."""
 
-    def __init__(self, cfg: EnvConfig, i: int, rng: np.random.Generator, level: int) -> None:
+    def __init__(self, cfg: EnvConfig, i: int, rng: np.random.Generator, level: int,
+                 robot: int = 0) -> None:
         self.i = i
+        self.robot = robot  # the robot's index in the env (EnvConfig.robot_terrain)
+        self.commands = cfg.robot_commands(robot)
         self.rng = rng
         self.level = level
         self.u = np.zeros(3)
@@ -371,12 +391,12 @@ class RobotGroup:
         self.indices = list(indices)
         start = cfg.curriculum.start_level
         levels = list(levels) if levels is not None else [start] * len(self.indices)
-        self.robots = [_Robot(cfg, k, np.random.default_rng([cfg.seed, i, 7]), int(lv))
+        self.robots = [_Robot(cfg, k, np.random.default_rng([cfg.seed, i, 7]), int(lv), i)
                        for k, (i, lv) in enumerate(zip(self.indices, levels))]
         termination = protocol(cfg.protocol).termination
         sims = [Go1Sim(SimConfig(physics_dt=cfg.physics_dt,
                                  episode_duration=cfg.episode_duration,
-                                 terrain=cfg.terrain_config(r.level),
+                                 terrain=cfg.terrain_config(r.level, robot=r.robot),
                                  termination=replace(termination))) for r in self.robots]
         ctrl = BatchController(len(sims), ControllerConfig(control_dt=cfg.physics_dt,
                                                            mpc_solver=cfg.mpc_solver))
@@ -421,10 +441,10 @@ class RobotGroup:
             for i in todo:
                 r = self.robots[i]
                 seed = int(r.rng.integers(2**31 - 1))
-                eng.sims[i].reset(terrain=cfg.terrain_config(r.level, seed))
+                eng.sims[i].reset(terrain=cfg.terrain_config(r.level, seed, r.robot))
                 eng.ctrl.reset([i])
-                r.u = sample_command(r.rng, cfg.commands)
-                r.next_resample = float(r.rng.uniform(*cfg.commands.resample_range))
+                r.u = sample_command(r.rng, r.commands)
+                r.next_resample = float(r.rng.uniform(*r.commands.resample_range))
                 if cfg.warm_start and r.warm is not None:
                     eng.sims[i].restore(r.warm[0])
                     eng.ctrl.restore(i, r.warm[1])
@@ -525,10 +545,10 @@ class RobotGroup:
                 done_rows.append(i)
             else:
                 if eng.sims[i].time >= r.next_resample:
-                    r.u = sample_command(r.rng, cfg.commands)
+                    r.u = sample_command(r.rng, r.commands)
                     eng.ctrl.set_command(i, r.u)
                     r.next_resample = eng.sims[i].time + float(
-                        r.rng.uniform(*cfg.commands.resample_range))
+                        r.rng.uniform(*r.commands.resample_range))
                 going.append(i)
         if going:
             self._observe(going)

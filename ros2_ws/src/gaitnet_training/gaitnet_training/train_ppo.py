@@ -104,7 +104,12 @@ COMMAND_DESCRIPTIONS = {'thesis': 'per thesis A.3',
                                  'and never zero, as the strip evaluation; not A.3)'}
 TERRAIN_DESCRIPTIONS = {'curriculum': 'Curriculum void-grid tiles (4 x 4 m, thesis 3.4)',
                         'strip': "The evaluation's 1 m wide void strip (thesis 4.3) at the "
-                                 "curriculum levels' void densities (not the thesis)"}
+                                 "curriculum levels' void densities (not the thesis)",
+                        'mixed': 'Half the robots on the curriculum void-grid tiles (4 x 4 m, '
+                                 "thesis 3.4) under the run's commands, half on the "
+                                 "evaluation's 1 m wide void strip at the same levels' void "
+                                 'densities under one held forward speed per episode (not the '
+                                 'thesis)'}
 # Flags a run must resume with (the env it trained in), with the value of older runs that
 # did not record them.
 RESUME_FIXED = {'overlap_min_speed': 0.0, 'terrain': 'curriculum', 'mpc_solver': 'osqp'}
@@ -156,7 +161,9 @@ class Args:
                 'strip evaluation)'})
     terrain: str = field(default='curriculum', metadata={
         'help': "'curriculum' (the thesis' 4 x 4 m void tiles) or 'strip' (the evaluation's "
-                '1 m wide strip; the curriculum level sets its void density)'})
+                "1 m wide strip; the curriculum level sets its void density) or 'mixed' (even "
+                'robots on tiles under --commands, odd robots on the strip under one held '
+                "forward speed, as --commands strip)"})
     mpc_solver: str = field(default='daqp', metadata={
         'help': "the controller's MPC QP solver in the env: 'daqp' (the deployed controller's "
                 "default: dense, exact) or 'osqp' (sparse ADMM; agrees with DAQP within the "
@@ -551,8 +558,9 @@ def export(args: Args, model: GaitNetActorCritic, totals: dict[str, float],
                  f'{ta.get("anchor_coef", 0):g} x KL(init || policy), curriculum start level '
                  f'{ta["start_level"]}, top {ta["top_k"]} candidates per leg. The init: '
                  f'{init_data}')
-    terrain = ('strip terrain at the curriculum levels' if ta.get('terrain') == 'strip'
-               else 'curriculum terrain')
+    terrain = {'strip': 'strip terrain at the curriculum levels',
+               'mixed': 'curriculum tiles and the strip'}.get(ta.get('terrain', ''),
+                                                              'curriculum terrain')
     notes = (f'Training metrics are from the training rollouts (stochastic policy, {terrain}, '
              'sampled commands), not the thesis evaluation protocol: run training/evaluate.py for '
              'survival on the strip grid. The budget is orders of magnitude below the '
