@@ -75,3 +75,25 @@ def test_workers_write_the_rows_of_one_process(tmp_path: Path) -> None:
 
     one, two = rows('one'), rows('two', '--workers', '2')
     assert len(one) == 2 and one == two
+    # --paired-with on a finished run: no new episode, the pairs at the end of tracking.md
+    assert ct.main([*args, '--out', str(tmp_path / 'one'), '--paired-with',
+                    str(tmp_path / 'two')]) == 0
+    assert '| flat | 2 | 0 | 0 | 1 |' in (tmp_path / 'one' / 'tracking.md').read_text()
+    with pytest.raises(SystemExit) as exc:  # another duration: the episodes would not pair
+        ct.main([*args[:-4], '--duration', '3', '--batch', '1', '--out', str(tmp_path / 'x'),
+                 '--paired-with', str(tmp_path / 'two')])
+    assert exc.value.code == 2 and not (tmp_path / 'x').exists()
+
+
+def test_paired_counts_the_episodes_only_one_policy_survived() -> None:
+    def row(terrain: str, episode: int, survived: int, seed: int = 7) -> dict[str, str]:
+        return {'terrain': terrain, 'vx_cmd': '0.10', 'vy_cmd': '0.00', 'wz_cmd': '0.30',
+                'episode': str(episode), 'seed': str(seed), 'survived': str(survived)}
+
+    a = [row('flat', 0, 1), row('flat', 1, 1), row('flat', 2, 0), row('voids', 0, 0),
+         row('voids', 1, 1, seed=8)]
+    b = [row('flat', 0, 0), row('flat', 1, 1), row('flat', 2, 1), row('voids', 0, 1),
+         row('voids', 1, 0, seed=9)]  # another seed: not a pair
+    assert ct.paired(a, b) == {'flat': (3, 1, 1), 'voids': (1, 0, 1)}
+    text = ct.paired_text('A', 'B', Path('results/b'), ct.paired(a, b))
+    assert '| flat | 3 | 1 | 1 | 1 |' in text and '| voids | 1 | 0 | 1 | 1 |' in text
