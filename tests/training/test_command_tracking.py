@@ -75,14 +75,34 @@ def test_workers_write_the_rows_of_one_process(tmp_path: Path) -> None:
 
     one, two = rows('one'), rows('two', '--workers', '2')
     assert len(one) == 2 and one == two
-    # --paired-with on a finished run: no new episode, the pairs at the end of tracking.md
-    assert ct.main([*args, '--out', str(tmp_path / 'one'), '--paired-with',
-                    str(tmp_path / 'two')]) == 0
-    assert '| flat | 2 | 0 | 0 | 1 |' in (tmp_path / 'one' / 'tracking.md').read_text()
-    with pytest.raises(SystemExit) as exc:  # another duration: the episodes would not pair
-        ct.main([*args[:-4], '--duration', '3', '--batch', '1', '--out', str(tmp_path / 'x'),
-                 '--paired-with', str(tmp_path / 'two')])
-    assert exc.value.code == 2 and not (tmp_path / 'x').exists()
+
+
+def test_paired_with_another_tracking_folder(tmp_path: Path,
+                                             capsys: pytest.CaptureFixture[str]) -> None:
+    """--paired-with on a finished run: no new episode, the pairs at the end of tracking.md;
+    a folder that would not pair is refused before anything is written."""
+    def args(out: Path, duration: str = '2', protocol: str = 'thesis') -> list[str]:
+        return ['--policy', 'scripted', '--vx', '0.1', '--vy', '0', '--wz', '0', '--terrains',
+                'flat', '--episodes', '1', '--duration', duration, '--protocol', protocol,
+                '--out', str(out)]
+
+    a, b = tmp_path / 'a', tmp_path / 'b'
+    assert ct.main(args(a)) == 0 and ct.main(args(b)) == 0
+    assert ct.main([*args(a), '--paired-with', str(b)]) == 0
+    assert len(ct.read_rows(a)) == 1
+    text = (a / 'tracking.md').read_text()
+    assert '| flat | 1 | 0 | 0 | 1 |' in text and 'only b (`scripted' in text
+    (tmp_path / 'empty').mkdir()
+    x = tmp_path / 'x'
+    for argv, target, why in [(args(x, duration='3'), b, 'duration 2.0 (this run: 3.0)'),
+                              (args(x, protocol='project'), b, 'protocol thesis'),
+                              ([*args(x), '--seed', '9'], b, 'seed'),
+                              (args(x), tmp_path / 'empty', 'not a tracking folder'),
+                              (args(a), a, 'own --out')]:
+        with pytest.raises(SystemExit) as exc:
+            ct.main([*argv, '--paired-with', str(target)])
+        assert exc.value.code == 2 and why in capsys.readouterr().err
+    assert not (tmp_path / 'x').exists()
 
 
 def test_paired_counts_the_episodes_only_one_policy_survived() -> None:

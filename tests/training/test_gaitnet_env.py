@@ -142,6 +142,13 @@ def test_a_mixed_env_walks_odd_robots_on_the_strip_under_held_forward_speeds() -
     assert cfg.terrain_config(5, seed=4, robot=3).kind == 'strip'
     assert cfg.terrain_config(5, seed=4, robot=2).kind == 'curriculum'
     assert EnvConfig(terrain='strip').robot_commands(1) is not STRIP_COMMANDS
+    with pytest.raises(ValueError, match='robot'):  # a mixed env's terrain needs the robot
+        cfg.terrain_config(5)
+    from gaitnet_training.env import RobotGroup
+    # A worker's group holds robots by their index in the env: robot 1 alone is a strip one.
+    lone = RobotGroup(EnvConfig(terrain='mixed', seed=2), [1])
+    assert lone.eng.sims[0].terrain.cfg.kind == 'strip'
+    assert lone.robots[0].commands == STRIP_COMMANDS
     torch.manual_seed(0)
     cfg = EnvConfig(num_envs=2, seed=2, terrain='mixed')  # A.3 commands on the tiles
     cfg.curriculum.start_level = 5
@@ -149,7 +156,7 @@ def test_a_mixed_env_walks_odd_robots_on_the_strip_under_held_forward_speeds() -
     env.reset()
     group = env.groups[0]
     tile_robot, strip_robot = group.robots
-    assert tile_robot.commands is cfg.commands and strip_robot.commands is STRIP_COMMANDS
+    assert tile_robot.commands is cfg.commands and strip_robot.commands == STRIP_COMMANDS
     for _ in range(2):  # the first episode, then a new one: each robot keeps its terrain
         kinds = [sim.terrain.cfg.kind for sim in group.eng.sims]
         assert kinds == ['curriculum', 'strip']

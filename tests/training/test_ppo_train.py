@@ -130,6 +130,9 @@ def test_fine_tune_from_init_warms_up_the_critic_first(tmp_path: Path) -> None:
     assert env_cfg.commands.vy_range == (0.0, 0.0) and env_cfg.commands.vx_range[0] > 0.0
     with pytest.raises(SystemExit):
         train_ppo.parse_args(['--commands', 'sideways'])
+    with pytest.raises(SystemExit):  # a mixed env splits its robots in two
+        train_ppo.parse_args(['--terrain', 'mixed', '--num-envs', '3'])
+    assert train_ppo.parse_args(['--terrain', 'mixed', '--num-envs', '4']).terrain == 'mixed'
     # --init ranks its own cost maps: another cost-map net is refused.
     other = save_checkpoint(tmp_path / 'other.pt', CostMapModel(), data='another net')
     assert train_ppo.costmap_for(train_ppo.parse_args(

@@ -32,10 +32,10 @@ writes the table with its command there (docs/command_tracking.md); an existing 
 replaced only with --force.
 
 --paired-with FOLDER compares the run, episode by episode, with another policy's table on
-the same seeds (a tracking folder of the same --seed and --duration): per terrain, the
-episodes only one of the two survived, with the exact McNemar p-value. It goes at the end
-of tracking.md (and --doc). `python training/track_commands.py --out A --paired-with B ...`
-with the run's own arguments adds it to a finished run without running an episode.
+the same seeds (a tracking folder of the same --seed, --duration and --protocol): per
+terrain, the episodes only one of the two survived, with the exact McNemar p-value. It goes
+at the end of tracking.md (and --doc). Given with a finished run's own arguments
+(`... --out A --paired-with B`), it adds the comparison without running an episode.
 """
 
 from __future__ import annotations
@@ -241,9 +241,12 @@ def paired_text(name_a: str, name_b: str, folder_b: Path,
                 pairs: dict[str, tuple[int, int, int]]) -> str:
     """The lines of --paired-with (terrains in TERRAINS order)."""
     from gaitnet_training.make_results import mcnemar_p
-    lines = [f'\nPaired by seed with `{name_b}` ({folder_b}): episodes only one of the two '
-             'survived.\n', f'| terrain | episodes both ran | only `{name_a}` | only '
-             f'`{name_b}` | McNemar p |', '|---|---|---|---|---|']
+    head = f'\nPaired by seed with `{name_b}` ({folder_b}): '
+    if not pairs:
+        return head + 'no episode of the two runs pairs.\n'
+    lines = [head + 'episodes only one of the two survived.\n',
+             f'| terrain | episodes both ran | only this run (`{name_a}`) | only '
+             f'{folder_b.name} (`{name_b}`) | McNemar p |', '|---|---|---|---|---|']
     for t in (t for t in TERRAINS if t in pairs):
         n, only_a, only_b = pairs[t]
         lines.append(f'| {t} | {n} | {only_a} | {only_b} | {mcnemar_p(only_a, only_b):.3g} |')
@@ -254,6 +257,35 @@ def read_rows(folder: Path) -> list[dict[str, str]]:
     """The finished rows of a tracking folder's tracking.csv."""
     with (folder / 'tracking.csv').open(newline='') as f:
         return [r for r in csv.DictReader(f) if r.get('steps')]
+
+
+# What two tracking runs must share for their episodes to pair (config.json keys).
+PAIRED_KEYS = ('seed', 'duration', 'tile_m', 'void_density')
+
+
+def paired_folder(folder: Path, out: Path, config: dict[str, Any]
+                  ) -> tuple[str, list[dict[str, str]]]:
+    """The policy name and rows of the tracking folder `folder`, checked to pair with the run
+    of `config` into `out`; ValueError says why it cannot."""
+    if folder.resolve() == out.resolve():
+        raise ValueError("it is this run's own --out")
+    if not (folder / 'config.json').is_file() or not (folder / 'tracking.csv').is_file():
+        raise ValueError('not a tracking folder (no config.json or no tracking.csv)')
+    try:
+        cfg = json.loads((folder / 'config.json').read_text())
+        mine = {k: config[k] for k in PAIRED_KEYS} | {'protocol': config['policy']['protocol']}
+        theirs = {k: cfg[k] for k in PAIRED_KEYS} | {'protocol': cfg['policy']['protocol']}
+        name = str(cfg['policy']['name'])
+        rows = read_rows(folder)
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f'unreadable ({exc!r})') from None
+    need = ('terrain', 'vx_cmd', 'vy_cmd', 'wz_cmd', 'episode', 'seed', 'survived')
+    if rows and (lost := [k for k in need if k not in rows[0]]):
+        raise ValueError(f'its tracking.csv has no {", ".join(lost)} column')
+    differ = [f'{k} {theirs[k]} (this run: {mine[k]})' for k in mine if theirs[k] != mine[k]]
+    if differ:
+        raise ValueError(f'its {", ".join(differ)} differs: the episodes would not pair')
+    return name, rows
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -285,8 +317,8 @@ def build_parser() -> argparse.ArgumentParser:
                    'docs/command_tracking.md)')
     p.add_argument('--force', action='store_true', help='replace an existing --doc file')
     p.add_argument('--paired-with', default='', metavar='FOLDER',
-                   help="another policy's tracking folder (same --seed and --duration): "
-                        'the episodes only one of the two survived, per terrain')
+                   help="another policy's tracking folder (same --seed, --duration and "
+                        '--protocol): the episodes only one of the two survived, per terrain')
     return p
 
 
@@ -319,11 +351,6 @@ def main(argv: list[str] | None = None) -> int:
     doc = Path(a.doc) if a.doc else None
     if doc is not None and doc.exists() and not a.force:
         p.error(f'--doc {doc} exists: pass --force to replace it')
-    other = Path(a.paired_with) if a.paired_with else None
-    if other is not None:
-        why = paired_folder_problem(other, run_seed(a.seed), a.duration)
-        if why:
-            p.error(f'--paired-with {other}: {why}')
     spec = dataclasses.replace(spec.with_overlap_min_speed(None).with_controller(None, None),
                                protocol=a.protocol)
 
@@ -333,6 +360,12 @@ def main(argv: list[str] | None = None) -> int:
     config = {'policy': spec.to_dict(), 'checkpoints': checkpoint_digests(spec),
               'duration': a.duration, 'seed': seed, 'tile_m': TILE_M,
               'void_density': VOID_DENSITY}
+    other = Path(a.paired_with) if a.paired_with else None
+    if other is not None:
+        try:
+            name_b, rows_b = paired_folder(other, out, config)
+        except ValueError as exc:
+            p.error(f'--paired-with {other}: {exc}')
     out.mkdir(parents=True, exist_ok=True)
     cfg_path = out / 'config.json'
     if cfg_path.is_file():
@@ -345,8 +378,7 @@ def main(argv: list[str] | None = None) -> int:
     csv_path = out / 'tracking.csv'
     done: list[dict[str, str]] = []
     if csv_path.is_file():
-        with csv_path.open(newline='') as f:
-            done = [r for r in csv.DictReader(f) if r.get('steps')]
+        done = read_rows(out)
     have = {(r['terrain'], r['vx_cmd'], r['vy_cmd'], r['wz_cmd'], int(r['episode']))
             for r in done}
     todo = [Row(t, u, e, row_seed(seed, t, u, e)) for t in terrains
@@ -380,8 +412,7 @@ def main(argv: list[str] | None = None) -> int:
             f'{goal["yaw_rows_within"][1]} rows, lateral velocity in '
             f'{goal["lateral_rows_within"][0]} of {goal["lateral_rows_within"][1]}.\n')
     if other is not None:
-        name_b = json.loads((other / 'config.json').read_text())['policy']['name']
-        tail += paired_text(spec.name, name_b, other, paired(done, read_rows(other)))
+        tail += paired_text(spec.name, name_b, other, paired(done, rows_b))
     atomic_write_text(out / 'tracking.md', head + text + tail)
     if doc is not None:
         atomic_write_text(doc, '# Command tracking\n\nGenerated by training/track_commands.py '
@@ -390,23 +421,6 @@ def main(argv: list[str] | None = None) -> int:
                           + head + text + tail)
     print(text + tail, end='')
     return 0
-
-
-def paired_folder_problem(folder: Path, seed: int, duration: float) -> str:
-    """Why `folder` cannot be paired with a run of `seed` and `duration` ('' if it can)."""
-    cfg_path = folder / 'config.json'
-    if not cfg_path.is_file() or not (folder / 'tracking.csv').is_file():
-        return 'not a tracking folder (no config.json and tracking.csv)'
-    try:
-        cfg = json.loads(cfg_path.read_text())
-        seed_b, duration_b = cfg['seed'], cfg['duration']
-        cfg['policy']['name']
-    except (ValueError, KeyError, TypeError) as exc:
-        return f'unreadable config.json ({exc!r})'
-    if seed_b != seed or duration_b != duration:
-        return (f"its seed {seed_b} and duration {duration_b} s differ from this run's "
-                f'({seed}, {duration} s): the episodes would not pair')
-    return ''
 
 
 __all__ = ['FIELDS', 'TERRAINS', 'main', 'measured', 'paired', 'table', 'targets']

@@ -205,14 +205,21 @@ class EnvConfig:
 
     def robot_commands(self, robot: int) -> CommandConfig:
         """The command sampling of robot `robot`: `commands`, except a strip robot of a
-        'mixed' env, which walks the strip evaluation's held forward speed (STRIP_COMMANDS):
-        the strip is 1 m wide, so a turn or a side step would only walk it off the edge."""
+        'mixed' env, which walks the strip evaluation's held forward speed (a copy of
+        STRIP_COMMANDS): the strip is 1 m wide, so a turn or a side step would only walk it
+        off the edge."""
         if self.terrain == 'mixed' and self.robot_terrain(robot) == 'strip':
-            return STRIP_COMMANDS
+            return replace(STRIP_COMMANDS)
         return self.commands
 
-    def terrain_config(self, level: int, seed: int = 0, robot: int = 0) -> TerrainConfig:
-        """The terrain robot `robot` walks on at curriculum `level` (hole layout `seed`)."""
+    def terrain_config(self, level: int, seed: int = 0, robot: int | None = None
+                       ) -> TerrainConfig:
+        """The terrain robot `robot` walks on at curriculum `level` (hole layout `seed`);
+        a 'mixed' env needs the robot, the others ignore it."""
+        if robot is None:
+            if self.terrain == 'mixed':
+                raise ValueError("a 'mixed' env's terrain depends on the robot: pass robot=")
+            robot = 0
         kind = self.robot_terrain(robot)
         tile = TerrainConfig(kind='curriculum', level=level, n_levels=self.curriculum.n_levels,
                              seed=seed)
@@ -323,6 +330,7 @@ class EpisodeRecord:
     moved: float  # m, base xy displacement from the first decision
     commanded: float  # m, integral of ||u_xy|| over its decisions
     steps: int  # footstep actions chosen
+    terrain: str = 'curriculum'  # 'curriculum' or 'strip' (EnvConfig.robot_terrain)
 
 
 @dataclass
@@ -349,6 +357,7 @@ class _Robot:
                  robot: int = 0) -> None:
         self.i = i
         self.robot = robot  # the robot's index in the env (EnvConfig.robot_terrain)
+        # Its command sampling, fixed for the env's life (cfg.commands as built).
         self.commands = cfg.robot_commands(robot)
         self.rng = rng
         self.level = level
@@ -539,7 +548,8 @@ class RobotGroup:
                 episodes.append(EpisodeRecord(
                     ret=r.ep_return, length=r.ep_length, survived=not terminated[i],
                     reason=r.term_reason, level=r.level, moved=moved,
-                    commanded=r.ep_commanded, steps=r.ep_steps))
+                    commanded=r.ep_commanded, steps=r.ep_steps,
+                    terrain=cfg.robot_terrain(r.robot)))
                 r.level = next_level(r.level, bool(terminated[i]), moved, r.ep_commanded,
                                      cfg.curriculum)
                 done_rows.append(i)

@@ -105,11 +105,10 @@ COMMAND_DESCRIPTIONS = {'thesis': 'per thesis A.3',
 TERRAIN_DESCRIPTIONS = {'curriculum': 'Curriculum void-grid tiles (4 x 4 m, thesis 3.4)',
                         'strip': "The evaluation's 1 m wide void strip (thesis 4.3) at the "
                                  "curriculum levels' void densities (not the thesis)",
-                        'mixed': 'Half the robots on the curriculum void-grid tiles (4 x 4 m, '
-                                 "thesis 3.4) under the run's commands, half on the "
-                                 "evaluation's 1 m wide void strip at the same levels' void "
-                                 'densities under one held forward speed per episode (not the '
-                                 'thesis)'}
+                        'mixed': 'Half the robots (the even ones) on the curriculum void-grid '
+                                 "tiles (4 x 4 m, thesis 3.4), half on the evaluation's 1 m "
+                                 "wide void strip at the same levels' void densities under one "
+                                 'held forward speed per episode (not the thesis)'}
 # Flags a run must resume with (the env it trained in), with the value of older runs that
 # did not record them.
 RESUME_FIXED = {'overlap_min_speed': 0.0, 'terrain': 'curriculum', 'mpc_solver': 'osqp'}
@@ -163,7 +162,7 @@ class Args:
         'help': "'curriculum' (the thesis' 4 x 4 m void tiles) or 'strip' (the evaluation's "
                 "1 m wide strip; the curriculum level sets its void density) or 'mixed' (even "
                 'robots on tiles under --commands, odd robots on the strip under one held '
-                "forward speed, as --commands strip)"})
+                'forward speed, as --commands strip; --num-envs even)'})
     mpc_solver: str = field(default='daqp', metadata={
         'help': "the controller's MPC QP solver in the env: 'daqp' (the deployed controller's "
                 "default: dense, exact) or 'osqp' (sparse ADMM; agrees with DAQP within the "
@@ -223,6 +222,8 @@ def parse_args(argv: list[str] | None = None) -> Args:
         parser.error(f'--commands must be one of {sorted(COMMAND_PRESETS)}')
     if args.terrain not in TERRAIN_CHOICES:
         parser.error(f'--terrain must be one of {list(TERRAIN_CHOICES)}')
+    if args.terrain == 'mixed' and args.num_envs % 2:
+        parser.error('--terrain mixed splits the robots in two: --num-envs must be even')
     if args.mpc_solver not in MPC_SOLVERS:
         parser.error(f'--mpc-solver must be one of {list(MPC_SOLVERS)}')
     if args.anchor_coef < 0 or (args.anchor_coef > 0 and not args.init):
@@ -504,6 +505,15 @@ def collect(env: GaitNetVecEnv, model: GaitNetActorCritic, obs: GaitNetObs, step
     return obs, stats
 
 
+def terrain_survival(eps: list[Any]) -> dict[str, float]:
+    """survival_curriculum and survival_strip of a 'mixed' run's finished episodes."""
+    out = {}
+    for kind in ('curriculum', 'strip'):
+        mine = [e.survived for e in eps if e.terrain == kind]
+        out[f'survival_{kind}'] = float(np.mean(mine)) if mine else math.nan
+    return out
+
+
 def export(args: Args, model: GaitNetActorCritic, totals: dict[str, float],
            rows: list[dict[str, float]], costmap_desc: str, env_cfg: EnvConfig,
            ppo_cfg: PPOConfig, training_args: dict[str, Any] | None = None) -> Path:
@@ -545,7 +555,8 @@ def export(args: Args, model: GaitNetActorCritic, totals: dict[str, float],
             f'({totals["decisions"] / THESIS_DECISIONS:.2%} of the thesis\' ~35 M), '
             f'{totals["wall_s"] / 3600:.2f} h wall time on {platform.node()} '
             f'({os.cpu_count()} CPUs, shared). '
-            f'{TERRAIN_DESCRIPTIONS[ta.get("terrain", "curriculum")]}, commands '
+            f'{TERRAIN_DESCRIPTIONS[ta.get("terrain", "curriculum")]}, '
+            f'{"tile commands" if ta.get("terrain") == "mixed" else "commands"} '
             f'{COMMAND_DESCRIPTIONS[ta.get("commands", "thesis")]}, rewards A.1 '
             f'(x dt = {env_cfg.decision_dt} s), terminations A.2. '
             f'Cost maps: {costmap_desc}.')
@@ -558,9 +569,10 @@ def export(args: Args, model: GaitNetActorCritic, totals: dict[str, float],
                  f'{ta.get("anchor_coef", 0):g} x KL(init || policy), curriculum start level '
                  f'{ta["start_level"]}, top {ta["top_k"]} candidates per leg. The init: '
                  f'{init_data}')
-    terrain = {'strip': 'strip terrain at the curriculum levels',
-               'mixed': 'curriculum tiles and the strip'}.get(ta.get('terrain', ''),
-                                                              'curriculum terrain')
+    terrains = {'strip': 'strip terrain at the curriculum levels',
+                'mixed': 'curriculum tiles and the strip, pooled; metrics.csv splits '
+                         'survival by terrain'}
+    terrain = terrains.get(ta.get('terrain', 'curriculum'), 'curriculum terrain')
     notes = (f'Training metrics are from the training rollouts (stochastic policy, {terrain}, '
              'sampled commands), not the thesis evaluation protocol: run training/evaluate.py for '
              'survival on the strip grid. The budget is orders of magnitude below the '
@@ -683,6 +695,7 @@ def train(args: Args) -> dict[str, Any]:
             'ep_return': float(np.mean([e.ret for e in eps])) if eps else math.nan,
             'ep_length': float(np.mean([e.length for e in eps])) if eps else math.nan,
             'survival': float(np.mean([e.survived for e in eps])) if eps else math.nan,
+            **(terrain_survival(eps) if args.terrain == 'mixed' else {}),
             'level_mean': float(env.levels.mean()), 'level_max': int(env.levels.max()),
             'decisions_per_s': n_dec / t_roll, 'steps_per_s': n_dec / it_time,
             # per CPU second of this process: independent of other load. Only with
