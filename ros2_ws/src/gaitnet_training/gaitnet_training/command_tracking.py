@@ -219,12 +219,16 @@ def targets(rows: list[dict[str, str]]) -> dict[str, Any]:
             'lateral_rows_within': within('vy', 'vy_cmd')}
 
 
+# The tracking.csv columns an episode pairs on: terrain, command, episode index and seed.
+PAIR_COLUMNS = ('terrain', 'vx_cmd', 'vy_cmd', 'wz_cmd', 'episode', 'seed')
+
+
 def paired(a: list[dict[str, str]], b: list[dict[str, str]]
            ) -> dict[str, tuple[int, int, int]]:
     """Per terrain: (episodes both ran, only `a` survived, only `b` survived). Episodes pair
-    by terrain, command and episode index, and only where the seed is the same."""
+    on PAIR_COLUMNS: the same terrain, command and episode index, and the same seed."""
     def key(r: dict[str, str]) -> tuple[str, ...]:
-        return (r['terrain'], r['vx_cmd'], r['vy_cmd'], r['wz_cmd'], r['episode'], r['seed'])
+        return tuple(r[k] for k in PAIR_COLUMNS)
 
     other = {key(r): r['survived'] == '1' for r in b}
     out: dict[str, tuple[int, int, int]] = {}
@@ -279,8 +283,7 @@ def paired_folder(folder: Path, out: Path, config: dict[str, Any]
         rows = read_rows(folder)
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise ValueError(f'unreadable ({exc!r})') from None
-    need = ('terrain', 'vx_cmd', 'vy_cmd', 'wz_cmd', 'episode', 'seed', 'survived')
-    if rows and (lost := [k for k in need if k not in rows[0]]):
+    if rows and (lost := [k for k in (*PAIR_COLUMNS, 'survived') if k not in rows[0]]):
         raise ValueError(f'its tracking.csv has no {", ".join(lost)} column')
     differ = [f'{k} {theirs[k]} (this run: {mine[k]})' for k in mine if theirs[k] != mine[k]]
     if differ:

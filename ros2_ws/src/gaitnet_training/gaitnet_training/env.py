@@ -354,7 +354,7 @@ class _Robot:
     and controller row live in the group's rollout engine (row `i`)."""
 
     def __init__(self, cfg: EnvConfig, i: int, rng: np.random.Generator, level: int,
-                 robot: int = 0) -> None:
+                 robot: int) -> None:
         self.i = i
         self.robot = robot  # the robot's index in the env (EnvConfig.robot_terrain)
         # Its command sampling, fixed for the env's life (cfg.commands as built).
