@@ -35,7 +35,6 @@ cost-map model was not a trained checkpoint.
 from __future__ import annotations
 
 import argparse
-import csv
 from dataclasses import asdict, dataclass, field, replace
 import json
 import math
@@ -89,6 +88,7 @@ from gaitnet_training.outputs import (
     smoke_folder,
 )
 from gaitnet_training.ppo import PPO, PPOConfig, RolloutStorage
+from gaitnet_training.ppo_report import THESIS_DECISIONS, read_metrics
 from gaitnet_training.progress import progress_bar, say
 
 RANDOM_COSTMAP = 'random'  # --costmap value: a freshly initialised (untrained) cost-map net
@@ -112,7 +112,6 @@ TERRAIN_DESCRIPTIONS = {'curriculum': 'Curriculum void-grid tiles (4 x 4 m, thes
 # Flags a run must resume with (the env it trained in), with the value of older runs that
 # did not record them.
 RESUME_FIXED = {'overlap_min_speed': 0.0, 'terrain': 'curriculum', 'mpc_solver': 'osqp'}
-THESIS_DECISIONS = 700 * 100 * 500  # the thesis' budget: iterations x agents x decisions
 
 
 @dataclass
@@ -380,15 +379,6 @@ class Logger:
     def close(self) -> None:
         if self.writer is not None:
             self.writer.close()
-
-
-def read_metrics(path: Path) -> list[dict[str, float]]:
-    if not path.exists():
-        return []
-    with path.open() as f:
-        return [{k: float(v) if v not in ('', 'nan', None) else math.nan
-                 for k, v in r.items() if k is not None}
-                for r in csv.DictReader(f)]
 
 
 def plot_curves(rows: list[dict[str, float]], path: Path, title: str) -> None:
