@@ -113,6 +113,28 @@ def test_fine_tune_from_init_warms_up_the_critic_first(tmp_path: Path) -> None:
     assert train_ppo.main(['--smoke', '--costmap', str(costmap), '--out', str(out),
                            '--no-tensorboard', '--init', str(init), '--critic-warmup', '1',
                            '--desired-kl', '0.01', '--commands', 'forward']) == 0
+    fine = tmp_path / 'fine.pt'
+    assert train_ppo.main(['--smoke', '--costmap', str(costmap), '--out', str(out),
+                           '--no-tensorboard', '--init', str(init), '--critic-warmup', '1',
+                           '--desired-kl', '0.01', '--commands', 'forward', '--resume',
+                           '--iterations', '0', '--export', str(fine)]) == 0
+    # The card states the policy's whole PPO budget: this run's decisions plus the init's.
+    first_decisions = checkpoint_meta(init)['metrics']['training_decisions']
+    assert checkpoint_meta(init)['metrics']['ppo_decisions_total'] == first_decisions > 0
+    fine_metrics = checkpoint_meta(fine)['metrics']
+    assert fine_metrics['ppo_decisions_total'] == (fine_metrics['training_decisions']
+                                                   + first_decisions)
+    assert f"the policy has had {fine_metrics['ppo_decisions_total']}" in (
+        fine.with_suffix('.md').read_text())
+    # An export of an older version (no ppo_decisions_total) counts its own decisions; a
+    # behaviour clone counts none.
+    legacy = save_checkpoint(tmp_path / 'legacy.pt', load_gaitnet(init),
+                             metrics={'training_decisions': 123},
+                             meta={'totals': {'decisions': 123}})
+    assert train_ppo.init_ppo_decisions(str(legacy)) == 123
+    clone = save_checkpoint(tmp_path / 'clone.pt', load_gaitnet(init), metrics={'val_ce': 0.6})
+    assert train_ppo.init_ppo_decisions(str(clone)) == 0
+    assert train_ppo.init_ppo_decisions('') == 0
     rows = _rows(out)
     assert [int(r['critic_warmup']) for r in rows] == [1, 0]
     assert float(rows[0]['ppo_learning_rate']) == pytest.approx(3e-4)  # not adapted

@@ -504,6 +504,23 @@ def terrain_survival(eps: list[Any]) -> dict[str, float]:
     return out
 
 
+def init_ppo_decisions(init: str) -> int:
+    """PPO decisions the --init checkpoint had already been trained with (0 for a BC net).
+
+    A PPO export records its own (training_decisions, with meta 'totals') and, from this
+    version on, ppo_decisions_total: its own plus its init's, so a staged run's card states
+    the whole budget of the policy it ships."""
+    if not init:
+        return 0
+    meta = checkpoint_meta(init)
+    metrics = meta.get('metrics') or {}
+    if 'ppo_decisions_total' in metrics:
+        return int(metrics['ppo_decisions_total'])
+    if 'totals' in meta:  # a PPO export written before ppo_decisions_total existed
+        return int(metrics.get('training_decisions', meta['totals'].get('decisions', 0)))
+    return 0
+
+
 def export(args: Args, model: GaitNetActorCritic, totals: dict[str, float],
            rows: list[dict[str, float]], costmap_desc: str, env_cfg: EnvConfig,
            ppo_cfg: PPOConfig, training_args: dict[str, Any] | None = None) -> Path:
@@ -538,6 +555,10 @@ def export(args: Args, model: GaitNetActorCritic, totals: dict[str, float],
         'final_decisions_per_s': round(last.get('decisions_per_s', math.nan), 2),
     }
     ta = training_args or asdict(args)
+    before = init_ppo_decisions(ta.get('init', ''))
+    metrics['ppo_decisions_total'] = int(totals['decisions']) + before
+    metrics['ppo_budget_fraction_of_thesis'] = (
+        f"{metrics['ppo_decisions_total'] / THESIS_DECISIONS:.2e}")
     data = (f'{variant} trained with PPO by training/train_ppo.py in the in-process MuJoCo '
             f'environment (gaitnet_training/env.py): {ta["num_envs"]} robots x '
             f'{ta["steps_per_env"]} decisions per iteration, {int(totals["iteration"])} '
@@ -557,8 +578,12 @@ def export(args: Args, model: GaitNetActorCritic, totals: dict[str, float],
                  f'{ta["learning_rate"]:g} (adaptive to KL {ta.get("desired_kl", 0):g}; 0 = '
                  f'fixed), entropy coefficient {ta["entropy_coef"]:g}, anchor '
                  f'{ta.get("anchor_coef", 0):g} x KL(init || policy), curriculum start level '
-                 f'{ta["start_level"]}, top {ta["top_k"]} candidates per leg. The init: '
-                 f'{init_data}')
+                 f'{ta["start_level"]}, top {ta["top_k"]} candidates per leg. '
+                 + (f"With the init's {before} PPO decisions, the policy has had "
+                    f'{metrics["ppo_decisions_total"]} '
+                    f'({metrics["ppo_decisions_total"] / THESIS_DECISIONS:.2%} of the '
+                    "thesis' budget). " if before else '')
+                 + f'The init: {init_data}')
     terrains = {'strip': 'strip terrain at the curriculum levels',
                 'mixed': 'curriculum tiles and the strip, pooled; metrics.csv splits '
                          'survival by terrain'}
