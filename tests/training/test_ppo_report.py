@@ -63,3 +63,25 @@ def test_cli_table_and_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     assert 'no complete metrics row' in capsys.readouterr().err
     with pytest.raises(SystemExit):
         pr.main([str(run), '--every', '0'])
+
+
+def test_a_mixed_run_splits_survival_by_terrain(tmp_path: Path,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    header = HEADER + ',survival_curriculum,survival_strip'
+    rows = ['1,100,10.0,4,0.5,5.0,,0.01,1e-4,0.5,0.20,200,1.0,0.0',
+            '2,200,20.0,2,1.0,5.0,0.02,0.02,2e-4,0.6,0.21,300,1.0,nan',
+            '3,300,30.0,2,0.5,6.0,0.04,0.03,3e-4,0.7,0.22,400,0.0,1.0']
+    folder = tmp_path / 'mixed'
+    folder.mkdir()
+    (folder / 'metrics.csv').write_text('\n'.join([header, *rows]) + '\n')
+    (block,) = pr.blocks(pr.read_metrics(folder / 'metrics.csv'), every=3)
+    # Weighted by each iteration's episodes: (4 x 1 + 2 x 1 + 2 x 0) / 8 on the tiles; the
+    # empty strip cell is left out: (4 x 0 + 2 x 1) / 6.
+    assert block.survival_tiles == pytest.approx(0.75)
+    assert block.survival_strip == pytest.approx(1 / 3)
+    assert pr.main([str(folder), '--every', '3']) == 0
+    out = capsys.readouterr().out
+    assert 'survival tiles / strip' in out and '| 0.750 / 0.333 |' in out
+    # A run on one terrain has no such column.
+    assert pr.main([str(write_run(tmp_path / 'one', ROWS)), '--every', '3']) == 0
+    assert 'tiles / strip' not in capsys.readouterr().out

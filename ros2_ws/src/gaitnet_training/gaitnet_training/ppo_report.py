@@ -61,6 +61,12 @@ class Block:
     swing: float
     decisions_per_s: float
     wall_s: float  # the run's wall time at the block's last iteration
+    # A 'mixed' run's survival on each terrain: survival_curriculum / survival_strip over the
+    # block's iterations, each weighted by its finished episodes (metrics.csv counts the
+    # episodes of both terrains together; the robots are split half and half); nan for a
+    # run on one terrain.
+    survival_tiles: float = math.nan
+    survival_strip: float = math.nan
 
     @property
     def falls_per_1k(self) -> float:
@@ -75,6 +81,14 @@ def _mean(rows: list[dict[str, float]], key: str) -> float:
     values = np.array([r.get(key, math.nan) for r in rows], dtype=float)
     values = values[np.isfinite(values)]
     return float(values.mean()) if values.size else math.nan
+
+
+def _weighted(rows: list[dict[str, float]], key: str) -> float:
+    """The mean of `key` over rows with a finite value, weighted by their episodes."""
+    pairs = [(r.get(key, math.nan), r['episodes']) for r in rows]
+    pairs = [(v, w) for v, w in pairs if math.isfinite(v) and w > 0]
+    total = sum(w for _, w in pairs)
+    return sum(v * w for v, w in pairs) / total if total else math.nan
 
 
 def blocks(rows: list[dict[str, float]], every: int, first: int = 1) -> list[Block]:
@@ -102,7 +116,8 @@ def blocks(rows: list[dict[str, float]], every: int, first: int = 1) -> list[Blo
             anchor_kl=_mean(rs, 'ppo_anchor_kl'), approx_kl=_mean(rs, 'ppo_approx_kl'),
             learning_rate=_mean(rs, 'ppo_learning_rate'), entropy=_mean(rs, 'ppo_entropy'),
             swing=_mean(rs, 'swing_mean'), decisions_per_s=_mean(rs, 'decisions_per_s'),
-            wall_s=rs[-1]['wall_s']))
+            wall_s=rs[-1]['wall_s'], survival_tiles=_weighted(rs, 'survival_curriculum'),
+            survival_strip=_weighted(rs, 'survival_strip')))
     return out
 
 
@@ -112,13 +127,18 @@ def _cell(value: float, fmt: str) -> str:
 
 def table(run: list[Block], total_decisions: int) -> str:
     """The markdown table of `run`'s blocks and a totals line."""
-    lines = ['| iterations | decisions | falls / 1k decisions | episodes (survival) | level '
-             '| KL to init | step KL | learning rate | entropy | swing (s) | decisions/s |',
-             '|---|---|---|---|---|---|---|---|---|---|---|']
+    mixed = any(math.isfinite(b.survival_strip) for b in run)
+    lines = ['| iterations | decisions | falls / 1k decisions | episodes (survival) '
+             + ('| survival tiles / strip (episode-weighted) ' if mixed else '')
+             + '| level | KL to init | step KL | learning rate | entropy | swing (s) '
+             '| decisions/s |',
+             '|---|---|---|---|' + ('---|' if mixed else '') + '---|---|---|---|---|---|---|']
     for b in run:
+        split = (f'| {_cell(b.survival_tiles, ".3f")} / {_cell(b.survival_strip, ".3f")} '
+                 if mixed else '')
         lines.append(
             f'| {b.first}-{b.last} | {b.decisions:,} | {_cell(b.falls_per_1k, ".2f")} '
-            f'| {b.episodes} ({_cell(b.survival, ".3f")}) | {_cell(b.level, ".2f")} '
+            f'| {b.episodes} ({_cell(b.survival, ".3f")}) {split}| {_cell(b.level, ".2f")} '
             f'| {_cell(b.anchor_kl, ".3f")} | {_cell(b.approx_kl, ".3f")} '
             f'| {_cell(b.learning_rate, ".2e")} | {_cell(b.entropy, ".3f")} '
             f'| {_cell(b.swing, ".3f")} | {_cell(b.decisions_per_s, ".0f")} |')
