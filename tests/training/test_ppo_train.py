@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import os
 from pathlib import Path
 import sys
@@ -77,9 +78,14 @@ def test_smoke_resume_and_export(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
     assert len(_rows(out)) == 3
 
     # Export only, an earlier iteration's weights (equal budgets across variants).
+    # It writes nothing into the run folder: args.json stays the training command's, and
+    # no TensorBoard events file appears.
     early = tmp_path / 'gaitnet_it2.pt'
-    assert train_ppo.main(base + ['--resume', '--iterations', '0', '--export-iteration', '2',
-                                  '--export', str(early)]) == 0
+    before = {p: p.stat().st_mtime_ns for p in out.rglob('*')}
+    assert train_ppo.main(base[:-1] + ['--resume', '--iterations', '0',
+                                       '--export-iteration', '2', '--export', str(early)]) == 0
+    assert {p: p.stat().st_mtime_ns for p in out.rglob('*')} == before
+    assert json.loads((out / 'args.json').read_text())['iterations'] == 3
     meta = checkpoint_meta(early)
     assert meta['metrics']['iterations'] == 2 and meta['training_args']['iterations'] == 3
     assert len(_rows(out)) == 3  # nothing trained

@@ -21,9 +21,10 @@ none); the per-iteration log lines go to stdout either way.
 Output safety: an OUT that holds a run (checkpoint.pt, metrics.csv or args.json) is
 refused without --resume (continue it) or --force (start a new run there; the old
 metrics.csv is kept as metrics.<unix time>.csv), and an existing --export file without
---force. --smoke without --out writes into a fresh temporary folder. metrics.csv rows are
-appended whole and synced; a truncated last row (a killed run) is dropped on resume with
-a warning.
+--force. An export-only call (--resume --iterations 0 --export, safe while the run goes
+on) writes nothing into OUT. --smoke without --out writes into a fresh temporary folder.
+metrics.csv rows are appended whole and synced; a truncated last row (a killed run) is
+dropped on resume with a warning.
 
 Outputs in OUT: checkpoint.pt (every iteration; snapshots/it_NNNNN.pt keep each
 iteration's weights for --export-iteration), metrics.csv, TensorBoard events in
@@ -647,8 +648,14 @@ def train(args: Args) -> dict[str, Any]:
         print(f'resumed {ckpt_path} at iteration {totals["iteration"]}', flush=True)
     elif args.resume:
         print(f'no {ckpt_path}: starting a new run', flush=True)
-    atomic_write_text(out / 'args.json', json.dumps(asdict(args), indent=2))
-    logger = Logger(out, tensorboard=not args.no_tensorboard, fresh=not resumed)
+    # An export-only call (--resume --iterations 0 --export, also while the run goes on)
+    # reads the run folder and writes nothing there: args.json stays the training command's.
+    trains = not resumed or totals['iteration'] < args.iterations
+    metrics_path = out / 'metrics.csv'
+    logger = None
+    if trains:
+        atomic_write_text(out / 'args.json', json.dumps(asdict(args), indent=2))
+        logger = Logger(out, tensorboard=not args.no_tensorboard, fresh=not resumed)
     wall0 = time.perf_counter()
     wall_base = totals['wall_s']
     obs = env.reset()
@@ -731,6 +738,7 @@ def train(args: Args) -> dict[str, Any]:
         row['t_network'] = round(stats['t_net'], 3)
         row['t_update'] = round(t_update, 3)
         row['t_rollout'] = round(t_roll, 3)
+        assert logger is not None  # trains
         logger.log(row)
         save_state(ckpt_path, model, ppo, env, int(totals['iteration']), totals, gens, args)
         snap_dir = out / 'snapshots'
@@ -738,7 +746,7 @@ def train(args: Args) -> dict[str, Any]:
         snap = snap_dir / f"it_{int(totals['iteration']):05d}.pt"
         torch.save({'model': model.state_dict(), 'totals': dict(totals)}, snap.with_suffix('.tmp'))
         snap.with_suffix('.tmp').replace(snap)
-        plot_curves(read_metrics(logger.path), out / 'ppo_curves.png', title)
+        plot_curves(read_metrics(metrics_path), out / 'ppo_curves.png', title)
         say(bar, f"it {row['iteration']:4d} dec {row['decisions']:8d} "
                  f"r {row['mean_reward']:+.4f} len {row['ep_length']:6.1f} "
                  f"surv {row['survival']:.2f} lvl {row['level_mean']:.2f} "
@@ -749,11 +757,12 @@ def train(args: Args) -> dict[str, Any]:
                         refresh=False)
         bar.update()
     bar.close()
-    logger.close()
+    if logger is not None:
+        logger.close()
     env.close()
     result: dict[str, Any] = {'totals': totals, 'out': str(out)}
     if args.export:
-        rows = read_metrics(logger.path)
+        rows = read_metrics(metrics_path)
         if args.export_iteration > 0:
             # Export an earlier iteration's weights (equal budgets across variants).
             snap = torch.load(out / 'snapshots' / f'it_{args.export_iteration:05d}.pt',
