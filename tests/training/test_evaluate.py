@@ -210,6 +210,35 @@ def test_compare_and_results_page(scripted_run: Path, tmp_path: Path) -> None:
     assert (root / 'comparison.png').is_file()
     assert '## Gait pattern' in body and '| scripted+hold | 4 |' in body
     assert '## The cells GaitNet and the baseline are compared on' in body
+    # Two folders: paired by seed. A copy with its first survived episode turned into a
+    # fall has one episode only the first folder survived.
+    rows = rows_of(scripted_run)
+    assert rows[0]['survived'] == '1'
+    other = root / 'other'
+    other.mkdir()
+    for f in scripted_run.iterdir():
+        (other / f.name).write_bytes(f.read_bytes())
+    csv_text = (other / 'results.csv').read_text().splitlines()
+    header = csv_text[0].split(',')
+    cells = csv_text[1].split(',')
+    cells[header.index('survived')] = '0'
+    (other / 'results.csv').write_text('\n'.join([csv_text[0], ','.join(cells),
+                                                  *csv_text[2:]]) + '\n')
+    assert compare.main([str(root / 'scripted'), str(other), '--markdown', str(md)]) == 0
+    assert f'| scripted+hold ({other}) | 4 | 1 | 0 | 1 |' in md.read_text()
+
+
+def test_paired_matches_cell_and_seed() -> None:
+    from gaitnet_training.compare import paired
+    a = [{'cell': 'c1', 'seed': '1', 'survived': '1'}, {'cell': 'c1', 'seed': '2',
+                                                        'survived': '0'},
+         {'cell': 'c2', 'seed': '1', 'survived': '1'}, {'cell': 'c3', 'seed': '9',
+                                                        'survived': '1'}]
+    b = [{'cell': 'c1', 'seed': '1', 'survived': '0'}, {'cell': 'c1', 'seed': '2',
+                                                        'survived': '1'},
+         {'cell': 'c2', 'seed': '1', 'survived': '1'}, {'cell': 'c3', 'seed': '8',
+                                                        'survived': '0'}]
+    assert paired(a, b) == (3, 1, 1)  # c3 ran other seeds: not paired
 
 
 def test_wilson_interval() -> None:

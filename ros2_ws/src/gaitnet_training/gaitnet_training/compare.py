@@ -3,6 +3,10 @@ thesis' own overall survival figures as reference rows.
 
     python training/compare.py results/scripted results/single_leg \
         --markdown results/comparison.md --figure results/comparison.png
+
+With two or more folders it also pairs the first with each other one, episode by episode on
+the seeds both ran (same cell and episode seed, same protocol and episode length): the
+episodes only one of the two survived, with the exact McNemar p-value.
 """
 
 from __future__ import annotations
@@ -143,6 +147,36 @@ def figure(summaries: list[dict[str, Any]], path: Path | str) -> None:
     plt.close(fig)
 
 
+def paired(a: list[dict[str, str]], b: list[dict[str, str]]) -> tuple[int, int, int]:
+    """(episodes both ran, only `a` survived, only `b` survived), matched by cell and seed."""
+    base = {(r['cell'], r['seed']): r['survived'] == '1' for r in b}
+    both = [(r['survived'] == '1', base[(r['cell'], r['seed'])]) for r in a
+            if (r['cell'], r['seed']) in base]
+    return (len(both), sum(x and not y for x, y in both), sum(y and not x for x, y in both))
+
+
+def paired_text(folders: list[Path], summaries: list[dict[str, Any]]) -> str:
+    """The first folder paired with each other one (markdown table), or '' for one folder."""
+    from gaitnet_training.make_results import mcnemar_p
+    from gaitnet_training.results_io import read_complete_rows
+    if len(folders) < 2:
+        return ''
+    first = read_complete_rows(folders[0] / 'results.csv')
+    lines = ['', f'Paired by seed with {summaries[0]["policy"]} ({folders[0]}):', '',
+             '| against | paired episodes | only the first survived | only this one survived '
+             '| p |', '|---|---|---|---|---|']
+    for folder, s in zip(folders[1:], summaries[1:]):
+        if (protocol_name(s), s['duration']) != (protocol_name(summaries[0]),
+                                                 summaries[0]['duration']):
+            lines.append(f'| {s["policy"]} ({folder}) | not paired: another protocol or '
+                         'episode length | | | |')
+            continue
+        n, only_a, only_b = paired(first, read_complete_rows(folder / 'results.csv'))
+        lines.append(f'| {s["policy"]} ({folder}) | {n} | {only_a} | {only_b} '
+                     f'| {mcnemar_p(only_a, only_b):.2g} |')
+    return '\n'.join(lines) + '\n'
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     p.add_argument('dirs', nargs='+', help='result folders of training/evaluate.py')
@@ -154,7 +188,7 @@ def main(argv: list[str] | None = None) -> int:
     except FileNotFoundError as exc:
         print(f'compare.py: error: {exc}', file=sys.stderr)
         return 2
-    text = table(summaries)
+    text = table(summaries) + paired_text([Path(d) for d in args.dirs], summaries)
     print(text, end='')
     if args.markdown:
         Path(args.markdown).write_text(text)
