@@ -218,14 +218,24 @@ def test_compare_and_results_page(scripted_run: Path, tmp_path: Path) -> None:
     other.mkdir()
     for f in scripted_run.iterdir():
         (other / f.name).write_bytes(f.read_bytes())
-    csv_text = (other / 'results.csv').read_text().splitlines()
-    header = csv_text[0].split(',')
-    cells = csv_text[1].split(',')
-    cells[header.index('survived')] = '0'
-    (other / 'results.csv').write_text('\n'.join([csv_text[0], ','.join(cells),
-                                                  *csv_text[2:]]) + '\n')
+    with (other / 'results.csv').open(newline='') as f:
+        reader = csv.DictReader(f)
+        fields, copied = reader.fieldnames, list(reader)
+    copied[0]['survived'] = '0'
+    with (other / 'results.csv').open('w', newline='') as f:
+        writer = csv.DictWriter(f, fieldnames=fields)
+        writer.writeheader()
+        writer.writerows(copied)
     assert compare.main([str(root / 'scripted'), str(other), '--markdown', str(md)]) == 0
     assert f'| scripted+hold ({other}) | 4 | 1 | 0 | 1 |' in md.read_text()
+    # Another episode length is not paired; a folder without results.csv is an error.
+    summary = json.loads((other / 'summary.json').read_text())
+    (other / 'summary.json').write_text(json.dumps({**summary, 'duration': 5.0}))
+    assert compare.main([str(root / 'scripted'), str(other), '--markdown', str(md)]) == 0
+    assert 'not paired: another protocol or episode length' in md.read_text()
+    (other / 'summary.json').write_text(json.dumps(summary))
+    (other / 'results.csv').unlink()
+    assert compare.main([str(root / 'scripted'), str(other)]) == 2
 
 
 def test_paired_matches_cell_and_seed() -> None:
@@ -239,6 +249,7 @@ def test_paired_matches_cell_and_seed() -> None:
          {'cell': 'c2', 'seed': '1', 'survived': '1'}, {'cell': 'c3', 'seed': '8',
                                                         'survived': '0'}]
     assert paired(a, b) == (3, 1, 1)  # c3 ran other seeds: not paired
+    assert paired(a[3:], b[3:]) == (0, 0, 0)
 
 
 def test_wilson_interval() -> None:

@@ -75,8 +75,8 @@ def test_a_mixed_run_splits_survival_by_terrain(tmp_path: Path,
     folder.mkdir()
     (folder / 'metrics.csv').write_text('\n'.join([header, *rows]) + '\n')
     (block,) = pr.blocks(pr.read_metrics(folder / 'metrics.csv'), every=3)
-    # Weighted by each iteration's episodes: (4 x 1 + 2 x 1 + 2 x 0) / 8 on the tiles; the
-    # empty strip cell is left out: (4 x 0 + 2 x 1) / 6.
+    # Weighted by each iteration's episodes (both terrains): (4 x 1 + 2 x 1 + 2 x 0) / 8 on
+    # the tiles; the empty strip cell is left out: (4 x 0 + 2 x 1) / 6.
     assert block.survival_tiles == pytest.approx(0.75)
     assert block.survival_strip == pytest.approx(1 / 3)
     assert pr.main([str(folder), '--every', '3']) == 0

@@ -91,6 +91,16 @@ def test_smoke_resume_and_export(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
     assert len(_rows(out)) == 3  # nothing trained
 
 
+def test_export_only_needs_a_trained_run(tmp_path: Path,
+                                        capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / 'typo'
+    with pytest.raises(SystemExit) as exc:
+        train_ppo.main(['--smoke', '--out', str(out), '--resume', '--iterations', '0',
+                        '--export', str(tmp_path / 'x.pt')])
+    assert exc.value.code == 2 and 'nothing to export' in capsys.readouterr().err
+    assert not out.exists() and not (tmp_path / 'x.pt').exists()
+
+
 def test_export_refuses_an_untrained_costmap(tmp_path: Path) -> None:
     args = train_ppo.parse_args(['--smoke', '--costmap', 'random', '--out', str(tmp_path),
                                  '--export', str(tmp_path / 'x.pt')])
@@ -138,6 +148,11 @@ def test_fine_tune_from_init_warms_up_the_critic_first(tmp_path: Path) -> None:
                              metrics={'training_decisions': 123},
                              meta={'totals': {'decisions': 123}})
     assert train_ppo.init_ppo_decisions(str(legacy)) == 123
+    chained = save_checkpoint(tmp_path / 'chained.pt', load_gaitnet(init),
+                              metrics={'training_decisions': 10},
+                              meta={'totals': {'decisions': 10},
+                                    'training_args': {'init': str(legacy)}})
+    assert train_ppo.init_ppo_decisions(str(chained)) == 133  # its own init's added
     clone = save_checkpoint(tmp_path / 'clone.pt', load_gaitnet(init), metrics={'val_ce': 0.6})
     assert train_ppo.init_ppo_decisions(str(clone)) == 0
     assert train_ppo.init_ppo_decisions('') == 0

@@ -149,9 +149,8 @@ def figure(summaries: list[dict[str, Any]], path: Path | str) -> None:
 
 def paired(a: list[dict[str, str]], b: list[dict[str, str]]) -> tuple[int, int, int]:
     """(episodes both ran, only `a` survived, only `b` survived), matched by cell and seed."""
-    base = {(r['cell'], r['seed']): r['survived'] == '1' for r in b}
-    both = [(r['survived'] == '1', base[(r['cell'], r['seed'])]) for r in a
-            if (r['cell'], r['seed']) in base]
+    from gaitnet_training.make_results import paired_rows
+    both = [(x, y) for _, x, y in paired_rows(a, b, key=('cell', 'seed'))]
     return (len(both), sum(x and not y for x, y in both), sum(y and not x for x, y in both))
 
 
@@ -172,6 +171,10 @@ def paired_text(folders: list[Path], summaries: list[dict[str, Any]]) -> str:
                          'episode length | | | |')
             continue
         n, only_a, only_b = paired(first, read_complete_rows(folder / 'results.csv'))
+        if n == 0:
+            lines.append(f'| {s["policy"]} ({folder}) | not paired: no episode seed in '
+                         'common | | | |')
+            continue
         lines.append(f'| {s["policy"]} ({folder}) | {n} | {only_a} | {only_b} '
                      f'| {mcnemar_p(only_a, only_b):.2g} |')
     return '\n'.join(lines) + '\n'
@@ -188,7 +191,12 @@ def main(argv: list[str] | None = None) -> int:
     except FileNotFoundError as exc:
         print(f'compare.py: error: {exc}', file=sys.stderr)
         return 2
-    text = table(summaries) + paired_text([Path(d) for d in args.dirs], summaries)
+    try:
+        text = table(summaries) + paired_text([Path(d) for d in args.dirs], summaries)
+    except (OSError, KeyError) as exc:
+        print(f'compare.py: error: a results.csv is missing or lacks a column ({exc})',
+              file=sys.stderr)
+        return 2
     print(text, end='')
     if args.markdown:
         Path(args.markdown).write_text(text)

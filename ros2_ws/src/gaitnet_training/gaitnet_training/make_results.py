@@ -337,13 +337,15 @@ PAIRS = HOLD_PAIRS + (('gaitnet_acyclic', 'single_leg'), ('gaitnet_acyclic', 'ga
                       ('gaitnet_ppo', 'gaitnet'))
 
 
-def paired_rows(a: list[dict[str, str]], b: list[dict[str, str]]
+def paired_rows(a: list[dict[str, str]], b: list[dict[str, str]],
+                key: tuple[str, ...] = ('cell', 'trial')
                 ) -> list[tuple[dict[str, str], bool, bool]]:
-    """The episodes of `a` that `b` also ran (same cell and trial, so the same seed): each
+    """The episodes of `a` that `b` also ran (the same `key` columns: cell and trial, so the
+    same seed within one seed set; ('cell', 'seed') across folders of any seed set): each
     row of `a` with whether `a` and `b` survived it."""
-    base = {(r['cell'], r['trial']): r['survived'] == '1' for r in b}
-    return [(r, r['survived'] == '1', base[(r['cell'], r['trial'])]) for r in a
-            if (r['cell'], r['trial']) in base]
+    base = {tuple(r[k] for k in key): r['survived'] == '1' for r in b}
+    return [(r, r['survived'] == '1', base[tuple(r[k] for k in key)]) for r in a
+            if tuple(r[k] for k in key) in base]
 
 
 def paired_lines(a: list[dict[str, str]], b: list[dict[str, str]], name_a: str = 'GaitNet',

@@ -6,7 +6,8 @@
 Reads OUT/metrics.csv of training/train_ppo.py (one row per iteration) and prints, per block:
 the iterations and the decisions they collected, the falls per 1,000 decisions (episodes
 that ended in a failure termination, not a time-out, over the decisions), the finished
-episodes and their survival, the mean curriculum level, the policy's KL to its --init
+episodes and their survival (for a --terrain mixed run also per terrain, approximately:
+see Block), the mean curriculum level, the policy's KL to its --init
 (`ppo_anchor_kl`, empty without an anchor), the step KL, the adaptive learning rate, the
 policy entropy, the mean swing duration and the rollout's decisions/s. A last line gives the
 run's totals. docs/ppo_training.md quotes these tables.
@@ -61,10 +62,10 @@ class Block:
     swing: float
     decisions_per_s: float
     wall_s: float  # the run's wall time at the block's last iteration
-    # A 'mixed' run's survival on each terrain: survival_curriculum / survival_strip over the
-    # block's iterations, each weighted by its finished episodes (metrics.csv counts the
-    # episodes of both terrains together; the robots are split half and half); nan for a
-    # run on one terrain.
+    # A 'mixed' run's survival on each terrain, approximate: survival_curriculum /
+    # survival_strip over the block's iterations, each weighted by the iteration's finished
+    # episodes of both terrains (metrics.csv has no per-terrain count, and the terrain that
+    # falls more finishes more episodes); nan for a run on one terrain.
     survival_tiles: float = math.nan
     survival_strip: float = math.nan
 
@@ -129,7 +130,7 @@ def table(run: list[Block], total_decisions: int) -> str:
     """The markdown table of `run`'s blocks and a totals line."""
     mixed = any(math.isfinite(b.survival_strip) for b in run)
     lines = ['| iterations | decisions | falls / 1k decisions | episodes (survival) '
-             + ('| survival tiles / strip (episode-weighted) ' if mixed else '')
+             + ('| survival tiles / strip (approx.) ' if mixed else '')
              + '| level | KL to init | step KL | learning rate | entropy | swing (s) '
              '| decisions/s |',
              '|---|---|---|---|' + ('---|' if mixed else '') + '---|---|---|---|---|---|---|']

@@ -259,6 +259,10 @@ def check_outputs(args: Args) -> None:
     if args.export and not args.force:
         refuse_existing([Path(args.export), Path(args.export).with_suffix('.md')],
                         what='--export file')
+    if args.export and args.iterations == 0 and not (out / 'checkpoint.pt').is_file():
+        print(f'error: nothing to export: {out} holds no checkpoint.pt (train it first, or '
+              'give --iterations)', file=sys.stderr)
+        raise SystemExit(2)
 
 
 def load_run_checkpoint(path: Path) -> dict[str, Any]:
@@ -510,16 +514,21 @@ def init_ppo_decisions(init: str) -> int:
 
     A PPO export records its own (training_decisions, with meta 'totals') and, from this
     version on, ppo_decisions_total: its own plus its init's, so a staged run's card states
-    the whole budget of the policy it ships."""
-    if not init:
-        return 0
-    meta = checkpoint_meta(init)
-    metrics = meta.get('metrics') or {}
-    if 'ppo_decisions_total' in metrics:
-        return int(metrics['ppo_decisions_total'])
-    if 'totals' in meta:  # a PPO export written before ppo_decisions_total existed
-        return int(metrics.get('training_decisions', meta['totals'].get('decisions', 0)))
-    return 0
+    the whole budget of the policy it ships. An export written before ppo_decisions_total
+    existed adds its own init's, followed while that file is at hand."""
+    seen: set[str] = set()
+    total = 0
+    while init and init not in seen and Path(init).is_file():
+        seen.add(init)
+        meta = checkpoint_meta(init)
+        metrics = meta.get('metrics') or {}
+        if 'ppo_decisions_total' in metrics:
+            return total + int(metrics['ppo_decisions_total'])
+        if 'totals' not in meta:  # not a PPO export: a behaviour clone
+            break
+        total += int(metrics.get('training_decisions', meta['totals'].get('decisions', 0)))
+        init = str((meta.get('training_args') or {}).get('init') or '')
+    return total
 
 
 def export(args: Args, model: GaitNetActorCritic, totals: dict[str, float],
@@ -592,8 +601,9 @@ def export(args: Args, model: GaitNetActorCritic, totals: dict[str, float],
     notes = (f'Training metrics are from the training rollouts (stochastic policy, {terrain}, '
              'sampled commands), not the thesis evaluation protocol: run training/evaluate.py for '
              'survival on the strip grid. The budget is orders of magnitude below the '
-             "thesis' (see budget_fraction_of_thesis): treat this checkpoint as an early "
-             'PPO snapshot, not a reproduction of the thesis results.')
+             "thesis' (see ppo_budget_fraction_of_thesis, with the init's PPO decisions): "
+             'treat this checkpoint as an early PPO snapshot, not a reproduction of the '
+             'thesis results.')
     digest = re.search(r'sha256 ([0-9a-f]+)', costmap_desc)
     meta = {'costmap_sha256': digest.group(1) if digest else '',
             'args': asdict(args), 'training_args': training_args or asdict(args),
@@ -738,7 +748,8 @@ def train(args: Args) -> dict[str, Any]:
         row['t_network'] = round(stats['t_net'], 3)
         row['t_update'] = round(t_update, 3)
         row['t_rollout'] = round(t_roll, 3)
-        assert logger is not None  # trains
+        if logger is None:  # the loop runs only when this call trains
+            raise RuntimeError('no metrics logger in a training call')
         logger.log(row)
         save_state(ckpt_path, model, ppo, env, int(totals['iteration']), totals, gens, args)
         snap_dir = out / 'snapshots'
@@ -762,7 +773,9 @@ def train(args: Args) -> dict[str, Any]:
     env.close()
     result: dict[str, Any] = {'totals': totals, 'out': str(out)}
     if args.export:
-        rows = read_metrics(metrics_path)
+        # metrics.csv may already hold rows of iterations past the loaded weights (a run that
+        # goes on while this exports): the card describes the weights' own iterations.
+        rows = [r for r in read_metrics(metrics_path) if r['iteration'] <= totals['iteration']]
         if args.export_iteration > 0:
             # Export an earlier iteration's weights (equal budgets across variants).
             snap = torch.load(out / 'snapshots' / f'it_{args.export_iteration:05d}.pt',
