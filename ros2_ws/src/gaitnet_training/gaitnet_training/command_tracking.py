@@ -244,7 +244,7 @@ def paired(a: list[dict[str, str]], b: list[dict[str, str]]
 def paired_text(name_a: str, name_b: str, folder_b: Path,
                 pairs: dict[str, tuple[int, int, int]]) -> str:
     """The lines of --paired-with (terrains in TERRAINS order)."""
-    from gaitnet_training.make_results import mcnemar_p
+    from gaitnet_training.results_io import mcnemar_p
     head = f'\nPaired by seed with `{name_b}` ({folder_b}): '
     if not pairs:
         return head + 'no episode of the two runs pairs.\n'

@@ -20,6 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from gaitnet_training.results_io import mcnemar_p, paired_rows, read_complete_rows
+
 # Mean survival over the thesis' 9 x 4 grid, 50 trials of 20 s per cell (sections 4.3-4.5).
 THESIS_SURVIVAL: dict[str, tuple[str, float]] = {
     'gaitnet': ('GaitNet (thesis Fig 4.10)', 0.694),
@@ -149,15 +151,12 @@ def figure(summaries: list[dict[str, Any]], path: Path | str) -> None:
 
 def paired(a: list[dict[str, str]], b: list[dict[str, str]]) -> tuple[int, int, int]:
     """(episodes both ran, only `a` survived, only `b` survived), matched by cell and seed."""
-    from gaitnet_training.make_results import paired_rows
     both = [(x, y) for _, x, y in paired_rows(a, b, key=('cell', 'seed'))]
     return (len(both), sum(x and not y for x, y in both), sum(y and not x for x, y in both))
 
 
 def paired_text(folders: list[Path], summaries: list[dict[str, Any]]) -> str:
     """The first folder paired with each other one (markdown table), or '' for one folder."""
-    from gaitnet_training.make_results import mcnemar_p
-    from gaitnet_training.results_io import read_complete_rows
     if len(folders) < 2:
         return ''
     first = read_complete_rows(folders[0] / 'results.csv')

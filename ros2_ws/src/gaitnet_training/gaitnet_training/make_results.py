@@ -38,6 +38,8 @@ from gaitnet_training.results_io import (
     SUPERSEDED,
     cell_name,
     is_legacy,
+    mcnemar_p,
+    paired_rows,
     provenance_problem,
     superseded,
 )
@@ -311,15 +313,6 @@ def key_cell_lines(root: Path, folders: list[Path],
     return out
 
 
-def mcnemar_p(b: int, c: int) -> float:
-    """Exact two-sided McNemar p-value of b vs c discordant pairs (binomial, p = 1/2)."""
-    n = b + c
-    if n == 0:
-        return 1.0
-    tail = sum(math.comb(n, i) for i in range(min(b, c) + 1))
-    return min(1.0, 2.0 * tail / 2.0 ** n)
-
-
 # Policies on the shipped controller (stance hold), compared episode by episode (policy,
 # reference): on the key cells, and per void density over every cell two grids share.
 HOLD_PAIRS = (('gaitnet_dagger_hold_overlap', 'single_leg_hold'),
@@ -335,17 +328,6 @@ HOLD_PAIRS = (('gaitnet_dagger_hold_overlap', 'single_leg_hold'),
 PAIRS = HOLD_PAIRS + (('gaitnet_acyclic', 'single_leg'), ('gaitnet_acyclic', 'gaitnet'),
                       ('gaitnet', 'single_leg'), ('gaitnet_ppo', 'single_leg'),
                       ('gaitnet_ppo', 'gaitnet'))
-
-
-def paired_rows(a: list[dict[str, str]], b: list[dict[str, str]],
-                key: tuple[str, ...] = ('cell', 'trial')
-                ) -> list[tuple[dict[str, str], bool, bool]]:
-    """The episodes of `a` that `b` also ran (the same `key` columns: cell and trial, so the
-    same seed within one seed set; ('cell', 'seed') across folders of any seed set): each
-    row of `a` with whether `a` and `b` survived it."""
-    base = {tuple(r[k] for k in key): r['survived'] == '1' for r in b}
-    return [(r, r['survived'] == '1', base[tuple(r[k] for k in key)]) for r in a
-            if tuple(r[k] for k in key) in base]
 
 
 def paired_lines(a: list[dict[str, str]], b: list[dict[str, str]], name_a: str = 'GaitNet',

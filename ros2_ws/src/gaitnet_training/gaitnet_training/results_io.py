@@ -11,6 +11,9 @@ evaluate.py resumes only with the same tag, and provenance_problem() names any r
 does not match its folder (copied from another folder, or run by another commit). Folders
 from before the column are legacy: their rows cannot be checked. A folder with a
 SUPERSEDED file is left out of the reports; the file says why.
+
+Paired comparisons: paired_rows() matches two folders' episodes (same cell and trial, or
+cell and seed), mcnemar_p() is the exact test on the episodes only one survived.
 """
 
 from __future__ import annotations
@@ -126,3 +129,23 @@ def provenance_problem(folder: Path) -> str:
 __all__ = ['PROVENANCE', 'SUPERSEDED', 'cell_name', 'complete_rows', 'config_digest',
            'is_legacy', 'parse_swings', 'provenance_problem', 'provenance_tag',
            'read_complete_rows', 'superseded']
+
+
+def mcnemar_p(b: int, c: int) -> float:
+    """Exact two-sided McNemar p-value of b vs c discordant pairs (binomial, p = 1/2)."""
+    n = b + c
+    if n == 0:
+        return 1.0
+    tail = sum(math.comb(n, i) for i in range(min(b, c) + 1))
+    return min(1.0, 2.0 * tail / 2.0 ** n)
+
+
+def paired_rows(a: list[dict[str, str]], b: list[dict[str, str]],
+                key: tuple[str, ...] = ('cell', 'trial')
+                ) -> list[tuple[dict[str, str], bool, bool]]:
+    """The episodes of `a` that `b` also ran (the same `key` columns: cell and trial, so the
+    same seed within one seed set; ('cell', 'seed') across folders of any seed set): each
+    row of `a` with whether `a` and `b` survived it."""
+    base = {tuple(r[k] for k in key): r['survived'] == '1' for r in b}
+    return [(r, r['survived'] == '1', base[tuple(r[k] for k in key)]) for r in a
+            if tuple(r[k] for k in key) in base]

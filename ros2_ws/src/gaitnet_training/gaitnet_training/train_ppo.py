@@ -259,9 +259,13 @@ def check_outputs(args: Args) -> None:
     if args.export and not args.force:
         refuse_existing([Path(args.export), Path(args.export).with_suffix('.md')],
                         what='--export file')
-    if args.export and args.iterations == 0 and not (out / 'checkpoint.pt').is_file():
-        print(f'error: nothing to export: {out} holds no checkpoint.pt (train it first, or '
-              'give --iterations)', file=sys.stderr)
+    # --resume --iterations 0 --export exports a run's weights; with no run there (a typo
+    # in --out) it would export a fresh net. Without --resume it exports the --init or
+    # fresh net on purpose.
+    if (args.resume and args.export and args.iterations == 0
+            and not (out / 'checkpoint.pt').is_file()):
+        print(f'error: nothing to export: {out} holds no checkpoint.pt (check --out, or drop '
+              '--resume to export the --init net)', file=sys.stderr)
         raise SystemExit(2)
 
 
