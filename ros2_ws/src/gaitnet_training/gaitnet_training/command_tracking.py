@@ -57,6 +57,7 @@ import numpy as np
 
 from gaitnet_training.fanout import add_arguments, check_backend, fan_out
 from gaitnet_training.outputs import append_line, atomic_write_text, csv_line
+from gaitnet_training.results_io import mcnemar_p, paired_rows
 
 TILE_M = 10.0  # m, the void tile's side: 20 s at 0.2 m/s from its centre stays on it
 VOID_DENSITY = 0.2
@@ -227,15 +228,8 @@ def paired(a: list[dict[str, str]], b: list[dict[str, str]]
            ) -> dict[str, tuple[int, int, int]]:
     """Per terrain: (episodes both ran, only `a` survived, only `b` survived). Episodes pair
     on PAIR_COLUMNS: the same terrain, command and episode index, and the same seed."""
-    def key(r: dict[str, str]) -> tuple[str, ...]:
-        return tuple(r[k] for k in PAIR_COLUMNS)
-
-    other = {key(r): r['survived'] == '1' for r in b}
     out: dict[str, tuple[int, int, int]] = {}
-    for r in a:
-        if key(r) not in other:
-            continue
-        x, y = r['survived'] == '1', other[key(r)]
+    for r, x, y in paired_rows(a, b, key=PAIR_COLUMNS):
         n, only_a, only_b = out.get(r['terrain'], (0, 0, 0))
         out[r['terrain']] = (n + 1, only_a + (x and not y), only_b + (y and not x))
     return out
@@ -244,7 +238,6 @@ def paired(a: list[dict[str, str]], b: list[dict[str, str]]
 def paired_text(name_a: str, name_b: str, folder_b: Path,
                 pairs: dict[str, tuple[int, int, int]]) -> str:
     """The lines of --paired-with (terrains in TERRAINS order)."""
-    from gaitnet_training.results_io import mcnemar_p
     head = f'\nPaired by seed with `{name_b}` ({folder_b}): '
     if not pairs:
         return head + 'no episode of the two runs pairs.\n'

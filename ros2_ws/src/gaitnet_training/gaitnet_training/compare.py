@@ -190,8 +190,9 @@ def main(argv: list[str] | None = None) -> int:
     except FileNotFoundError as exc:
         print(f'compare.py: error: {exc}', file=sys.stderr)
         return 2
+    text = table(summaries)
     try:
-        text = table(summaries) + paired_text([Path(d) for d in args.dirs], summaries)
+        text += paired_text([Path(d) for d in args.dirs], summaries)
     except (OSError, KeyError) as exc:
         print(f'compare.py: error: a results.csv is missing or lacks a column ({exc})',
               file=sys.stderr)

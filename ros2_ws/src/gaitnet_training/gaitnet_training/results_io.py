@@ -126,11 +126,6 @@ def provenance_problem(folder: Path) -> str:
     return ''
 
 
-__all__ = ['PROVENANCE', 'SUPERSEDED', 'cell_name', 'complete_rows', 'config_digest',
-           'is_legacy', 'parse_swings', 'provenance_problem', 'provenance_tag',
-           'read_complete_rows', 'superseded']
-
-
 def mcnemar_p(b: int, c: int) -> float:
     """Exact two-sided McNemar p-value of b vs c discordant pairs (binomial, p = 1/2)."""
     n = b + c
@@ -149,3 +144,8 @@ def paired_rows(a: list[dict[str, str]], b: list[dict[str, str]],
     base = {tuple(r[k] for k in key): r['survived'] == '1' for r in b}
     return [(r, r['survived'] == '1', base[tuple(r[k] for k in key)]) for r in a
             if tuple(r[k] for k in key) in base]
+
+
+__all__ = ['PROVENANCE', 'SUPERSEDED', 'cell_name', 'complete_rows', 'config_digest',
+           'is_legacy', 'mcnemar_p', 'paired_rows', 'parse_swings', 'provenance_problem',
+           'provenance_tag', 'read_complete_rows', 'superseded']
