@@ -28,7 +28,7 @@ from gaitnet_planner.policies import (
     make_policy,
     overlap_blocked,
 )
-from gaitnet_planner.registry import DEFAULT_POLICY
+from gaitnet_planner.registry import ABLATION_COST, ABLATION_DURATION, DEFAULT_POLICY, POLICIES
 import numpy as np
 import pytest
 import torch
@@ -240,8 +240,11 @@ def test_make_policy_reports_a_missing_checkpoint(tmp_path: Path) -> None:
 def test_make_policy_checks_the_ablation_matches_the_policy(tmp_path: Path) -> None:
     costmap = save_checkpoint(tmp_path / 'costmap.pt', CostMapModel(), commit='test')
     plain = save_checkpoint(tmp_path / 'plain.pt', GaitNetActorCritic(), commit='test')
-    for policy, flag in (('gaitnet_cost_ablated', 'ablate_cost'),
-                         ('gaitnet_duration_ablated', 'fixed_duration')):
+    flags = {ABLATION_COST: 'ablate_cost', ABLATION_DURATION: 'fixed_duration'}
+    ablations = [(e.name, flags[e.ablation]) for e in POLICIES.values() if e.ablation]
+    assert ('gaitnet_cost_ablated', 'ablate_cost') in ablations
+    assert ('gaitnet_duration_ablated', 'fixed_duration') in ablations
+    for policy, flag in ablations:
         with pytest.raises(CheckpointError, match=f'plain.pt: policy {policy} .*{flag}'):
             make_policy(PlannerConfig(policy=policy, costmap_model=str(costmap),
                                       gaitnet_model=str(plain)))

@@ -55,6 +55,8 @@ from gaitnet_planner.networks import (
 )
 from gaitnet_planner.observations import build_xc, build_xg
 from gaitnet_planner.registry import (
+    ABLATION_COST,
+    ABLATION_DURATION,
     DEFAULT_POLICY,
     KIND_SCRIPTED,
     KIND_SINGLE_LEG,
@@ -348,11 +350,12 @@ def make_policy(cfg: PlannerConfig) -> Policy:
     gaitnet = load_gaitnet(gaitnet_path)
     if not cfg.costmap_model:  # the cost-map net this GaitNet was trained on
         costmap = load_costmap(paired_costmap(gaitnet_path))
-    if cfg.policy == 'gaitnet_cost_ablated' and not gaitnet.cfg.ablate_cost:
-        raise CheckpointError(f'{gaitnet_path}: policy gaitnet_cost_ablated needs a '
+    ablation = policy_entry(cfg.policy).ablation
+    if ablation == ABLATION_COST and not gaitnet.cfg.ablate_cost:
+        raise CheckpointError(f'{gaitnet_path}: policy {cfg.policy} needs a '
                               f'checkpoint trained with ablate_cost=True')
-    if cfg.policy == 'gaitnet_duration_ablated' and gaitnet.cfg.fixed_duration is None:
-        raise CheckpointError(f'{gaitnet_path}: policy gaitnet_duration_ablated needs a '
+    if ablation == ABLATION_DURATION and gaitnet.cfg.fixed_duration is None:
+        raise CheckpointError(f'{gaitnet_path}: policy {cfg.policy} needs a '
                               f'checkpoint trained with a fixed_duration')
     top_k = cfg.top_k if cfg.top_k > 0 else gaitnet.cfg.top_k
     cand = candidate_config(gaitnet.cfg, top_k=top_k, noise=cfg.noise,

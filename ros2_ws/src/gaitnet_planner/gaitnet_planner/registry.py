@@ -15,6 +15,8 @@ KIND_SCRIPTED = 'scripted'  # no network: gaitnet_planner.scripted
 KIND_SINGLE_LEG = 'single_leg'  # cost-map net only: policies.SingleLegPolicy
 KIND_GAITNET = 'gaitnet'  # cost-map net + GaitNet actor: policies.GaitNetPolicy
 COSTMAP_CHECKPOINT = 'costmap.pt'  # the default cost-map net (models/)
+ABLATION_COST = 'cost'  # the thesis' Cost-Ablated GaitNet: candidate costs zeroed
+ABLATION_DURATION = 'duration'  # the thesis' Duration-Ablated GaitNet: one swing duration
 
 
 @dataclass(frozen=True)
@@ -25,6 +27,7 @@ class PolicyEntry:
     kind: str  # KIND_SCRIPTED | KIND_SINGLE_LEG | KIND_GAITNET
     checkpoint: str  # file in models/ ('' = none: scripted)
     card: str  # one line: what it is (the model card is the checkpoint's .md)
+    ablation: str = ''  # ABLATION_COST | ABLATION_DURATION: the checkpoint must be one
 
     @property
     def card_file(self) -> str:
@@ -32,8 +35,8 @@ class PolicyEntry:
         return self.checkpoint[:-len('.pt')] + '.md' if self.checkpoint else ''
 
 
-def _gaitnet(name: str, card: str) -> PolicyEntry:
-    return PolicyEntry(name, KIND_GAITNET, f'{name}.pt', card)
+def _gaitnet(name: str, card: str, ablation: str = '') -> PolicyEntry:
+    return PolicyEntry(name, KIND_GAITNET, f'{name}.pt', card, ablation)
 
 
 POLICIES: dict[str, PolicyEntry] = {e.name: e for e in (
@@ -51,8 +54,10 @@ POLICIES: dict[str, PolicyEntry] = {e.name: e for e in (
     _gaitnet('gaitnet_omni_ppo', 'gaitnet_omni fine-tuned with PPO on A.3 commands on the '
                                  'curriculum tiles'),
     _gaitnet('gaitnet_ppo', 'gaitnet fine-tuned with PPO on the curriculum'),
-    _gaitnet('gaitnet_cost_ablated', 'ablation: GaitNet cloned without the candidate costs'),
-    _gaitnet('gaitnet_duration_ablated', 'ablation: GaitNet cloned with a fixed swing duration'),
+    _gaitnet('gaitnet_cost_ablated', 'ablation: GaitNet cloned without the candidate costs',
+             ABLATION_COST),
+    _gaitnet('gaitnet_duration_ablated', 'ablation: GaitNet cloned with a fixed swing duration',
+             ABLATION_DURATION),
 )}
 POLICY_NAMES: tuple[str, ...] = tuple(POLICIES)
 DEFAULT_POLICY = 'gaitnet_omni'
@@ -70,6 +75,6 @@ def policy_help() -> str:
     return '; '.join(f'{e.name}: {e.card}' for e in POLICIES.values())
 
 
-__all__ = ['COSTMAP_CHECKPOINT', 'DEFAULT_POLICY', 'KIND_GAITNET', 'KIND_SCRIPTED',
-           'KIND_SINGLE_LEG', 'POLICIES', 'POLICY_NAMES', 'PolicyEntry', 'policy_entry',
-           'policy_help']
+__all__ = ['ABLATION_COST', 'ABLATION_DURATION', 'COSTMAP_CHECKPOINT', 'DEFAULT_POLICY',
+           'KIND_GAITNET', 'KIND_SCRIPTED', 'KIND_SINGLE_LEG', 'POLICIES', 'POLICY_NAMES',
+           'PolicyEntry', 'policy_entry', 'policy_help']
