@@ -58,6 +58,8 @@ POLICIES: dict[str, PolicyEntry] = {e.name: e for e in (
              ABLATION_COST),
     _gaitnet('gaitnet_duration_ablated', 'ablation: GaitNet cloned with a fixed swing duration',
              ABLATION_DURATION),
+    _gaitnet('gaitnet_cost_ablated_ppo', "ablation: gaitnet_omni_ppo's recipe and budget "
+                                         'without the candidate costs', ABLATION_COST),
 )}
 POLICY_NAMES: tuple[str, ...] = tuple(POLICIES)
 DEFAULT_POLICY = 'gaitnet_omni'
