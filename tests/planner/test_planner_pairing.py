@@ -4,9 +4,15 @@ from __future__ import annotations
 
 import hashlib
 
-from gaitnet_planner.checkpoints import CheckpointError, default_model_path, save_checkpoint
+from gaitnet_planner.checkpoints import (
+    CheckpointError,
+    default_model_path,
+    load_gaitnet,
+    save_checkpoint,
+)
 from gaitnet_planner.networks import GaitNetActorCritic, GaitNetConfig
 from gaitnet_planner.policies import paired_costmap
+from gaitnet_planner.registry import ABLATION_COST, ABLATION_DURATION, POLICIES
 import pytest
 
 
@@ -35,3 +41,19 @@ def test_shipped_gaitnets_pair_with_the_net_they_were_trained_on() -> None:
     # The acyclic GaitNet imitated its teacher through the current cost-map net.
     assert paired_costmap(default_model_path('gaitnet_acyclic')) == default_model_path('costmap')
     assert paired_costmap(default_model_path('gaitnet_dagger')) == default_model_path('costmap')
+    for name in ('gaitnet_omni', 'gaitnet_omni_ppo', 'gaitnet_cost_ablated_ppo'):
+        assert paired_costmap(default_model_path(name)) == default_model_path('costmap'), name
+
+
+def test_shipped_ablations_are_ablated_checkpoints() -> None:
+    # A policy the registry marks ablated ships a checkpoint trained that way.
+    ablated = [e for e in POLICIES.values() if e.ablation]
+    assert {'gaitnet_cost_ablated', 'gaitnet_duration_ablated',
+            'gaitnet_cost_ablated_ppo'} <= {e.name for e in ablated}
+    for entry in ablated:
+        cfg = load_gaitnet(default_model_path(entry.name)).cfg
+        if entry.ablation == ABLATION_COST:
+            assert cfg.ablate_cost and cfg.fixed_duration is None, entry.name
+        else:
+            assert entry.ablation == ABLATION_DURATION, entry.name
+            assert cfg.fixed_duration is not None and not cfg.ablate_cost, entry.name

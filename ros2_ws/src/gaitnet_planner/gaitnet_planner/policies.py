@@ -337,7 +337,8 @@ def make_policy(cfg: PlannerConfig) -> Policy:
     Raises CheckpointError (naming the file) when a checkpoint is missing or unusable.
     """
     torch.set_num_threads(1)
-    kind = policy_entry(cfg.policy).kind
+    entry = policy_entry(cfg.policy)
+    kind = entry.kind
     if kind == KIND_SCRIPTED:
         return ScriptedPolicy(ScriptedConfig(pattern=cfg.scripted_pattern))
     costmap = load_costmap(cfg.costmap_model or default_model_path('costmap'))
@@ -350,11 +351,10 @@ def make_policy(cfg: PlannerConfig) -> Policy:
     gaitnet = load_gaitnet(gaitnet_path)
     if not cfg.costmap_model:  # the cost-map net this GaitNet was trained on
         costmap = load_costmap(paired_costmap(gaitnet_path))
-    ablation = policy_entry(cfg.policy).ablation
-    if ablation == ABLATION_COST and not gaitnet.cfg.ablate_cost:
+    if entry.ablation == ABLATION_COST and not gaitnet.cfg.ablate_cost:
         raise CheckpointError(f'{gaitnet_path}: policy {cfg.policy} needs a '
                               f'checkpoint trained with ablate_cost=True')
-    if ablation == ABLATION_DURATION and gaitnet.cfg.fixed_duration is None:
+    if entry.ablation == ABLATION_DURATION and gaitnet.cfg.fixed_duration is None:
         raise CheckpointError(f'{gaitnet_path}: policy {cfg.policy} needs a '
                               f'checkpoint trained with a fixed_duration')
     top_k = cfg.top_k if cfg.top_k > 0 else gaitnet.cfg.top_k
