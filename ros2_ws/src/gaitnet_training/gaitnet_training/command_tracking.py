@@ -57,7 +57,7 @@ import numpy as np
 
 from gaitnet_training.fanout import add_arguments, check_backend, fan_out
 from gaitnet_training.outputs import append_line, atomic_write_text, csv_line
-from gaitnet_training.results_io import mcnemar_p, paired_rows
+from gaitnet_training.results_io import discordant, mcnemar_p, paired_rows
 
 TILE_M = 10.0  # m, the void tile's side: 20 s at 0.2 m/s from its centre stays on it
 VOID_DENSITY = 0.2
@@ -228,11 +228,10 @@ def paired(a: list[dict[str, str]], b: list[dict[str, str]]
            ) -> dict[str, tuple[int, int, int]]:
     """Per terrain: (episodes both ran, only `a` survived, only `b` survived). Episodes pair
     on PAIR_COLUMNS: the same terrain, command and episode index, and the same seed."""
-    out: dict[str, tuple[int, int, int]] = {}
-    for r, x, y in paired_rows(a, b, key=PAIR_COLUMNS):
-        n, only_a, only_b = out.get(r['terrain'], (0, 0, 0))
-        out[r['terrain']] = (n + 1, only_a + (x and not y), only_b + (y and not x))
-    return out
+    per: dict[str, list[tuple[dict[str, str], bool, bool]]] = {}
+    for pair in paired_rows(a, b, key=PAIR_COLUMNS):
+        per.setdefault(pair[0]['terrain'], []).append(pair)
+    return {terrain: discordant(pairs) for terrain, pairs in per.items()}
 
 
 def paired_text(name_a: str, name_b: str, folder_b: Path,

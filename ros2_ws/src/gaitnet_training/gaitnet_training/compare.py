@@ -20,7 +20,12 @@ from typing import Any
 
 import numpy as np
 
-from gaitnet_training.results_io import mcnemar_p, paired_rows, read_complete_rows
+from gaitnet_training.results_io import (
+    discordant,
+    mcnemar_p,
+    paired_rows,
+    read_complete_rows,
+)
 
 # Mean survival over the thesis' 9 x 4 grid, 50 trials of 20 s per cell (sections 4.3-4.5).
 THESIS_SURVIVAL: dict[str, tuple[str, float]] = {
@@ -151,8 +156,7 @@ def figure(summaries: list[dict[str, Any]], path: Path | str) -> None:
 
 def paired(a: list[dict[str, str]], b: list[dict[str, str]]) -> tuple[int, int, int]:
     """(episodes both ran, only `a` survived, only `b` survived), matched by cell and seed."""
-    both = [(x, y) for _, x, y in paired_rows(a, b, key=('cell', 'seed'))]
-    return (len(both), sum(x and not y for x, y in both), sum(y and not x for x, y in both))
+    return discordant(paired_rows(a, b, key=('cell', 'seed')))
 
 
 def paired_text(folders: list[Path], summaries: list[dict[str, Any]]) -> str:

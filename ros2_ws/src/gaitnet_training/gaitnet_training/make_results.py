@@ -37,6 +37,7 @@ from gaitnet_training.paths import REPO
 from gaitnet_training.results_io import (
     SUPERSEDED,
     cell_name,
+    discordant,
     is_legacy,
     mcnemar_p,
     paired_rows,
@@ -339,10 +340,8 @@ def paired_lines(a: list[dict[str, str]], b: list[dict[str, str]], name_a: str =
            f'{name_b} survived | p |', '|---|---|---|---|---|']
     for d, v in KEY_CELLS:
         cell = cell_name(d, v)
-        pairs = [(x, y) for r, x, y in both if r['cell'] == cell]
-        only_a = sum(x and not y for x, y in pairs)
-        only_b = sum(y and not x for x, y in pairs)
-        out.append(f'| {100 * d:.0f}%, {v:.2f} | {len(pairs)} | {only_a} | {only_b} | '
+        n, only_a, only_b = discordant(p for p in both if p[0]['cell'] == cell)
+        out.append(f'| {100 * d:.0f}%, {v:.2f} | {n} | {only_a} | {only_b} | '
                    f'{mcnemar_p(only_a, only_b):.3g} |')
     return out + ['']
 
@@ -690,10 +689,8 @@ def survival_pair_lines(runs: list[tuple[Path, dict[str, Any], list[dict[str, st
             hard = [(r, x, y) for r, x, y in both if in_block(r)]
             cells = []
             for group in (both, hard):
-                only_a = sum(x and not y for _, x, y in group)
-                only_b = sum(y and not x for _, x, y in group)
-                cells += [str(len(group)), str(only_a), str(only_b),
-                          f'{mcnemar_p(only_a, only_b):.3g}']
+                n, only_a, only_b = discordant(group)
+                cells += [str(n), str(only_a), str(only_b), f'{mcnemar_p(only_a, only_b):.3g}']
             out.append(f'| `{fa.name}` vs `{fb.name}` | ' + ' | '.join(cells) + ' |')
     return out + ['']
 

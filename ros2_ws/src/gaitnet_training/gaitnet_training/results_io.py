@@ -13,11 +13,13 @@ from before the column are legacy: their rows cannot be checked. A folder with a
 SUPERSEDED file is left out of the reports; the file says why.
 
 Paired comparisons: paired_rows() matches two folders' episodes (same cell and trial, or
-cell and seed), mcnemar_p() is the exact test on the episodes only one survived.
+cell and seed), discordant() counts the episodes only one survived, mcnemar_p() is the
+exact test on them.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 import csv
 import hashlib
 import json
@@ -146,6 +148,14 @@ def paired_rows(a: list[dict[str, str]], b: list[dict[str, str]],
             if tuple(r[k] for k in key) in base]
 
 
+def discordant(pairs: Iterable[tuple[dict[str, str], bool, bool]]) -> tuple[int, int, int]:
+    """(pairs, only `a` survived, only `b` survived) of paired_rows' triples."""
+    n = only_a = only_b = 0
+    for _, x, y in pairs:
+        n, only_a, only_b = n + 1, only_a + (x and not y), only_b + (y and not x)
+    return n, only_a, only_b
+
+
 __all__ = ['PROVENANCE', 'SUPERSEDED', 'cell_name', 'complete_rows', 'config_digest',
-           'is_legacy', 'mcnemar_p', 'paired_rows', 'parse_swings', 'provenance_problem',
-           'provenance_tag', 'read_complete_rows', 'superseded']
+           'discordant', 'is_legacy', 'mcnemar_p', 'paired_rows', 'parse_swings',
+           'provenance_problem', 'provenance_tag', 'read_complete_rows', 'superseded']
