@@ -130,7 +130,8 @@ def test_default_paths() -> None:
     for name in ('costmap', 'gaitnet', 'gaitnet_acyclic', 'gaitnet_dagger',
                  'gaitnet_dagger_ppo', 'gaitnet_strip_ppo', 'gaitnet_omni', 'gaitnet_omni_ppo',
                  'gaitnet_ppo',
-                 'gaitnet_cost_ablated', 'gaitnet_duration_ablated', 'gaitnet_cost_ablated_ppo'):
+                 'gaitnet_cost_ablated', 'gaitnet_duration_ablated', 'gaitnet_cost_ablated_ppo',
+                 'gaitnet_duration_ablated_ppo'):
         path = default_model_path(name)
         assert path.name == f'{name}.pt'
         assert path.parent.name == 'models'

@@ -41,7 +41,8 @@ def test_shipped_gaitnets_pair_with_the_net_they_were_trained_on() -> None:
     # The acyclic GaitNet imitated its teacher through the current cost-map net.
     assert paired_costmap(default_model_path('gaitnet_acyclic')) == default_model_path('costmap')
     assert paired_costmap(default_model_path('gaitnet_dagger')) == default_model_path('costmap')
-    for name in ('gaitnet_omni', 'gaitnet_omni_ppo', 'gaitnet_cost_ablated_ppo'):
+    for name in ('gaitnet_omni', 'gaitnet_omni_ppo', 'gaitnet_cost_ablated_ppo',
+                 'gaitnet_duration_ablated_ppo'):
         assert paired_costmap(default_model_path(name)) == default_model_path('costmap'), name
 
 
@@ -49,7 +50,8 @@ def test_shipped_ablations_are_ablated_checkpoints() -> None:
     # A policy the registry marks ablated ships a checkpoint trained that way.
     ablated = [e for e in POLICIES.values() if e.ablation]
     assert {'gaitnet_cost_ablated', 'gaitnet_duration_ablated',
-            'gaitnet_cost_ablated_ppo'} <= {e.name for e in ablated}
+            'gaitnet_cost_ablated_ppo', 'gaitnet_duration_ablated_ppo'} <= {
+                e.name for e in ablated}
     for entry in ablated:
         cfg = load_gaitnet(default_model_path(entry.name)).cfg
         if entry.ablation == ABLATION_COST:

@@ -245,6 +245,7 @@ def test_make_policy_checks_the_ablation_matches_the_policy(tmp_path: Path) -> N
     assert ('gaitnet_cost_ablated', 'ablate_cost') in ablations
     assert ('gaitnet_duration_ablated', 'fixed_duration') in ablations
     assert ('gaitnet_cost_ablated_ppo', 'ablate_cost') in ablations
+    assert ('gaitnet_duration_ablated_ppo', 'fixed_duration') in ablations
     for policy, flag in ablations:
         with pytest.raises(CheckpointError, match=f'plain.pt: policy {policy} .*{flag}'):
             make_policy(PlannerConfig(policy=policy, costmap_model=str(costmap),

@@ -60,6 +60,8 @@ POLICIES: dict[str, PolicyEntry] = {e.name: e for e in (
              ABLATION_DURATION),
     _gaitnet('gaitnet_cost_ablated_ppo', "ablation: gaitnet_omni_ppo's recipe and budget "
                                          'without the candidate costs', ABLATION_COST),
+    _gaitnet('gaitnet_duration_ablated_ppo', "ablation: gaitnet_omni_ppo's recipe and budget "
+                                             'with one fixed swing duration', ABLATION_DURATION),
 )}
 POLICY_NAMES: tuple[str, ...] = tuple(POLICIES)
 DEFAULT_POLICY = 'gaitnet_omni'
