@@ -8,6 +8,7 @@ import io
 import json
 import math
 from pathlib import Path
+import shutil
 import sys
 
 from gaitnet_planner.checkpoints import checkpoint_meta, load_gaitnet, save_checkpoint
@@ -79,6 +80,21 @@ def test_no_progress_is_not_a_training_setting(tmp_path: Path) -> None:
     assert pretrain_bc.no_progress(args)
     assert not pretrain_bc.no_progress(pretrain_bc.parse(['--out', str(tmp_path)]))
     assert 'no_progress' not in pretrain_bc.asdict(args)  # not recorded in bc_args
+
+
+def test_each_named_net_keeps_its_own_training_history(smoke: Path, costmap: Path,
+                                                      tmp_path: Path) -> None:
+    # Nets trained on one folder's demonstrations (--train-only --name) write their epoch
+    # logs side by side, each named after its checkpoint.
+    for f in ('demos.npz', 'episodes.json'):
+        shutil.copy(smoke / f, tmp_path / f)
+    for name in ('first', 'second'):
+        assert pretrain_bc.main(['--smoke', '--costmap', str(costmap), '--out', str(tmp_path),
+                                 '--train-only', '--name', name, '--no-progress']) == 0
+    for name in ('first', 'second'):
+        history = json.loads((tmp_path / f'{name}_history.json').read_text())
+        assert history and [m['epoch'] for m in history] == list(range(1, len(history) + 1))
+    assert not (tmp_path / 'bc_history.json').exists()
 
 
 def test_checkpoint_loads_and_ppo_starts_from_it(smoke: Path, costmap: Path,

@@ -518,7 +518,10 @@ def train(args: BCArgs, out: Path, stats: dict[str, Any]) -> Path:
         bar.update()
     bar.close()
     model.load_state_dict(best[1])
-    atomic_write_text(out / 'bc_history.json', json.dumps(history, indent=1))
+    # One history per checkpoint name: several nets trained on one folder's demonstrations
+    # keep theirs apart.
+    atomic_write_text(out / f'{checkpoint_name(args)}_history.json',
+                      json.dumps(history, indent=1))
     costmap_path = Path(args.costmap or default_model_path('costmap'))
     digest = file_digest(costmap_path)
     labels = ('the lowest-cost candidate of the leg the teacher steps'
