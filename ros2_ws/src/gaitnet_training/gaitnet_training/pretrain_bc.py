@@ -518,10 +518,10 @@ def train(args: BCArgs, out: Path, stats: dict[str, Any]) -> Path:
         bar.update()
     bar.close()
     model.load_state_dict(best[1])
+    name = checkpoint_name(args)
     # One history per checkpoint name: several nets trained on one folder's demonstrations
     # keep theirs apart.
-    atomic_write_text(out / f'{checkpoint_name(args)}_history.json',
-                      json.dumps(history, indent=1))
+    atomic_write_text(out / f'{name}_history.json', json.dumps(history, indent=1))
     costmap_path = Path(args.costmap or default_model_path('costmap'))
     digest = file_digest(costmap_path)
     labels = ('the lowest-cost candidate of the leg the teacher steps'
@@ -537,7 +537,6 @@ def train(args: BCArgs, out: Path, stats: dict[str, Any]) -> Path:
             f'{stats.get("collection_wall_s", 0.0) / 60:.1f} min. Cost maps: {costmap_path} '
             f'(sha256 {digest[:12]}).')
     metrics = dict(best[2], train_decisions=int(tr.sum()), val_decisions=int(is_val.sum()))
-    name = checkpoint_name(args)
     meta = {'costmap_sha256': digest, 'bc_args': asdict(args)}
     path = save_checkpoint(out / f'{name}.pt', model, data=data, metrics=metrics, meta=meta,
                            notes='Warm start: fine-tune with train_ppo.py --init.')
