@@ -12,7 +12,8 @@ controller overruns, MPC and planner latencies, survival) and the ratio of the m
 real-time factors (issue #22: >= 2x).
 
 Environment: GAITNET_BENCH_DEMO_S (s of sim time per run, default 20, as `make demo`);
-GAITNET_BENCH_DEMO_REPS (runs per side, default 2).
+GAITNET_BENCH_DEMO_REPS (runs per side, default 2); GAITNET_BENCH_DEMO_OLD (the old side's
+commit, default OLD_COMMIT; e.g. HEAD to time an uncommitted change alone).
 """
 
 from __future__ import annotations
@@ -73,7 +74,8 @@ def _demo(env: dict | None, seconds: float, tmp: Path, tag: str) -> dict:
 def run(results: Results) -> None:
     seconds = float(os.environ.get('GAITNET_BENCH_DEMO_S', '20'))
     reps = int(os.environ.get('GAITNET_BENCH_DEMO_REPS', '2'))
-    with old_checkout(ROOT, OLD_COMMIT) as old, \
+    old_commit = os.environ.get('GAITNET_BENCH_DEMO_OLD', OLD_COMMIT)
+    with old_checkout(ROOT, old_commit) as old, \
             tempfile.TemporaryDirectory(prefix='gaitnet-bench-demo-') as tmp_name:
         tmp = Path(tmp_name)
         runs: dict[str, list[dict]] = {'new': [], 'old': []}
@@ -92,7 +94,7 @@ def run(results: Results) -> None:
                 runs[side].append(r)
     for side, rs in runs.items():
         if rs:
-            results.add(summarize(f'demo ({side}{"" if side == "new" else " " + OLD_COMMIT}) '
+            results.add(summarize(f'demo ({side}{"" if side == "new" else " " + old_commit}) '
                                   'real-time factor', np.array([r['real_time_factor']
                                                                 for r in rs]), 'x',
                                   survived=sum(bool(r['survived']) for r in rs),

@@ -2,7 +2,8 @@
 
 `run_fuzz` starts sim + controller + planner (scripted policy) in realtime on flat terrain
 through the bring-up, waits until the robot walks, and floods every topic a node subscribes
-to (robot_state, joint_command, footstep_action, heightmap, cmd_vel, controller_status) with
+to (robot_state, planner_state, joint_command, footstep_action, heightmap, cmd_vel,
+controller_status) with
 messages from a seeded numpy generator: NaN/inf, huge and negative values, wrong array
 sizes and grids, and ticks in the past, duplicated, 0 or far in the future; half of them
 with odd stamps and frame ids, half with headers like the real ones (so that the content and
@@ -25,12 +26,12 @@ import time
 
 import numpy as np
 
-TOPICS = ('robot_state', 'joint_command', 'footstep_action', 'heightmap', 'cmd_vel',
-          'controller_status')
+TOPICS = ('robot_state', 'planner_state', 'joint_command', 'footstep_action', 'heightmap',
+          'cmd_vel', 'controller_status')
 # topic -> (diagnostics status, prefixes of the keys whose sum counts that topic's rejections)
 COUNTERS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
-    'robot_state': (('gaitnet_control', ('rejected_robot_state',)),
-                    ('gaitnet_planner', ('rejected_robot_state',))),
+    'robot_state': (('gaitnet_control', ('rejected_robot_state',)),),
+    'planner_state': (('gaitnet_planner', ('rejected_planner_state',)),),
     'joint_command': (('gaitnet_sim', ('rejected_joint_command', 'stale_commands')),),
     'footstep_action': (('gaitnet_control', ('rejected_footstep_action',)),),
     'heightmap': (('gaitnet_control', ('rejected_heightmap',)),
@@ -328,6 +329,7 @@ def run_fuzz(per_topic: int, rate: float = 1000.0, seed: int = 0,
     diag_at: dict[str, float] = {}
     latest: dict[str, object] = {}
     raws: dict[str, deque[bytes]] = {'robot_state': deque(maxlen=50),
+                                     'planner_state': deque(maxlen=2),
                                      'heightmap': deque(maxlen=2)}
     cmd_times: list[float] = []
     z: list[tuple[float, float]] = []  # (monotonic, base z)
@@ -362,6 +364,10 @@ def run_fuzz(per_topic: int, rate: float = 1000.0, seed: int = 0,
         if hash(raw) not in own:
             raws['heightmap'].append(raw)
 
+    def on_planner_state(raw: bytes) -> None:
+        if hash(raw) not in own:
+            raws['planner_state'].append(raw)
+
     def on_status(raw: bytes) -> None:
         if hash(raw) in own:
             return
@@ -375,6 +381,8 @@ def run_fuzz(per_topic: int, rate: float = 1000.0, seed: int = 0,
                              raw=True)
     node.create_subscription(RobotState, 'gaitnet/robot_state', on_state, deep_sub, raw=True)
     node.create_subscription(HeightMap, 'gaitnet/heightmap', on_heightmap, reliable, raw=True)
+    node.create_subscription(RobotState, 'gaitnet/planner_state', on_planner_state, reliable,
+                             raw=True)
     node.create_subscription(ControllerStatus, 'gaitnet/controller_status', on_status,
                              reliable, raw=True)
     node.create_subscription(Odometry, 'odom',
@@ -382,6 +390,7 @@ def run_fuzz(per_topic: int, rate: float = 1000.0, seed: int = 0,
     node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 100)
     deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
     pubs = {'robot_state': node.create_publisher(RobotState, 'gaitnet/robot_state', deep),
+            'planner_state': node.create_publisher(RobotState, 'gaitnet/planner_state', deep),
             'joint_command': node.create_publisher(JointCommand, 'gaitnet/joint_command',
                                                    deep),
             'footstep_action': node.create_publisher(FootstepAction,
@@ -421,7 +430,8 @@ def run_fuzz(per_topic: int, rate: float = 1000.0, seed: int = 0,
         if not walking.wait(120):
             raise AssertionError('the controller did not reach WALK in 120 s')
         for _ in range(400):  # until each topic the generator copies has a real message
-            if raws['robot_state'] and raws['heightmap'] and 'controller_status' in latest:
+            if raws['robot_state'] and raws['planner_state'] and raws['heightmap'] \
+                    and 'controller_status' in latest:
                 break
             time.sleep(0.05)
         while any(p.get_subscription_count() == 0 for p in pubs.values()):
@@ -439,6 +449,9 @@ def run_fuzz(per_topic: int, rate: float = 1000.0, seed: int = 0,
             newest = int(state.tick)
             if topic == 'robot_state':
                 kind, msg = gen.robot_state(state, newest)
+            elif topic == 'planner_state':  # its ticks are the planner's (every 40th)
+                planner_state = newest_real('planner_state', RobotState)
+                kind, msg = gen.robot_state(planner_state, int(planner_state.tick))
             elif topic == 'heightmap':
                 kind, msg = gen.heightmap(newest_real('heightmap', HeightMap), newest)
             elif topic == 'controller_status':

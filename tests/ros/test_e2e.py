@@ -83,7 +83,7 @@ def test_replayed_bag_reproduces_the_planner_decisions(demo_bag, tmp_path) -> No
     # action 0 recorded). A replay can only reproduce a decision whose inputs are in the bag.
     actions = {m.msg.tick: m.msg for m in read_messages(demo_bag, ['/gaitnet/footstep_action'])}
     inputs = [{m.msg.tick for m in read_messages(demo_bag, [topic])} for topic in
-              ('/gaitnet/heightmap', '/gaitnet/robot_state', '/gaitnet/controller_status')]
+              ('/gaitnet/heightmap', '/gaitnet/planner_state', '/gaitnet/controller_status')]
     recorded = {t: a for t, a in actions.items() if all(t in ticks for ticks in inputs)}
     heightmaps = len(inputs[0])
     assert len(recorded) >= 0.9 * heightmaps, (len(recorded), len(actions), heightmaps)
@@ -110,7 +110,7 @@ def test_replayed_bag_reproduces_the_planner_decisions(demo_bag, tmp_path) -> No
                      'the planner matching the probe (its diagnostics arriving)')
             play = subprocess.run(
                 ['ros2', 'bag', 'play', str(demo_bag), '--rate', '0.25',
-                 '--wait-for-subscribers', '20', '--topics', '/gaitnet/robot_state',
+                 '--wait-for-subscribers', '20', '--topics', '/gaitnet/planner_state',
                  '/gaitnet/heightmap', '/gaitnet/controller_status', '/cmd_vel'],
                 capture_output=True, text=True, timeout=600, env=dict(os.environ))
             assert play.returncode == 0, play.stderr

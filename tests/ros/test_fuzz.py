@@ -10,7 +10,7 @@ import pytest
 
 from bench.fuzz import TOPICS, run_fuzz
 
-PER_TOPIC = 250  # x 6 topics at 1 kHz: 1.5 s of flood
+PER_TOPIC = 250  # x 7 topics at 1 kHz: 1.75 s of flood
 
 
 @pytest.mark.slow
@@ -39,7 +39,7 @@ def test_fuzz_flood_is_rejected_counted_and_survived(tmp_path) -> None:
     for diag, key in ((ctrl, 'rejected_robot_state_out_of_order'),
                       (ctrl, 'rejected_robot_state_far_future'),
                       (ctrl, 'rejected_heightmap_far_future'),
-                      (planner, 'rejected_robot_state_far_future'),
+                      (planner, 'rejected_planner_state_far_future'),
                       (planner, 'rejected_heightmap_out_of_order'),
                       (planner, 'rejected_controller_status_out_of_order'),
                       (planner, 'rejected_controller_status_far_future'),

@@ -1,8 +1,8 @@
 """The planner node in lockstep, fed by hand over real DDS: a lost input never stalls it.
 
 Inputs come from the real sim core (flat ground, standing robot) at ticks 0, 40 and 80. The
-robot_state of tick 0 is never sent, as when a replay's first messages go missing: tick 0
-gets no decision, and ticks 40 and 80 are decided as soon as their inputs are in.
+state of tick 0 (gaitnet/planner_state) is never sent, as when a replay's first messages go
+missing: tick 0 gets no decision, and ticks 40 and 80 are decided as soon as their inputs are in.
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ def test_lockstep_planner_skips_a_tick_whose_state_was_lost(tmp_path) -> None:
         node.create_subscription(FootstepAction, 'gaitnet/footstep_action',
                                  lambda m: actions.setdefault(m.tick, m), reliable)
         pubs = {name: node.create_publisher(cls, f'gaitnet/{name}', reliable)
-                for name, cls in (('robot_state', RobotState), ('heightmap', HeightMap),
+                for name, cls in (('planner_state', RobotState), ('heightmap', HeightMap),
                                   ('controller_status', ControllerStatus))}
         with ros2_run('gaitnet_planner', 'planner', {'mode': 'lockstep', 'policy': 'scripted'},
                       log):
@@ -58,10 +58,10 @@ def test_lockstep_planner_skips_a_tick_whose_state_was_lost(tmp_path) -> None:
             state0, hm0, status0 = inputs[0]
             publish_acked(pubs['heightmap'], hm0, 20, 'heightmap 0')
             publish_acked(pubs['controller_status'], status0, 20, 'status 0')
-            # tick 0's robot_state is lost: the planner must wait for it, not decide blind
+            # tick 0's state is lost: the planner must wait for it, not decide blind
             tick = PERIOD
             state, hm, status = inputs[tick]
-            publish_acked(pubs['robot_state'], state, 20, f'state {tick}')
+            publish_acked(pubs['planner_state'], state, 20, f'state {tick}')
             publish_acked(pubs['controller_status'], status, 20, f'status {tick}')
             time.sleep(0.5)  # time for a wrong decision to arrive
             assert not actions, f'decided before tick {tick} was complete: {actions}'
@@ -69,20 +69,20 @@ def test_lockstep_planner_skips_a_tick_whose_state_was_lost(tmp_path) -> None:
             wait_for(lambda: tick in actions, 20, f'the decision of tick {tick}')
             tick = 2 * PERIOD
             state, hm, status = inputs[tick]
-            for name, msg in (('heightmap', hm), ('robot_state', state),
+            for name, msg in (('heightmap', hm), ('planner_state', state),
                               ('controller_status', status)):
                 publish_acked(pubs[name], msg, 20, f'{name} {tick}')
             wait_for(lambda: tick in actions, 20, f'the decision of tick {tick}')
             # a late state of tick 0 decides nothing: that tick is over
-            publish_acked(pubs['robot_state'], state0, 20, 'the late state 0')
+            publish_acked(pubs['planner_state'], state0, 20, 'the late state 0')
             time.sleep(0.5)
         text = log.read_text()
     assert sorted(actions) == [PERIOD, 2 * PERIOD], sorted(actions)
-    assert 'tick 0: its robot_state never came before tick 40 was complete' in text, text
+    assert 'tick 0: its planner_state never came before tick 40 was complete' in text, text
 
 
 def test_realtime_height_maps_before_any_state_and_after_an_episode_change(tmp_path) -> None:
-    """Realtime: a planner started mid-run answers height maps before any robot_state (a
+    """Realtime: a planner started mid-run answers height maps before any state (a
     no-action: no state yet); after an episode change a height map far beyond tick 0 (a stray
     one of the old episode) is rejected, and the new episode's are answered."""
     _, hm, _ = _inputs()[0]

@@ -74,3 +74,25 @@ def test_tree_follows_a_model_rebuild_on_reset() -> None:
     poses = world_poses(tree.dynamic() + tree.static())
     b = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_BODY, 'RL_calf')
     assert np.abs(poses['RL_calf'][0] - sim.data.xpos[b]).max() < 1e-12
+
+
+def test_encoded_tf_equals_the_serialised_message() -> None:
+    """encode_tf (the sim's /tf bytes) reads back as tf_message's message and has the length
+    of rclpy's serialisation (only the padding bytes may differ: rclpy leaves them unset),
+    for the sim's own transforms and random frame names of every length mod 8."""
+    from gaitnet_sim.frames import Transform
+    from gaitnet_sim.tf_io import encode_tf, tf_message
+    from rclpy.serialization import deserialize_message, serialize_message
+    from tf2_msgs.msg import TFMessage
+
+    sim = moved_sim()
+    rng = np.random.default_rng(3)
+    cases = [(FrameTree(sim).dynamic(), sim.time), ([], 0.0)]
+    for n in range(1, 9):
+        trs = [Transform('p' * int(rng.integers(0, 9)), 'c' * k, rng.normal(size=3),
+                         rng.normal(size=4)) for k in range(n)]
+        cases.append((trs, float(rng.uniform(0, 1e4))))
+    for trs, t in cases:
+        data, msg = encode_tf(trs, t), tf_message(trs, t)
+        assert len(data) == len(serialize_message(msg)), (len(trs), t)
+        assert deserialize_message(data, TFMessage) == msg, (len(trs), t)

@@ -136,8 +136,8 @@ class ControllerNodeConfig:
         lo=0.0, hi=0.005, lo_open=True)
     sim_clock_topic: str = param(
         '/clock',
-        "the sim's clock topic, for state ages in sim time ('' = wall time only, e.g. on "
-        'hardware)')
+        "the sim's clock topic, for the watchdog's state ages in sim time ('' = wall time "
+        'only, e.g. on hardware; subscribed only where the watchdog runs)')
 
 
 class MpcWorker:
@@ -242,8 +242,11 @@ class ControllerNode(Node):
             self.worker = MpcWorker(self.core.solve_request)
         self.clock_node: Node | None = None
         self.clock_sub = None
-        if self.cfg.sim_clock_topic:
+        if self.cfg.sim_clock_topic and (self.cfg.mode == 'realtime'
+                                         or self.cfg.watchdog_in_lockstep):
             # Not spun by any executor: the watchdog takes the newest /clock when it needs it.
+            # Only where the watchdog runs: a reader less on the sim's 1 kHz /clock in
+            # lockstep (each reader costs the sim's physics thread at every publish).
             self.clock_node = rclpy.create_node('_controller_sim_clock', context=self.context)
             self.clock_sub = self.clock_node.create_subscription(
                 ClockMsg, self.cfg.sim_clock_topic, lambda _m: None,

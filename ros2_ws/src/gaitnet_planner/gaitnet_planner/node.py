@@ -5,12 +5,18 @@ planner tick) triggers one decision from the RobotState of the same tick, the la
 /cmd_vel and the controller's swing state; the node publishes the FootstepAction (a
 no-action too), the FootstepCandidates it considered and markers for Foxglove/RViz.
 
+The state comes from `state_topic`: by default /gaitnet/planner_state, which the sim sends at
+the height-map ticks just before each map (the planner needs no 1 kHz input, and a reader
+fewer on /gaitnet/robot_state lowers the sim's publishing cost at every tick);
+/gaitnet/robot_state works too (a sim or a bag without planner_state).
+
 lockstep: a decision waits until the state and the ControllerStatus of the heightmap's tick
 have arrived, so it uses exactly what the in-process loop uses. It does not wait behind a
 later tick whose inputs are all in: each input topic arrives in order, so the earlier tick's
 missing input is lost, and that tick is skipped (counted, with a warning). realtime: the
-latest state and status are used; inputs older than `stale_timeout_s` (steady clock) give a
-no-action and a diagnostic.
+latest state and status are used; a height map newer than the latest state waits for a
+state of its tick or newer, but not past the next height map (then the latest state is
+used); inputs older than `stale_timeout_s` (steady clock) give a no-action and a diagnostic.
 
 A new episode starts on the sim's /gaitnet/episode number only. Realtime inputs must come
 in tick order, at most 1000 ticks (MAX_TICK_JUMP) ahead of the newest state (after an
@@ -86,6 +92,10 @@ class PlannerNodeConfig:
         constraint='3 entries')
     heightmap_rows: int = param(25, "cells per leg patch along x (the sim's heightmap.rows)", lo=1)
     heightmap_cols: int = param(25, "cells per leg patch along y (the sim's heightmap.cols)", lo=1)
+    state_topic: str = param(
+        'gaitnet/planner_state',
+        "RobotState input: the sim's planner-rate 'gaitnet/planner_state', or the 1 kHz "
+        "'gaitnet/robot_state'", choices=('gaitnet/planner_state', 'gaitnet/robot_state'))
 
 
 class PlannerNode(Node):
@@ -136,19 +146,22 @@ class PlannerNode(Node):
             MarkerArray, 'gaitnet/planner_markers',
             QoSProfile(depth=10, durability=DurabilityPolicy.VOLATILE))
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        # robot_state (1 kHz) comes on the fast lane (gaitnet_common.rosutil.FastLane: a
-        # thread of its own taking the raw bytes, without the executor's ~1 ms per message);
-        # every callback, on either thread, runs under self.lock.
+        # The state comes on the fast lane (gaitnet_common.rosutil.FastLane: a thread of its
+        # own taking the raw bytes, without the executor's ~1 ms per message); every
+        # callback, on either thread, runs under self.lock.
         self.lock = threading.RLock()
         self.fast = FastLane(self)
 
         def g(cause, fn):
             return under(self.lock, self.guard.wrap(cause, fn))
 
-        # robot_state comes at 1 kHz and this node works at 25 Hz: a deep queue, so that a
-        # stall of the planner's executor (a busy machine) loses no state uncounted. Taken as
-        # raw CDR and decoded by gaitnet_common.cdr: no message objects at 1 kHz.
-        self.fast.subscribe(RobotStateMsg, 'gaitnet/robot_state', g('robot_state', self.on_state),
+        # The state (planner rate, or 1 kHz on robot_state): a deep queue, so that a stall of
+        # the planner's executor (a busy machine) loses no state uncounted. Taken as raw CDR
+        # and decoded by gaitnet_common.cdr: no message objects per state. Its rejections are
+        # counted under the topic's name (planner_state or robot_state).
+        self.state_cause = self.cfg.state_topic.rsplit('/', 1)[-1]
+        self.fast.subscribe(RobotStateMsg, self.cfg.state_topic,
+                            g(self.state_cause, self.on_state),
                             QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
         self.create_subscription(HeightMapMsg, 'gaitnet/heightmap',
                                  g('heightmap', self.on_heightmap), reliable)
@@ -217,14 +230,20 @@ class PlannerNode(Node):
         try:
             state = ros_io.decode_state_checked(data)
         except ros_io.MessageError as exc:
-            self.guard.reject('robot_state', str(exc))
+            self.guard.reject(self.state_cause, str(exc))
             return
-        if self.tick_rejected('robot_state', self.state_order, state.tick):
+        if self.tick_rejected(self.state_cause, self.state_order, state.tick):
             return
         entry = (state, self.now())
         self.latest_state = entry
-        if self.cfg.mode == 'lockstep' and state.tick % self.cfg.period_ticks == 0:
-            self.states[state.tick] = entry
+        if self.cfg.mode == 'lockstep':
+            if state.tick % self.cfg.period_ticks == 0:
+                self.states[state.tick] = entry
+                if len(self.states) > 50:  # no height map came for them
+                    for t in sorted(self.states)[:-50]:
+                        del self.states[t]
+                self.try_decide()
+        elif self.pending_hm:  # a height map waits for the state of its tick
             self.try_decide()
 
     def on_status(self, msg: ControllerStatusMsg) -> None:
@@ -291,11 +310,14 @@ class PlannerNode(Node):
                     if complete is None:
                         return
                     self.pending_hm.popleft()
-                    self.skip(f'tick {tick}: its {"robot_state" if state is None else "status"}'
-                              f' never came before tick {complete} was complete: no decision')
+                    missing = self.state_cause if state is None else 'status'
+                    self.skip(f'tick {tick}: its {missing} never came before tick {complete} '
+                              'was complete: no decision')
                     continue
             else:
                 state, status = self.latest_state, self.latest_status
+                if state is not None and state[0].tick < tick and len(self.pending_hm) == 1:
+                    return  # its state, sent just before it, is on its way (on_state decides)
             self.pending_hm.popleft()
             self.states = {t: s for t, s in self.states.items() if t > tick}
             self.last_decided = tick

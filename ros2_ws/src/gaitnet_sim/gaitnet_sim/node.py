@@ -62,7 +62,7 @@ from visualization_msgs.msg import MarkerArray
 from gaitnet_sim.frames import FrameTree
 from gaitnet_sim.markers import terrain_markers
 from gaitnet_sim.sim import Go1Sim, SimConfig
-from gaitnet_sim.tf_io import tf_message
+from gaitnet_sim.tf_io import encode_tf, tf_message
 
 DIVIDES = 'must divide the physics rate'  # of the publishing rates
 
@@ -166,6 +166,11 @@ class SimNode(Node):
         state_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.pub_state = self.create_publisher(RobotStateMsg, 'gaitnet/robot_state', state_qos)
+        # The state of each height map's tick, sent just before the map: the planner's input
+        # at the planner rate (one reader fewer on the 1 kHz robot_state, whose publish cost
+        # grows with its readers on the physics thread).
+        self.pub_planner_state = self.create_publisher(RobotStateMsg, 'gaitnet/planner_state',
+                                                       state_qos)
         self.pub_hm = self.create_publisher(HeightMapMsg, 'gaitnet/heightmap', 10)
         self.pub_clock = self.create_publisher(Clock, '/clock', 10)
         self.pub_joints = self.create_publisher(JointState, 'joint_states', 10)
@@ -309,11 +314,12 @@ class SimNode(Node):
         if hm_due:
             self.last_hm = ros_io.heightmap_to_msg(sim.heightmap(), t)
             self.last_hm_state = state_bytes  # kept for lockstep re-sends
+            self.pub_planner_state.publish(state_bytes)
             self.pub_hm.publish(self.last_hm)
         if tools_due:
             self.publish_tools(state)
         if k % self.every_tf == 0:
-            self.pub_tf.publish(tf_message(self.frames.dynamic(), t))
+            self.pub_tf.publish(encode_tf(self.frames.dynamic(), t))
         if k % self.every_diag == 0:
             self.publish_diagnostics()
 
@@ -508,6 +514,7 @@ class SimNode(Node):
         receivers drop duplicates."""
         if self.last_hm is not None:
             self.pub_state.publish(self.last_hm_state)
+            self.pub_planner_state.publish(self.last_hm_state)
             self.pub_hm.publish(self.last_hm)
         self.pub_state.publish(self.state_encoder.encode(self.sim.state()))
 
