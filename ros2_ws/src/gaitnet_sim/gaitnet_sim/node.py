@@ -299,10 +299,10 @@ class SimNode(Node):
 
     # ------------------------------------------------------------------ publishing
     def publish_tick(self) -> None:
+        """Tick k's outputs, the state first: in lockstep the controller starts on it while
+        the rest goes out."""
         sim, k = self.sim, self.sim.tick
         t = sim.time
-        if k % self.every_clock == 0:
-            self.pub_clock.publish(cdr.encode_clock(t))
         state_due, hm_due = k % self.every_state == 0, k % self.every_hm == 0
         tools_due = k % self.every_tools == 0
         if state_due or hm_due or tools_due:  # the state is read out only when sent
@@ -316,6 +316,8 @@ class SimNode(Node):
             self.last_hm_state = state_bytes  # kept for lockstep re-sends
             self.pub_planner_state.publish(state_bytes)
             self.pub_hm.publish(self.last_hm)
+        if k % self.every_clock == 0:
+            self.pub_clock.publish(cdr.encode_clock(t))
         if tools_due:
             self.publish_tools(state)
         if k % self.every_tf == 0:
@@ -427,12 +429,21 @@ class SimNode(Node):
                 return 0
         self.wall_start = time.monotonic()
         t_next = time.perf_counter()
+        stepped_episode = None  # the episode of the last step, until its checks ran
         while rclpy.ok(context=self.context):
             t_tick = time.perf_counter()
             with self.lock:
                 self.publish_tick()
                 k = self.sim.tick
+                if stepped_episode == self.episode:
+                    # The last step's checks, once its state is out (in lockstep the
+                    # controller works on it meanwhile); not after a reset in between.
+                    self.check_termination()
+                    self.check_command_timeout()
+                stepped_episode = None
             compute = time.perf_counter() - t_tick
+            if self.cfg.exit_on_termination and self.termination_reason:
+                break
             if self.cfg.max_duration > 0 and self.sim.time >= self.cfg.max_duration - 1e-9:
                 break
             if lockstep:
@@ -462,16 +473,13 @@ class SimNode(Node):
                     self.pending.clear()
                 t_step = time.perf_counter()
                 self.sim.step(cmd, age)
-                self.check_termination()
-                self.check_command_timeout()
+                stepped_episode = self.episode
                 compute += time.perf_counter() - t_step
                 if not lockstep and self.newest_command_tick >= 0:
                     self.step_lag.append(k - self.newest_command_tick)
             self.tick_compute.append(compute)
             if compute > dt:
                 self.overruns += 1
-            if self.cfg.exit_on_termination and self.termination_reason:
-                break
         self.publish_diagnostics()
         self.get_logger().info(
             f'sim stopped at t = {self.sim.time:.3f} s (real-time factor {self.rtf:.2f})')
