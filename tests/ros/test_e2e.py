@@ -26,7 +26,8 @@ from rosutil import spinning_node, wait_for
 
 DURATION = 6.0
 GRAPH_TOPICS = ('/clock', '/cmd_vel', '/joint_states', '/odom', '/diagnostics',
-                '/gaitnet/robot_state', '/gaitnet/heightmap', '/gaitnet/joint_command',
+                '/gaitnet/robot_state', '/gaitnet/planner_state', '/gaitnet/heightmap',
+                '/gaitnet/joint_command',
                 '/gaitnet/footstep_action', '/gaitnet/footstep_candidates',
                 '/gaitnet/controller_status', '/gaitnet/terrain_markers',
                 '/gaitnet/planner_markers')

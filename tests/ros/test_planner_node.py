@@ -84,8 +84,10 @@ def test_lockstep_planner_skips_a_tick_whose_state_was_lost(tmp_path) -> None:
 def test_realtime_height_maps_before_any_state_and_after_an_episode_change(tmp_path) -> None:
     """Realtime: a planner started mid-run answers height maps before any state (a
     no-action: no state yet); after an episode change a height map far beyond tick 0 (a stray
-    one of the old episode) is rejected, and the new episode's are answered."""
-    _, hm, _ = _inputs()[0]
+    one of the old episode) is rejected, and the new episode's maps wait for their states:
+    a map is decided when the state of its tick comes, or when the next map comes."""
+    inputs = _inputs()
+    _, hm, _ = inputs[0]
     log = tmp_path / 'planner.log'
     actions: dict[int, FootstepAction] = {}
     reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
@@ -95,6 +97,7 @@ def test_realtime_height_maps_before_any_state_and_after_an_episode_change(tmp_p
         node.create_subscription(FootstepAction, 'gaitnet/footstep_action',
                                  lambda m: actions.setdefault(m.tick, m), reliable)
         maps = node.create_publisher(HeightMap, 'gaitnet/heightmap', reliable)
+        states = node.create_publisher(RobotState, 'gaitnet/planner_state', reliable)
         episodes = node.create_publisher(UInt64, 'gaitnet/episode', latched)
         with ros2_run('gaitnet_planner', 'planner', {'mode': 'realtime', 'policy': 'scripted'},
                       log):
@@ -112,7 +115,18 @@ def test_realtime_height_maps_before_any_state_and_after_an_episode_change(tmp_p
             hm.tick = 5040
             publish_acked(maps, hm, 20, 'the stray heightmap 5040')
             wait_log(log, 'rejected heightmap_far_future', 20)
-            hm.tick = PERIOD
+            wait_for(lambda: states.get_subscription_count() > 0, 20, 'planner_state matched')
+            state, hm, _ = inputs[PERIOD]
             publish_acked(maps, hm, 20, f'heightmap {PERIOD} of episode 8')
+            time.sleep(0.5)  # time for a decision without its state to arrive
+            assert PERIOD not in actions, 'decided on a height map before any state of it'
+            publish_acked(states, state, 20, f'planner_state {PERIOD}')
             wait_for(lambda: PERIOD in actions, 20, f'the answer to heightmap {PERIOD}')
+            # a map whose state is late: answered (on the latest state) when the next comes
+            for tick in (2 * PERIOD, 3 * PERIOD):
+                hm.tick = tick
+                publish_acked(maps, hm, 20, f'heightmap {tick}')
+            wait_for(lambda: 2 * PERIOD in actions, 20, f'the answer to heightmap {2 * PERIOD}')
+            time.sleep(0.5)
     assert 5040 not in actions
+    assert 3 * PERIOD not in actions, 'the newest map waits for its state'

@@ -521,8 +521,11 @@ class ControllerNode(Node):
             if taken is not None:
                 self.sim_now = ros_io.stamp_to_sec(taken[0].clock)
         age = self.sim_now - self.last_state_time
-        # nan without a sim clock; below 0 when the clock went back (an episode reset): then
-        # the sim age is unknown and the wall-time rules apply.
+        # nan without a sim clock. The sim sends state k before /clock k, so the clock may
+        # read one tick behind the newest state: that is age 0. Further below 0 the clock
+        # went back (an episode reset): the sim age is unknown and the wall-time rules apply.
+        if -1.5 * self.core_cfg.control_dt <= age < 0.0:
+            return 0.0
         return age if age >= 0.0 else math.nan
 
     def watchdog(self) -> None:

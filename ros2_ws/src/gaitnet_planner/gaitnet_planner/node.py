@@ -13,10 +13,11 @@ fewer on /gaitnet/robot_state lowers the sim's publishing cost at every tick);
 lockstep: a decision waits until the state and the ControllerStatus of the heightmap's tick
 have arrived, so it uses exactly what the in-process loop uses. It does not wait behind a
 later tick whose inputs are all in: each input topic arrives in order, so the earlier tick's
-missing input is lost, and that tick is skipped (counted, with a warning). realtime: the
-latest state and status are used; a height map newer than the latest state waits for a
-state of its tick or newer, but not past the next height map (then the latest state is
-used); inputs older than `stale_timeout_s` (steady clock) give a no-action and a diagnostic.
+missing input is lost, and that tick is skipped (counted, with a warning); at most 50 maps
+(MAX_PENDING_MAPS) wait, the oldest beyond that is skipped. realtime: the latest state and
+status are used; a height map newer than the latest state (or, in a new episode, before
+any) waits for a state of its tick or newer, but not past the next height map (then the
+latest state is used); inputs older than `stale_timeout_s` (steady clock) give a no-action and a diagnostic.
 
 A new episode starts on the sim's /gaitnet/episode number only. Realtime inputs must come
 in tick order, at most 1000 ticks (MAX_TICK_JUMP) ahead of the newest state (after an
@@ -72,6 +73,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 from gaitnet_planner.policies import Decision, PlannerConfig, make_policy
 
 LEG_COLOURS = ((0.1, 0.8, 0.1), (0.1, 0.4, 1.0), (1.0, 0.6, 0.0), (0.9, 0.1, 0.1))
+# Height maps waiting for their state and status (lockstep); beyond it the oldest is skipped
+MAX_PENDING_MAPS = 50
 
 
 @dataclass
@@ -294,6 +297,11 @@ class PlannerNode(Node):
                 self.pub_action.publish(self.last_action)
             return
         self.pending_hm.append(msg)
+        if len(self.pending_hm) > MAX_PENDING_MAPS:  # lockstep: their inputs never came
+            dropped = self.pending_hm.popleft()
+            self.skip(f'tick {int(dropped.tick)}: {MAX_PENDING_MAPS} newer height maps wait, '
+                      f'its {self.state_cause} or status never came: no decision'
+                      + self.no_state_hint())
         self.try_decide()
 
     # ---------------------------------------------------------------- deciding
@@ -316,7 +324,9 @@ class PlannerNode(Node):
                     continue
             else:
                 state, status = self.latest_state, self.latest_status
-                if state is not None and state[0].tick < tick and len(self.pending_hm) == 1:
+                behind = (state[0].tick < tick if state is not None
+                          else self.start_tick == 0)  # a new episode: its states will come
+                if behind and len(self.pending_hm) == 1:
                     return  # its state, sent just before it, is on its way (on_state decides)
             self.pending_hm.popleft()
             self.states = {t: s for t, s in self.states.items() if t > tick}
@@ -368,12 +378,19 @@ class PlannerNode(Node):
 
     def input_problem(self, state_entry: tuple[RobotState, float] | None) -> str | None:
         if state_entry is None:
-            return 'no robot_state received yet: no action'
+            return f'no {self.state_cause} received yet: no action' + self.no_state_hint()
         if self.cfg.mode == 'realtime':
             age = self.now() - state_entry[1]
             if age > self.planner_cfg.stale_timeout_s:
-                return f'robot_state is {age:.2f} s old: no action'
+                return f'{self.state_cause} is {age:.2f} s old: no action'
         return None
+
+    def no_state_hint(self) -> str:
+        """Why no state may come: a sim (or bag) without the planner-rate topic."""
+        if self.latest_state is None and self.cfg.state_topic == 'gaitnet/planner_state':
+            return (' (no state on gaitnet/planner_state at all: for a sim or bag without it, '
+                    'set state_topic:=gaitnet/robot_state)')
+        return ''
 
     def skip(self, why: str) -> None:
         self.skipped += 1

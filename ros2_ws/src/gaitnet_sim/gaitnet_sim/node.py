@@ -298,9 +298,11 @@ class SimNode(Node):
         return resp
 
     # ------------------------------------------------------------------ publishing
-    def publish_tick(self) -> None:
+    def publish_tick(self, check_step: bool = False) -> None:
         """Tick k's outputs, the state first: in lockstep the controller starts on it while
-        the rest goes out."""
+        the rest goes out. check_step: run the last step's termination and command-timeout
+        checks once the state, planner_state, height map and /clock are out (before the
+        tools, /tf and /diagnostics, so a diagnostics tick reports them)."""
         sim, k = self.sim, self.sim.tick
         t = sim.time
         state_due, hm_due = k % self.every_state == 0, k % self.every_hm == 0
@@ -318,6 +320,9 @@ class SimNode(Node):
             self.pub_hm.publish(self.last_hm)
         if k % self.every_clock == 0:
             self.pub_clock.publish(cdr.encode_clock(t))
+        if check_step:
+            self.check_termination()
+            self.check_command_timeout()
         if tools_due:
             self.publish_tools(state)
         if k % self.every_tf == 0:
@@ -420,11 +425,13 @@ class SimNode(Node):
         """The physics loop; returns when max_duration is reached or on shutdown."""
         lockstep = self.cfg.mode == 'lockstep'
         dt = self.sim_cfg.physics_dt
+        published = None  # (episode, tick) already published before the loop
         if not lockstep and self.cfg.realtime_wait_for_command:
             # Hold the first state until a controller answers, so the robot is not left
             # under the damping default while the graph is still discovering itself.
             with self.lock:
                 self.publish_tick()
+                published = (self.episode, self.sim.tick)
             if not self.wait_for_command(0):
                 return 0
         self.wall_start = time.monotonic()
@@ -433,25 +440,20 @@ class SimNode(Node):
         while rclpy.ok(context=self.context):
             t_tick = time.perf_counter()
             with self.lock:
-                self.publish_tick()
-                k = self.sim.tick
-                if stepped_episode == self.episode:
-                    # The last step's checks, once its state is out (in lockstep the
+                episode, k = self.episode, self.sim.tick
+                if published != (episode, k):
+                    # The last step's checks once its state is out (in lockstep the
                     # controller works on it meanwhile); not after a reset in between.
-                    self.check_termination()
-                    self.check_command_timeout()
-                stepped_episode = None
+                    self.publish_tick(check_step=stepped_episode == episode)
+                published = stepped_episode = None
             compute = time.perf_counter() - t_tick
             if self.cfg.exit_on_termination and self.termination_reason:
                 break
             if self.cfg.max_duration > 0 and self.sim.time >= self.cfg.max_duration - 1e-9:
                 break
             if lockstep:
-                episode = self.episode
                 if not self.wait_for_command(k, episode):
                     break
-                if self.episode != episode:
-                    continue  # reset while waiting: publish the new episode's tick 0
             else:
                 if self.wait_for_lag(k):
                     t_next = time.perf_counter()  # slowed down: no burst to catch up
@@ -462,6 +464,8 @@ class SimNode(Node):
                 elif delay < -0.1:
                     t_next = time.perf_counter()  # fell far behind: do not burst to catch up
             with self.lock:
+                if self.episode != episode:
+                    continue  # reset while waiting: publish the new episode's tick 0
                 age = 0
                 if lockstep:
                     cmd = self.pending.pop(k, None)
