@@ -17,7 +17,8 @@ missing input is lost, and that tick is skipped (counted, with a warning); at mo
 (MAX_PENDING_MAPS) wait, the oldest beyond that is skipped. realtime: the latest state and
 status are used; a height map newer than the latest state (or, in a new episode, before
 any) waits for a state of its tick or newer, but not past the next height map (then the
-latest state is used); inputs older than `stale_timeout_s` (steady clock) give a no-action and a diagnostic.
+latest state is used); inputs older than `stale_timeout_s` (steady clock) give a no-action
+and a diagnostic.
 
 A new episode starts on the sim's /gaitnet/episode number only. Realtime inputs must come
 in tick order, at most 1000 ticks (MAX_TICK_JUMP) ahead of the newest state (after an
