@@ -313,6 +313,43 @@ def plot_curves(path: Path, history: list[tuple[float, float, float]]) -> None:
 # ----------------------------------------------------------------------------- main
 
 
+def _shown(path: str) -> str:
+    """A path as the card shows it: relative to the repository when inside it."""
+    try:
+        return str(Path(path).resolve().relative_to(REPO))
+    except ValueError:
+        return str(path)
+
+
+def reproduce_text(args: Args, aggregated: bool) -> str:
+    """The card's closing lines: how the data came about, this run's command, its figures."""
+    data = _shown(args.data)
+    readme = Path(args.data) / 'README.md'
+    collect = (f'the data as collected in `{data}` (its README.md gives the collection '
+               'commands)' if readme.is_file() else
+               f'`python training/collect_costmaps.py --out {data}` (optionally stopped and '
+               'continued with `--resume`)')
+    if aggregated:
+        collect += (f', `python training/aggregate_costmaps.py --data {data}` with the '
+                    'previous checkpoint as models/costmap.pt')
+    command = f'python training/train_costmap.py --data {data} --out {_shown(args.out)}'
+    defaults = Args()
+    for name in ('seed', 'val_fraction', 'batch_size', 'lr', 'weight_decay', 'max_epochs',
+                 'plateau_patience', 'early_stop_patience', 'min_std', 'normalization'):
+        if getattr(args, name) != getattr(defaults, name):
+            command += f" --{name.replace('_', '-')} {getattr(args, name)}"
+    if not args.mirror:
+        command += ' --no-mirror'
+    if args.figures != defaults.figures:
+        command += f" --figures {_shown(args.figures) if args.figures else repr('')}"
+    figures = (f'Figures: {_shown(args.figures)}/costmap_examples.png (typical = median '
+               'validation sample MSE, hard = worst), costmap_coverage.png, '
+               'costmap_training.png.' if args.figures else 'Figures: none written.')
+    return f'Reproduce: {collect}, then `{command}`.\n\n{figures}'
+
+
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_dataclass(Args, argv, __doc__)
     given = argv if argv is not None else sys.argv
@@ -446,14 +483,7 @@ def main(argv: list[str] | None = None) -> int:
         'cell, over validation maps that have a best cell; the mean-map baseline predicts the '
         'mean training map for every input. regret: the true normalised cost of the '
         'predicted best cell (0 = the true best; 1 = the worst or a failed step).\n\n'
-        'Reproduce: `python training/collect_costmaps.py --out data/costmaps '
-        '--budget-minutes 60 --seed 0` (optionally stopped and continued with `--resume`), '
-        + ('`python training/aggregate_costmaps.py --data data/costmaps --budget-minutes 45 '
-           '--label-every 20` with the previous checkpoint as models/costmap.pt, '
-           if agg_meta else '')
-        + 'then `python training/train_costmap.py --data data/costmaps`.\n\n'
-        'Figures: docs/figures/costmap_examples.png (typical = median validation sample MSE, '
-        'hard = worst), costmap_coverage.png, costmap_training.png.')
+        + reproduce_text(args, bool(agg_meta)))
     save_checkpoint(args.out, model, data=data, metrics=metrics,
                     meta={'args': asdict(args), 'samples': len(ds.xc),
                           'train': len(train_idx), 'val': len(val_idx),
