@@ -28,9 +28,6 @@ import numpy as np
 
 TOPICS = ('robot_state', 'planner_state', 'joint_command', 'footstep_action', 'heightmap',
           'cmd_vel', 'controller_status')
-# the topics this node reads itself (the flood's effect, the graph's state)
-OWN_READERS = frozenset(('joint_command', 'robot_state', 'heightmap', 'planner_state',
-                         'controller_status'))
 # topic -> (diagnostics status, prefixes of the keys whose sum counts that topic's rejections)
 COUNTERS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
     'robot_state': (('gaitnet_control', ('rejected_robot_state',)),),
@@ -438,7 +435,8 @@ def run_fuzz(per_topic: int, rate: float = 1000.0, seed: int = 0,
                 break
             time.sleep(0.05)
         # every node that counts the topic's rejections, plus this node's own reader
-        readers = {t: len(COUNTERS[t]) + (t in OWN_READERS) for t in pubs}
+        read_here = {sub.topic_name for sub in node.subscriptions}
+        readers = {t: len(COUNTERS[t]) + (p.topic_name in read_here) for t, p in pubs.items()}
         while any(p.get_subscription_count() < readers[t] for t, p in pubs.items()):
             time.sleep(0.05)
         time.sleep(3.0)  # the pre-flood rate windows

@@ -14,7 +14,7 @@ lockstep: a decision waits until the state and the ControllerStatus of the heigh
 have arrived, so it uses exactly what the in-process loop uses. It does not wait behind a
 later tick whose inputs are all in: each input topic arrives in order, so the earlier tick's
 missing input is lost, and that tick is skipped (counted, with a warning); at most 50 maps
-(MAX_PENDING_MAPS) wait, the oldest beyond that is skipped. realtime: the latest state and
+(MAX_WAITING_TICKS) wait, the oldest beyond that is skipped. realtime: the latest state and
 status are used; a height map newer than the latest state (or, in a new episode, before
 any) waits for a state of its tick or newer, but not past the next height map (then the
 latest state is used); inputs older than `stale_timeout_s` (steady clock) give a no-action
@@ -74,8 +74,16 @@ from visualization_msgs.msg import Marker, MarkerArray
 from gaitnet_planner.policies import Decision, PlannerConfig, make_policy
 
 LEG_COLOURS = ((0.1, 0.8, 0.1), (0.1, 0.4, 1.0), (1.0, 0.6, 0.0), (0.9, 0.1, 0.1))
-# Height maps waiting for their state and status (lockstep); beyond it the oldest is skipped
-MAX_PENDING_MAPS = 50
+# Ticks kept per input while they wait for the others (lockstep): states and statuses by tick,
+# and height maps waiting for both; beyond it the oldest goes (a map is skipped)
+MAX_WAITING_TICKS = 50
+
+
+def drop_oldest(by_tick: dict, keep: int = MAX_WAITING_TICKS) -> None:
+    """Keep the `keep` newest ticks of a tick-keyed dict."""
+    if len(by_tick) > keep:
+        for t in sorted(by_tick)[:-keep]:
+            del by_tick[t]
 
 
 @dataclass
@@ -243,9 +251,7 @@ class PlannerNode(Node):
         if self.cfg.mode == 'lockstep':
             if state.tick % self.cfg.period_ticks == 0:
                 self.states[state.tick] = entry
-                if len(self.states) > 50:  # no height map came for them
-                    for t in sorted(self.states)[:-50]:
-                        del self.states[t]
+                drop_oldest(self.states)  # no height map came for the oldest
                 self.try_decide()
         elif self.pending_hm:  # a height map waits for the state of its tick
             self.try_decide()
@@ -265,9 +271,7 @@ class PlannerNode(Node):
             return
         self.latest_status = msg
         self.statuses[int(msg.tick)] = msg
-        if len(self.statuses) > 50:
-            for t in sorted(self.statuses)[:-50]:
-                del self.statuses[t]
+        drop_oldest(self.statuses)
         self.try_decide()
 
     def on_heightmap(self, msg: HeightMapMsg) -> None:
@@ -298,9 +302,9 @@ class PlannerNode(Node):
                 self.pub_action.publish(self.last_action)
             return
         self.pending_hm.append(msg)
-        if len(self.pending_hm) > MAX_PENDING_MAPS:  # lockstep: their inputs never came
+        if len(self.pending_hm) > MAX_WAITING_TICKS:  # lockstep: their inputs never came
             dropped = self.pending_hm.popleft()
-            self.skip(f'tick {int(dropped.tick)}: {MAX_PENDING_MAPS} newer height maps wait, '
+            self.skip(f'tick {int(dropped.tick)}: {MAX_WAITING_TICKS} newer height maps wait, '
                       f'its {self.state_cause} or status never came: no decision'
                       + self.no_state_hint())
         self.try_decide()

@@ -348,8 +348,6 @@ def reproduce_text(args: Args, aggregated: bool) -> str:
     return f'Reproduce: {collect}, then `{command}`.\n\n{figures}'
 
 
-
-
 def main(argv: list[str] | None = None) -> int:
     args = parse_dataclass(Args, argv, __doc__)
     given = argv if argv is not None else sys.argv
