@@ -61,8 +61,13 @@ def test_bag_play_of_robot_state_onto_a_live_graph_is_ignored_and_warned(tmp_pat
             recording['on'] = False
             folder = tmp_path / 'live_states'
             writer = BagWriter(folder)
+            # The player offers the recorded QoS, keep-last with the recorded depth. The sim's
+            # 10 would let the player's writer drop its oldest unacknowledged states once the
+            # controller's lane falls ~10 ms behind (a slow machine, the live stream beside the
+            # replay), and those never reach the controller to be counted: the bag offers a
+            # second's worth (as a `ros2 bag record` of a deeper publisher would).
             writer.add_topic('/gaitnet/robot_state', 'gaitnet_msgs/msg/RobotState',
-                             [qos_to_dict(QoSProfile(depth=10,
+                             [qos_to_dict(QoSProfile(depth=1000,
                                                      reliability=ReliabilityPolicy.RELIABLE))])
             for raw, t in raws:
                 writer.write('/gaitnet/robot_state', raw, t)
@@ -88,7 +93,9 @@ def test_bag_play_of_robot_state_onto_a_live_graph_is_ignored_and_warned(tmp_pat
                          >= rejected_states(before) + played - 1, 20,
                          f'{played} replayed states counted as rejected')
             except AssertionError as exc:
-                raise AssertionError(f'{exc}: before {before}, now {diag["gaitnet_control"]}; '
+                raise AssertionError(f'{exc}: rejected before {rejected_states(before)}, now '
+                                     f'{rejected_states(diag["gaitnet_control"])}; before '
+                                     f'{before}, now {diag["gaitnet_control"]}; '
                                      f'player: {run.stdout[-500:]} {run.stderr[-500:]}') from exc
             wait_for(lambda: time.monotonic() > t_end + 1.0, 5, 'one more second')
             after = dict(diag['gaitnet_control'])
