@@ -124,3 +124,50 @@ def test_crashed_bag_points_to_reindex(tmp_path: Path,
     _, reports, info = reindex(folder)
     assert len(reports) == 1 and 0 < reports[0].messages == info['message_count']
     assert bag.main(['info', str(folder)]) == 0
+
+
+def test_qos_overrides_parsed_with_ros_defaults(tmp_path: Path) -> None:
+    from gaitnet_tools.bag_format import qos_overrides
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
+
+    f = tmp_path / 'o.yaml'
+    f.write_text('/a:\n  history: keep_all\n  durability: transient_local\n'
+                 '  deadline: {sec: 1, nsec: 500000000}\n'
+                 'b:\n  reliability: BEST_EFFORT\n  depth: 3\n')
+    got = qos_overrides(f)
+    assert set(got) == {'/a', '/b'}
+    a, b = got['/a'], got['/b']
+    assert a.history == HistoryPolicy.KEEP_ALL and a.durability == DurabilityPolicy.TRANSIENT_LOCAL
+    assert a.reliability == ReliabilityPolicy.RELIABLE  # left out: ROS's default
+    assert a.deadline.nanoseconds == 1_500_000_000
+    assert b.reliability == ReliabilityPolicy.BEST_EFFORT and b.depth == 3
+    assert b.history == HistoryPolicy.KEEP_LAST and b.durability == DurabilityPolicy.VOLATILE
+
+
+@pytest.mark.parametrize('text, says', [
+    ('- /a\n', 'expected a mapping of topic names'),
+    ('/a: reliable\n', 'expected a mapping of policies'),
+    ('/a:\n  reliability: sometimes\n', "reliability 'sometimes' is not one of"),
+    ('/a:\n  depth: -1\n', 'depth -1 is not a count'),
+    ('/a:\n  depth: ten\n', "depth 'ten' is not a count"),
+    ('/a:\n  lifespan: {sec: 1}\n', 'lifespan needs both sec and nsec'),
+    ('/a:\n  deph: 10\n', "unknown policy 'deph'"),
+    ('/a: [\n', 'is not YAML'),
+])
+def test_bad_qos_overrides_file(text: str, says: str, tmp_path: Path,
+                                capsys: pytest.CaptureFixture[str]) -> None:
+    folder = tmp_path / 'b'
+    write_sample_bag(folder, 0.01)
+    f = tmp_path / 'o.yaml'
+    f.write_text(text)
+    assert bag.main(['play', str(folder), '--qos-profile-overrides-path', str(f)]) == 2
+    err = capsys.readouterr().err
+    assert says in err and 'Traceback' not in err, err
+
+
+def test_missing_qos_overrides_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    folder = tmp_path / 'b'
+    write_sample_bag(folder, 0.01)
+    assert bag.main(['play', str(folder), '--qos-profile-overrides-path',
+                     str(tmp_path / 'none.yaml')]) == 2
+    assert 'Cannot read QoS overrides' in capsys.readouterr().err

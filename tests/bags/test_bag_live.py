@@ -216,6 +216,45 @@ def test_play_into_subscriber_in_order_scaled_by_rate(ros: Ros, ros_env: dict[st
     assert [tick for _, tick in arrivals] == list(range(26, 51)), run.stderr
 
 
+def test_play_qos_overrides_replace_the_recorded_qos(ros: Ros, ros_env: dict[str, str],
+                                                    tmp_path: Path) -> None:
+    """`--qos-profile-overrides-path`: the player offers the file's profile for the topics it
+    names (seen in the graph's endpoint info) and the recorded one for the rest."""
+    from gaitnet_msgs.msg import RobotState
+    from rclpy.qos import DurabilityPolicy
+
+    folder = tmp_path / 'play'
+    _play_bag(folder)
+    overrides = tmp_path / 'overrides.yaml'
+    overrides.write_text('gaitnet/robot_state:\n  reliability: best_effort\n'
+                         '  durability: transient_local\n  depth: 5\n')
+    best_effort = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+    ros.node.create_subscription(RobotState, '/gaitnet/robot_state', lambda m: None,
+                                 best_effort)
+    proc = subprocess.Popen(
+        ros2('bag', 'play', str(folder), '--qos-profile-overrides-path', str(overrides),
+             '--delay', '30', '--loop'),
+        env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        seen: dict[str, Any] = {}
+        end = time.monotonic() + MATCH_TIMEOUT_S
+        while len(seen) < 2 and time.monotonic() < end:
+            assert proc.poll() is None, proc.communicate()
+            for topic in ('/gaitnet/robot_state', '/cmd_vel'):
+                for info in ros.node.get_publishers_info_by_topic(topic):
+                    if info.node_name == 'rosbag2_player':
+                        seen[topic] = info.qos_profile
+            time.sleep(0.1)
+        assert set(seen) == {'/gaitnet/robot_state', '/cmd_vel'}, seen
+        assert seen['/gaitnet/robot_state'].reliability == ReliabilityPolicy.BEST_EFFORT
+        assert seen['/gaitnet/robot_state'].durability == DurabilityPolicy.TRANSIENT_LOCAL
+        assert seen['/cmd_vel'].reliability == ReliabilityPolicy.RELIABLE  # as recorded
+        assert seen['/cmd_vel'].durability == DurabilityPolicy.VOLATILE
+    finally:
+        code, _, err = stop(proc)
+    assert code == 0, err
+
+
 def test_record_all_discovers_new_topics_and_switches_to_sim_time(
         ros: Ros, ros_env: dict[str, str], tmp_path: Path) -> None:
     """`record -a` started before the sim: early messages and later topics, one time base."""

@@ -6,7 +6,7 @@ metadata.yaml version 9; see bag_format.py). Options marked "extension" are not 
   ros2 bag record [-a | TOPIC ...] [-e REGEX] [-x REGEX] [-o DIR] [--use-sim-time]
                   [--max-duration S] [--include-hidden-topics]
   ros2 bag play DIR|FILE [-r RATE] [-l] [--topics T ...] [--start-offset S] [--clock [HZ]]
-                [-d DELAY] [--wait-for-subscribers S]
+                [-d DELAY] [--qos-profile-overrides-path FILE] [--wait-for-subscribers S]
   ros2 bag info DIR|FILE
   ros2 bag reindex DIR            (recover a bag whose recorder was killed)
 
@@ -98,6 +98,9 @@ def build_parser() -> argparse.ArgumentParser:
                       help='Start S seconds into the bag')
     play.add_argument('-d', '--delay', type=float, default=0.0, metavar='S',
                       help='Sleep S seconds before playing')
+    play.add_argument('--qos-profile-overrides-path', default=None, metavar='FILE',
+                      help='YAML of topic -> QoS policies (history, depth, reliability, '
+                           'durability, ...) that replace the recorded QoS of those topics')
     play.add_argument('--wait-for-subscribers', type=float, default=0.0, metavar='S',
                       help='(extension) wait up to S seconds for every played topic to have '
                            'a subscriber before starting, and pause after the first message '
@@ -139,7 +142,8 @@ def _run(args: argparse.Namespace) -> int:
         from gaitnet_tools.bag_play import play
 
         return play(args.bag_path, args.rate, args.loop, args.topics, args.start_offset,
-                    args.clock, args.delay, args.wait_for_subscribers)
+                    args.clock, args.delay, args.wait_for_subscribers,
+                    args.qos_profile_overrides_path)
     from gaitnet_tools.bag_recover import main as reindex_main
 
     return reindex_main([args.bag_directory])

@@ -211,6 +211,75 @@ def playback_qos(profiles: Sequence[dict[str, Any]], default_depth: int = 10) ->
     return qos
 
 
+_OVERRIDE_ENUMS = {  # the short policy names of `ros2 topic pub --help`
+    'history': ('system_default', 'keep_last', 'keep_all'),
+    'reliability': ('system_default', 'reliable', 'best_effort'),
+    'durability': ('system_default', 'transient_local', 'volatile'),
+    'liveliness': ('system_default', 'automatic', 'manual_by_topic'),
+}
+_OVERRIDE_DURATIONS = ('deadline', 'lifespan', 'liveliness_lease_duration')
+
+
+def qos_overrides(path: str | os.PathLike) -> dict[str, Any]:
+    """Topic -> rclpy QoSProfile from a `--qos-profile-overrides-path` file (rosbag2's schema).
+
+    A mapping of topic names to policies: history, depth, reliability, durability,
+    liveliness (short names), deadline, lifespan, liveliness_lease_duration ({sec, nsec},
+    both given) and avoid_ros_namespace_conventions. A policy left out takes ROS's default
+    (keep last 10, reliable, volatile). Raises BagError naming what is wrong.
+    """
+    from rclpy.duration import Duration
+    from rclpy.qos import (
+        DurabilityPolicy,
+        HistoryPolicy,
+        LivelinessPolicy,
+        QoSProfile,
+        ReliabilityPolicy,
+    )
+
+    enums = {'history': HistoryPolicy, 'reliability': ReliabilityPolicy,
+             'durability': DurabilityPolicy, 'liveliness': LivelinessPolicy}
+    try:
+        doc = yaml.safe_load(Path(path).read_text())
+    except OSError as exc:
+        raise BagError(f'Cannot read QoS overrides {path}: {exc.strerror}') from None
+    except yaml.YAMLError as exc:
+        raise BagError(f'QoS overrides {path} is not YAML: {exc}') from None
+    if not isinstance(doc, dict):
+        raise BagError(f'QoS overrides {path}: expected a mapping of topic names to policies, '
+                       f'got {type(doc).__name__}')
+    out: dict[str, Any] = {}
+    for topic, policies in doc.items():
+        where = f'QoS overrides {path}, topic {topic!r}'
+        if not isinstance(policies, dict):
+            raise BagError(f'{where}: expected a mapping of policies')
+        qos = QoSProfile(depth=10)
+        for key, value in policies.items():
+            if key in _OVERRIDE_ENUMS:
+                name = str(value).lower()
+                if name not in _OVERRIDE_ENUMS[key]:
+                    raise BagError(f'{where}: {key} {value!r} is not one of '
+                                   f'{", ".join(_OVERRIDE_ENUMS[key])}')
+                setattr(qos, key, enums[key][name.upper()])
+            elif key == 'depth':
+                if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                    raise BagError(f'{where}: depth {value!r} is not a count >= 0')
+                qos.depth = value
+            elif key in _OVERRIDE_DURATIONS:
+                if not (isinstance(value, dict) and set(value) == {'sec', 'nsec'}
+                        and all(isinstance(v, int) and v >= 0 for v in value.values())):
+                    raise BagError(f'{where}: {key} needs both sec and nsec, integers >= 0')
+                setattr(qos, key, Duration(seconds=value['sec'], nanoseconds=value['nsec']))
+            elif key == 'avoid_ros_namespace_conventions':
+                if not isinstance(value, bool):
+                    raise BagError(f'{where}: {key} {value!r} is not true or false')
+                qos.avoid_ros_namespace_conventions = value
+            else:
+                raise BagError(f'{where}: unknown policy {key!r}')
+        out[topic if str(topic).startswith('/') else f'/{topic}'] = qos
+    return out
+
+
 # --------------------------------------------------------------------------- metadata
 @dataclass
 class TopicInfo:

@@ -4,7 +4,9 @@ Messages go out in log-time order; message i is published at wall time
 start + (log_time_i - first_log_time) / rate. With `--clock HZ`, /clock
 (rosgraph_msgs/Clock) carries the bag time of that schedule at HZ, so sim-time nodes
 (the planner) run on the recorded time base. Publishers offer the recorded QoS
-(`playback_qos`: reliable and transient local only where every recorded publisher was).
+(`playback_qos`: reliable and transient local only where every recorded publisher was),
+or, for a topic named in `--qos-profile-overrides-path FILE` (rosbag2's YAML schema,
+`bag_format.qos_overrides`), the profile given there.
 
 `--wait-for-subscribers S` waits (up to S s) until every played topic has a subscription,
 then makes sure each reliable topic's subscriptions have matched the player from their own
@@ -24,7 +26,7 @@ import threading
 import time
 from typing import Any
 
-from gaitnet_tools.bag_format import BagError, BagReader, playback_qos
+from gaitnet_tools.bag_format import BagError, BagReader, playback_qos, qos_overrides
 
 IDLE_SLICE_S = 0.05  # longest sleep between checks of the stop flag
 ACK_TIMEOUT_S = 5.0  # s for the last messages' acks (Fast DDS heartbeats: 3 s)
@@ -79,7 +81,7 @@ class _Schedule:
 
 def play(path: str, rate: float = 1.0, loop: bool = False, topics: Sequence[str] | None = None,
          start_offset: float = 0.0, clock_hz: float = 0.0, delay: float = 0.0,
-         wait_for_subscribers: float = 0.0) -> int:
+         wait_for_subscribers: float = 0.0, qos_overrides_path: str | None = None) -> int:
     """Play a bag folder or .mcap file; returns the exit code (BagError for bad input)."""
     import rclpy
     from rclpy.duration import Duration
@@ -93,6 +95,7 @@ def play(path: str, rate: float = 1.0, loop: bool = False, topics: Sequence[str]
         raise BagError(f'Invalid --rate {rate}: must be > 0')
     if start_offset < 0:
         raise BagError(f'Invalid --start-offset {start_offset}: must be >= 0')
+    overrides = qos_overrides(qos_overrides_path) if qos_overrides_path else {}
     reader = BagReader(path)
     wanted = [t if t.startswith('/') else '/' + t for t in topics] if topics else None
     selected = [t for t in reader.topics if wanted is None or t in wanted]
@@ -115,8 +118,11 @@ def play(path: str, rate: float = 1.0, loop: bool = False, topics: Sequence[str]
     try:
         for t in sorted(set(wanted or []) - set(reader.topics)):
             log.warn(f"Topic '{t}' is not in the bag")
-        pubs = {t: node.create_publisher(classes[t], t,
-                                         playback_qos(reader.topics[t].offered_qos_profiles))
+        for t in sorted(set(overrides) - set(selected)):
+            log.warn(f"QoS override for '{t}', which is not played: ignored")
+        pubs = {t: node.create_publisher(
+                    classes[t], t,
+                    overrides.get(t) or playback_qos(reader.topics[t].offered_qos_profiles))
                 for t in selected}
         clock_pub = None
         if clock_hz > 0:
