@@ -133,7 +133,7 @@ def test_qos_overrides_parsed_with_ros_defaults(tmp_path: Path) -> None:
     f = tmp_path / 'o.yaml'
     f.write_text('/a:\n  history: keep_all\n  durability: transient_local\n'
                  '  deadline: {sec: 1, nsec: 500000000}\n'
-                 'b:\n  reliability: BEST_EFFORT\n  depth: 3\n')
+                 '/b:\n  reliability: BEST_EFFORT\n  depth: 3\n')
     got = qos_overrides(f)
     assert set(got) == {'/a', '/b'}
     a, b = got['/a'], got['/b']
@@ -152,7 +152,14 @@ def test_qos_overrides_parsed_with_ros_defaults(tmp_path: Path) -> None:
     ('/a:\n  depth: ten\n', "depth 'ten' is not a count"),
     ('/a:\n  lifespan: {sec: 1}\n', 'lifespan needs both sec and nsec'),
     ('/a:\n  deph: 10\n', "unknown policy 'deph'"),
-    ('/a: [\n', 'is not YAML'),
+    ('/a: [\n', 'is not YAML (line 2)'),
+    ('1:\n  depth: 10\n', 'a topic name must be a non-empty string'),
+    ('/a:\n  depth: 2147483648\n', 'is not a count from 0 to'),
+    ('/a:\n  depth: 10\n  deadline: {sec: true, nsec: 0}\n', 'deadline needs both sec'),
+    ('/a:\n  depth: 10\n  lifespan: {sec: 10000000000, nsec: 0}\n', 'too long for a ROS'),
+    ('/a:\n  depth: 0\n', 'depth 0 with keep_last would store nothing'),
+    ('/a:\n  reliability: reliable\n', 'History and/or depth settings are required'),
+    ('/a:\n  history: keep_last\n', 'KEEP_LAST without a depth'),
 ])
 def test_bad_qos_overrides_file(text: str, says: str, tmp_path: Path,
                                 capsys: pytest.CaptureFixture[str]) -> None:
@@ -163,6 +170,7 @@ def test_bad_qos_overrides_file(text: str, says: str, tmp_path: Path,
     assert bag.main(['play', str(folder), '--qos-profile-overrides-path', str(f)]) == 2
     err = capsys.readouterr().err
     assert says in err and 'Traceback' not in err, err
+    assert len(err.strip().splitlines()) == 1, err
 
 
 def test_missing_qos_overrides_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -226,7 +226,7 @@ def test_play_qos_overrides_replace_the_recorded_qos(ros: Ros, ros_env: dict[str
     folder = tmp_path / 'play'
     _play_bag(folder)
     overrides = tmp_path / 'overrides.yaml'
-    overrides.write_text('gaitnet/robot_state:\n  reliability: best_effort\n'
+    overrides.write_text('/gaitnet/robot_state:\n  reliability: best_effort\n'
                          '  durability: transient_local\n  depth: 5\n')
     best_effort = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
     ros.node.create_subscription(RobotState, '/gaitnet/robot_state', lambda m: None,

@@ -194,8 +194,9 @@ def _policy(entry: dict[str, Any], key: str) -> str:
 def playback_qos(profiles: Sequence[dict[str, Any]], default_depth: int = 10) -> Any:
     """The QoS a player offers for recorded publishers (rosbag2's adaptation).
 
-    Reliable only if every recorded publisher was reliable, transient local only if every one
-    was; keep last with the largest recorded depth (at least `default_depth`).
+    Best effort only if every recorded publisher was (a mixed recording offers reliable, as
+    rosbag2's default does), transient local only if every one was; keep last with the
+    largest recorded depth (at least `default_depth`).
     """
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -213,25 +214,29 @@ def playback_qos(profiles: Sequence[dict[str, Any]], default_depth: int = 10) ->
 
 _OVERRIDE_ENUMS = {  # the short policy names of `ros2 topic pub --help`
     'history': ('system_default', 'keep_last', 'keep_all'),
-    'reliability': ('system_default', 'reliable', 'best_effort'),
-    'durability': ('system_default', 'transient_local', 'volatile'),
-    'liveliness': ('system_default', 'automatic', 'manual_by_topic'),
+    'reliability': ('system_default', 'reliable', 'best_effort', 'best_available'),
+    'durability': ('system_default', 'transient_local', 'volatile', 'best_available'),
+    'liveliness': ('system_default', 'automatic', 'manual_by_topic', 'best_available'),
 }
 _OVERRIDE_DURATIONS = ('deadline', 'lifespan', 'liveliness_lease_duration')
+_MAX_DEPTH = 2**31 - 1  # rmw's depth is a size_t, rclpy's binding takes a C int
 
 
 def qos_overrides(path: str | os.PathLike) -> dict[str, Any]:
     """Topic -> rclpy QoSProfile from a `--qos-profile-overrides-path` file (rosbag2's schema).
 
-    A mapping of topic names to policies: history, depth, reliability, durability,
-    liveliness (short names), deadline, lifespan, liveliness_lease_duration ({sec, nsec},
-    both given) and avoid_ros_namespace_conventions. A policy left out takes ROS's default
-    (keep last 10, reliable, volatile). Raises BagError naming what is wrong.
+    A mapping of topic names (matched exactly, as rosbag2 does: `/gaitnet/robot_state`) to
+    policies: history, depth, reliability, durability, liveliness (short names), deadline,
+    lifespan, liveliness_lease_duration ({sec, nsec}, both given) and
+    avoid_ros_namespace_conventions. As in ros2bag, a profile is built by rclpy from what is
+    given: it needs a history or a depth, and keep_last needs a depth; the policies left out
+    take rclpy's defaults (reliable, volatile). Raises BagError naming what is wrong.
     """
     from rclpy.duration import Duration
     from rclpy.qos import (
         DurabilityPolicy,
         HistoryPolicy,
+        InvalidQoSProfileException,
         LivelinessPolicy,
         QoSProfile,
         ReliabilityPolicy,
@@ -244,39 +249,56 @@ def qos_overrides(path: str | os.PathLike) -> dict[str, Any]:
     except OSError as exc:
         raise BagError(f'Cannot read QoS overrides {path}: {exc.strerror}') from None
     except yaml.YAMLError as exc:
-        raise BagError(f'QoS overrides {path} is not YAML: {exc}') from None
+        mark = getattr(exc, 'problem_mark', None)
+        where = f' (line {mark.line + 1})' if mark is not None else ''
+        problem = getattr(exc, 'problem', None) or type(exc).__name__
+        raise BagError(f'QoS overrides {path} is not YAML{where}: {problem}') from None
     if not isinstance(doc, dict):
         raise BagError(f'QoS overrides {path}: expected a mapping of topic names to policies, '
                        f'got {type(doc).__name__}')
     out: dict[str, Any] = {}
     for topic, policies in doc.items():
         where = f'QoS overrides {path}, topic {topic!r}'
+        if not isinstance(topic, str) or not topic:
+            raise BagError(f'{where}: a topic name must be a non-empty string')
         if not isinstance(policies, dict):
             raise BagError(f'{where}: expected a mapping of policies')
-        qos = QoSProfile(depth=10)
+        kwargs: dict[str, Any] = {}
         for key, value in policies.items():
             if key in _OVERRIDE_ENUMS:
                 name = str(value).lower()
                 if name not in _OVERRIDE_ENUMS[key]:
                     raise BagError(f'{where}: {key} {value!r} is not one of '
                                    f'{", ".join(_OVERRIDE_ENUMS[key])}')
-                setattr(qos, key, enums[key][name.upper()])
+                kwargs[key] = enums[key][name.upper()]
             elif key == 'depth':
-                if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                    raise BagError(f'{where}: depth {value!r} is not a count >= 0')
-                qos.depth = value
+                if isinstance(value, bool) or not isinstance(value, int) \
+                        or not 0 <= value <= _MAX_DEPTH:
+                    raise BagError(f'{where}: depth {value!r} is not a count from 0 to '
+                                   f'{_MAX_DEPTH}')
+                kwargs[key] = value
             elif key in _OVERRIDE_DURATIONS:
                 if not (isinstance(value, dict) and set(value) == {'sec', 'nsec'}
-                        and all(isinstance(v, int) and v >= 0 for v in value.values())):
+                        and all(isinstance(v, int) and not isinstance(v, bool) and v >= 0
+                                for v in value.values())):
                     raise BagError(f'{where}: {key} needs both sec and nsec, integers >= 0')
-                setattr(qos, key, Duration(seconds=value['sec'], nanoseconds=value['nsec']))
+                try:
+                    kwargs[key] = Duration(seconds=value['sec'], nanoseconds=value['nsec'])
+                except OverflowError:
+                    raise BagError(f'{where}: {key} {value} is too long for a ROS '
+                                   'duration') from None
             elif key == 'avoid_ros_namespace_conventions':
                 if not isinstance(value, bool):
                     raise BagError(f'{where}: {key} {value!r} is not true or false')
-                qos.avoid_ros_namespace_conventions = value
+                kwargs[key] = value
             else:
                 raise BagError(f'{where}: unknown policy {key!r}')
-        out[topic if str(topic).startswith('/') else f'/{topic}'] = qos
+        if kwargs.get('depth') == 0 and kwargs.get('history') != HistoryPolicy.KEEP_ALL:
+            raise BagError(f'{where}: depth 0 with keep_last would store nothing')
+        try:
+            out[topic] = QoSProfile(**kwargs)
+        except InvalidQoSProfileException as exc:
+            raise BagError(f'{where}: {exc.args[-1]}') from None
     return out
 
 

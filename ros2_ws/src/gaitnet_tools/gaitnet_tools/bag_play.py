@@ -4,8 +4,8 @@ Messages go out in log-time order; message i is published at wall time
 start + (log_time_i - first_log_time) / rate. With `--clock HZ`, /clock
 (rosgraph_msgs/Clock) carries the bag time of that schedule at HZ, so sim-time nodes
 (the planner) run on the recorded time base. Publishers offer the recorded QoS
-(`playback_qos`: reliable and transient local only where every recorded publisher was),
-or, for a topic named in `--qos-profile-overrides-path FILE` (rosbag2's YAML schema,
+(`playback_qos`: best effort, or transient local, only where every recorded publisher
+was) or, for a topic named in `--qos-profile-overrides-path FILE` (rosbag2's YAML schema,
 `bag_format.qos_overrides`), the profile given there.
 
 `--wait-for-subscribers S` waits (up to S s) until every played topic has a subscription,
@@ -119,10 +119,12 @@ def play(path: str, rate: float = 1.0, loop: bool = False, topics: Sequence[str]
         for t in sorted(set(wanted or []) - set(reader.topics)):
             log.warn(f"Topic '{t}' is not in the bag")
         for t in sorted(set(overrides) - set(selected)):
-            log.warn(f"QoS override for '{t}', which is not played: ignored")
+            hint = f" (did you mean '/{t}'?)" if f'/{t}' in selected else ''
+            log.warn(f"QoS override for '{t}', which is not played: ignored{hint}")
         pubs = {t: node.create_publisher(
                     classes[t], t,
-                    overrides.get(t) or playback_qos(reader.topics[t].offered_qos_profiles))
+                    overrides[t] if t in overrides
+                    else playback_qos(reader.topics[t].offered_qos_profiles))
                 for t in selected}
         clock_pub = None
         if clock_hz > 0:
