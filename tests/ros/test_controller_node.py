@@ -40,6 +40,8 @@ def test_stands_rejects_bad_actions_and_damps_on_stale_state(tmp_path) -> None:
             wait_log(ctrl_log, 'controller ready', 60)
             wait_for(lambda: any(s.mode == s.MODE_WALK for s in statuses), 60, 'WALK mode')
             wait_for(lambda: pub.get_subscription_count() > 0, 10, 'controller subscribing')
+            # the probe's own reader of robot_state may match the sim after WALK is seen
+            wait_for(lambda: len(states) > 0, 30, 'a robot_state at the probe')
             z_walk = states[-1].base_pose.position.z
             assert 0.25 < z_walk < 0.32, z_walk
 

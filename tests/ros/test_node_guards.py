@@ -69,6 +69,8 @@ def test_forged_inputs_are_rejected_and_the_robot_stays_up(tmp_path) -> None:
             wait_log(logs['controller'], 'controller ready', 60)
             wait_for(lambda: any(s.mode == s.MODE_WALK for s in statuses), 90, 'WALK mode')
             wait_for(lambda: forge.get_subscription_count() >= 2, 10, 'subscribers')
+            # the probe's own reader of robot_state may match the sim after WALK is seen
+            wait_for(lambda: len(states) > 0, 30, 'a robot_state at the probe')
 
             def sim_time() -> float:
                 return ros_io.stamp_to_sec(states[-1].header.stamp)
