@@ -212,12 +212,7 @@ def playback_qos(profiles: Sequence[dict[str, Any]], default_depth: int = 10) ->
     return qos
 
 
-_OVERRIDE_ENUMS = {  # the short policy names of `ros2 topic pub --help`
-    'history': ('system_default', 'keep_last', 'keep_all'),
-    'reliability': ('system_default', 'reliable', 'best_effort', 'best_available'),
-    'durability': ('system_default', 'transient_local', 'volatile', 'best_available'),
-    'liveliness': ('system_default', 'automatic', 'manual_by_topic', 'best_available'),
-}
+_OVERRIDE_ENUMS = ('history', 'reliability', 'durability', 'liveliness')  # by short name
 _OVERRIDE_DURATIONS = ('deadline', 'lifespan', 'liveliness_lease_duration')
 _MAX_DEPTH = 2**31 - 1  # rmw's depth is a size_t, rclpy's binding takes a C int
 
@@ -242,8 +237,10 @@ def qos_overrides(path: str | os.PathLike) -> dict[str, Any]:
         ReliabilityPolicy,
     )
 
-    enums = {'history': HistoryPolicy, 'reliability': ReliabilityPolicy,
-             'durability': DurabilityPolicy, 'liveliness': LivelinessPolicy}
+    enums = dict(zip(_OVERRIDE_ENUMS, (HistoryPolicy, ReliabilityPolicy, DurabilityPolicy,
+                                       LivelinessPolicy)))
+    # rclpy's short names (those of `ros2 topic pub --help`), less 'unknown' (not a setting)
+    names = {k: [n for n in e.short_keys() if n != 'unknown'] for k, e in enums.items()}
     try:
         doc = yaml.safe_load(Path(path).read_text())
     except OSError as exc:
@@ -265,12 +262,12 @@ def qos_overrides(path: str | os.PathLike) -> dict[str, Any]:
             raise BagError(f'{where}: expected a mapping of policies')
         kwargs: dict[str, Any] = {}
         for key, value in policies.items():
-            if key in _OVERRIDE_ENUMS:
+            if key in enums:
                 name = str(value).lower()
-                if name not in _OVERRIDE_ENUMS[key]:
+                if name not in names[key]:
                     raise BagError(f'{where}: {key} {value!r} is not one of '
-                                   f'{", ".join(_OVERRIDE_ENUMS[key])}')
-                kwargs[key] = enums[key][name.upper()]
+                                   f'{", ".join(names[key])}')
+                kwargs[key] = enums[key].get_from_short_key(name)
             elif key == 'depth':
                 if isinstance(value, bool) or not isinstance(value, int) \
                         or not 0 <= value <= _MAX_DEPTH:
