@@ -1,14 +1,20 @@
-"""/tf and /tf_static from the sim over real DDS, read by a tf2-style listener in rclpy."""
+"""/tf and /tf_static from the sim over real DDS, read by a tf2-style listener in rclpy; the
+latched /robot_description names the same frames."""
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
+
 from gaitnet_common.constants import LEG_NAMES
 from gaitnet_msgs.msg import RobotState
+from gaitnet_sim.sim import Go1Sim, SimConfig
+from gaitnet_sim.urdf import robot_description
 from nav_msgs.msg import Odometry
 from nodes import ros2_run, wait_log
 import numpy as np
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosutil import spinning_node, wait_for
+from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 
 LINKS = [f'{leg}_{link}' for leg in LEG_NAMES for link in ('hip', 'thigh', 'calf', 'foot')]
@@ -101,6 +107,10 @@ def test_tf_matches_odom_and_the_foot_positions(tmp_path) -> None:
                      and sum(stamp_ns(o.header.stamp) in states for o in list(odoms)) >= 20,
                      60, '30 /tf and /odom messages, 20 robot states at /odom stamps and '
                      '/tf_static')
+            # a reader that joins late still gets the URDF (latched, as robot_state_publisher)
+            descriptions: list[String] = []
+            node.create_subscription(String, '/robot_description', descriptions.append, latched)
+            wait_for(lambda: descriptions, 30, 'the latched /robot_description')
         odom_list, tf_stamps = list(odoms), sorted(set(buf.tf_stamps))
 
     # the documented rate: 50 Hz of sim time
@@ -131,6 +141,10 @@ def test_tf_matches_odom_and_the_foot_positions(tmp_path) -> None:
                 fp, _ = buf.lookup('base_link', f'{leg}_foot', ns)
                 assert np.abs(fp - feet[i]).max() < 1e-6, (leg, fp, feet[i])
     assert matched >= 20, f'only {matched} /odom messages had a /tf of the same stamp'
+    # the URDF the node sends is the core's, and its links are the frames /tf names
+    assert descriptions[0].data == robot_description(Go1Sim(SimConfig()))
+    links = {e.get('name') for e in ET.fromstring(descriptions[0].data).iter('link')}
+    assert links == set(buf.parents) | set(buf.static)  # every child frame of /tf, /tf_static
     assert feet_matched >= 20, f'only {feet_matched} robot states had a /tf of the same stamp'
 
 

@@ -24,6 +24,7 @@ setup(
     entry_points={
         'console_scripts': [
             'sim = gaitnet_sim.node:main',
+            'urdf = gaitnet_sim.urdf:main',
         ],
     },
 )

@@ -55,7 +55,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import UInt64
+from std_msgs.msg import String, UInt64
 from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
@@ -63,6 +63,7 @@ from gaitnet_sim.frames import FrameTree
 from gaitnet_sim.markers import terrain_markers
 from gaitnet_sim.sim import Go1Sim, SimConfig
 from gaitnet_sim.tf_io import encode_tf, tf_message
+from gaitnet_sim.urdf import robot_description
 
 DIVIDES = 'must divide the physics rate'  # of the publishing rates
 
@@ -183,6 +184,11 @@ class SimNode(Node):
             depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
             reliability=ReliabilityPolicy.RELIABLE))
         self.pub_tf_static.publish(tf_message(self.frames.static(), self.sim.time))
+        # The robot as URDF, latched like robot_state_publisher's (RViz's RobotModel, Foxglove)
+        self.pub_description = self.create_publisher(String, 'robot_description', QoSProfile(
+            depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+            reliability=ReliabilityPolicy.RELIABLE))
+        self.pub_description.publish(String(data=robot_description(self.sim)))
         self.pub_markers = self.create_publisher(MarkerArray, 'gaitnet/terrain_markers',
                                                 latched)
         # The episode id (latched): random per sim process (a restarted sim is a new

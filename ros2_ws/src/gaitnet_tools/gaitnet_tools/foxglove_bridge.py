@@ -11,7 +11,8 @@ Log times (Foxglove's "receive time"): the system clock at arrival; with `--use-
 the latest /clock the bridge has handled (messages before the first /clock: the system
 clock). /clock shares the executor with the 1 kHz state stream, so under load it trails a
 message's own header stamp by tens of ms: plots keyed on `headerStamp` are exact. Latched topics
-(all publishers transient local: /tf_static, /gaitnet/terrain_markers, /gaitnet/episode)
+(all publishers transient local: /tf_static, /robot_description, /gaitnet/terrain_markers,
+/gaitnet/episode)
 re-send their last message to each client that subscribes, as a late ROS subscriber gets it.
 
   ros2 run gaitnet_tools foxglove_bridge [TOPIC ...] [--port 8765] [--host 127.0.0.1]
