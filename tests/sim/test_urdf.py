@@ -119,22 +119,83 @@ def test_forward_kinematics_equal_mujocos_at_random_joint_angles(sim_and_urdf) -
         assert checked == len(poses) >= 19
 
 
-def test_meshes_exist_and_rpy_round_trips(sim_and_urdf) -> None:
+def quat_mat(quat) -> np.ndarray:
+    mat = np.empty(9)
+    mujoco.mju_quat2Mat(mat, np.asarray(quat, dtype=np.float64))
+    return mat.reshape(3, 3)
+
+
+def stl_vertices(path: Path) -> np.ndarray:
+    """The vertices of a binary STL file (80-byte header, count, 50 bytes a triangle)."""
+    raw = path.read_bytes()
+    n = int(np.frombuffer(raw, dtype='<u4', count=1, offset=80)[0])
+    tri = np.dtype([('normal', '<f4', 3), ('v', '<f4', (3, 3)), ('attr', '<u2')])
+    return np.frombuffer(raw, dtype=tri, count=n, offset=84)['v'].reshape(-1, 3)
+
+
+def test_inertials_are_the_compiled_models(sim_and_urdf) -> None:
+    sim, root = sim_and_urdf
+    m = sim.model
+    for link in root.iter('link'):
+        inertial = link.find('inertial')
+        name = 'trunk' if link.get('name') == 'base_link' else link.get('name')
+        b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)
+        if inertial is None:
+            assert b < 0 or m.body_mass[b] == 0.0, name
+            continue
+        o, i = inertial.find('origin'), inertial.find('inertia')
+        assert np.abs(floats(o.get('xyz')) - m.body_ipos[b]).max() < 1e-9, name
+        tensor = np.array([[float(i.get(k)) for k in row] for row in
+                           (('ixx', 'ixy', 'ixz'), ('ixy', 'iyy', 'iyz'), ('ixz', 'iyz', 'izz'))])
+        r = rot_rpy(*floats(o.get('rpy')))
+        want = quat_mat(m.body_iquat[b]) @ np.diag(m.body_inertia[b]) @ quat_mat(
+            m.body_iquat[b]).T
+        assert np.abs(r @ tensor @ r.T - want).max() < 1e-9 * max(1.0, want.max()), name
+        assert float(inertial.find('mass').get('value')) == pytest.approx(m.body_mass[b])
+
+
+def test_meshes_sit_where_mujoco_draws_them(sim_and_urdf) -> None:
+    """Each STL file at its URDF visual origin covers the same box, in its link's frame, as
+    MuJoCo's compiled (re-centred) mesh at its compiled geom pose."""
+    from gaitnet_sim.robot import build_model
+    from gaitnet_sim.terrain import Terrain, TerrainConfig
+
     _, root = sim_and_urdf
-    meshes = [e.get('filename') for e in root.iter('mesh')]
-    assert len(meshes) == 13  # trunk, 4 x (hip, thigh, calf)
-    for uri in meshes:
-        parsed = urlparse(uri)
-        assert parsed.scheme == 'file' and Path(unquote(parsed.path)).is_file(), uri
+    m = build_model(Terrain(TerrainConfig(kind='flat')), 0.001, visual_meshes=True)
+    placed = 0
+    for link in root.iter('link'):
+        name = 'trunk' if link.get('name') == 'base_link' else link.get('name')
+        b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)
+        geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] == b
+                 and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH]
+        visuals = [v for v in link.iter('visual') if v.find('geometry/mesh') is not None]
+        assert len(geoms) == len(visuals), name
+        for g, v in zip(geoms, visuals):
+            uri = urlparse(v.find('geometry/mesh').get('filename'))
+            assert uri.scheme == 'file'
+            path = Path(unquote(uri.path))
+            k = int(m.geom_dataid[g])
+            mesh_file = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_MESH, k)
+            assert path.stem == mesh_file, (name, path)  # the MJCF names meshes by file
+            vert = m.mesh_vert[m.mesh_vertadr[k]:m.mesh_vertadr[k] + m.mesh_vertnum[k]]
+            want = vert @ quat_mat(m.geom_quat[g]).T + m.geom_pos[g]
+            o = v.find('origin')
+            got = stl_vertices(path) * floats(v.find('geometry/mesh').get('scale'))
+            got = got @ rot_rpy(*floats(o.get('rpy'))).T + floats(o.get('xyz'))
+            assert np.abs(got.min(0) - want.min(0)).max() < 1e-6, (name, path)
+            assert np.abs(got.max(0) - want.max(0)).max() < 1e-6, (name, path)
+            placed += 1
+    assert placed == 13  # trunk, 4 x (hip, thigh, calf)
     assert len(list(root.iter('sphere'))) == 4  # the feet
+
+
+def test_rpy_round_trips() -> None:
     rng = np.random.default_rng(1)
     for quat in [*rng.normal(size=(20, 4)), [1, 0, 0, 0], [0, 0, 1, 0],
                  [np.cos(np.pi / 4), 0, np.sin(np.pi / 4), 0],
                  [np.cos(np.pi / 4), 0, -np.sin(np.pi / 4), 0]]:
         quat = np.asarray(quat, dtype=float) / np.linalg.norm(quat)
-        mat = np.empty(9)
-        mujoco.mju_quat2Mat(mat, quat)
-        assert np.abs(rot_rpy(*rpy(quat)) - mat.reshape(3, 3)).max() < 1e-9, quat
+        assert np.abs(rot_rpy(*rpy(quat)) - quat_mat(quat)).max() < 1e-9, quat
 
 
 def test_cli_writes_the_file_and_refuses_an_existing_one(tmp_path, capsys) -> None:

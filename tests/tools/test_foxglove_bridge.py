@@ -146,7 +146,7 @@ def test_shipped_layout_names_topics_the_graph_publishes(path: str) -> None:
     layout = json.loads((root / path).read_text())
     text = json.dumps(layout['configById'])
     for topic in ('/gaitnet/terrain_markers', '/gaitnet/planner_markers', '/gaitnet/robot_state',
-                  '/gaitnet/controller_status', '/diagnostics'):
+                  '/gaitnet/controller_status', '/diagnostics', '/robot_description'):
         assert topic in text, topic
     panels = set(layout['configById'])
 
