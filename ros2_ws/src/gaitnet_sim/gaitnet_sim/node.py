@@ -165,7 +165,10 @@ class SimNode(Node):
         self.rtf_window: deque[tuple[float, float]] = deque(maxlen=11)  # (wall, sim time)
 
         state_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        # latched (tf2's /tf_static, robot_state_publisher's robot_description): reliable,
+        # transient local, depth 1
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                             reliability=ReliabilityPolicy.RELIABLE)
         self.pub_state = self.create_publisher(RobotStateMsg, 'gaitnet/robot_state', state_qos)
         # The state of each height map's tick, sent just before the map: the planner's input
         # at the planner rate (one reader fewer on the 1 kHz robot_state, whose publish cost
@@ -180,14 +183,10 @@ class SimNode(Node):
         # tf2's QoS: /tf reliable depth 100, /tf_static reliable and latched
         self.frames = FrameTree(self.sim)
         self.pub_tf = self.create_publisher(TFMessage, '/tf', 100)
-        self.pub_tf_static = self.create_publisher(TFMessage, '/tf_static', QoSProfile(
-            depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-            reliability=ReliabilityPolicy.RELIABLE))
+        self.pub_tf_static = self.create_publisher(TFMessage, '/tf_static', latched)
         self.pub_tf_static.publish(tf_message(self.frames.static(), self.sim.time))
         # The robot as URDF, latched like robot_state_publisher's (RViz's RobotModel, Foxglove)
-        self.pub_description = self.create_publisher(String, 'robot_description', QoSProfile(
-            depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-            reliability=ReliabilityPolicy.RELIABLE))
+        self.pub_description = self.create_publisher(String, 'robot_description', latched)
         self.pub_description.publish(String(data=robot_description(self.sim)))
         self.pub_markers = self.create_publisher(MarkerArray, 'gaitnet/terrain_markers',
                                                 latched)
@@ -195,10 +194,7 @@ class SimNode(Node):
         # episode too), + 1 after each /gaitnet/reset; the one signal on which the
         # controller and the planner start a new episode.
         self.episode = secrets.randbits(40) << 16
-        self.pub_episode = self.create_publisher(
-            UInt64, 'gaitnet/episode',
-            QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                       reliability=ReliabilityPolicy.RELIABLE))
+        self.pub_episode = self.create_publisher(UInt64, 'gaitnet/episode', latched)
         self.pub_episode.publish(UInt64(data=self.episode))
         self.guard = InputGuard(self.get_logger().warn)
         # joint_command (1 kHz) comes on the fast lane (gaitnet_common.rosutil.FastLane: the

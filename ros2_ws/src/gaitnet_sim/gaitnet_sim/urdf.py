@@ -31,7 +31,7 @@ from pathlib import Path
 import sys
 import xml.etree.ElementTree as ET
 
-from gaitnet_common.constants import BASE_BODY, go1_xml_path
+from gaitnet_common.constants import BASE_BODY, JOINT_NAMES, go1_xml_path
 from gaitnet_common.ros_io import BASE_FRAME, WORLD_FRAME
 import mujoco
 import numpy as np
@@ -124,17 +124,8 @@ def _hinge(m: mujoco.MjModel, b: int) -> int:
     return j
 
 
-def _effort(m: mujoco.MjModel, j: int) -> float:
-    """|torque| limit of the motor on joint j (its ctrlrange)."""
-    for a in range(m.nu):
-        if int(m.actuator_trnid[a, 0]) == j and m.actuator_ctrllimited[a]:
-            return float(np.abs(m.actuator_ctrlrange[a]).max())
-    raise ValueError(f'joint {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j)}: no '
-                     'torque-limited motor')
-
-
 def robot_description(sim: object) -> str:
-    """The URDF (an XML string) of a Go1Sim's robot (anything FrameTree takes)."""
+    """The URDF (an XML string) of a Go1Sim's robot (its model, its ModelIndex)."""
     tree = FrameTree(sim)
     m: mujoco.MjModel = sim.model
     spec = _go1_spec()  # read only: the cached parse of the MJCF the sim compiles
@@ -156,13 +147,16 @@ def robot_description(sim: object) -> str:
         j = _hinge(m, child)
         add_link(names[child], child)
         limited = bool(m.jnt_limited[j])
+        joint_name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j)
         joint = ET.SubElement(robot, 'joint', type='revolute' if limited else 'continuous',
-                              name=mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j))
+                              name=joint_name)
         _origin(joint, m.body_pos[child], m.body_quat[child])
         ET.SubElement(joint, 'parent', link=names[parent])
         ET.SubElement(joint, 'child', link=names[child])
         ET.SubElement(joint, 'axis', xyz=_nums(m.jnt_axis[j]))
-        limit = ET.SubElement(joint, 'limit', effort=_num(_effort(m, j)),
+        k = JOINT_NAMES.index(joint_name)  # the sim's torque clamp (ModelIndex)
+        effort = max(abs(sim.index.ctrl_low[k]), abs(sim.index.ctrl_high[k]))
+        limit = ET.SubElement(joint, 'limit', effort=_num(effort),
                               velocity=_num(JOINT_VELOCITY_LIMIT))
         if limited:
             limit.set('lower', _num(m.jnt_range[j][0]))
