@@ -44,6 +44,9 @@ def test_shipped_gaitnets_pair_with_the_net_they_were_trained_on() -> None:
     for name in ('gaitnet_omni', 'gaitnet_omni_ppo', 'gaitnet_cost_ablated_ppo',
                  'gaitnet_duration_ablated_ppo'):
         assert paired_costmap(default_model_path(name)) == default_model_path('costmap'), name
+    # gaitnet_omni's recipe again, through the net of the 5,072-sample A.3 dataset.
+    a3 = default_model_path('costmap').parent / 'costmap_a3.pt'
+    assert paired_costmap(default_model_path('gaitnet_omni_a3')) == a3
 
 
 def test_shipped_ablations_are_ablated_checkpoints() -> None:

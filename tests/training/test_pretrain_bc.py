@@ -75,6 +75,37 @@ def test_resume_skips_recorded_episodes(smoke: Path, costmap: Path,
     assert np.load(smoke / 'demos.npz')['label'].size == before
 
 
+def test_demonstrations_keep_to_the_cost_map_net_they_were_labelled_through(
+        smoke: Path, costmap: Path, tmp_path: Path) -> None:
+    """Each episode records the cost-map net of its candidates; resuming or training on the
+    folder with another --costmap is refused (the policy would pair with a net whose
+    candidates it never saw), and the exported card's reproduce line names the net."""
+    digest = checkpoint_digest(costmap)
+    assert {e['costmap'] for e in json.loads((smoke / 'episodes.json').read_text())} == {digest}
+    torch.manual_seed(1)
+    other = save_checkpoint(tmp_path / 'costmap_b.pt', CostMapModel(), data='another test net')
+    for f in ('demos.npz', 'episodes.json'):
+        shutil.copy(smoke / f, tmp_path / f)
+    for extra in ([], ['--train-only']):
+        with pytest.raises(SystemExit, match=f'cost-map net {digest} .*not '
+                                             f'{checkpoint_digest(other)}'):
+            pretrain_bc.main(['--smoke', '--costmap', str(other), '--out', str(tmp_path),
+                              '--name', 'other'] + extra)
+    assert not (tmp_path / 'other.pt').exists()
+    export = tmp_path / 'exported.pt'
+    assert pretrain_bc.main(['--smoke', '--costmap', str(costmap), '--out', str(tmp_path),
+                             '--train-only', '--name', 'same', '--export', str(export)]) == 0
+    notes = export.with_suffix('.md').read_text()
+    assert f'--costmap {costmap} --collect-only' in notes
+    assert f'--train-only --seed 1000 --epochs 2 --costmap {costmap}' in notes
+
+
+def checkpoint_digest(path: Path) -> str:
+    from gaitnet_planner.checkpoints import file_digest
+
+    return file_digest(path)[:12]
+
+
 def test_no_progress_is_not_a_training_setting(tmp_path: Path) -> None:
     args = pretrain_bc.parse(['--out', str(tmp_path), '--no-progress'])
     assert pretrain_bc.no_progress(args)

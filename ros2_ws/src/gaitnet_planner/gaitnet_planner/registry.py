@@ -51,6 +51,8 @@ POLICIES: dict[str, PolicyEntry] = {e.name: e for e in (
     _gaitnet('gaitnet_strip_ppo', 'gaitnet_dagger fine-tuned with PPO on the void strip'),
     _gaitnet('gaitnet_omni', 'GaitNet cloned from the free teacher with DAgger on A.3 '
                              'commands: turns and side-steps'),
+    _gaitnet('gaitnet_omni_a3', "gaitnet_omni's recipe through costmap_a3, the cost-map net "
+                                'of the 5,072-sample A.3 dataset'),
     _gaitnet('gaitnet_omni_ppo', 'gaitnet_omni fine-tuned with PPO on A.3 commands on the '
                                  'curriculum tiles'),
     _gaitnet('gaitnet_ppo', 'gaitnet fine-tuned with PPO on the curriculum'),

@@ -313,6 +313,8 @@ def collect(args: BCArgs, out: Path) -> dict[str, Any]:
             raise SystemExit(f'pretrain_bc.py: error: {out} holds --foothold '
                              f'{log[0].get("foothold", "nearest")!r} demonstrations, not '
                              f'{args.foothold!r}')
+    check_costmap(log, args, out)
+    digest = costmap_digest(args)
     recorded = {int(e['seed']): e for e in log}
     plan = episode_plan(args)
     for ep in plan:  # a recorded seed must be this plan's episode, else it is not resumed
@@ -340,6 +342,7 @@ def collect(args: BCArgs, out: Path) -> dict[str, Any]:
                 if arrays is not None:
                     for k, v in arrays.items():
                         data[k].append(v)
+                entry['costmap'] = digest
                 log.append(entry)
                 cmd = ', '.join(f'{c:.2f}' for c in entry['command'])
                 say(bar, f'episode {entry["seed"]}: {entry["terrain"]} density '
@@ -359,6 +362,26 @@ def collect(args: BCArgs, out: Path) -> dict[str, Any]:
         results.close()  # stops the workers; their unfinished batches are lost
         bar.close()
     return dict(log_stats(log), decisions=int(sum(e['decisions'] for e in log)))
+
+
+def costmap_digest(args: BCArgs) -> str:
+    """The first 12 hex digits of the sha256 of the cost-map net --costmap names."""
+    from gaitnet_planner.checkpoints import default_model_path, file_digest
+
+    return file_digest(args.costmap or default_model_path('costmap'))[:12]
+
+
+def check_costmap(log: list[dict[str, Any]], args: BCArgs, out: Path) -> None:
+    """Refuse demonstrations labelled through another cost-map net than --costmap: their
+    candidates would not be the ones the trained policy sees. An entry without the field
+    predates it and is not checked."""
+    recorded = sorted({e['costmap'] for e in log if e.get('costmap')})
+    want = costmap_digest(args)
+    if recorded and recorded != [want]:
+        raise SystemExit(f'pretrain_bc.py: error: {out} holds demonstrations through the '
+                         f'cost-map net {", ".join(recorded)} (sha256), not {want} '
+                         f'(--costmap {args.costmap or "default"}); pass that --costmap or '
+                         'another --out')
 
 
 def differs(entry: dict[str, Any], ep: Episode, args: BCArgs) -> str:
@@ -417,13 +440,24 @@ def collections(log: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return runs
 
 
-def collection_command(run: dict[str, Any]) -> str:
-    """The pretrain_bc.py line of one entry of collections()."""
+def collection_command(run: dict[str, Any], costmap: str = '') -> str:
+    """The pretrain_bc.py line of one entry of collections() (`costmap`: its --costmap,
+    '' for the default net)."""
     student = f' --student {run["student"]}' if run['student'] else ''
+    net = f' --costmap {costmap}' if costmap else ''
     return (f'`python training/pretrain_bc.py --teacher {run["teacher"]} --foothold '
             f'{run["foothold"]} --commands {run["commands"]} --protocol {run["protocol"]} '
-            f'--seed {run["seed"]} --episodes {run["episodes"]}{student} --collect-only '
+            f'--seed {run["seed"]} --episodes {run["episodes"]}{student}{net} --collect-only '
             '--out OUT`')
+
+
+def costmap_option(args: BCArgs) -> str:
+    """--costmap as a reproduce line gives it: '' for the default net, a shipped net by its
+    path in the source tree (not this machine's install path)."""
+    import re
+
+    return re.sub(r'\S*/models/(costmap\w*\.pt)$', r'ros2_ws/src/gaitnet_planner/models/\1',
+                  args.costmap) if args.costmap else ''
 
 
 def log_stats(log: list[dict[str, Any]]) -> dict[str, Any]:
@@ -534,7 +568,8 @@ def train(args: BCArgs, out: Path, stats: dict[str, Any]) -> Path:
             f'{"/".join(stats.get("protocols", ["project"]))}), {len(label)} decisions '
             f'({int(step_rows.sum())} footsteps), teacher survival '
             f'{stats.get("teacher_survival", math.nan):.2f}{dagger_text(stats)}, collection '
-            f'{stats.get("collection_wall_s", 0.0) / 60:.1f} min. Cost maps: {costmap_path} '
+            f'{stats.get("collection_wall_s", 0.0) / 60:.1f} worker-minutes. Cost maps: '
+            f'{costmap_path} '
             f'(sha256 {digest[:12]}).')
     metrics = dict(best[2], train_decisions=int(tr.sum()), val_decisions=int(is_val.sum()))
     meta = {'costmap_sha256': digest, 'bc_args': asdict(args)}
@@ -591,11 +626,13 @@ def export(args: BCArgs, model: Any, data: str, metrics: dict[str, Any],
              'are validation imitation metrics; survival is in docs/RESULTS.md. Reproduce: ')
     runs = stats.get('collections')
     if runs:
+        net = costmap_option(args)
+        net = f' --costmap {net}' if net else ''
         notes += ('collect into one OUT with ' + '; then '.join(
-            collection_command(r) for r in runs) + f', then train on all '
-            f'{stats["episodes"]} episodes (`--train-only --epochs {args.epochs}`; an '
-            'ablation retrains on the same demonstrations with --ablate-cost / '
-            '--fixed-duration 0.247).')
+            collection_command(r, costmap_option(args)) for r in runs) + f', then train on '
+            f'all {stats["episodes"]} episodes (`--teacher {args.teacher} --train-only --seed '
+            f'{args.seed} --epochs {args.epochs}{net}`; an ablation retrains on the same '
+            'demonstrations with --ablate-cost / --fixed-duration 0.247).')
     else:  # exported without the run's episodes.json
         notes += 'the collection commands are not known (no episodes.json).'
     return save_checkpoint(args.export, model, data=data, metrics=metrics, meta=meta,
@@ -724,7 +761,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.collect_only:
             return 0
     elif (out / 'episodes.json').is_file():
-        stats = log_stats(json.loads((out / 'episodes.json').read_text()))
+        log = json.loads((out / 'episodes.json').read_text())
+        if not args.export_from:  # an exported checkpoint names its own cost-map net
+            check_costmap(log, args, out)
+        stats = log_stats(log)
     if not (out / 'demos.npz').is_file():
         print(f'pretrain_bc.py: error: no demonstrations in {out}', file=sys.stderr)
         return 2
