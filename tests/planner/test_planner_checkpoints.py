@@ -129,9 +129,8 @@ def test_bad_config(tmp_path: Path) -> None:
 def test_default_paths() -> None:
     for name in ('costmap', 'gaitnet', 'gaitnet_acyclic', 'gaitnet_dagger',
                  'gaitnet_dagger_ppo', 'gaitnet_strip_ppo', 'gaitnet_omni', 'gaitnet_omni_a3',
-                 'gaitnet_omni_ppo',
-                 'gaitnet_ppo',
-                 'gaitnet_cost_ablated', 'gaitnet_duration_ablated', 'gaitnet_cost_ablated_ppo',
+                 'gaitnet_omni_ppo', 'gaitnet_ppo', 'gaitnet_cost_ablated',
+                 'gaitnet_duration_ablated', 'gaitnet_cost_ablated_ppo',
                  'gaitnet_duration_ablated_ppo'):
         path = default_model_path(name)
         assert path.name == f'{name}.pt'

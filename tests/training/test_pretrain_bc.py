@@ -76,7 +76,7 @@ def test_resume_skips_recorded_episodes(smoke: Path, costmap: Path,
 
 
 def test_demonstrations_keep_to_the_cost_map_net_they_were_labelled_through(
-        smoke: Path, costmap: Path, tmp_path: Path) -> None:
+        smoke: Path, costmap: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """Each episode records the cost-map net of its candidates; resuming or training on the
     folder with another --costmap is refused (the policy would pair with a net whose
     candidates it never saw), and the exported card's reproduce line names the net."""
@@ -86,18 +86,56 @@ def test_demonstrations_keep_to_the_cost_map_net_they_were_labelled_through(
     other = save_checkpoint(tmp_path / 'costmap_b.pt', CostMapModel(), data='another test net')
     for f in ('demos.npz', 'episodes.json'):
         shutil.copy(smoke / f, tmp_path / f)
-    for extra in ([], ['--train-only']):
-        with pytest.raises(SystemExit, match=f'cost-map net {digest} .*not '
-                                             f'{checkpoint_digest(other)}'):
+    for extra, fix in (([], ', or collect into another --out'), (['--train-only'], '$')):
+        with pytest.raises(SystemExit, match=f'sha256 prefix {digest}, not '
+                                             f'{checkpoint_digest(other)} .*--costmap {other}'
+                                             f'.*; pass the --costmap of that sha256 '
+                                             f'prefix{fix}'):
             pretrain_bc.main(['--smoke', '--costmap', str(other), '--out', str(tmp_path),
                               '--name', 'other'] + extra)
     assert not (tmp_path / 'other.pt').exists()
     export = tmp_path / 'exported.pt'
     assert pretrain_bc.main(['--smoke', '--costmap', str(costmap), '--out', str(tmp_path),
-                             '--train-only', '--name', 'same', '--export', str(export)]) == 0
+                             '--train-only', '--name', 'same', '--ablate-cost',
+                             '--export', str(export)]) == 0
     notes = export.with_suffix('.md').read_text()
     assert f'--costmap {costmap} --collect-only' in notes
-    assert f'--train-only --seed 1000 --epochs 2 --costmap {costmap}' in notes
+    training = (f'`python training/pretrain_bc.py --teacher crawl --train-only --seed 1000 '
+                f'--epochs 2 --costmap {costmap} --ablate-cost --out OUT`')
+    assert training in notes
+    # --export-from writes the card of the checkpoint's own training, whatever is passed now
+    again = tmp_path / 'again.pt'
+    assert pretrain_bc.main(['--out', str(tmp_path), '--train-only', '--seed', '7',
+                             '--export-from', str(tmp_path / 'same.pt'),
+                             '--export', str(again)]) == 0
+    assert training in again.with_suffix('.md').read_text()
+    # ... and is refused for a folder labelled through another net
+    log = json.loads((tmp_path / 'episodes.json').read_text())
+    (tmp_path / 'episodes.json').write_text(json.dumps(
+        [dict(e, costmap=checkpoint_digest(other)) for e in log]))
+    with pytest.raises(SystemExit, match=f'trained through the cost-map net of sha256 '
+                                         f'prefix {digest}, but'):
+        pretrain_bc.main(['--out', str(tmp_path), '--train-only', '--export-from',
+                          str(tmp_path / 'same.pt'), '--export', str(tmp_path / 'third.pt')])
+    # Entries that predate the record are not checked; a collection beside them warns.
+    (tmp_path / 'episodes.json').write_text(json.dumps(
+        [{k: v for k, v in e.items() if k != 'costmap'} for e in log]))
+    capsys.readouterr()
+    assert pretrain_bc.main(['--smoke', '--costmap', str(other), '--out', str(tmp_path),
+                             '--episodes', '3', '--collect-only']) == 0
+    assert 'predate the cost-map record' in capsys.readouterr().err
+
+
+def test_reproduce_lines_name_shipped_nets_by_their_source_path(tmp_path: Path) -> None:
+    from gaitnet_planner.checkpoints import default_model_path, model_dirs
+
+    assert pretrain_bc.costmap_option('') == ''
+    for d in model_dirs():  # the install share or the source tree: the source path
+        assert pretrain_bc.costmap_option(str(d / 'costmap_a3.pt')) == (
+            'ros2_ws/src/gaitnet_planner/models/costmap_a3.pt')
+    assert default_model_path('costmap').parent in model_dirs()
+    mine = tmp_path / 'models' / 'costmap_mine.pt'  # not a package directory: as given
+    assert pretrain_bc.costmap_option(str(mine)) == str(mine)
 
 
 def checkpoint_digest(path: Path) -> str:

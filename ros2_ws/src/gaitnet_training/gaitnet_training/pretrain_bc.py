@@ -28,10 +28,12 @@ episode. Seeds from --seed (disjoint from evaluate.py's episode seeds, which are
 grid point); the sim runs --protocol's terminations and spawn jitter (gaitnet_sim.protocol;
 collections before 2026-12-24 ran the `project` protocol, the sim's defaults). One OUT may
 hold episodes of several collections (--collect-only adds one without training; each entry
-of episodes.json records its command, terrain, protocol, student and --seed), and the model
-card lists the collection commands. Collection is resumable: episodes already in
-OUT/demos.npz are kept and skipped, and a recorded episode of another collection (another
-terrain, command, protocol or student under the same seed) stops the run. It runs on
+of episodes.json records its command, terrain, protocol, student, --seed and the sha256
+prefix of its --costmap net), and the model card lists the collection commands. Collection is
+resumable: episodes already in OUT/demos.npz are kept and skipped, and a recorded episode of
+another collection (another terrain, command, protocol or student under the same seed) stops
+the run. One OUT holds one cost-map net's candidates: collecting into it or training on it
+(--train-only) with another --costmap is refused. It runs on
 --workers processes of --backend (gaitnet_training.fanout: a local process pool, or Ray
 actors with --backend ray, on a local instance or the cluster of --ray-address); the driver
 writes every episode, in the plan's order, so demos.npz is the same whichever ran it. Each
@@ -47,7 +49,7 @@ either way.
 from __future__ import annotations
 
 import argparse
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields, replace
 import functools
 import json
 import math
@@ -313,8 +315,7 @@ def collect(args: BCArgs, out: Path) -> dict[str, Any]:
             raise SystemExit(f'pretrain_bc.py: error: {out} holds --foothold '
                              f'{log[0].get("foothold", "nearest")!r} demonstrations, not '
                              f'{args.foothold!r}')
-    check_costmap(log, args, out)
-    digest = costmap_digest(args)
+    digest = check_costmap(log, args, out)
     recorded = {int(e['seed']): e for e in log}
     plan = episode_plan(args)
     for ep in plan:  # a recorded seed must be this plan's episode, else it is not resumed
@@ -338,11 +339,10 @@ def collect(args: BCArgs, out: Path) -> dict[str, Any]:
         for batch in results:
             for arrays, entry in batch:
                 entry.update(teacher=args.teacher, foothold=args.foothold,
-                             plan_seed=args.seed, commands=args.commands)
+                             plan_seed=args.seed, commands=args.commands, costmap=digest)
                 if arrays is not None:
                     for k, v in arrays.items():
                         data[k].append(v)
-                entry['costmap'] = digest
                 log.append(entry)
                 cmd = ', '.join(f'{c:.2f}' for c in entry['command'])
                 say(bar, f'episode {entry["seed"]}: {entry["terrain"]} density '
@@ -371,17 +371,32 @@ def costmap_digest(args: BCArgs) -> str:
     return file_digest(args.costmap or default_model_path('costmap'))[:12]
 
 
-def check_costmap(log: list[dict[str, Any]], args: BCArgs, out: Path) -> None:
-    """Refuse demonstrations labelled through another cost-map net than --costmap: their
-    candidates would not be the ones the trained policy sees. An entry without the field
-    predates it and is not checked."""
+def check_costmap(log: list[dict[str, Any]], args: BCArgs, out: Path) -> str:
+    """--costmap's digest (costmap_digest), once the demonstrations in `log` are known to be
+    labelled through that net: SystemExit otherwise, since their candidates would not be the
+    ones the trained policy sees. An entry without the field predates it and is not checked
+    (a warning says so when the folder gets stamped entries beside it)."""
+    from gaitnet_planner.checkpoints import default_model_path, find_model
+
     recorded = sorted({e['costmap'] for e in log if e.get('costmap')})
     want = costmap_digest(args)
     if recorded and recorded != [want]:
-        raise SystemExit(f'pretrain_bc.py: error: {out} holds demonstrations through the '
-                         f'cost-map net {", ".join(recorded)} (sha256), not {want} '
-                         f'(--costmap {args.costmap or "default"}); pass that --costmap or '
-                         'another --out')
+        given = (f'--costmap {args.costmap}' if args.costmap else
+                 f'the default {default_model_path("costmap")}')
+        if len(recorded) > 1:
+            fix = 'it mixes cost-map nets: collect again into another --out'
+        else:
+            net = find_model(recorded[0], 'costmap*.pt')
+            fix = (f'pass --costmap {net}' if net is not None else
+                   'pass the --costmap of that sha256 prefix')
+            fix += '' if args.train_only else ', or collect into another --out'
+        raise SystemExit(f'pretrain_bc.py: error: {out} holds demonstrations labelled through '
+                         f'the cost-map net of sha256 prefix {", ".join(recorded)}, not '
+                         f'{want} ({given}); {fix}')
+    if log and not args.train_only and any(not e.get('costmap') for e in log):
+        print(f'pretrain_bc.py: warning: {out} holds episodes that predate the cost-map record; '
+              f'they are not checked against {want}', file=sys.stderr)
+    return want
 
 
 def differs(entry: dict[str, Any], ep: Episode, args: BCArgs) -> str:
@@ -401,11 +416,11 @@ def differs(entry: dict[str, Any], ep: Episode, args: BCArgs) -> str:
 def collector_identity(args: BCArgs) -> dict[str, Any]:
     """What every Ray worker must share with the driver: the commit and the cost-map net
     (and the student of DAgger)."""
-    from gaitnet_planner.checkpoints import default_model_path, file_digest
+    from gaitnet_planner.checkpoints import file_digest
 
     from gaitnet_training.evaluation.report import git_commit
 
-    nets = {'costmap': file_digest(args.costmap or default_model_path('costmap'))[:12]}
+    nets = {'costmap': costmap_digest(args)}
     if args.student:
         nets['student'] = file_digest(args.student)[:12]
     return {'commit': git_commit(), 'checkpoints': nets}
@@ -451,18 +466,24 @@ def collection_command(run: dict[str, Any], costmap: str = '') -> str:
             '--out OUT`')
 
 
-def costmap_option(args: BCArgs) -> str:
-    """--costmap as a reproduce line gives it: '' for the default net, a shipped net by its
-    path in the source tree (not this machine's install path)."""
-    import re
+def costmap_option(costmap: str) -> str:
+    """--costmap as a reproduce line gives it: '' for the default net, a net of the
+    package's model directories by its path in the source tree (not this machine's install
+    path), any other file as given."""
+    from gaitnet_planner.checkpoints import model_dirs
 
-    return re.sub(r'\S*/models/(costmap\w*\.pt)$', r'ros2_ws/src/gaitnet_planner/models/\1',
-                  args.costmap) if args.costmap else ''
+    if not costmap:
+        return ''
+    path = Path(costmap).resolve()
+    if any(path.parent == d.resolve() for d in model_dirs()):
+        return f'ros2_ws/src/gaitnet_planner/models/{path.name}'
+    return costmap
 
 
 def log_stats(log: list[dict[str, Any]]) -> dict[str, Any]:
     """Episode counts, survival of the teacher-driven and the student-driven (DAgger)
-    episodes, and the collection wall time of an episodes.json log."""
+    episodes, and the collection's worker time (the per-episode wall times summed) of an
+    episodes.json log."""
     taught = [e for e in log if not e.get('student')]
     dagger = [e for e in log if e.get('student')]
     stats: dict[str, Any] = {
@@ -569,8 +590,7 @@ def train(args: BCArgs, out: Path, stats: dict[str, Any]) -> Path:
             f'({int(step_rows.sum())} footsteps), teacher survival '
             f'{stats.get("teacher_survival", math.nan):.2f}{dagger_text(stats)}, collection '
             f'{stats.get("collection_wall_s", 0.0) / 60:.1f} worker-minutes. Cost maps: '
-            f'{costmap_path} '
-            f'(sha256 {digest[:12]}).')
+            f'{costmap_path} (sha256 {digest[:12]}).')
     metrics = dict(best[2], train_decisions=int(tr.sum()), val_decisions=int(is_val.sum()))
     meta = {'costmap_sha256': digest, 'bc_args': asdict(args)}
     path = save_checkpoint(out / f'{name}.pt', model, data=data, metrics=metrics, meta=meta,
@@ -597,6 +617,43 @@ def dagger_text(stats: dict[str, Any]) -> str:
             f'{", ".join(stats["student"])} with the teacher only labelling (their survival '
             f'{stats["student_survival"]:.2f}, student = label in '
             f'{stats["agreement"]:.0%} of the decisions)')
+
+
+def trained_args(args: BCArgs, meta: dict[str, Any], out: Path) -> BCArgs:
+    """--export-from: the settings the checkpoint was trained with (its bc_args), exported to
+    --export, so that its card's reproduce line is its own; SystemExit when its cost-map net
+    is not the one OUT's demonstrations were labelled through."""
+    known = {f.name for f in fields(BCArgs)}
+    settings = {k: v for k, v in dict(meta.get('bc_args') or {}).items() if k in known}
+    trained = replace(BCArgs(**{'out': str(out), **settings}), export=args.export,
+                      export_from=args.export_from)
+    digest = str(meta.get('costmap_sha256') or '')[:12]
+    log = (json.loads((out / 'episodes.json').read_text())
+           if (out / 'episodes.json').is_file() else [])
+    recorded = sorted({e['costmap'] for e in log if e.get('costmap')})
+    if digest and recorded and recorded != [digest]:
+        raise SystemExit(f'pretrain_bc.py: error: {args.export_from} was trained through the '
+                         f'cost-map net of sha256 prefix {digest}, but {out} holds '
+                         f'demonstrations labelled through {", ".join(recorded)}')
+    return trained
+
+
+def training_command(args: BCArgs) -> str:
+    """The pretrain_bc.py line that trains `args`' checkpoint on a collected OUT: its
+    training settings where they are not the defaults."""
+    defaults = BCArgs(out='')
+    opts = [f'--teacher {args.teacher}', '--train-only', f'--seed {args.seed}',
+            f'--epochs {args.epochs}']
+    for name in ('batch', 'top_k', 'lr', 'duration_weight', 'val_fraction'):
+        if getattr(args, name) != getattr(defaults, name):
+            opts.append(f'--{name.replace("_", "-")} {getattr(args, name)}')
+    if args.costmap:
+        opts.append(f'--costmap {costmap_option(args.costmap)}')
+    if args.ablate_cost:
+        opts.append('--ablate-cost')
+    if args.fixed_duration:
+        opts.append(f'--fixed-duration {args.fixed_duration}')
+    return f'`python training/pretrain_bc.py {" ".join(opts)} --out OUT`'
 
 
 def export(args: BCArgs, model: Any, data: str, metrics: dict[str, Any],
@@ -626,13 +683,10 @@ def export(args: BCArgs, model: Any, data: str, metrics: dict[str, Any],
              'are validation imitation metrics; survival is in docs/RESULTS.md. Reproduce: ')
     runs = stats.get('collections')
     if runs:
-        net = costmap_option(args)
-        net = f' --costmap {net}' if net else ''
         notes += ('collect into one OUT with ' + '; then '.join(
-            collection_command(r, costmap_option(args)) for r in runs) + f', then train on '
-            f'all {stats["episodes"]} episodes (`--teacher {args.teacher} --train-only --seed '
-            f'{args.seed} --epochs {args.epochs}{net}`; an ablation retrains on the same '
-            'demonstrations with --ablate-cost / --fixed-duration 0.247).')
+            collection_command(r, costmap_option(args.costmap)) for r in runs)
+            + f', then train on all {stats["episodes"]} episodes with '
+            f'{training_command(args)}.')
     else:  # exported without the run's episodes.json
         notes += 'the collection commands are not known (no episodes.json).'
     return save_checkpoint(args.export, model, data=data, metrics=metrics, meta=meta,
@@ -762,7 +816,7 @@ def main(argv: list[str] | None = None) -> int:
             return 0
     elif (out / 'episodes.json').is_file():
         log = json.loads((out / 'episodes.json').read_text())
-        if not args.export_from:  # an exported checkpoint names its own cost-map net
+        if not args.export_from:  # --export-from: the checkpoint's own settings, below
             check_costmap(log, args, out)
         stats = log_stats(log)
     if not (out / 'demos.npz').is_file():
@@ -771,7 +825,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.export_from:  # only export an already trained checkpoint
         from gaitnet_planner.checkpoints import checkpoint_meta, load_gaitnet
         meta = checkpoint_meta(args.export_from)
-        path = export(args, load_gaitnet(args.export_from), str(meta['data']),
+        trained = trained_args(args, meta, out)
+        path = export(trained, load_gaitnet(args.export_from), str(meta['data']),
                       dict(meta['metrics']), {k: meta[k] for k in ('costmap_sha256', 'bc_args')},
                       stats)
     else:
