@@ -66,7 +66,7 @@ POLICIES: dict[str, PolicyEntry] = {e.name: e for e in (
                                              'with one fixed swing duration', ABLATION_DURATION),
 )}
 POLICY_NAMES: tuple[str, ...] = tuple(POLICIES)
-DEFAULT_POLICY = 'gaitnet_omni'
+DEFAULT_POLICY = 'gaitnet_omni_a3'
 
 
 def policy_entry(name: str) -> PolicyEntry:
