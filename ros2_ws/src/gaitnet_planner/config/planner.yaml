@@ -4,7 +4,8 @@ planner:
   ros__parameters:
     # policy: not set here. Its default and the list of names are in
     # gaitnet_planner/registry.py (DEFAULT_POLICY, POLICIES); pass -p policy:=<name> to choose.
-    # Checkpoint paths; '' = the package's models/costmap.pt and models/<policy>.pt.
+    # Checkpoint paths; '' = the package's models/<policy>.pt and the cost-map net that
+    # policy was trained with (by sha256; models/costmap.pt for single_leg).
     costmap_model: ''
     gaitnet_model: ''
     # GaitNet: sample the action (true) or take argmax + mean duration (false).

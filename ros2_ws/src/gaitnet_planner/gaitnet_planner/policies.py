@@ -77,7 +77,8 @@ class PlannerConfig:
     policy: str = param(
         DEFAULT_POLICY,
         'a name of gaitnet_planner.registry.POLICIES', choices=POLICY_KINDS)
-    costmap_model: str = param('', "checkpoint path; '' = models/costmap.pt")
+    costmap_model: str = param('', "checkpoint path; '' = the net a GaitNet policy was "
+                                   "trained with (by sha256), models/costmap.pt for single_leg")
     gaitnet_model: str = param('', "checkpoint path; '' = models/<policy>.pt")
     sample: bool = param(False, 'GaitNet: sample the action instead of argmax + mean duration')
     noise: bool = param(
